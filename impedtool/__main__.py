@@ -1,0 +1,3 @@
+from impedtool.cli import main
+
+main()

@@ -1,0 +1,1 @@
+"""Rendering of command results: JSON reports, rich tables, plots (matplotlib, lazily)."""

@@ -1,0 +1,145 @@
+"""Physical quantities at the input boundary: one pint registry for the application.
+
+Spec values are either plain numbers, taken as SI, or strings that pint parses
+("0.62 N/cm", "50 lbf/in", "45 deg"). :func:`to_si` checks the dimension and
+returns the SI magnitude as a float; nothing past the spec loader sees pint.
+Angles are dimensionless in pint, so rotational quantities are checked by their
+force, length, mass and time dimensions only ("N*m/rad" is a torque per angle).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Kind:
+    """A kind of quantity: its name for messages and its SI unit (which fixes its dimension)."""
+
+    name: str
+    si_unit: str
+
+    def describe(self) -> str:
+        return self.name
+
+
+# Translational and rotational variants of the per-axis kinds.
+KINDS: dict[str, Kind] = {
+    "stiffness": Kind("a stiffness (force/length)", "N/m"),
+    "damping": Kind("a damping (force*time/length)", "N*s/m"),
+    "inertia": Kind("a mass", "kg"),
+    "force": Kind("a force", "N"),
+    "position": Kind("a length", "m"),
+    "velocity": Kind("a velocity (length/time)", "m/s"),
+    "acceleration": Kind("an acceleration (length/time^2)", "m/s^2"),
+    "rot_stiffness": Kind("a rotational stiffness (torque/angle)", "N*m/rad"),
+    "rot_damping": Kind("a rotational damping (torque*time/angle)", "N*m*s/rad"),
+    "rot_inertia": Kind("a rotational inertia (mass*length^2)", "kg*m^2"),
+    "torque": Kind("a torque (force*length)", "N*m"),
+    "angle": Kind("an angle", "rad"),
+    "angular_velocity": Kind("an angular velocity (angle/time)", "rad/s"),
+    "angular_acceleration": Kind("an angular acceleration (angle/time^2)", "rad/s^2"),
+    "time": Kind("a time", "s"),
+    "length": Kind("a length", "m"),
+    "mass": Kind("a mass", "kg"),
+    "dimensionless": Kind("a plain number", "1"),
+}
+
+ROTATIONAL_KIND = {
+    "stiffness": "rot_stiffness",
+    "damping": "rot_damping",
+    "inertia": "rot_inertia",
+    "force": "torque",
+    "position": "angle",
+    "velocity": "angular_velocity",
+    "acceleration": "angular_acceleration",
+}
+"""Which kind a translational per-axis quantity becomes on a rotational axis."""
+
+
+class QuantityError(ValueError):
+    """A value is not a quantity of the expected kind; the message says what was found."""
+
+
+@lru_cache(maxsize=1)
+def registry() -> Any:
+    """The application's single pint UnitRegistry (built on first use: pint is slow to load)."""
+    import pint
+
+    ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    # Users of the report write "Nt" for newtons; accept it.
+    ureg.define("Nt = newton")
+    return ureg
+
+
+@lru_cache(maxsize=4096)
+def _parse(text: str) -> tuple[float, Any]:
+    ureg = registry()
+    quantity = ureg.Quantity(text)
+    base = quantity.to_base_units()
+    return float(base.magnitude), quantity.dimensionality
+
+
+@lru_cache(maxsize=64)
+def _dimensionality(unit: str) -> Any:
+    return registry().Quantity(1.0, unit).dimensionality
+
+
+def to_si(value: object, kind: Kind) -> float:
+    """Convert a spec value to the SI magnitude of ``kind``.
+
+    Parameters
+    ----------
+    value : int, float or str
+        A plain number (already SI) or a string with units.
+    kind : Kind
+        What the value must be.
+
+    Returns
+    -------
+    float
+        The magnitude in ``kind.si_unit``; always finite.
+
+    Raises
+    ------
+    QuantityError
+        When the value is not a number or a string, does not parse, has another
+        dimension, or is not finite.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise QuantityError(f"expected {kind.describe()}, got {_show(value)}")
+    if isinstance(value, (int, float)):
+        magnitude = float(value)
+    else:
+        text = value.strip()
+        if not text:
+            raise QuantityError(f"expected {kind.describe()}, got an empty string")
+        try:
+            magnitude, dims = _parse(text)
+        except Exception as exc:  # noqa: BLE001 - pint raises many unrelated types on bad text
+            raise QuantityError(
+                f"expected {kind.describe()}, got {value!r} ({_pint_reason(exc)})"
+            ) from None
+        if dims != _dimensionality(kind.si_unit):
+            raise QuantityError(f"expected {kind.describe()}, got {value!r}")
+    if not math.isfinite(magnitude):
+        raise QuantityError(f"expected {kind.describe()}, got {_show(value)} (not finite)")
+    return magnitude
+
+
+def _pint_reason(exc: Exception) -> str:
+    text = str(exc).strip()
+    if type(exc).__name__ == "UndefinedUnitError":
+        return f"unknown unit: {text}"
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _show(value: object) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, (dict, list)):
+        return f"a {'mapping' if isinstance(value, dict) else 'list'}"
+    return repr(value)
