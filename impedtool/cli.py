@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 
@@ -19,6 +19,7 @@ from impedtool import __version__
 
 if TYPE_CHECKING:
     from impedtool.commands.result import CommandResult
+    from impedtool.spec import LoadedSpec
 
 EXIT_INTERNAL = 3
 
@@ -55,19 +56,20 @@ def _root(
 
 
 def _execute(work: Callable[[], list[CommandResult]], json_target: str | None,
-             render: Callable[[CommandResult, object], None] | None, debug: bool,
+             render: Callable[[list[CommandResult], Any], None] | None, debug: bool,
              after: Callable[[list[CommandResult]], None] | None = None) -> None:
-    """Run a command's work, render and report; turn every failure into an exit code."""
+    """Run a command's work, render and report; turn every failure into an exit code.
+
+    With ``--json -`` the JSON report alone goes to stdout and no table is printed.
+    """
     from impedtool.errors import ImpedtoolError
 
     try:
         results = work()
-        if render is not None:
+        if render is not None and json_target != "-":
             from impedtool.report.tables import make_console
 
-            console = make_console(sys.stderr if json_target == "-" else sys.stdout)
-            for result in results:
-                render(result, console)
+            render(results, make_console(sys.stdout))
         if after is not None:
             after(results)
         if json_target is not None:
@@ -77,7 +79,8 @@ def _execute(work: Callable[[], list[CommandResult]], json_target: str | None,
     except ImpedtoolError as exc:
         if debug:
             raise
-        typer.echo(f"error: {exc.message()}", err=True)
+        for line in exc.message().splitlines():
+            typer.echo(f"error: {line}", err=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
@@ -91,7 +94,7 @@ def _execute(work: Callable[[], list[CommandResult]], json_target: str | None,
     raise typer.Exit(0 if all(r.passed for r in results) else 1)
 
 
-def _load_all(paths: list[Path]) -> list[object]:
+def _load_all(paths: list[Path]) -> list[LoadedSpec]:
     """Load every spec, collecting the problems of all files before failing."""
     from impedtool.errors import SpecError
     from impedtool.spec import load_spec
@@ -119,11 +122,11 @@ def derive(
     def work() -> list[CommandResult]:
         from impedtool.commands.derive import run_derive
 
-        return [run_derive(spec) for spec in _load_all(specs)]  # type: ignore[arg-type]
+        return [run_derive(spec) for spec in _load_all(specs)]
 
     from impedtool.report import tables
 
-    _execute(work, json_target, lambda r, c: tables.render_derive(r, c), debug)  # type: ignore[arg-type]
+    _execute(work, json_target, tables.render_derive_all, debug)
 
 
 @app.command()

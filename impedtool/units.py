@@ -69,7 +69,7 @@ def registry() -> Any:
     """The application's single pint UnitRegistry (built on first use: pint is slow to load)."""
     import pint
 
-    ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    ureg: Any = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
     # Users of the report write "Nt" for newtons; accept it.
     ureg.define("Nt = newton")
     return ureg

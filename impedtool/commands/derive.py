@@ -42,8 +42,10 @@ def derive_inputs(loaded: LoadedSpec) -> DeriveInputs:
     """
     spec = loaded.spec
     task = spec.task
-    task_axes = task.axes.resolved() if task and task.axes else {}
-    designs_raw = spec.impedance.resolved() if spec.impedance else {}
+    task_axes: dict[str, dict[str, float | None]] = (
+        task.axes.resolved() if task and task.axes else {})
+    designs_raw: dict[str, dict[str, float | None]] = (
+        spec.impedance.resolved() if spec.impedance else {})
     ins = task.insertion if task else None
     inferred: dict[str, str] = {}
 
@@ -102,6 +104,9 @@ def run_derive(loaded: LoadedSpec) -> CommandResult:
         axes_results[axis] = asdict(bounds)
         if bounds.within_force_limit is not None:
             checks.append(bounds.within_force_limit)
+            if not bounds.within_force_limit:
+                notes.append(f"{axis}: peak force {bounds.peak_force:.4g} exceeds the limit "
+                             f"{task.force_limit:.4g} (J da + B dv + K dx <= F, eq. 4-6)")
         elif design is not None:
             unjudged.append(axis)
     if unjudged:
@@ -124,6 +129,18 @@ def run_derive(loaded: LoadedSpec) -> CommandResult:
             checks.append(False)
         if analysis.chamfer_ok is not None and analysis.slot_ok is not None:
             checks.extend([analysis.chamfer_ok, analysis.slot_ok])
+            mu = inputs.geometry.friction
+            if not analysis.chamfer_ok:
+                notes.append(
+                    f"jams on the chamfer: friction {mu:g} above the design's maximum "
+                    f"{analysis.max_friction:.4g}; K_{ins_axis}/K_{lat_axis} = "
+                    f"{analysis.stiffness_ratio:.4g} needs to be at least "
+                    f"{analysis.min_stiffness_ratio or math.inf:.4g} (eq. 4-16)")
+            if not analysis.slot_ok:
+                notes.append(
+                    f"jams in the slot: friction {mu:g} above the design's maximum "
+                    f"{analysis.slot_max_friction:.4g}; K_{ins_axis}/K_{lat_axis} needs to be "
+                    f"at least {analysis.min_slot_stiffness_ratio:.4g}")
         elif inputs.designs:
             notes.append(f"the design needs stiffness on both {ins_axis} and {lat_axis} "
                          "for the jamming checks")

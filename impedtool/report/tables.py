@@ -120,4 +120,40 @@ def render_derive(result: CommandResult, console: Console) -> None:
     print_notes(result, console)
 
 
-Renderer = Callable[[CommandResult, Console], None]
+def render_summary(results: Sequence[CommandResult], console: Console,
+                   columns: Sequence[tuple[str, Callable[[CommandResult], Any]]]) -> None:
+    """One row per spec, for runs over many files; notes only for the failing ones."""
+    rows = [[r.spec or "-", *(fmt(get(r)) for _, get in columns), verdict(r)] for r in results]
+    console.print(table(f"impedtool {results[0].command}: {len(results)} specs",
+                        ["spec", *(name for name, _ in columns), "verdict"], rows, console))
+    for r in results:
+        if not r.passed:
+            for note in r.notes:
+                console.print(f"{r.spec}: note: {note}")
+    failed = sum(not r.passed for r in results)
+    console.print(f"{len(results) - failed} passed, {failed} failed")
+
+
+def _insertion(key: str) -> Callable[[CommandResult], Any]:
+    return lambda r: (r.results.get("insertion") or {}).get(key)
+
+
+def _force_ok(r: CommandResult) -> Any:
+    verdicts = [a["within_force_limit"] for a in r.results["axes"].values()
+                if a["within_force_limit"] is not None]
+    return all(verdicts) if verdicts else None
+
+
+def render_derive_all(results: Sequence[CommandResult], console: Console) -> None:
+    """Full tables for one spec; a summary row per spec for several."""
+    if len(results) == 1:
+        render_derive(results[0], console)
+        return
+    render_summary(results, console, [
+        ("force ok", _force_ok),
+        ("K_ins/K_lat", _insertion("stiffness_ratio")),
+        ("min ratio", _insertion("required_stiffness_ratio")),
+        ("max friction", _insertion("max_friction")),
+        ("chamfer ok", _insertion("chamfer_ok")),
+        ("slot ok", _insertion("slot_ok")),
+    ])

@@ -74,8 +74,8 @@ def _axis_models(name: str, fields: dict[str, tuple[str, str]]) -> tuple[type[An
 
 
 def _axes_model(name: str, translational: type[Any], rotational: type[Any]) -> type[Any]:
-    definitions: dict[str, Any] = {a: (translational | None, None) for a in TRANSLATIONAL_AXES}
-    definitions.update({a: (rotational | None, None) for a in ROTATIONAL_AXES})
+    definitions: dict[str, Any] = dict.fromkeys(TRANSLATIONAL_AXES, (translational | None, None))
+    definitions.update(dict.fromkeys(ROTATIONAL_AXES, (rotational | None, None)))
     definitions["translational"] = (translational | None, None)
     definitions["rotational"] = (rotational | None, None)
     return create_model(name, __base__=AxesBase, **definitions)

@@ -24,6 +24,9 @@ MAX_NODES = 100_000
 
 KeyPath = tuple[str | int, ...]
 
+# libyaml's parser is several times faster and keeps marks just the same.
+_Loader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 @dataclass(frozen=True)
 class Mark:
@@ -81,7 +84,7 @@ def dotted(path: KeyPath) -> str:
 
 
 class _Builder:
-    def __init__(self, file: str, loader: yaml.SafeLoader) -> None:
+    def __init__(self, file: str, loader: Any) -> None:
         self.file = file
         self.loader = loader
         self.positions = Positions()
@@ -147,14 +150,14 @@ def load_yaml(path: str | Path) -> LoadedYaml:
 
 def parse_yaml(text: str, file: str = "<string>") -> LoadedYaml:
     """Parse YAML text as :func:`load_yaml` does a file."""
-    loader = yaml.SafeLoader(text)
+    loader = _Loader(text)
     try:
         if not loader.check_node():
             raise _problem(file, Mark(1, 1), "", "file is empty, expected a YAML mapping")
         root = loader.get_node()
         if loader.check_node():
             extra = loader.get_node()
-            raise _problem(file, _mark(extra), "",
+            raise _problem(file, _mark(extra) if extra else Mark(1, 1), "",
                            "more than one YAML document; expected one spec per file")
         if root is None:
             raise _problem(file, Mark(1, 1), "", "file is empty, expected a YAML mapping")
