@@ -1,0 +1,499 @@
+"""Exact stability boundaries in the (B, K) plane, stiffness and delay margins.
+
+Method (D-subdivision, stability crossing curves): a root of f(s; u) crosses the
+imaginary axis at s = j w exactly when u = B j w + K solves f(j w; u) = 0, a
+polynomial of degree 1 or 2 in u. Each solution branch u(w) traces a curve
+K = Re u(w), B = Im u(w) / w; at w = 0 a real root crosses where
+f(0; K) = 0, a line of constant K. For a given B the crossings are the w where
+Im u(w) = B w, found on a frequency grid and refined by vectorised bisection to
+machine precision. Between consecutive crossings the number of right-half-plane
+roots is constant; it is counted once per B by spectral discretisation
+(:mod:`impedtool.stability.spectral`) and carried across each crossing by the
+crossing direction sign Re(ds/dK) = -Re(f_K / f_s) at s = j w.
+
+The delay margin of a design uses the same idea with z = exp(-j w T): at s = j w
+the equation is a polynomial in z whose roots on |z| = 1 give the crossing delays
+T = (-arg z + 2 pi n)/w, the smallest of which is the margin.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+from numpy.typing import NDArray
+
+from impedtool.stability.models import LoopModel
+from impedtool.stability.quasipoly import NeutralTypeError, compose
+from impedtool.stability.spectral import RootCount, count_unstable
+
+FloatArray = NDArray[Any]
+ComplexArray = NDArray[Any]
+
+MAX_GRID = 400_000
+
+
+def root_count(model: LoopModel, damping: float, stiffness: float,
+               delays: Sequence[float] | None = None) -> RootCount:
+    """Right-half-plane roots of the closed loop at one impedance (B, K)."""
+    f = compose(model.coefficients, damping, stiffness)
+    return count_unstable(f.at(model.delays if delays is None else delays))
+
+
+def _u_coefficients(model: LoopModel, omega: FloatArray) -> list[ComplexArray]:
+    s = 1j * omega
+    return [c(s, model.delays) for c in model.coefficients]
+
+
+def _solve_u(coeffs: list[ComplexArray]) -> ComplexArray:
+    """Solutions u of sum_m u^m C_m = 0 at each frequency: shape (branches, n)."""
+    if len(coeffs) == 2:
+        c0, c1 = coeffs
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.asarray([-c0 / c1])
+    c0, c1, c2 = coeffs
+    if np.all(c0 == 0):
+        # The trivial factor u: only the non-trivial branch crosses with B, K > 0.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.asarray([-c1 / c2])
+    root = np.sqrt(c1 * c1 - 4.0 * c2 * c0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray([(-c1 + root) / (2.0 * c2), (-c1 - root) / (2.0 * c2)])
+
+
+def _track(branches: ComplexArray) -> ComplexArray:
+    """Reorder two branches along the grid so that each stays continuous."""
+    if branches.shape[0] < 2:
+        return branches
+    out = branches.copy()
+    for i in range(1, out.shape[1]):
+        a, b = out[0, i], out[1, i]
+        if abs(a - out[0, i - 1]) + abs(b - out[1, i - 1]) > abs(b - out[0, i - 1]) + abs(
+                a - out[1, i - 1]):
+            out[0, i], out[1, i] = b, a
+    return out
+
+
+def frequency_grid(model: LoopModel, damping_min: float, log_points: int = 6000,
+                   phase_step: float = math.pi / 32.0) -> FloatArray:
+    """Frequencies (rad/s) fine enough for every crossing with B >= damping_min.
+
+    Log-spaced from 1e-4 to 1e3 times the loop's frequency scale, then, since a
+    crossing needs |u(w)| >= B w, extended linearly up to sup|u| / B_min with a
+    step that resolves the delay's phase (pi/32 per tau_max).
+    """
+    w0 = model.frequency_scale
+    low = np.geomspace(1e-4 * w0, 1e3 * w0, log_points)
+    u = _solve_u(_u_coefficients(model, low))
+    finite = np.abs(u[np.isfinite(u)])
+    u_sup = float(finite.max()) if finite.size else 0.0
+    top = min(4.0 * u_sup / damping_min if damping_min > 0 else low[-1], 1e9 * w0)
+    tau = max(model.delays) if model.delays else 0.0
+    if top <= low[-1]:
+        return low
+    step = phase_step / tau if tau > 0 else low[-1] * 0.01
+    count = int(min((top - low[-1]) / step, MAX_GRID))
+    return np.concatenate([low, np.linspace(low[-1], top, max(count, 2))[1:]])
+
+
+@dataclass(frozen=True)
+class Crossing:
+    omega: float
+    stiffness: float
+    direction: int
+    """Change in the unstable-root count when K increases through this crossing."""
+
+
+@dataclass(frozen=True)
+class DampingSlice:
+    """Everything known along the line of constant damping B."""
+
+    damping: float
+    crossings: tuple[Crossing, ...]
+    stable_intervals: tuple[tuple[float, float], ...]
+    """Intervals (K_lo, K_hi) of stable stiffness, K_hi = inf when unbounded."""
+    counts: tuple[int, ...]
+    """Unstable-root count in each gap between crossings, lowest K first."""
+
+    @property
+    def stiffness_min(self) -> float | None:
+        """The lowest stable K (0 when K -> 0+ is stable); None when no K is stable."""
+        return self.stable_intervals[0][0] if self.stable_intervals else None
+
+
+def _bisect_crossings(model: LoopModel, lo: FloatArray, hi: FloatArray, damping: FloatArray,
+                      g_lo: FloatArray, ref_lo: ComplexArray, ref_hi: ComplexArray,
+                      iterations: int = 60) -> tuple[FloatArray, ComplexArray]:
+    """Vectorised bisection of Im u_b(w) - B w = 0 on brackets [lo, hi]."""
+    lo, hi, g_lo = lo.copy(), hi.copy(), g_lo.copy()
+    ref_lo, ref_hi = ref_lo.copy(), ref_hi.copy()
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        u_all = _solve_u(_u_coefficients(model, mid))
+        guess = 0.5 * (ref_lo + ref_hi)
+        if u_all.shape[0] == 1:
+            u_mid = u_all[0]
+        else:
+            pick = np.argmin(np.abs(u_all - guess[None, :]), axis=0)
+            u_mid = u_all[pick, np.arange(mid.size)]
+        g_mid = u_mid.imag - damping * mid
+        left = np.sign(g_mid) == np.sign(g_lo)
+        lo = np.where(left, mid, lo)
+        g_lo = np.where(left, g_mid, g_lo)
+        ref_lo = np.where(left, u_mid, ref_lo)
+        hi = np.where(left, hi, mid)
+        ref_hi = np.where(left, ref_hi, u_mid)
+    omega = 0.5 * (lo + hi)
+    return omega, 0.5 * (ref_lo + ref_hi)
+
+
+def _crossing_direction(model: LoopModel, omega: float, damping: float, u: complex) -> int:
+    """+2 if raising K through this crossing adds a root pair to the right half-plane, else -2."""
+    s = 1j * omega
+    values = [c(s, model.delays) for c in model.coefficients]
+    slopes = [c.derivative(s, model.delays) for c in model.coefficients]
+    f_u = sum(m * u ** (m - 1) * values[m] for m in range(1, len(values)))
+    f_s = sum(u**m * slopes[m] for m in range(len(values))) + damping * f_u
+    ds_dk = -f_u / f_s
+    return 2 if complex(ds_dk).real > 0 else -2
+
+
+def _zero_frequency_crossings(model: LoopModel) -> list[float]:
+    """Stiffnesses K > 0 at which a real root crosses at s = 0: f(0; K) = 0.
+
+    Their direction is not carried; the gaps next to them are counted directly.
+    """
+    c = [complex(q(0.0, model.delays)).real for q in model.coefficients]
+    if not any(c[1:]):
+        return []
+    roots = np.atleast_1d(P.polyroots(c))
+    return [float(k.real) for k in roots if abs(k.imag) <= 1e-9 * (1 + abs(k)) and k.real > 0]
+
+
+def damping_slices(model: LoopModel, dampings: Sequence[float],
+                   grid: FloatArray | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> list[DampingSlice]:
+    """The stable stiffness intervals for each damping B > 0 (exact crossings, counted regions)."""
+    b = np.asarray(dampings, dtype=float)
+    if np.any(~(b > 0)):
+        raise ValueError("damping values must be positive (B = 0 is the neutral edge)")
+    omega = frequency_grid(model, float(b.min())) if grid is None else grid
+    u = _track(_solve_u(_u_coefficients(model, omega)))
+    zero_k = _zero_frequency_crossings(model)
+    # For every (branch, B): grid intervals where Im u - B w changes sign.
+    lo_list, hi_list, b_idx, g_list, rl, rh = [], [], [], [], [], []
+    for br in range(u.shape[0]):
+        ub = u[br]
+        valid = np.isfinite(ub)
+        g = ub.imag[None, :] - b[:, None] * omega[None, :]
+        change = (np.sign(g[:, :-1]) * np.sign(g[:, 1:]) < 0) & valid[None, :-1] & valid[None, 1:]
+        # Reject jumps across a branch cut: the two ends must be close in u.
+        jump = np.abs(ub[1:] - ub[:-1]) > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) + 1e-300
+        change &= ~jump[None, :]
+        bi, wi = np.nonzero(change)
+        lo_list.append(omega[wi])
+        hi_list.append(omega[wi + 1])
+        b_idx.append(bi)
+        g_list.append(g[bi, wi])
+        rl.append(ub[wi])
+        rh.append(ub[wi + 1])
+    lo = np.concatenate(lo_list)
+    bi = np.concatenate(b_idx)
+    crossings_by_b: list[list[Crossing]] = [[] for _ in b]
+    if lo.size:
+        w_star, u_star = _bisect_crossings(model, lo, np.concatenate(hi_list), b[bi],
+                                           np.concatenate(g_list),
+                                           np.concatenate(rl), np.concatenate(rh))
+        for w, uu, i in zip(w_star, u_star, bi, strict=True):
+            if uu.real > 0:
+                direction = _crossing_direction(model, float(w), float(b[i]), complex(uu))
+                crossings_by_b[i].append(Crossing(float(w), float(uu.real), direction))
+    for cross in crossings_by_b:
+        cross.extend(Crossing(0.0, k0, 0) for k0 in zero_k)
+        cross.sort(key=lambda c: c.stiffness)
+    slices = _label_all(model, b, crossings_by_b)
+    if progress is not None:
+        progress(len(b), len(b))
+    return slices
+
+
+def _gap_samples(model: LoopModel, crossings: list[Crossing]) -> tuple[list[float], list[float]]:
+    """Edges of the gaps between crossings along K, and one stiffness inside each gap."""
+    edges = [0.0, *(c.stiffness for c in crossings), math.inf]
+    samples = []
+    for lo, hi in itertools.pairwise(edges):
+        if math.isinf(hi):
+            samples.append(2.0 * lo if lo > 0 else model.frequency_scale)
+        elif lo == 0:
+            samples.append(hi * 0.5)
+        else:
+            samples.append(math.sqrt(lo * hi))
+    return edges, samples
+
+
+def argument_counts(model: LoopModel, damping: FloatArray, stiffness: FloatArray,
+                    omega: FloatArray) -> tuple[NDArray[np.int_], NDArray[np.bool_]]:
+    """Unstable-root counts at many (B, K) by the argument principle on the imaginary axis.
+
+    For a retarded quasi-polynomial whose undelayed term has degree n and no root on
+    the imaginary axis, the number of roots with Re s > 0 is
+    Z = n/2 - (1/pi) * (change of arg f(j w) for w from 0 to infinity). The change is
+    accumulated on ``omega`` (extended past the Cauchy radius of every point, beyond
+    which f(j w) / (a_n (j w)^n) stays within the unit disc around 1, so that the tail
+    is the exact remaining angle). Returns the counts and whether each is reliable
+    (within 0.2 of an integer); unreliable points are counted spectrally by the caller.
+    """
+    b = np.asarray(damping, dtype=float)[:, None]
+    k = np.asarray(stiffness, dtype=float)[:, None]
+    radius = float(_root_radius_bound(model, b[:, 0], k[:, 0]).max())
+    grid = omega
+    if radius * 2.0 > grid[-1]:
+        tau = max(model.delays) if model.delays else 0.0
+        step = math.pi / (8.0 * tau) if tau > 0 else grid[-1] * 0.01
+        extra = np.arange(grid[-1], 2.0 * radius + step, step)[1:]
+        grid = np.concatenate([grid, extra[:MAX_GRID]])
+    s = 1j * grid
+    coeffs = [c(s, model.delays) for c in model.coefficients]
+    u = k + b * s[None, :]
+    f = np.zeros((b.shape[0], grid.size), dtype=complex)
+    power = np.ones_like(f)
+    for c in coeffs:
+        f += power * c[None, :]
+        power = power * u
+    n, lead = _principal(model, b[:, 0])
+    f0 = np.zeros(b.shape[0], dtype=complex)
+    power0 = np.ones(b.shape[0], dtype=complex)
+    for quasi in model.coefficients:
+        f0 += power0 * complex(quasi(0.0, model.delays))
+        power0 = power0 * k[:, 0]
+    phase = np.unwrap(np.angle(f), axis=1)
+    start = np.angle(f[:, 0] / f0)
+    top = grid[-1]
+    tail = -np.angle(f[:, -1] / (lead * (1j * top) ** n))
+    total = start + (phase[:, -1] - phase[:, 0]) + tail
+    z = n / 2.0 - total / math.pi
+    counts = np.rint(z).astype(int)
+    reliable = (np.abs(z - counts) < 0.2) & (counts >= 0) & np.all(np.isfinite(f), axis=1)
+    return counts, reliable
+
+
+def _principal(model: LoopModel, damping: FloatArray) -> tuple[int, FloatArray]:
+    """Degree n and leading coefficient (per B) of the undelayed term of f(s; B s + K)."""
+    # u^m C_m contributes B^m * lead(C_m undelayed) at degree m + deg(C_m undelayed).
+    best_degree, parts = -1, []
+    for m, c in enumerate(model.coefficients):
+        undelayed = c.by_delay(model.delays).get(0.0)
+        if undelayed is None:
+            continue
+        degree = m + len(undelayed) - 1
+        if degree > best_degree:
+            best_degree, parts = degree, [(m, undelayed[-1])]
+        elif degree == best_degree:
+            parts.append((m, undelayed[-1]))
+    lead = sum(coef * damping**m for m, coef in parts)
+    return best_degree, np.asarray(lead, dtype=float)
+
+
+def _root_radius_bound(model: LoopModel, damping: FloatArray, stiffness: FloatArray) -> FloatArray:
+    """Per point, R with no root of Re s >= 0 beyond |s| = R (Fujiwara's bound, at most twice the
+    Cauchy radius): 2 max_j (sum_tau |c_tau,j| / |a_n|)^(1/(n-j)), since |exp(-s tau)| <= 1 there."""
+    from math import comb
+
+    groups: dict[float, list[tuple[int, FloatArray]]] = {}
+    for m, c in enumerate(model.coefficients):
+        for tau, poly in c.by_delay(model.delays).items():
+            groups.setdefault(tau, []).append((m, poly))
+    degree = max(m + len(poly) - 1 for parts in groups.values() for m, poly in parts)
+    per_tau = []
+    for tau, parts in groups.items():
+        coeff = np.zeros((damping.size, degree + 1))
+        for m, poly in parts:
+            for i in range(m + 1):
+                weight = comb(m, i) * stiffness ** (m - i) * damping**i
+                coeff[:, i: i + len(poly)] += weight[:, None] * poly[None, :]
+        per_tau.append((tau, coeff))
+    lead = np.abs(np.sum([c[:, degree] for tau, c in per_tau if tau == 0.0], axis=0))
+    bound = np.sum([np.abs(c) for _, c in per_tau], axis=0)
+    ratios = bound[:, :degree] / lead[:, None]
+    exponents = 1.0 / (degree - np.arange(degree))
+    return 2.0 * np.max(ratios ** exponents[None, :], axis=1)
+
+
+def _label_all(model: LoopModel, dampings: FloatArray,
+               crossings: list[list[Crossing]]) -> list[DampingSlice]:
+    """Count the unstable roots in every gap of every damping line, vectorised."""
+    gaps = [_gap_samples(model, c) for c in crossings]
+    b_all = np.concatenate([[d] * len(g[1]) for d, g in zip(dampings, gaps, strict=True)])
+    k_all = np.concatenate([g[1] for g in gaps])
+    # The phase of f(j w) away from its zeros varies slowly: a coarser grid than the
+    # crossing search's is enough, and any count that is not near an integer is redone.
+    coarse = frequency_grid(model, float(np.min(dampings)), log_points=1500,
+                            phase_step=math.pi / 8.0)
+    counts, reliable = argument_counts(model, b_all, k_all, coarse)
+    for i in np.nonzero(~reliable)[0]:
+        counts[i] = root_count(model, float(b_all[i]), float(k_all[i])).unstable
+    out, at = [], 0
+    for d, (edges, samples), cross in zip(dampings, gaps, crossings, strict=True):
+        slice_counts = [int(c) for c in counts[at: at + len(samples)]]
+        at += len(samples)
+        out.append(_slice(float(d), cross, edges, slice_counts))
+    return out
+
+
+def _slice(damping: float, crossings: list[Crossing], edges: list[float],
+           counts: list[int]) -> DampingSlice:
+    intervals: list[tuple[float, float]] = []
+    for gap, n in enumerate(counts):
+        if n == 0:
+            lo, hi = edges[gap], edges[gap + 1]
+            if intervals and intervals[-1][1] == lo:
+                intervals[-1] = (intervals[-1][0], hi)
+            else:
+                intervals.append((lo, hi))
+    return DampingSlice(damping, tuple(crossings), tuple(intervals), tuple(counts))
+
+
+def boundary_curves(model: LoopModel, omega: FloatArray | None = None
+                    ) -> list[tuple[FloatArray, FloatArray]]:
+    """The crossing curves as (B, K) arrays per branch, restricted to B > 0 (for plotting)."""
+    if omega is None:
+        omega = np.geomspace(1e-3 * model.frequency_scale, 1e3 * model.frequency_scale, 20000)
+    u = _track(_solve_u(_u_coefficients(model, omega)))
+    curves = []
+    for ub in u:
+        b = ub.imag / omega
+        k = ub.real
+        keep = np.isfinite(b) & np.isfinite(k)
+        curves.append((np.where(keep, b, np.nan), np.where(keep, k, np.nan)))
+    return curves
+
+
+@dataclass(frozen=True)
+class DelayMargin:
+    delay: float
+    """The smallest delay (s) at which the design is unstable; inf if none."""
+    frequency: float | None
+    """The crossing frequency (rad/s) at that delay."""
+    exact: bool
+    """True for the z-polynomial method; False for a scan (incommensurate delays)."""
+
+
+def delay_margin(model: LoopModel, damping: float, stiffness: float,
+                 max_delay: float = 10.0) -> DelayMargin:
+    """Smallest common delay scale at which the design first loses stability.
+
+    All delays of the model are taken equal to T and T grows from 0 (single arm,
+    or dual arm with equal delays): exact, from the roots on |z| = 1 of the
+    polynomial in z = exp(-j w T). Returns delay 0 when unstable without delay.
+    """
+    nvars = len(model.delays)
+    zero = root_count(model, damping, stiffness, delays=(0.0,) * nvars)
+    if zero.unstable:
+        return DelayMargin(0.0, None, True)
+    nonzero = {d for d in model.delays if d > 0}
+    if len(nonzero) > 1:
+        return _scanned_delay_margin(model, damping, stiffness, max_delay)
+    f = compose(model.coefficients, damping, stiffness)
+    # Polynomial in z: group by total delay exponent sum(n_i).
+    by_power: dict[int, np.ndarray] = {}
+    for key, c in f.terms.items():
+        power = int(sum(key))
+        by_power[power] = P.polyadd(by_power[power], c) if power in by_power else c
+    degree = max(by_power)
+    if degree == 0:
+        return DelayMargin(math.inf, None, True)
+    w0 = model.frequency_scale
+    omega = np.geomspace(1e-5 * w0, 1e5 * w0, 40000)
+    s = 1j * omega
+    coeffs = [P.polyval(s, by_power.get(p, np.zeros(1))) for p in range(degree + 1)]
+    zs = _z_roots(coeffs)
+    best: tuple[float, float | None] = (math.inf, None)
+    for branch in range(zs.shape[0]):
+        z = zs[branch]
+        h = np.abs(z) - 1.0
+        idx = np.nonzero((np.sign(h[:-1]) * np.sign(h[1:]) < 0) & np.isfinite(h[:-1])
+                         & np.isfinite(h[1:]))[0]
+        for i in idx:
+            w = _refine_unit_circle(by_power, degree, omega[i], omega[i + 1], z[i])
+            zc = _z_at(by_power, degree, w, 0.5 * (z[i] + z[i + 1]))
+            phase = float((-np.angle(zc)) % (2 * math.pi))
+            t = phase / w
+            if t == 0:
+                t = 2 * math.pi / w
+            if t < best[0]:
+                best = (t, w)
+    return DelayMargin(best[0], best[1], True)
+
+
+def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
+                          max_delay: float) -> DelayMargin:
+    """Delays kept in proportion and scaled until unstable (incommensurate delays): a scan in
+    steps of 1 % of the largest delay up to ``max_delay``, then bisection."""
+    base = np.asarray(model.delays, dtype=float)
+    top = float(base.max())
+
+    def unstable(t: float) -> bool:
+        return root_count(model, damping, stiffness, delays=tuple(base * t / top)).unstable > 0
+
+    step = 0.01 * top
+    t = step
+    while t <= max_delay:
+        if unstable(t):
+            lo, hi = t - step, t
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+            return DelayMargin(hi, None, False)
+        t += step
+    return DelayMargin(math.inf, None, False)
+
+
+def _z_roots(coeffs: list[ComplexArray]) -> ComplexArray:
+    if len(coeffs) == 2:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.asarray([-coeffs[0] / coeffs[1]])
+    c0, c1, c2 = coeffs[:3]
+    root = np.sqrt(c1 * c1 - 4 * c2 * c0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _track(np.asarray([(-c1 + root) / (2 * c2), (-c1 - root) / (2 * c2)]))
+
+
+def _z_at(by_power: dict[int, np.ndarray], degree: int, w: float, near: complex) -> complex:
+    s = 1j * w
+    c = [complex(P.polyval(s, by_power.get(p, np.zeros(1)))) for p in range(degree + 1)]
+    roots = np.roots(c[::-1])
+    return complex(roots[np.argmin(np.abs(roots - near))])
+
+
+def _refine_unit_circle(by_power: dict[int, np.ndarray], degree: int, lo: float, hi: float,
+                        z_lo: complex) -> float:
+    h_lo = abs(z_lo) - 1.0
+    ref = z_lo
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        z = _z_at(by_power, degree, mid, ref)
+        h = abs(z) - 1.0
+        if np.sign(h) == np.sign(h_lo):
+            lo, h_lo, ref = mid, h, z
+        else:
+            hi = mid
+        if hi - lo <= 1e-15 * hi:
+            break
+    return 0.5 * (lo + hi)
+
+
+__all__ = [
+    "Crossing",
+    "DampingSlice",
+    "DelayMargin",
+    "NeutralTypeError",
+    "boundary_curves",
+    "damping_slices",
+    "delay_margin",
+    "root_count",
+]
