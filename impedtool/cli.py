@@ -129,6 +129,158 @@ def derive(
     _execute(work, json_target, tables.render_derive_all, debug)
 
 
+def _quantities(text: str, kind: str, option: str) -> list[float]:
+    """'0.09,0.1' or '1.5 N*s/cm, 2 N*s/cm' -> SI floats."""
+    from impedtool.errors import UsageError
+    from impedtool.units import KINDS, QuantityError, to_si
+
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            value = to_si(float(part) if _is_number(part) else part, KINDS[kind])
+        except QuantityError as exc:
+            raise UsageError(option, str(exc)) from None
+        out.append(value)
+    if not out:
+        raise UsageError(option, "expected at least one value")
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _range(text: str, kind: str, option: str) -> tuple[float, float, int]:
+    from impedtool.errors import UsageError
+
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise UsageError(option, f"expected LO:HI:N, got '{text}'")
+    lo, hi = (_quantities(p, kind, option)[0] for p in parts[:2])
+    try:
+        count = int(parts[2])
+    except ValueError:
+        raise UsageError(option, f"expected a whole number of points N, got '{parts[2]}'") from None
+    if count < 2:
+        raise UsageError(option, f"expected N >= 2 points, got {count}")
+    if not hi > lo:
+        raise UsageError(option, f"expected HI > LO, got {lo:g}:{hi:g}")
+    return lo, hi, count
+
+
+SWEEP_KINDS = {"delay": "time", "environment_stiffness": "stiffness",
+               "environment_inertia": "inertia", "environment_damping": "damping",
+               "series_stiffness": "stiffness", "added_inertia": "inertia"}
+
+
+@app.command()
+def stability(
+    spec: Annotated[Optional[Path], typer.Argument(  # noqa: UP045
+        help="Spec file; without it a built-in testbed-like default (Jm 10 kg, Bm 600 N*s/m, "
+             "Km 8000 N/m, 4.5 Hz; spring environment 50 lbf/in; delay 0.09 s).",
+        metavar="[SPEC.yaml]")] = None,
+    axis: Annotated[Optional[str], typer.Option(help="Analyse only this axis.")] = None,  # noqa: UP045
+    delay: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Delays T[,T2,...] (s, or with units); default the spec's manipulator.delay.")] = None,
+    damping: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Dampings B1,B2,... for the table (N*s/m, or with units).")] = None,
+    damping_range: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--damping-range", help="Dampings LO:HI:N, log-spaced.")] = None,
+    sweep: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Trade-off sweep PARAM=LO:HI:N; PARAM is delay, environment_stiffness, "
+             "environment_inertia, environment_damping, series_stiffness or added_inertia.")] = None,
+    jobs: Annotated[Optional[int], typer.Option(help="Worker processes for sweeps "  # noqa: UP045
+                                                     "(default: all cores).")] = None,
+    plot: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Draw the boundaries (and sweep) to PATH.png|.svg|.pdf.", metavar="PATH")] = None,
+    json_target: JsonOption = None,
+    debug: DebugOption = False,
+) -> None:
+    """Exact stability boundaries in the (B, K) plane with computational delay, single and dual
+    arm; stiffness and delay margins of the spec's design; trade-off sweeps (report chapter 5)."""
+
+    def work() -> list[CommandResult]:
+        import numpy as np
+
+        from impedtool.commands.stability import StabilityOptions, SweepRequest, run_stability
+        from impedtool.errors import UsageError
+        from impedtool.spec import load_spec
+
+        options = StabilityOptions(axis=axis, jobs=jobs)
+        if axis is not None and axis not in ("x", "y", "z", "rx", "ry", "rz"):
+            raise UsageError("--axis", f"expected one of x y z rx ry rz, got '{axis}'")
+        if delay is not None:
+            options.delays = _quantities(delay, "time", "--delay")
+            if any(t < 0 for t in options.delays):
+                raise UsageError("--delay", "expected delays >= 0")
+        if damping is not None and damping_range is not None:
+            raise UsageError("--damping", "give --damping or --damping-range, not both")
+        if damping is not None:
+            options.dampings = _quantities(damping, "damping", "--damping")
+        if damping_range is not None:
+            lo, hi, n = _range(damping_range, "damping", "--damping-range")
+            if lo <= 0:
+                raise UsageError("--damping-range", "expected LO > 0 (B = 0 is the neutral edge)")
+            options.dampings = [float(v) for v in np.geomspace(lo, hi, n)]
+        if options.dampings is not None and any(b <= 0 for b in options.dampings):
+            raise UsageError("--damping", "expected dampings > 0 (B = 0 is the neutral edge)")
+        if sweep is not None:
+            name, _, spec_range = sweep.partition("=")
+            if name not in SWEEP_KINDS or not spec_range:
+                raise UsageError("--sweep", f"expected PARAM=LO:HI:N with PARAM one of "
+                                            f"{', '.join(SWEEP_KINDS)}, got '{sweep}'")
+            lo, hi, n = _range(spec_range, SWEEP_KINDS[name], "--sweep")
+            if lo < 0 or (name == "series_stiffness" and lo <= 0):
+                raise UsageError("--sweep", f"expected {name} values "
+                                            f"{'> 0' if name == 'series_stiffness' else '>= 0'}")
+            if name == "delay" and delay is not None:
+                raise UsageError("--sweep", "a delay sweep and --delay exclude each other")
+            options.sweep = SweepRequest(name, lo, hi, n)
+            options.progress = _progress_bar(f"sweep {name}", n)
+        loaded = load_spec(spec) if spec is not None else None
+        try:
+            result = run_stability(loaded, options)
+        finally:
+            if options.progress is not None:
+                options.progress(-1, -1)
+        return [result]
+
+    def draw(results: list[CommandResult]) -> None:
+        if plot is not None:
+            from impedtool.report.plots import plot_stability
+
+            plot_stability(results[0], plot)
+
+    from impedtool.report import tables
+
+    _execute(work, json_target, tables.render_stability_all, debug, after=draw)
+
+
+def _progress_bar(label: str, total: int) -> Callable[[int, int], None] | None:
+    """A rich progress bar on stderr for long sweeps at a terminal; (-1, -1) closes it."""
+    if total < 16 or not sys.stderr.isatty():
+        return None
+    from rich.console import Console
+    from rich.progress import Progress
+
+    progress = Progress(console=Console(stderr=True), transient=True)
+    task = progress.add_task(label, total=total)
+    progress.start()
+
+    def update(done: int, of: int) -> None:
+        if done < 0:
+            progress.stop()
+        else:
+            progress.update(task, completed=done)
+
+    return update
+
+
 @app.command()
 def schema() -> None:
     """Print the JSON Schema of the spec file format (for editors)."""

@@ -157,3 +157,82 @@ def render_derive_all(results: Sequence[CommandResult], console: Console) -> Non
         ("chamfer ok", _insertion("chamfer_ok")),
         ("slot ok", _insertion("slot_ok")),
     ])
+
+
+def _stability_axis(title: str, entry: dict[str, Any], console: Console) -> None:
+    boundaries = entry["boundaries"]
+    first = boundaries[0]
+    closed = first.get("stiffness_min_zero_delay_closed_form")
+    columns = ["B [N*s/m]"]
+    if closed is not None:
+        columns.append("K_min T=0, eq. 5-11")
+    columns += [f"K_min T={fmt(b['delay'])} s" for b in boundaries]
+    columns.append(f"stable K at T={fmt(boundaries[0]['delay'])} s")
+    rows = []
+    for i, damping in enumerate(first["damping"]):
+        row = [fmt(damping)]
+        if closed is not None:
+            row.append(fmt(closed[i]))
+        row += [fmt(b["stiffness_min"][i]) if b["stiffness_min"][i] is not None else "none"
+                for b in boundaries]
+        intervals = first["stable_intervals"][i]
+        row.append(" U ".join(f"[{fmt(lo)}, {fmt(hi)})" for lo, hi in intervals) or "none")
+        rows.append(row)
+    console.print(table(title, columns, rows, console))
+    extra = []
+    if entry.get("zero_delay_unconditionally_stable") is not None:
+        extra.append("every B, K > 0 stable at T = 0 (eq. 5-12 for all B): "
+                     + fmt(entry["zero_delay_unconditionally_stable"]))
+    if entry.get("neutral_stiffness_bound"):
+        extra.append(f"B -> 0 edge: K below {fmt(entry['neutral_stiffness_bound'])} N/m is "
+                     "unstable for small enough B (neutral limit Km Je / Jeq)")
+    for line in extra:
+        console.print(f"  {line}")
+    design = entry.get("design")
+    if design:
+        pairs = [
+            ("B, K", f"{fmt(design['damping'])} N*s/m, {fmt(design['stiffness'])} N/m"),
+            ("stable at T = " + fmt(design["delay"]) + " s", fmt(design["stable"])),
+            ("rightmost root [rad/s]", f"{fmt(design['rightmost_root'][0])} "
+                                       f"{design['rightmost_root'][1]:+.4g}j"),
+            ("K_min at this B", fmt(design["stiffness_min"])),
+            ("stiffness margin K/K_min", fmt(design["stiffness_margin"])),
+            ("delay margin [s]", fmt(design["delay_margin"])
+             + ("" if design["delay_margin_exact"] else " (scan)")),
+            ("delay beyond nominal [s]", fmt(design["delay_margin_excess"])),
+            ("required margins (K, delay)", f"{fmt(design['required_stiffness_margin'])}, "
+                                            f"{fmt(design['required_delay_margin'])}"),
+            ("design ok", fmt(design["pass"])),
+        ]
+        console.print(table("  design", ["quantity", "value"], ([k, v] for k, v in pairs),
+                            console))
+    sweep = entry.get("sweep")
+    if sweep:
+        cols = [sweep["parameter"], *(f"K_min at B={fmt(b)}" for b in sweep["damping"])]
+        rows = [[fmt(v), *(fmt(k) if k is not None else "none" for k in row)]
+                for v, row in zip(sweep["values"], sweep["stiffness_min"], strict=True)]
+        console.print(table(f"  sweep: {sweep['description']}", cols, rows, console))
+
+
+def render_stability_all(results: Sequence[CommandResult], console: Console) -> None:
+    for result in results:
+        print_header(result, console)
+        for axis, entry in result.results["axes"].items():
+            model = result.inputs["axes"][axis]
+            arm, env = model["manipulator"], model["environment"]
+            title = (f"axis {axis}: arm Jm={fmt(arm['inertia'])} kg, Bm={fmt(arm['damping'])}, "
+                     f"Km={fmt(arm['stiffness'])} N/m; environment Je={fmt(env['inertia'])}, "
+                     f"Be={fmt(env['damping'])}, Ke={fmt(env['stiffness'])}")
+            if model["series_stiffness"]:
+                title += f"; series Ks={fmt(model['series_stiffness'])}"
+            if model["added_inertia"]:
+                title += f"; added inertia {fmt(model['added_inertia'])} kg"
+            _stability_axis(title, entry, console)
+        dual = result.results.get("dual_arm")
+        if dual:
+            for axis, entry in dual["axes"].items():
+                c = dual["coupling"]
+                _stability_axis(f"dual arm, axis {axis}: {dual['mode']}, coupling "
+                                f"Kc={fmt(c['stiffness'])} N/m, Bc={fmt(c['damping'])}",
+                                entry, console)
+        print_notes(result, console)

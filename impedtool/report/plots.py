@@ -1,0 +1,96 @@
+"""Plots (matplotlib imported here only, with the non-interactive Agg backend)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from impedtool.commands.result import CommandResult
+from impedtool.errors import UsageError
+from impedtool.report.json_report import write_atomic
+from impedtool.stability.boundary import boundary_curves, damping_slices
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: str) -> None:
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".png", ".svg", ".pdf"):
+        raise UsageError("--plot", f"expected a .png, .svg or .pdf file name, got '{path}'")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=suffix[1:], dpi=130, bbox_inches="tight")
+    write_atomic(Path(path), buffer.getvalue(), option="--plot")
+
+
+def plot_stability(result: CommandResult, path: str) -> None:
+    """(B, K) boundaries with the unstable region shaded and the design marked (figs. 5-2 to 5-5),
+    and the sweep (figure 2-2 style) beside them where one was run."""
+    plt = _pyplot()
+    panels: dict[str, Any] = result.extra["plot"]
+    sweeps = {a: e["sweep"] for a, e in result.results["axes"].items() if e.get("sweep")}
+    ncols = 2 if sweeps else 1
+    fig, axes = plt.subplots(len(panels), ncols, figsize=(6.4 * ncols, 4.6 * len(panels)),
+                             squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for row, (name, panel) in enumerate(panels.items()):
+        ax = axes[row][0]
+        model, dampings, design = panel["model"], panel["dampings"], panel["design"]
+        lo, hi = min(dampings), max(dampings)
+        grid = np.geomspace(lo, hi, 160) if hi / lo > 20 else np.linspace(lo, hi, 160)
+        top = 0.0
+        for i, delay in enumerate(panel["delays"]):
+            m = model.with_delays((delay,) * len(model.delays))
+            slices = damping_slices(m, grid)
+            kmin = np.array([np.nan if s.stiffness_min is None else s.stiffness_min
+                             for s in slices])
+            unstable_top = np.where(np.isnan(kmin), np.nan, kmin)
+            colour = colours[i % len(colours)]
+            ax.fill_between(grid, 0, unstable_top, color=colour, alpha=0.18, lw=0)
+            ax.plot(grid, kmin, color=colour, lw=2, label=f"K_min, T = {delay:g} s")
+            for b_curve, k_curve in boundary_curves(m):
+                keep = (b_curve >= lo) & (b_curve <= hi) & (k_curve > 0)
+                ax.plot(np.where(keep, b_curve, np.nan), np.where(keep, k_curve, np.nan),
+                        color=colour, lw=0.6, ls=":")
+            if np.any(np.isfinite(kmin)):
+                top = max(top, float(np.nanmax(kmin)))
+        if design is not None:
+            ax.plot([design[0]], [design[1]], marker="*", ms=14, color="k", ls="none",
+                    label="design")
+            top = max(top, design[1])
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(0, top * 1.3 if top > 0 else 1.0)
+        if hi / lo > 20:
+            ax.set_xscale("log")
+        ax.set_xlabel("impedance damping B [N*s/m]")
+        ax.set_ylabel("impedance stiffness K [N/m]")
+        ax.set_title(f"{name}: unstable below the curves (shaded)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        if sweeps:
+            ax2 = axes[row][1]
+            sweep = sweeps.get(name)
+            if sweep is None:
+                ax2.axis("off")
+                continue
+            values = np.asarray(sweep["values"])
+            for j, b in enumerate(sweep["damping"]):
+                k = np.array([np.nan if r[j] is None else r[j] for r in sweep["stiffness_min"]])
+                ax2.plot(values, k, marker="o", ms=3, label=f"B = {b:.4g} N*s/m")
+            ax2.set_xlabel(sweep["description"])
+            ax2.set_ylabel("minimum stable stiffness K_min [N/m]")
+            ax2.set_title(f"{name}: trade-off sweep")
+            ax2.grid(True, alpha=0.3)
+            ax2.legend(fontsize=8)
+    fig.suptitle(f"impedtool stability: {result.spec or 'built-in default'}", fontsize=10)
+    _save(fig, path)
+    plt.close(fig)
