@@ -175,7 +175,7 @@ def _zero_frequency_crossings(model: LoopModel) -> list[float]:
     return [float(k.real) for k in roots if abs(k.imag) <= 1e-9 * (1 + abs(k)) and k.real > 0]
 
 
-def damping_slices(model: LoopModel, dampings: Sequence[float],
+def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
                    grid: FloatArray | None = None,
                    progress: Callable[[int, int], None] | None = None) -> list[DampingSlice]:
     """The stable stiffness intervals for each damping B > 0 (exact crossings, counted regions)."""
@@ -278,7 +278,12 @@ def argument_counts(model: LoopModel, damping: FloatArray, stiffness: FloatArray
     total = start + (phase[:, -1] - phase[:, 0]) + tail
     z = n / 2.0 - total / math.pi
     counts = np.rint(z).astype(int)
-    reliable = (np.abs(z - counts) < 0.2) & (counts >= 0) & np.all(np.isfinite(f), axis=1)
+    # Unwrapping is trustworthy only where every grid step turns the phase by well under pi;
+    # a root close to the axis turns it by ~pi over a span of twice its distance, so a
+    # point near such a root is flagged and counted spectrally instead.
+    smooth = np.max(np.abs(np.diff(phase, axis=1)), axis=1) < math.pi / 4
+    reliable = ((np.abs(z - counts) < 0.2) & (counts >= 0) & smooth
+                & np.all(np.isfinite(f), axis=1))
     return counts, reliable
 
 

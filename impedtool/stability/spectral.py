@@ -183,8 +183,14 @@ def count_unstable(f: NumericQuasiPolynomial, nodes: int | None = None) -> RootC
         return RootCount(0, complex(-np.inf), eig)
     order = np.argsort(-eig.real)
     eig = eig[order]
-    near = eig[(np.abs(eig) <= 2.0 * radius + 1.0) | (eig.real > 0)]
-    roots, ok = polish(f, near)
+    # Only eigenvalues that can be, or sit next to, right-half-plane roots are polished: far to
+    # the left exp(-s tau) overflows and nothing there changes the count.
+    reach = 2.0 * radius + 1.0
+    left_limit = -50.0 / f.max_delay if f.max_delay > 0 else -np.inf
+    near = eig[((np.abs(eig) <= reach) & (eig.real > left_limit)) | (eig.real > 0)]
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        roots, ok = polish(f, near)
+    ok &= np.isfinite(roots)
     roots = roots[ok]
     distinct: list[complex] = []
     for r in roots:

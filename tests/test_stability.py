@@ -1,0 +1,297 @@
+"""Stability boundaries against independent references.
+
+References: the Routh closed form (report eqs. 5-10, 5-11) at T = 0; at T > 0 a second,
+independent method (spectral discretisation of the delay equation's generator with Newton
+polishing, then Brent's method on the rightmost root's real part); time-domain simulation of
+the delay equation; exact algebraic identities of the models.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import brentq
+
+from impedtool.stability.boundary import (
+    argument_counts,
+    damping_slices,
+    delay_margin,
+    frequency_grid,
+    root_count,
+)
+from impedtool.stability.models import (
+    ArmDynamics,
+    Environment,
+    dual_arm,
+    routh_min_stiffness,
+    routh_unconditionally_stable,
+    single_arm,
+)
+from impedtool.stability.quasipoly import compose
+from impedtool.stability.spectral import count_unstable
+
+TESTBED = ArmDynamics(10.0, 600.0, 8000.0, 0.0)
+SPRING = Environment(stiffness=8756.35)  # 50 lbf/in
+LBF_IN = 175.126835  # N/m
+
+# Ranges around the report's testbed (Jm 10 kg, Bm 600 N*s/m, Km 8000 N/m) and environments from
+# soft springs to stiff ones with some inertia; dampings of the report's order (0.5 N*s/cm up).
+arms = st.builds(ArmDynamics,
+                 inertia=st.floats(2.0, 50.0), damping=st.floats(50.0, 3000.0),
+                 stiffness=st.floats(1e3, 5e4), delay=st.just(0.0))
+environments = st.builds(Environment,
+                         inertia=st.one_of(st.just(0.0), st.floats(0.0, 10.0)),
+                         damping=st.one_of(st.just(0.0), st.floats(0.0, 300.0)),
+                         stiffness=st.floats(1e3, 1e5))
+SLOW = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@SLOW
+@given(arms, environments, st.floats(5.0, 3000.0))
+def test_zero_delay_boundary_is_the_routh_closed_form(arm, env, b):
+    exact = routh_min_stiffness(arm, env, b)
+    found = damping_slices(single_arm(arm, env), [b])[0].stiffness_min
+    assert found is not None
+    # Relative 1e-6 (the issue's accuracy), absolute 1e-6 N/m where K_min = 0.
+    assert found == pytest.approx(exact, rel=1e-6, abs=1e-6)
+
+
+def rightmost(model, b, k):
+    return count_unstable(compose(model.coefficients, b, k).at(model.delays)).rightmost.real
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(arms, environments, st.floats(0.01, 0.2), st.floats(50.0, 2000.0))
+def test_delayed_boundary_agrees_with_spectral_abscissa(arm, env, delay, b):
+    model = single_arm(ArmDynamics(arm.inertia, arm.damping, arm.stiffness, delay), env)
+    k_min = damping_slices(model, [b])[0].stiffness_min
+    if not k_min:
+        return
+    lo, hi = k_min * (1 - 1e-4), k_min * (1 + 1e-4)
+    a_lo, a_hi = rightmost(model, b, lo), rightmost(model, b, hi)
+    assert a_lo > 0 > a_hi
+    k_second = brentq(lambda k: rightmost(model, b, k), lo, hi, xtol=1e-12 * k_min, rtol=1e-14)
+    assert k_min == pytest.approx(k_second, rel=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(arms, environments, st.floats(0.0, 0.2),
+       st.lists(st.tuples(st.floats(30.0, 3000.0), st.floats(1.0, 3e4)), min_size=1, max_size=6))
+def test_argument_principle_counts_match_spectral_counts(arm, env, delay, points):
+    model = single_arm(ArmDynamics(arm.inertia, arm.damping, arm.stiffness, delay), env)
+    b = np.array([p[0] for p in points])
+    k = np.array([p[1] for p in points])
+    grid = frequency_grid(model, float(b.min()), log_points=1500, phase_step=math.pi / 8)
+    counts, reliable = argument_counts(model, b, k, grid)
+    for bi, ki, c, ok in zip(b, k, counts, reliable, strict=True):
+        spectral = root_count(model, bi, ki)
+        if abs(spectral.rightmost.real) < 1e-6:
+            continue  # on the boundary itself the count is not defined
+        if ok:
+            assert c == spectral.unstable
+
+
+def simulate_growth(model, b, k, t_end, steps_per_delay=200):
+    """Integrate the delay equation whose characteristic function is f(s) (companion form)
+    by RK4 with history, and return the late-to-early amplitude ratio."""
+    f = compose(model.coefficients, b, k).at(model.delays)
+    n = f.degree
+    lead = f.terms[0.0][n]
+    (tau,) = [t for t in f.terms if t] or [0.0]
+    a = -f.terms[0.0][:n] / lead
+    d = np.zeros(n)
+    if tau:
+        c = f.terms[tau]
+        d[: len(c)] = -c / lead
+    h = tau / steps_per_delay
+    lag = steps_per_delay
+    steps = int(t_end / h)
+    hist = np.zeros((steps + lag + 2, n))
+    hist[: lag + 1, 0] = 1e-3
+
+    def rhs(x, xd):
+        out = np.empty(n)
+        out[:-1] = x[1:]
+        out[-1] = a @ x + d @ xd
+        return out
+
+    for i in range(lag, lag + steps):
+        x = hist[i]
+        d0, d1 = hist[i - lag], hist[i - lag + 1]
+        dm = 0.5 * (d0 + d1)
+        k1 = rhs(x, d0)
+        k2 = rhs(x + 0.5 * h * k1, dm)
+        k3 = rhs(x + 0.5 * h * k2, dm)
+        k4 = rhs(x + h * k3, d1)
+        hist[i + 1] = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x = np.abs(hist[lag:lag + steps, 0])
+    q = len(x) // 5
+    return x[-q:].max() / x[q:2 * q].max()
+
+
+@pytest.mark.parametrize("b", [60.0, 200.0])
+def test_time_domain_simulation_just_inside_and_outside(b):
+    model = single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.09), SPRING)
+    k_min = damping_slices(model, [b])[0].stiffness_min
+    assert k_min > 0
+    inside = simulate_growth(model, b, 1.1 * k_min, t_end=40.0)
+    outside = simulate_growth(model, b, 0.9 * k_min, t_end=40.0)
+    assert inside < 1.0 < outside
+
+
+def test_unstable_region_grows_with_environment_stiffness():
+    # Report figure 5-2: "as the environment stiffness increases, the region of unstable
+    # impedance specifications increases dramatically".
+    b = [50.0, 100.0, 200.0]
+    k = [[s.stiffness_min for s in damping_slices(single_arm(TESTBED, Environment(stiffness=ke)), b)]
+         for ke in (5e3, 2e4, 8e4)]
+    for lower, higher in zip(k, k[1:], strict=False):
+        assert all(h >= l for l, h in zip(lower, higher, strict=True))
+    assert k[-1][0] > 10 * max(k[0][0], 1.0)
+
+
+def test_unstable_region_shrinks_with_environment_inertia():
+    # Report figure 5-3: environment inertia is stabilising.
+    arm = ArmDynamics(10.0, 600.0, 8000.0, 0.09)
+    b = [50.0, 150.0]
+    k = [[s.stiffness_min for s in damping_slices(
+        single_arm(arm, Environment(inertia=je, stiffness=8756.35)), b)] for je in (0.0, 2.0, 8.0)]
+    assert k[0][0] > k[1][0] > k[2][0]
+    assert k[0][1] > k[1][1] >= k[2][1]
+
+
+def test_delay_roughly_doubles_minimum_stiffness_for_testbed_like_system():
+    # Report section 5.1.1, figure 5-5: at T = 0.1 s "the minimum allowable impedance
+    # specification increases by a factor of 2" from zero delay, for a stiffness-and-inertia
+    # environment (figure 5-3). The report does not give that environment; for the testbed arm
+    # against 5 kg on 2000 N/cm the peak of the boundary over B grows by 2.3 (and the factor is
+    # between 2 and 3.5 for the other stiff environments tried), so 1.5 to 3 is asserted.
+    env = Environment(inertia=5.0, stiffness=2e5)
+    b = np.geomspace(20.0, 400.0, 40)
+    k0 = max(s.stiffness_min for s in damping_slices(single_arm(TESTBED, env), b))
+    delayed = single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.1), env)
+    k1 = max(s.stiffness_min for s in damping_slices(delayed, b))
+    assert 1.5 < k1 / k0 < 3.0
+
+
+def test_boundary_is_steep_in_damping_near_zero_stiffness():
+    # Section 5.2: near the K = 0 crossover a small change in B moves K_min a lot.
+    model = single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.09), SPRING)
+    slices = damping_slices(model, np.linspace(200.0, 340.0, 30))
+    b = np.array([s.damping for s in slices])
+    k = np.array([s.stiffness_min for s in slices])
+    positive = k > 0
+    slope = np.abs(np.diff(k[positive]) / np.diff(b[positive]))
+    # |dK/dB| in N/m per N*s/m, i.e. 1/s: over 10/s means a 10 % change of B moves K more than
+    # B's own scale, the "steep" boundary.
+    assert slope.max() > 10.0
+
+
+def test_zero_environment_stiffness_is_always_stable_at_zero_delay():
+    # Section 5.1.1: with Ke = 0 the loop is stable for any K, B > 0.
+    env = Environment(inertia=3.0, damping=50.0, stiffness=0.0)
+    assert routh_unconditionally_stable(TESTBED, env)
+    slices = damping_slices(single_arm(TESTBED, env), [1.0, 10.0, 100.0, 1e4])
+    assert all(s.stiffness_min == 0.0 for s in slices)
+
+
+def test_series_compliance_equals_series_spring_environment():
+    # A compliant element Ks in series with a pure spring Ke is the spring Ks Ke / (Ks + Ke).
+    ks, ke = 5000.0, 1e5
+    arm = ArmDynamics(10.0, 600.0, 8000.0, 0.05)
+    b = [40.0, 120.0, 300.0]
+    a = damping_slices(single_arm(arm, Environment(stiffness=ke), series_stiffness=ks), b)
+    e = damping_slices(single_arm(arm, Environment(stiffness=ks * ke / (ks + ke))), b)
+    for x, y in zip(a, e, strict=True):
+        assert x.stiffness_min == pytest.approx(y.stiffness_min, rel=1e-6, abs=1e-6)
+
+
+def test_series_compliance_enables_the_reports_example():
+    # Section 5.1.1: against 1000 N/cm, K = 10 N/cm, B = 1 N*s/cm is impossible; a 50 N/cm
+    # compliant element makes it achievable (zero delay).
+    env = Environment(stiffness=1e5)
+    assert root_count(single_arm(TESTBED, env), 100.0, 1000.0).unstable > 0
+    assert root_count(single_arm(TESTBED, env, series_stiffness=5000.0), 100.0, 1000.0).unstable == 0
+
+
+def test_added_inertia_is_environment_inertia():
+    arm = ArmDynamics(10.0, 600.0, 8000.0, 0.09)
+    a = damping_slices(single_arm(arm, Environment(inertia=1.0, stiffness=2e4), added_inertia=2.0),
+                       [80.0, 200.0])
+    e = damping_slices(single_arm(arm, Environment(inertia=3.0, stiffness=2e4)), [80.0, 200.0])
+    for x, y in zip(a, e, strict=True):
+        assert x.stiffness_min == pytest.approx(y.stiffness_min, rel=1e-9)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.09])
+def test_identical_dual_arms_equal_single_arm_against_twice_the_spring(delay):
+    # Exact factorisation (models.py): P u [(P + 2 Zc) u + 2 Km Zc e] for identical arms.
+    arm = ArmDynamics(10.0, 600.0, 8000.0, delay)
+    kc = 18.4 * LBF_IN
+    b = [30.0, 80.0, 150.0, 250.0]
+    dual = damping_slices(dual_arm(arm, arm, kc), b)
+    single = damping_slices(single_arm(arm, Environment(stiffness=2 * kc)), b)
+    for x, y in zip(dual, single, strict=True):
+        assert x.stiffness_min == pytest.approx(y.stiffness_min, rel=1e-6, abs=1e-6)
+    # The report (figure 5-8): the other arm pushes the boundary out.
+    alone = damping_slices(single_arm(arm, Environment(stiffness=kc)), b)
+    assert all(d.stiffness_min >= a.stiffness_min for d, a in zip(dual, alone, strict=True))
+
+
+def test_dual_arm_with_rigid_second_arm_is_single_arm_against_coupling():
+    # Arm 2 a near-perfect position source with a near-rigid impedance: arm 1 sees the coupling.
+    arm = ArmDynamics(10.0, 600.0, 8000.0, 0.05)
+    stiff = ArmDynamics(10.0, 1e6, 1e9, 0.05)
+    kc = 3000.0
+    b = [40.0, 100.0]
+    dual = damping_slices(dual_arm(arm, stiff, kc, second_impedance=(1e9, 1e12)), b)
+    single = damping_slices(single_arm(arm, Environment(stiffness=kc)), b)
+    for x, y in zip(dual, single, strict=True):
+        assert x.stiffness_min == pytest.approx(y.stiffness_min, rel=1e-3)
+
+
+@pytest.mark.parametrize(("b", "k"), [(100.0, 2000.0), (300.0, 100.0), (1000.0, 100.0)])
+def test_delay_margin_is_where_the_design_meets_the_boundary(b, k):
+    model = single_arm(TESTBED, SPRING)
+    margin = delay_margin(model, b, k)
+    assert 0 < margin.delay < 1.0
+    before = root_count(model, b, k, delays=(margin.delay * (1 - 1e-4),))
+    after = root_count(model, b, k, delays=(margin.delay * (1 + 1e-4),))
+    assert before.unstable == 0
+    assert after.unstable > 0
+    on = model.with_delays((margin.delay,))
+    crossing = [c for c in damping_slices(on, [b])[0].crossings if c.omega > 0]
+    assert any(c.stiffness == pytest.approx(k, rel=1e-6) for c in crossings_near(crossing, k))
+
+
+def crossings_near(crossings, k):
+    return sorted(crossings, key=lambda c: abs(c.stiffness - k))[:1]
+
+
+def test_delay_margin_infinite_when_no_delay_destabilises():
+    # Ke = 0 and Je = 0: |Km Ze| = Km Be w grows slower than |P u| ... a pure damper environment
+    # with large B: no crossing frequency exists.
+    model = single_arm(TESTBED, Environment(damping=10.0))
+    assert math.isinf(delay_margin(model, 2000.0, 5000.0).delay)
+
+
+def test_multiple_stable_intervals_are_reported():
+    # With delay and environment inertia the crossing curves loop; at some dampings the stable
+    # stiffnesses form more than one interval. Each interval's inside must be stable and the
+    # gaps between them unstable.
+    model = single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.09),
+                       Environment(inertia=5.0, damping=50.0, stiffness=2000.0))
+    slices = damping_slices(model, np.linspace(35.0, 37.6, 14))
+    assert sum(len(s.stable_intervals) > 1 for s in slices) >= 3
+    for s in slices:
+        for lo, hi in s.stable_intervals:
+            mid = 2 * lo if math.isinf(hi) and lo > 0 else (hi * 0.5 if lo == 0 else math.sqrt(lo * hi))
+            if math.isinf(mid):
+                continue
+            assert root_count(model, s.damping, mid).unstable == 0
+        for (lo1, hi1), (lo2, _) in zip(s.stable_intervals, s.stable_intervals[1:], strict=False):
+            assert root_count(model, s.damping, math.sqrt(hi1 * lo2)).unstable > 0
