@@ -178,7 +178,17 @@ def count_unstable(f: NumericQuasiPolynomial, nodes: int | None = None) -> RootC
     """
     f.require_retarded()
     radius = cauchy_radius(f)
-    eig = approximate_roots(f, nodes)
+    if f.max_delay * radius < 0.1:
+        # Delay short against every root that matters: the roots move O(tau) from those of the
+        # merged polynomial (exp(-s tau) -> 1), and the other roots of the quasi-polynomial lie
+        # far in the left half-plane (Re s ~ -ln(.)/tau). Collocation on so short an interval
+        # would be ill-conditioned, so start Newton from the merged polynomial's roots.
+        merged = np.zeros(f.degree + 1)
+        for c in f.terms.values():
+            merged[: len(c)] += c
+        eig = np.roots(merged[::-1]).astype(complex)
+    else:
+        eig = approximate_roots(f, nodes)
     if eig.size == 0:
         return RootCount(0, complex(-np.inf), eig)
     order = np.argsort(-eig.real)
