@@ -8,6 +8,7 @@ the delay equation; exact algebraic identities of the models.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -149,8 +150,8 @@ def test_unstable_region_grows_with_environment_stiffness():
     b = [50.0, 100.0, 200.0]
     k = [[s.stiffness_min for s in damping_slices(single_arm(TESTBED, Environment(stiffness=ke)), b)]
          for ke in (5e3, 2e4, 8e4)]
-    for lower, higher in zip(k, k[1:], strict=False):
-        assert all(h >= l for l, h in zip(lower, higher, strict=True))
+    for lower, higher in itertools.pairwise(k):
+        assert all(h >= low for low, h in zip(lower, higher, strict=True))
     assert k[-1][0] > 10 * max(k[0][0], 1.0)
 
 
@@ -293,5 +294,5 @@ def test_multiple_stable_intervals_are_reported():
             if math.isinf(mid):
                 continue
             assert root_count(model, s.damping, mid).unstable == 0
-        for (lo1, hi1), (lo2, _) in zip(s.stable_intervals, s.stable_intervals[1:], strict=False):
+        for (_lo1, hi1), (lo2, _) in zip(s.stable_intervals, s.stable_intervals[1:], strict=False):
             assert root_count(model, s.damping, math.sqrt(hi1 * lo2)).unstable > 0

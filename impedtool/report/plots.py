@@ -45,7 +45,7 @@ def plot_stability(result: CommandResult, path: str) -> None:
     for row, (name, panel) in enumerate(panels.items()):
         ax = axes[row][0]
         model, dampings, design = panel["model"], panel["dampings"], panel["design"]
-        lo, hi = min(dampings), max(dampings)
+        lo, hi = min(dampings) / 2.0, max(dampings) * 2.0
         grid = np.geomspace(lo, hi, 160) if hi / lo > 20 else np.linspace(lo, hi, 160)
         top = 0.0
         for i, delay in enumerate(panel["delays"]):

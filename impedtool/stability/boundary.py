@@ -339,7 +339,12 @@ def _label_all(model: LoopModel, dampings: FloatArray,
     # crossing search's is enough, and any count that is not near an integer is redone.
     coarse = frequency_grid(model, float(np.min(dampings)), log_points=1500,
                             phase_step=math.pi / 8.0)
-    counts, reliable = argument_counts(model, b_all, k_all, coarse)
+    # In chunks, so that memory stays bounded however many dampings are asked for.
+    chunk = 64
+    parts = [argument_counts(model, b_all[i: i + chunk], k_all[i: i + chunk], coarse)
+             for i in range(0, b_all.size, chunk)]
+    counts = np.concatenate([p[0] for p in parts])
+    reliable = np.concatenate([p[1] for p in parts])
     for i in np.nonzero(~reliable)[0]:
         counts[i] = root_count(model, float(b_all[i]), float(k_all[i])).unstable
     out, at = [], 0

@@ -1,0 +1,114 @@
+"""Benchmark: a 200-point (B, K) stability boundary with computational delay.
+
+Run:  python benchmarks/bench_stability.py
+Compares, in the same run and on the same system (the report's testbed arm, Jm 10 kg,
+Bm 600 N*s/m, Km 8000 N/m, against a 50 lbf/in spring with a 0.09 s delay):
+
+- impedtool: exact crossing curves + argument-principle region labels
+  (`impedtool.stability.boundary.damping_slices`);
+- what a user would otherwise write: for each B, bisection on K with the delay replaced by a
+  Pade approximation in python-control and a closed-loop pole check (`control.pade`,
+  `control.feedback`, `control.poles`), 40 bisection steps on [0, 2e4] N/m.
+
+Accuracy is the largest relative error of K_min against an independent reference: Brent's
+method on the rightmost root's real part from the spectral discretisation of the exact delay
+equation (`impedtool.stability.spectral`).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+import tracemalloc
+
+import numpy as np
+from scipy.optimize import brentq
+
+from impedtool.stability.boundary import damping_slices
+from impedtool.stability.models import ArmDynamics, Environment, single_arm
+from impedtool.stability.quasipoly import compose
+from impedtool.stability.spectral import count_unstable
+
+ARM = ArmDynamics(10.0, 600.0, 8000.0, 0.09)
+ENV = Environment(stiffness=8756.35)
+DAMPINGS = np.geomspace(30.0, 330.0, 200)
+
+
+def impedtool_boundary() -> list[float]:
+    return [s.stiffness_min for s in damping_slices(single_arm(ARM, ENV), DAMPINGS)]
+
+
+def pade_boundary(order: int, steps: int = 40) -> list[float]:
+    import control
+
+    num, den = control.pade(ARM.delay, order)
+    delay = control.tf(num, den)
+    g = control.tf([ARM.stiffness], [ARM.inertia, ARM.damping, ARM.stiffness + ENV.stiffness])
+    ze = control.tf([ENV.stiffness], [1.0])
+    out = []
+    for b in DAMPINGS:
+        def unstable(k: float, b: float = float(b)) -> bool:
+            loop = g * ze * delay * control.tf([1.0], [b, k])
+            poles = control.poles(control.feedback(control.tf([1.0], [1.0]), loop))
+            return bool(np.any(np.real(poles) > 0))
+        lo, hi = 0.0, 2e4
+        if not unstable(lo):
+            out.append(0.0)
+            continue
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if unstable(mid) else (lo, mid)
+        out.append(hi)
+    return out
+
+
+def reference(k_guess: list[float]) -> list[float]:
+    model = single_arm(ARM, ENV)
+
+    def alpha(b: float, k: float) -> float:
+        return count_unstable(compose(model.coefficients, b, k).at(model.delays)).rightmost.real
+
+    out = []
+    for b, k in zip(DAMPINGS, k_guess, strict=True):
+        if k == 0:
+            out.append(0.0)
+            continue
+        lo, hi = k * 0.98, k * 1.02
+        out.append(brentq(lambda kk, b=float(b): alpha(b, kk), lo, hi, xtol=1e-10, rtol=1e-13))
+    return out
+
+
+def timed(fn, repeats: int):
+    times, value = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        value = fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), value
+
+
+def rel_error(a: list[float], ref: list[float]) -> float:
+    errs = [abs(x - r) / r for x, r in zip(a, ref, strict=True) if r > 0]
+    return max(errs) if errs else 0.0
+
+
+def main() -> None:
+    impedtool_boundary()  # warm caches and imports
+    t_ours, ours = timed(impedtool_boundary, 7)
+    tracemalloc.start()
+    impedtool_boundary()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    ref = reference(ours)
+    print(f"system: testbed arm against 50 lbf/in, delay {ARM.delay} s; {len(DAMPINGS)} dampings "
+          f"{DAMPINGS[0]:.0f}..{DAMPINGS[-1]:.0f} N*s/m")
+    print(f"impedtool exact boundary:        {t_ours * 1e3:8.1f} ms  max rel. error "
+          f"{rel_error(ours, ref):.1e}  peak traced memory {peak / 1e6:.1f} MB")
+    for order in (3, 6):
+        t_pade, pade = timed(lambda order=order: pade_boundary(order), 1)
+        print(f"python-control Pade({order}) bisection: {t_pade * 1e3:8.1f} ms  max rel. error "
+              f"{rel_error(pade, ref):.1e}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,154 @@
+"""`impedtool stability` end to end: default run, shipped specs, exit codes, errors, plots."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from tests.conftest import SPECS
+
+UNSTABLE = """\
+name: unstable
+impedance:
+  z: {stiffness: 500 N/m, damping: 50 N*s/m}
+manipulator:
+  delay: 0.09 s
+  axes:
+    z: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+environment:
+  axes:
+    z: {stiffness: 50 lbf/in}
+"""
+
+
+def test_default_runs_on_a_fresh_install(cli):
+    run = cli("stability", "--delay", "0.1", "--json", "-")
+    assert run.exit_code == 0
+    report = run.json()
+    assert report["command"] == "stability"
+    assert report["spec"] is None
+    boundary = report["results"]["axes"]["z"]["boundaries"][0]
+    assert boundary["delay"] == 0.1
+    assert len(boundary["damping"]) == len(boundary["stiffness_min"]) > 5
+    # Delay only adds instability: K_min with delay >= the zero-delay closed form.
+    for with_delay, closed in zip(boundary["stiffness_min"],
+                                  boundary["stiffness_min_zero_delay_closed_form"], strict=True):
+        assert with_delay >= closed - 1e-9
+
+
+def test_several_delays_and_damping_range(cli):
+    run = cli("stability", "--delay", "0,50 ms,0.1", "--damping-range", "50:500:7", "--json", "-")
+    assert run.exit_code == 0
+    boundaries = run.json()["results"]["axes"]["z"]["boundaries"]
+    assert [b["delay"] for b in boundaries] == pytest.approx([0.0, 0.05, 0.1])
+    assert boundaries[0]["stiffness_min"] == pytest.approx(
+        boundaries[0]["stiffness_min_zero_delay_closed_form"], rel=1e-6, abs=1e-6)
+    for lower, higher in itertools.pairwise(boundaries):
+        assert all(h >= lo for lo, h in zip(lower["stiffness_min"], higher["stiffness_min"],
+                                            strict=True))
+
+
+def test_shipped_single_arm_spec_design_passes(cli, tmp_path):
+    out = tmp_path / "r.json"
+    run = cli("stability", SPECS / "testbed_spring.yaml", "--json", out)
+    assert run.exit_code == 0
+    import json
+
+    design = json.loads(out.read_text())["results"]["axes"]["x"]["design"]
+    assert design["stable"] is True
+    assert design["delay_margin"] > design["delay"]
+    for key in ("stable", "stiffness_margin", "delay_margin"):
+        assert key in design
+
+
+def test_shipped_dual_arm_spec(cli):
+    run = cli("stability", SPECS / "dual_arm_spring.yaml", "--json", "-")
+    assert run.exit_code == 0
+    dual = run.json()["results"]["dual_arm"]
+    assert dual["mode"] == "both arms at (B, K)"
+    entry = dual["axes"]["x"]
+    assert entry["design"]["stable"] is True
+    assert entry["boundaries"][0]["stiffness_min"]
+
+
+def test_unstable_design_exits_1(cli, tmp_path):
+    spec = tmp_path / "u.yaml"
+    spec.write_text(UNSTABLE)
+    run = cli("stability", spec)
+    assert run.exit_code == 1
+    assert "unstable" in run.stdout
+    assert "FAIL" in run.stdout
+
+
+def test_required_delay_margin_exits_1(cli, tmp_path):
+    spec = tmp_path / "m.yaml"
+    spec.write_text(UNSTABLE.replace("500 N/m, damping: 50", "100 N/m, damping: 1000")
+                    + "stability: {required_delay_margin: 1 s}\n")
+    run = cli("stability", spec, "--json", "-")
+    assert run.exit_code == 1
+    design = run.json()["results"]["axes"]["z"]["design"]
+    assert design["stable"] is True
+    assert design["delay_margin_excess"] < 1.0
+
+
+def test_sweep_delay_and_plot(cli, tmp_path):
+    png = tmp_path / "s.png"
+    run = cli("stability", "--sweep", "delay=0:0.2:6", "--damping", "100", "--plot", png,
+              "--json", "-")
+    assert run.exit_code == 0
+    sweep = run.json()["results"]["axes"]["z"]["sweep"]
+    k = [row[0] for row in sweep["stiffness_min"]]
+    assert k == sorted(k)  # figure 2-2: the achievable impedance shrinks as delay grows
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_sweep_series_stiffness_runs_in_parallel(cli):
+    run = cli("stability", "--sweep", "series_stiffness=1000:50000:20", "--damping", "80",
+              "--jobs", "2", "--json", "-")
+    assert run.exit_code == 0
+    rows = run.json()["results"]["axes"]["z"]["sweep"]["stiffness_min"]
+    assert len(rows) == 20
+    assert rows[0][0] <= rows[-1][0]  # a softer compliant element helps
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--sweep", "delay=0:0.2:5", "--delay", "0.1"], "exclude each other"),
+    (["--sweep", "delay=0.2:0.1:5"], "HI > LO"),
+    (["--sweep", "delay=0:0:5"], "HI > LO"),
+    (["--sweep", "mass=1:2:3"], "PARAM=LO:HI:N"),
+    (["--sweep", "delay=0:1:1"], "N >= 2"),
+    (["--damping", "nan"], "not finite"),
+    (["--damping", "0"], "neutral edge"),
+    (["--damping", "3 kg"], "expected a damping"),
+    (["--delay", "-0.1"], ">= 0"),
+    (["--axis", "w"], "expected one of"),
+    (["--plot", "out.txt"], ".png"),
+])
+def test_bad_options_exit_2(cli, tmp_path, args, message):
+    args = [str(tmp_path / a) if a == "out.txt" else a for a in args]
+    run = cli("stability", *args)
+    assert run.exit_code == 2
+    assert message in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize(("change", "where", "message"), [
+    (("inertia: 10 kg", "inertia: -10 kg"), ":7:", "must not be negative"),
+    (("inertia: 10 kg", "inertia: 0 kg"), ":7:", "positive manipulator inertia"),
+    (("    z: {stiffness: 50 lbf/in}", "    y: {stiffness: 50 lbf/in}"), ":", "at least one axis"),
+])
+def test_bad_specs_exit_2(cli, tmp_path, change, where, message):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(UNSTABLE.replace(*change))
+    run = cli("stability", spec)
+    assert run.exit_code == 2
+    assert f"{spec}{where}" in run.stderr
+    assert message in run.stderr
+
+
+def test_axis_missing_from_environment(cli):
+    run = cli("stability", SPECS / "testbed_spring.yaml", "--axis", "y")
+    assert run.exit_code == 2
+    assert "testbed_spring.yaml:" in run.stderr
+    assert "axis 'y' has no manipulator model" in run.stderr
