@@ -116,26 +116,15 @@ TaskAxisT, TaskAxisR = _axis_models("TaskAxis", {
 })
 TaskAxes = _axes_model("TaskAxes", TaskAxisT, TaskAxisR)
 
-ImpedanceAxisT, ImpedanceAxisR = _axis_models("ImpedanceAxis", {
+# Impedance designs, manipulator position dynamics and environments are all K, B, J per axis.
+SecondOrderAxisT, SecondOrderAxisR = _axis_models("SecondOrderAxis", {
     "stiffness": ("stiffness", "nonneg"),
     "damping": ("damping", "nonneg"),
     "inertia": ("inertia", "nonneg"),
 })
-ImpedanceAxes = _axes_model("ImpedanceAxes", ImpedanceAxisT, ImpedanceAxisR)
-
-ManipulatorAxisT, ManipulatorAxisR = _axis_models("ManipulatorAxis", {
-    "inertia": ("inertia", "nonneg"),
-    "damping": ("damping", "nonneg"),
-    "stiffness": ("stiffness", "nonneg"),
-})
-ManipulatorAxes = _axes_model("ManipulatorAxes", ManipulatorAxisT, ManipulatorAxisR)
-
-EnvironmentAxisT, EnvironmentAxisR = _axis_models("EnvironmentAxis", {
-    "stiffness": ("stiffness", "nonneg"),
-    "damping": ("damping", "nonneg"),
-    "inertia": ("inertia", "nonneg"),
-})
-EnvironmentAxes = _axes_model("EnvironmentAxes", EnvironmentAxisT, EnvironmentAxisR)
+ImpedanceAxes = _axes_model("ImpedanceAxes", SecondOrderAxisT, SecondOrderAxisR)
+ManipulatorAxes = _axes_model("ManipulatorAxes", SecondOrderAxisT, SecondOrderAxisR)
+EnvironmentAxes = _axes_model("EnvironmentAxes", SecondOrderAxisT, SecondOrderAxisR)
 
 EndEffectorAxisT, EndEffectorAxisR = _axis_models("EndEffectorAxis", {
     "series_stiffness": ("stiffness", "pos"),
