@@ -282,6 +282,61 @@ def _progress_bar(label: str, total: int) -> Callable[[int, int], None] | None:
 
 
 @app.command()
+def verify(
+    measurements: Annotated[list[Path], typer.Argument(
+        help="Measurement files (CSV with a header row, or NPZ); several = several runs.",
+        metavar="MEASUREMENT.csv...")],
+    spec: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        help="Spec whose impedance (and verification tolerances) to compare with.")] = None,
+    axis: Annotated[Optional[str], typer.Option(help="Identify only this axis.")] = None,  # noqa: UP045
+    excitation: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Which signal was excited: 'force' (identifies the manipulator) or 'position' "
+             "(the environment). Default: the spec's, else force.")] = None,
+    band: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Fit band LO:HI in Hz instead of the automatic coherent band.")] = None,
+    column: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+        help="Map a column: NAME=HEADER, e.g. fx=Force_X (repeatable).")] = None,
+    plot: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Draw Bode plots and coherence to PATH.png|.svg|.pdf.", metavar="PATH")] = None,
+    json_target: JsonOption = None,
+    debug: DebugOption = False,
+) -> None:
+    """Identify the achieved end-effector impedance from measured force and position time series
+    (Welch cross-spectra, coherent band, fit of K, B, J and delay) and compare it with the spec
+    (report chapter 6)."""
+
+    def work() -> list[CommandResult]:
+        from impedtool.commands.verify import (
+            VerifyOptions,
+            load_all,
+            parse_band,
+            parse_mapping,
+            run_verify,
+        )
+        from impedtool.errors import UsageError
+        from impedtool.spec import load_spec
+
+        if excitation is not None and excitation not in ("force", "position"):
+            raise UsageError("--excitation", f"expected 'force' or 'position', got '{excitation}'")
+        options = VerifyOptions(axis=axis, excitation=excitation,
+                                band=parse_band(band) if band else None,
+                                column_mapping=parse_mapping(column or []))
+        loaded = load_spec(spec) if spec is not None else None
+        records = load_all(measurements, options.column_mapping)
+        return [run_verify(records, loaded, options)]
+
+    def draw(results: list[CommandResult]) -> None:
+        if plot is not None:
+            from impedtool.report.plots import plot_verify
+
+            plot_verify(results[0], plot)
+
+    from impedtool.report import tables
+
+    _execute(work, json_target, tables.render_verify_all, debug, after=draw)
+
+
+@app.command()
 def schema() -> None:
     """Print the JSON Schema of the spec file format (for editors)."""
     import json

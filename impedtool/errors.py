@@ -92,6 +92,17 @@ class DataError(ImpedtoolError):
         return f"{where}: {self.problem}"
 
 
+class ManyDataError(ImpedtoolError):
+    """Problems in several data files, reported together."""
+
+    def __init__(self, errors: Sequence[DataError]) -> None:
+        super().__init__(list(errors))
+        self.errors = list(errors)
+
+    def message(self) -> str:
+        return "\n".join(e.message() for e in self.errors)
+
+
 class AnalysisError(ImpedtoolError):
     """The inputs are valid but describe a case the analysis cannot treat."""
 

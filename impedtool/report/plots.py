@@ -94,3 +94,61 @@ def plot_stability(result: CommandResult, path: str) -> None:
     fig.suptitle(f"impedtool stability: {result.spec or 'built-in default'}", fontsize=10)
     _save(fig, path)
     plt.close(fig)
+
+
+def plot_verify(result: CommandResult, path: str) -> None:
+    """Bode magnitude and phase of measured and specified impedance with the tolerance band and
+    the coherence (report figures 2-4, 6-6); a grid of |Z_ij| for the cross-impedances."""
+    from impedtool.identification import model_impedance
+
+    plt = _pyplot()
+    panels = result.extra["plot"]
+    matrix = result.extra.get("matrix")
+    n = max(len(panels), 1)
+    extra_rows = 1 if matrix else 0
+    fig = plt.figure(figsize=(6.2 * n, 7.5 + 3.0 * extra_rows))
+    grid = fig.add_gridspec(3 + extra_rows, n, height_ratios=[3, 2, 1.2] + [3] * extra_rows)
+    for col, (axis, panel) in enumerate(panels.items()):
+        r, band, fit = panel["response"], panel["band"], panel["fit"]
+        f = r.frequency
+        ax_mag = fig.add_subplot(grid[0, col])
+        ax_ph = fig.add_subplot(grid[1, col], sharex=ax_mag)
+        ax_coh = fig.add_subplot(grid[2, col], sharex=ax_mag)
+        ax_mag.semilogx(f, 20 * np.log10(np.abs(r.impedance)), lw=1, label="measured")
+        ax_ph.semilogx(f, np.degrees(np.angle(r.impedance)), lw=1)
+        fitted = model_impedance(f, fit.stiffness, fit.damping, fit.inertia, fit.delay)
+        ax_mag.semilogx(f, 20 * np.log10(np.abs(fitted)), lw=1, ls="-.", label="fit")
+        ax_ph.semilogx(f, np.degrees(np.angle(fitted)), lw=1, ls="-.")
+        spec = panel["spec"]
+        if spec is not None:
+            z = model_impedance(f, spec["stiffness"], spec["damping"], spec["inertia"])
+            mag = 20 * np.log10(np.abs(z))
+            ax_mag.semilogx(f, mag, "k--", lw=1, label="spec")
+            v = panel["verification"]
+            tol = v.magnitude_tolerance_db if v is not None else 3.0
+            if tol is not None:
+                ax_mag.fill_between(f, mag - tol, mag + tol, color="k", alpha=0.1,
+                                    label=f"+-{tol:g} dB")
+            ax_ph.semilogx(f, np.degrees(np.angle(z)), "k--", lw=1)
+        for a in (ax_mag, ax_ph, ax_coh):
+            a.axvspan(band[0], band[1], color="g", alpha=0.06)
+            a.grid(True, which="both", alpha=0.3)
+        ax_coh.semilogx(f, r.coherence, lw=1, color="g")
+        ax_coh.set_ylim(0, 1.05)
+        ax_mag.set_title(f"axis {axis}: impedance F/X (coherent band shaded)")
+        ax_mag.set_ylabel("|Z| [dB re 1 SI]")
+        ax_ph.set_ylabel("phase [deg]")
+        ax_coh.set_ylabel("coherence")
+        ax_coh.set_xlabel("frequency [Hz]")
+        ax_mag.legend(fontsize=8)
+    if matrix:
+        names = matrix["axes"]
+        sub = grid[3, :].subgridspec(len(names), len(names))
+        for i in range(len(names)):
+            for j in range(len(names)):
+                a = fig.add_subplot(sub[i, j])
+                a.loglog(matrix["frequency"], np.abs(matrix["z"][:, i, j]), lw=0.8)
+                a.set_title(f"Z[{names[i]},{names[j]}]", fontsize=7)
+                a.tick_params(labelsize=6)
+    _save(fig, path)
+    plt.close(fig)

@@ -236,3 +236,57 @@ def render_stability_all(results: Sequence[CommandResult], console: Console) -> 
                                 f"Kc={fmt(c['stiffness'])} N/m, Bc={fmt(c['damping'])}",
                                 entry, console)
         print_notes(result, console)
+
+
+def _ci(entry: dict[str, Any], name: str) -> str:
+    lo, hi = entry["fit_ci"][name]
+    return f"[{fmt(lo)}, {fmt(hi)}]"
+
+
+def render_verify_all(results: Sequence[CommandResult], console: Console) -> None:
+    for result in results:
+        files = ", ".join(m["file"] for m in result.inputs["measurements"])
+        console.print(f"[bold]impedtool verify[/bold]: {files}"
+                      + (f" against {result.spec}" if result.spec else "")
+                      + f" ({result.inputs['excitation']} excitation)")
+        rows = []
+        for axis, e in result.results["axes"].items():
+            band = e.get("coherent_band")
+            if "fit" not in e:
+                rows.append([axis, "-", "-", "-", "-", "none", "-", fmt(e["pass"])])
+                continue
+            fit = e["fit"]
+            comp = e.get("comparison")
+            deviation = (f"{comp['worst_magnitude_db']:+.2f} dB @ "
+                         f"{fmt(comp['worst_magnitude_frequency'])} Hz, "
+                         f"{comp['worst_phase_deg']:+.1f} deg @ "
+                         f"{fmt(comp['worst_phase_frequency'])} Hz") if comp else "-"
+            rows.append([
+                axis,
+                f"{fmt(fit['stiffness'])} {_ci(e, 'stiffness')}",
+                f"{fmt(fit['damping'])} {_ci(e, 'damping')}",
+                f"{fmt(fit['inertia'])} {_ci(e, 'inertia')}",
+                f"{fmt(fit['delay'])} {_ci(e, 'delay')}",
+                f"{fmt(band[0])}-{fmt(band[1])}",
+                deviation,
+                fmt(e["pass"]),
+            ])
+        console.print(table(
+            "Identified impedance Z = K + B s + J s^2, times exp(s T) (95 % intervals)",
+            ["axis", "K [N/m]", "B [N*s/m]", "J [kg]", "delay T [s]", "coherent band [Hz]",
+             "worst deviation from spec", "ok"], rows, console))
+        for axis, e in result.results["axes"].items():
+            if "mean_magnitude_db" in e:
+                console.print(f"  {axis}: mean |Z| over the band {e['mean_magnitude_db']:.2f} dB "
+                              f"re 1 SI unit = {fmt(e['mean_magnitude'])} (the analyser reading "
+                              "of report section 6.3)")
+        matrix = result.results.get("matrix")
+        if matrix:
+            pairs = [[k, fmt(v)] for k, v in matrix["max_cross_ratio"].items()]
+            console.print(table(
+                f"Cross-impedances over {fmt(matrix['band'][0])}-{fmt(matrix['band'][1])} Hz: "
+                "max |Z_ij| / |Z_jj|", ["i,j", "ratio"], pairs, console))
+            bw = matrix["decoupled_bandwidth"]
+            console.print(f"  decoupled (all ratios < {matrix['decoupling_threshold']:g}) up to "
+                          f"{fmt(bw) + ' Hz' if bw is not None else 'no frequency'}")
+        print_notes(result, console)

@@ -194,6 +194,18 @@ class DualArm(StrictModel):
     second_arm: SecondArm = Field(default_factory=SecondArm)
 
 
+class Verification(StrictModel):
+    """How closely a measured impedance must match the spec's (`verify`, `check`)."""
+
+    magnitude_tolerance_db: float | None = Field(default=3.0, ge=0, allow_inf_nan=False)
+    phase_tolerance: quantity("angle") | None = None  # type: ignore[valid-type]
+    parameter_tolerance_percent: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    coherence_threshold: float = Field(default=0.9, gt=0, lt=1, allow_inf_nan=False)
+    excitation: Literal["force", "position"] = "force"
+    measurements: list[str] | None = None
+    """Measurement files (CSV or NPZ), relative to the spec file."""
+
+
 class Spec(StrictModel):
     """One spec file: a task, a proposed impedance design, and the models it is judged with."""
 
@@ -206,3 +218,4 @@ class Spec(StrictModel):
     end_effector: EndEffector | None = None
     stability: StabilityRequirements | None = None
     dual_arm: DualArm | None = None
+    verification: Verification | None = None

@@ -1,0 +1,347 @@
+"""Frequency-domain identification of end-effector impedance (report chapter 6, section 2.2.3).
+
+Pure computation on numpy arrays in SI units.
+
+Estimators. With Welch-averaged spectra S_ff, S_xx and cross-spectrum S_xf (of x into f):
+
+* force excitation (a force source drives the end-effector; identifies the manipulator,
+  report section 6.2): the force is the clean input, so the estimate that noise on the
+  position does not bias is Z = S_ff / S_fx (the inverse of the H1 admittance);
+* position excitation (a position source; identifies the environment): the position is the
+  clean input and Z = S_xf / S_xx (H1 of the impedance).
+
+The other estimate (H2) is computed too; their ratio is the coherence
+gamma^2 = |S_xf|^2 / (S_xx S_ff), which marks the band where the data are trustworthy.
+
+Fit. Z(j w) = (K + j w B - w^2 J) exp(j w T): for a fixed delay T the parameters enter
+linearly (real part K - w^2 J, imaginary part w B), so they are solved by weighted linear
+least squares; T is found by a scan over the phase and refined by a scalar minimisation.
+Weights are the inverse variances of the estimate, var|Z|/|Z|^2 = (1 - gamma^2) /
+(2 n_d gamma^2) (Bendat & Piersol, *Random Data*, 4th ed., eq. 9.90) with n_d the number
+of independent averages; the parameter covariance is the inverse of the weighted normal
+matrix, scaled by the equivalent noise bandwidth of the window in bins, because adjacent
+Welch bins are correlated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[Any]
+ComplexArray = NDArray[Any]
+
+Z95 = 1.959963984540054
+HANN_ENBW_BINS = 1.5
+
+
+@dataclass(frozen=True)
+class FrequencyResponse:
+    """Impedance estimates on Welch frequencies (Hz), with coherence."""
+
+    frequency: FloatArray
+    impedance: ComplexArray
+    """The estimate chosen for the excitation (unbiased by noise on the response)."""
+    impedance_h1: ComplexArray
+    """S_xf / S_xx: unbiased by noise on the force."""
+    impedance_h2: ComplexArray
+    """S_ff / S_fx: unbiased by noise on the position."""
+    coherence: FloatArray
+    averages: float
+    """Effective number of independent averages n_d."""
+
+
+def segment_length(samples: int, sample_rate: float) -> int:
+    """A power of two with at least 8 segments in the record, at most 64 s long."""
+    longest = min(samples // 8, int(64 * sample_rate))
+    return max(16, 2 ** math.floor(math.log2(max(longest, 16))))
+
+
+def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
+                       excitation: str = "force", nperseg: int | None = None
+                       ) -> FrequencyResponse:
+    """Z(j w) = F/X of one axis from one or more runs (spectra summed over runs).
+
+    Parameters
+    ----------
+    positions, forces : list of ndarray
+        Per run: displacement (m or rad) and force (N or N*m), same length, uniform sampling.
+    sample_rate : float
+        Samples per second (Hz), the same for every run.
+    excitation : {'force', 'position'}
+        Which signal was the excitation (the clean input).
+    nperseg : int, optional
+        Welch segment length; default :func:`segment_length` of the shortest run.
+    """
+    from scipy import signal
+
+    n = nperseg or segment_length(min(x.size for x in positions), sample_rate)
+    kwargs = {"fs": sample_rate, "nperseg": n, "window": "hann", "detrend": "linear"}
+    s_xx = s_ff = s_xf = 0.0
+    segments = 0
+    f = np.zeros(0)
+    for x, fo in zip(positions, forces, strict=True):
+        f, pxx = signal.welch(x, **kwargs)
+        _, pff = signal.welch(fo, **kwargs)
+        _, pxf = signal.csd(x, fo, **kwargs)  # conj(X) F: x into f
+        weight = 1 + (x.size - n) // (n // 2)
+        # Each run's spectra are averages; summing them weighted by segment count pools the runs.
+        s_xx, s_ff, s_xf = s_xx + weight * pxx, s_ff + weight * pff, s_xf + weight * pxf
+        segments += weight
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z_h1 = s_xf / s_xx
+        z_h2 = s_ff / np.conj(s_xf)
+        coherence = np.abs(s_xf) ** 2 / (s_xx * s_ff)
+    # Hann with 50 % overlap: the averages are correlated; n_d ~ segments / 1.11 (Welch 1967).
+    averages = max(1.0, segments / 1.11)
+    chosen = z_h2 if excitation == "force" else z_h1
+    keep = f > 0
+    return FrequencyResponse(f[keep], np.asarray(chosen)[keep], np.asarray(z_h1)[keep],
+                             np.asarray(z_h2)[keep],
+                             np.clip(np.asarray(coherence)[keep].real, 0.0, 1.0), averages)
+
+
+def coherent_band(response: FrequencyResponse, threshold: float = 0.9) -> tuple[float, float] | None:
+    """The band [lo, hi] (Hz) of good coherence: the longest run of bins with gamma^2 >= threshold
+    (the report marks its edge by hand, at 1.3 Hz in figure 6-6). None if no bin qualifies."""
+    good = response.coherence >= threshold
+    best, start, best_len = None, None, 0
+    for i, ok in enumerate([*good, False]):
+        if ok and start is None:
+            start = i
+        elif not ok and start is not None:
+            if i - start > best_len:
+                best, best_len = (start, i - 1), i - start
+            start = None
+    if best is None or best_len < 3:
+        return None
+    return float(response.frequency[best[0]]), float(response.frequency[best[1]])
+
+
+@dataclass(frozen=True)
+class ImpedanceFit:
+    stiffness: float
+    damping: float
+    inertia: float
+    delay: float
+    """T in Z_measured = Z exp(j w T): positive when the force acts on the motion T seconds late
+    (a delay in the force path, as the report's 0.097 s)."""
+    ci: dict[str, tuple[float, float]]
+    """95 % confidence intervals."""
+    points: int
+    residual_rms: float
+    """RMS of the weighted residual (about 1 when the model and noise estimate fit)."""
+
+
+def _linear_fit(w: FloatArray, z: ComplexArray, weight: FloatArray, delay: float,
+                fit_inertia: bool) -> tuple[FloatArray, float]:
+    """(K, B, J) minimising the weighted residual for a fixed delay, and that residual."""
+    zc = z * np.exp(-1j * w * delay)
+    zeros, ones = np.zeros_like(w), np.ones_like(w)
+    real_rows = [ones, zeros] + ([-w * w] if fit_inertia else [])
+    imag_rows = [zeros, w] + ([zeros] if fit_inertia else [])
+    rows = np.concatenate([np.column_stack(real_rows), np.column_stack(imag_rows)])
+    target = np.concatenate([zc.real, zc.imag])
+    sw = np.sqrt(np.concatenate([weight, weight]))
+    a = rows * sw[:, None]
+    params, *_ = np.linalg.lstsq(a, target * sw, rcond=None)
+    residual = float(np.sum((a @ params - target * sw) ** 2))
+    return (params if fit_inertia else np.append(params, 0.0)), residual
+
+
+def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
+                  fit_inertia: bool = True, max_delay: float | None = None) -> ImpedanceFit:
+    """Weighted least-squares fit of K, B, J and a pure delay T to Z over ``band`` (Hz)."""
+    from scipy.optimize import minimize_scalar
+
+    sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
+    f = response.frequency[sel]
+    z = response.impedance[sel]
+    g = np.clip(response.coherence[sel], 1e-6, 1.0 - 1e-9)
+    if f.size < 3:
+        raise ValueError("fewer than 3 frequencies in the band: nothing to fit")
+    w = 2 * math.pi * f
+    rel_var = (1.0 - g) / (2.0 * response.averages * g)
+    weight = 1.0 / (np.abs(z) ** 2 * rel_var)
+
+    def cost(delay: float) -> float:
+        return _linear_fit(w, z, weight, delay, fit_inertia)[1]
+
+    limit = max_delay if max_delay is not None else min(1.0, 0.5 / max(f[0], 1e-9), 4.0 / f[-1])
+    grid = np.linspace(-limit, limit, 801)
+    costs = np.array([cost(t) for t in grid])
+    best = int(np.argmin(costs))
+    lo = grid[max(best - 1, 0)]
+    hi = grid[min(best + 1, grid.size - 1)]
+    delay = float(minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                  options={"xatol": 1e-9}).x)
+    params, residual = _linear_fit(w, z, weight, delay, fit_inertia)
+    dof = max(2 * f.size - (4 if fit_inertia else 3), 1)
+    residual_rms = math.sqrt(residual / dof)
+    # A residual larger than the noise model predicts widens the intervals accordingly.
+    cov = _covariance(w, z, weight, params, delay, fit_inertia) * max(1.0, residual_rms**2)
+    names = ["stiffness", "damping", "inertia", "delay"] if fit_inertia else [
+        "stiffness", "damping", "delay"]
+    values = {"stiffness": params[0], "damping": params[1], "inertia": params[2], "delay": delay}
+    ci = {}
+    for i, name in enumerate(names):
+        half = Z95 * math.sqrt(max(cov[i, i], 0.0))
+        ci[name] = (values[name] - half, values[name] + half)
+    if not fit_inertia:
+        ci["inertia"] = (0.0, 0.0)
+    return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
+                        int(f.size), residual_rms)
+
+
+def _covariance(w: FloatArray, z: ComplexArray, weight: FloatArray, params: FloatArray,
+                delay: float, fit_inertia: bool) -> FloatArray:
+    """(J^T W J)^-1 of the full model in (K, B, J, T), times the window's bins per independent
+    estimate."""
+    k, b, j = params
+    model = (k + 1j * w * b - w * w * j) * np.exp(1j * w * delay)
+    rot = np.exp(1j * w * delay)
+    columns = [rot, 1j * w * rot]
+    if fit_inertia:
+        columns.append(-w * w * rot)
+    columns.append(1j * w * model)
+    jac_c = np.column_stack(columns)
+    jac = np.concatenate([jac_c.real, jac_c.imag])
+    wt = np.concatenate([weight, weight])
+    normal = jac.T @ (jac * wt[:, None])
+    return np.linalg.pinv(normal) * HANN_ENBW_BINS
+
+
+def model_impedance(frequency: FloatArray, stiffness: float, damping: float, inertia: float,
+                    delay: float = 0.0) -> ComplexArray:
+    w = 2 * math.pi * np.asarray(frequency)
+    return (stiffness + 1j * w * damping - w * w * inertia) * np.exp(1j * w * delay)
+
+
+@dataclass(frozen=True)
+class SpecComparison:
+    passed: bool
+    worst_magnitude_db: float
+    worst_magnitude_frequency: float
+    worst_phase_deg: float
+    worst_phase_frequency: float
+    parameter_errors: dict[str, float | None]
+    """Fitted minus specified, relative to the specified value (None where it is 0)."""
+    failures: list[str]
+
+
+def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fit: ImpedanceFit,
+                      stiffness: float, damping: float, inertia: float,
+                      magnitude_db: float | None, phase_deg: float | None,
+                      parameter_percent: float | None) -> SpecComparison:
+    """Measured Z against the specified K + B s + J s^2 over the coherent band."""
+    sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
+    f = response.frequency[sel]
+    measured = response.impedance[sel]
+    spec = model_impedance(f, stiffness, damping, inertia)
+    mag = 20 * np.log10(np.abs(measured) / np.abs(spec))
+    phase = np.degrees(np.angle(measured / spec))
+    i_mag, i_phase = int(np.argmax(np.abs(mag))), int(np.argmax(np.abs(phase)))
+    failures = []
+    if magnitude_db is not None and abs(mag[i_mag]) > magnitude_db:
+        failures.append(f"magnitude off by {mag[i_mag]:+.2f} dB at {f[i_mag]:.3g} Hz "
+                        f"(tolerance {magnitude_db:g} dB)")
+    if phase_deg is not None and abs(phase[i_phase]) > phase_deg:
+        failures.append(f"phase off by {phase[i_phase]:+.1f} deg at {f[i_phase]:.3g} Hz "
+                        f"(tolerance {phase_deg:g} deg)")
+    errors: dict[str, float | None] = {}
+    for name, specified, fitted in (("stiffness", stiffness, fit.stiffness),
+                                    ("damping", damping, fit.damping),
+                                    ("inertia", inertia, fit.inertia)):
+        error = None if specified == 0 else (fitted - specified) / specified
+        errors[name] = error
+        if parameter_percent is not None and error is not None and abs(error) * 100 > parameter_percent:
+            failures.append(f"{name} {fitted:.4g} differs from the spec {specified:.4g} by "
+                            f"{error * 100:+.1f} % (tolerance {parameter_percent:g} %)")
+    return SpecComparison(not failures, float(mag[i_mag]), float(f[i_mag]),
+                          float(phase[i_phase]), float(f[i_phase]), errors, failures)
+
+
+def mean_magnitude_db(response: FrequencyResponse, band: tuple[float, float]) -> float:
+    """Average of 20 log10 |Z| over the band, as read off an analyser (report section 6.3)."""
+    sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
+    return float(np.mean(20 * np.log10(np.abs(response.impedance[sel]))))
+
+
+def impedance_matrix(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
+                     excitation: str = "force", nperseg: int | None = None
+                     ) -> tuple[FloatArray, ComplexArray]:
+    """Full impedance matrix Z(j w) (n x n, f = Z x) from several axes, over one or more runs.
+
+    ``positions`` and ``forces`` are lists of (n_axes, samples) arrays, one per run. Spectral
+    matrices are summed over runs, so runs that each excite one direction fill the matrix
+    together. With S_ab[i, j] = E[conj(a_i) b_j]: position excitation gives
+    Z^T = S_xx^-1 S_xf; force excitation gives the admittance Y^T = S_ff^-1 S_fx and Z = Y^-1
+    (the MIMO H1 estimate of the clean input in each case).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When the excitation spectral matrix is singular: the runs do not excite every axis.
+    """
+    from scipy import signal
+
+    n = nperseg or segment_length(positions[0].shape[1], sample_rate)
+    kwargs = {"fs": sample_rate, "nperseg": n, "window": "hann", "detrend": "linear"}
+    s_xx = s_ff = s_xf = None
+    freq = None
+
+    def cross(a: FloatArray, b: FloatArray) -> tuple[FloatArray, ComplexArray]:
+        fr, p = signal.csd(a[:, None, :], b[None, :, :], **kwargs)
+        return fr, np.moveaxis(p, -1, 0)
+
+    for x, fo in zip(positions, forces, strict=True):
+        freq, xx = cross(x, x)
+        _, ff = cross(fo, fo)
+        _, xf = cross(x, fo)
+        s_xx = xx if s_xx is None else s_xx + xx
+        s_ff = ff if s_ff is None else s_ff + ff
+        s_xf = xf if s_xf is None else s_xf + xf
+    if freq is None or s_xx is None or s_ff is None or s_xf is None:
+        raise ValueError("no runs given")
+    keep = freq > 0
+    freq, s_xx, s_ff, s_xf = freq[keep], s_xx[keep], s_ff[keep], s_xf[keep]
+    # f = Z x  =>  E[conj(x_i) f_j] = sum_k Z_jk E[conj(x_i) x_k]: S_xf = S_xx Z^T.
+    # Force-clean:  E[conj(f_i) x_j] = sum_k Y_jk S_ff[i, k] with Y = Z^-1.
+    if excitation == "position":
+        zt = np.linalg.solve(s_xx, s_xf)
+        z = np.transpose(zt, (0, 2, 1))
+    else:
+        s_fx = np.conj(np.transpose(s_xf, (0, 2, 1)))
+        yt = np.linalg.solve(s_ff, s_fx)
+        z = np.linalg.inv(np.transpose(yt, (0, 2, 1)))
+    return freq, z
+
+
+def cross_coupling(frequency: FloatArray, z: ComplexArray, band: tuple[float, float],
+                   threshold: float = 0.1) -> tuple[dict[str, float], float | None]:
+    """Largest |Z_ij| / |Z_jj| in the band per off-diagonal pair, and the decoupled bandwidth:
+    the highest frequency up to which every ratio stays below ``threshold`` (None if even the
+    lowest bin exceeds it)."""
+    sel = (frequency >= band[0]) & (frequency <= band[1])
+    n = z.shape[1]
+    ratios = {}
+    worst = np.zeros(frequency.size)
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                continue
+            r = np.abs(z[:, i, j]) / np.abs(z[:, j, j])
+            ratios[(i, j)] = float(np.max(r[sel])) if np.any(sel) else math.nan
+            worst = np.maximum(worst, r)
+    above = np.flatnonzero(worst >= threshold)
+    if above.size == 0:
+        bandwidth: float | None = float(frequency[-1])
+    elif above[0] == 0:
+        bandwidth = None
+    else:
+        bandwidth = float(frequency[above[0] - 1])
+    return {f"{i},{j}": v for (i, j), v in ratios.items()}, bandwidth

@@ -1,0 +1,188 @@
+"""Measured time series at the input boundary: CSV (or NPZ) -> SI arrays, or a :class:`DataError`
+that names the file, column and row.
+
+Columns: ``t`` (s), positions ``x y z rx ry rz`` (m, rad) and forces ``fx fy fz tx ty tz``
+(N, N*m), any subset. A header may carry units in brackets (``x[mm]``, ``fx[lbf]``,
+``t[ms]``); ``mapping`` renames other headers to these names (``{"fx": "Force_X"}``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from impedtool.errors import DataError
+from impedtool.units import KINDS, QuantityError, to_si
+
+POSITION_COLUMNS = ("x", "y", "z", "rx", "ry", "rz")
+FORCE_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
+FORCE_OF = dict(zip(POSITION_COLUMNS, FORCE_COLUMNS, strict=True))
+KIND_OF = {"t": "time", **dict.fromkeys(("x", "y", "z"), "position"),
+           **dict.fromkeys(("rx", "ry", "rz"), "angle"),
+           **dict.fromkeys(("fx", "fy", "fz"), "force"),
+           **dict.fromkeys(("tx", "ty", "tz"), "torque")}
+MIN_SAMPLES = 256
+UNIFORM_TOLERANCE = 1e-3
+"""Largest relative deviation of a time step from the median step for 'uniform' sampling."""
+
+_HEADER = re.compile(r"^\s*([^\[\]]+?)\s*(?:\[(.*)\])?\s*$")
+
+
+@dataclass
+class Measurement:
+    """One record: uniform time base and SI columns, with what loading had to change."""
+
+    file: str
+    sample_rate: float
+    columns: dict[str, NDArray[Any]]
+    notes: list[str] = field(default_factory=list)
+
+    def axes(self) -> list[str]:
+        """Axes with both a position and a force column."""
+        return [a for a in POSITION_COLUMNS if a in self.columns and FORCE_OF[a] in self.columns]
+
+
+def _parse_header(file: str, names: list[str], mapping: Mapping[str, str]
+                  ) -> list[tuple[str, float]]:
+    """(canonical name, SI scale) per column; unknown columns are kept as ('', 1) and ignored."""
+    reverse = {v: k for k, v in mapping.items()}
+    out = []
+    for raw in names:
+        m = _HEADER.match(raw)
+        base, unit = (m.group(1), m.group(2)) if m else (raw.strip(), None)
+        name = reverse.get(raw.strip(), reverse.get(base, base)).strip().lower()
+        if name not in KIND_OF:
+            out.append(("", 1.0))
+            continue
+        scale = 1.0
+        if unit:
+            try:
+                scale = to_si(f"1 {unit}", KINDS[KIND_OF[name]])
+            except QuantityError as exc:
+                raise DataError(file, f"unit '{unit}' in the header: {exc}", column=raw) from None
+        out.append((name, scale))
+    return out
+
+
+def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
+                     ) -> Measurement:
+    """Read a CSV (header row, comma-separated) or NPZ record and check it.
+
+    Raises
+    ------
+    DataError
+        Missing file, no ``t`` column, non-numeric or NaN cells, time not increasing,
+        constant columns, too few samples, no axis with both position and force.
+    """
+    file = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise DataError(file, "file not found")
+    mapping = dict(mapping or {})
+    if p.suffix.lower() == ".npz":
+        names, data = _read_npz(file, p)
+    else:
+        names, data = _read_csv(file, p)
+    parsed = _parse_header(file, names, mapping)
+    columns: dict[str, NDArray[Any]] = {}
+    raw_names: dict[str, str] = {}
+    for (name, scale), raw, col in zip(parsed, names, data.T, strict=True):
+        if not name:
+            continue
+        if name in columns:
+            raise DataError(file, f"column '{name}' appears twice", column=raw)
+        columns[name] = col * scale
+        raw_names[name] = raw
+    if "t" not in columns:
+        raise DataError(file, f"expected a time column 't'; header has {', '.join(names)}")
+    for name, col in columns.items():
+        bad = np.flatnonzero(~np.isfinite(col))
+        if bad.size:
+            raise DataError(file, "expected a number, got NaN or an empty cell",
+                            column=raw_names[name], row=int(bad[0]) + 2)
+    n = columns["t"].size
+    if n < MIN_SAMPLES:
+        raise DataError(file, f"expected at least {MIN_SAMPLES} samples, got {n}")
+    t = columns["t"]
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        raise DataError(file, f"expected increasing time, got t = {t[bad[0] + 1]:g} s after "
+                              f"{t[bad[0]]:g} s", column=raw_names["t"], row=int(bad[0]) + 3)
+    step = float(np.median(dt))
+    notes = []
+    deviation = float(np.max(np.abs(dt - step)) / step)
+    if deviation > UNIFORM_TOLERANCE:
+        uniform = t[0] + step * np.arange(math.floor((t[-1] - t[0]) / step) + 1)
+        for name in list(columns):
+            if name != "t":
+                columns[name] = np.interp(uniform, t, columns[name])
+        columns["t"] = uniform
+        notes.append(f"{file}: time steps vary by up to {deviation:.1%} of the median "
+                      f"{step:.6g} s; resampled linearly to a uniform {1 / step:.6g} Hz")
+    for name, col in columns.items():
+        if name != "t" and np.ptp(col) == 0:
+            raise DataError(file, "column is constant: nothing to identify from it",
+                            column=raw_names[name])
+    measurement = Measurement(file, 1.0 / step, columns, notes)
+    if not measurement.axes():
+        present = sorted(c for c in columns if c != "t")
+        raise DataError(file, "expected at least one axis with both a position and its force "
+                              f"(x and fx, ..., rz and tz); found {', '.join(present) or 'none'}")
+    for axis in POSITION_COLUMNS:
+        alone = (axis in columns) != (FORCE_OF[axis] in columns)
+        if alone:
+            missing = FORCE_OF[axis] if axis in columns else axis
+            notes.append(f"{file}: '{missing}' is missing, so axis {axis} is not identified")
+    return measurement
+
+
+def _read_npz(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
+    try:
+        with np.load(p, allow_pickle=False) as archive:
+            names = list(archive.files)
+            arrays = [np.asarray(archive[n], dtype=float).ravel() for n in names]
+    except (OSError, ValueError) as exc:
+        raise DataError(file, f"cannot read as NPZ: {exc}") from None
+    lengths = {a.size for a in arrays}
+    if len(lengths) != 1:
+        raise DataError(file, f"arrays differ in length: {sorted(lengths)}")
+    return names, np.column_stack(arrays)
+
+
+_ROW_COL = re.compile(r"at row (\d+), column (\d+)")
+
+
+def _read_csv(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
+    with p.open("r", encoding="utf-8", errors="replace") as handle:
+        header = handle.readline()
+        if not header.strip():
+            raise DataError(file, "expected a header row naming the columns, got an empty line",
+                            row=1)
+        names = [h.strip() for h in header.rstrip("\n\r").split(",")]
+        try:
+            data = np.loadtxt(handle, delimiter=",", dtype=float, ndmin=2)
+        except ValueError as exc:
+            text = str(exc)
+            m = _ROW_COL.search(text)
+            if m:
+                row, col = int(m.group(1)), int(m.group(2))
+                column = names[col - 1] if 0 < col <= len(names) else str(col)
+                found = re.search(r"could not convert string '([^']*)'", text)
+                what = f"'{found.group(1)}'" if found else "text"
+                # numpy counts data rows from 0 after the header: file line = row + 2.
+                raise DataError(file, f"expected a number, got {what}", column=column,
+                                row=row + 2) from None
+            raise DataError(file, f"cannot read the rows: {text.splitlines()[0]}") from None
+    if data.size == 0:
+        raise DataError(file, "no data rows after the header")
+    if data.shape[1] != len(names):
+        raise DataError(file, f"header names {len(names)} columns, rows have {data.shape[1]}")
+    return names, data

@@ -1,0 +1,177 @@
+"""`impedtool verify` end to end on CSV files made from known systems; every input error."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.synthetic import record, write_csv
+
+LBF_IN = 175.126835
+K, B, T = 3 * LBF_IN, 3 * LBF_IN, 0.09
+
+SPEC = """\
+name: verify-me
+impedance:
+  x: {{stiffness: {k} N/m, damping: {b} N*s/m}}
+verification:
+  magnitude_tolerance_db: 3
+  parameter_tolerance_percent: {tol}
+"""
+
+
+@pytest.fixture(scope="module")
+def measurement(tmp_path_factory):
+    path = tmp_path_factory.mktemp("m") / "run.csv"
+    t, x, f = record(K, B, delay=T, fs=1000.0, duration=300.0, seed=1)
+    write_csv(path, {"t": t, "x[mm]": x * 1000, "fx[lbf]": f / 4.4482216152605})
+    return path
+
+
+def test_identifies_from_csv_with_units_in_header(cli, measurement):
+    run = cli("verify", measurement, "--json", "-")
+    assert run.exit_code == 0
+    axis = run.json()["results"]["axes"]["x"]
+    assert axis["fit"]["stiffness"] == pytest.approx(K, rel=0.01)
+    assert axis["fit"]["damping"] == pytest.approx(B, rel=0.01)
+    assert axis["fit"]["delay"] == pytest.approx(T, abs=0.002)
+    lo, hi = axis["coherent_band"]
+    assert 0 < lo < hi
+    for key in ("stiffness", "damping", "inertia", "delay"):
+        assert len(axis["fit_ci"][key]) == 2
+
+
+@pytest.mark.parametrize(("k", "tol", "code"), [(K, 10, 0), (1.3 * K, 10, 1)])
+def test_spec_comparison_exit_codes(cli, tmp_path, measurement, k, tol, code):
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC.format(k=k, b=B, tol=tol))
+    run = cli("verify", measurement, "--spec", spec, "--json", "-")
+    assert run.exit_code == code
+    axis = run.json()["results"]["axes"]["x"]
+    assert axis["pass"] is (code == 0)
+    if code:
+        assert any("stiffness" in n for n in run.json()["notes"])
+
+
+def test_plot_and_band_option(cli, tmp_path, measurement):
+    png = tmp_path / "bode.png"
+    run = cli("verify", measurement, "--band", "0.1:2", "--plot", png, "--json", "-")
+    assert run.exit_code == 0
+    assert run.json()["results"]["axes"]["x"]["coherent_band"] == [0.1, 2.0]
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_column_mapping(cli, tmp_path):
+    t, x, f = record(K, B, fs=100.0, duration=200.0, seed=2)
+    path = tmp_path / "other.csv"
+    write_csv(path, {"time": t, "Pos_X": x, "Force_X": f})
+    run = cli("verify", path, "--column", "t=time", "--column", "x=Pos_X", "--column",
+              "fx=Force_X", "--json", "-")
+    assert run.exit_code == 0
+    assert run.json()["results"]["axes"]["x"]["fit"]["stiffness"] == pytest.approx(K, rel=0.02)
+
+
+def test_matrix_from_two_runs(cli, tmp_path):
+    fs, n = 100.0, 100 * 300
+    zmat = np.array([[800.0, 40.0], [40.0, 500.0]])
+    y = np.linalg.inv(zmat)
+    rng = np.random.default_rng(4)
+    from tests.synthetic import band_limited
+
+    paths = []
+    for run_index in range(2):
+        f = 0.05 * np.vstack([band_limited(n, fs, 4.0, rng), band_limited(n, fs, 4.0, rng)])
+        f[run_index] = band_limited(n, fs, 4.0, rng)
+        x = y @ f + 1e-6 * rng.standard_normal((2, n))
+        path = tmp_path / f"run{run_index}.csv"
+        write_csv(path, {"t": np.arange(n) / fs, "x": x[0], "y": x[1], "fx": f[0], "fy": f[1]})
+        paths.append(path)
+    run = cli("verify", *paths, "--json", "-")
+    assert run.exit_code == 0
+    matrix = run.json()["results"]["matrix"]
+    assert matrix["axes"] == ["x", "y"]
+    # The largest ratio over the band: at least the true 40/500, inflated by the estimation
+    # noise at the band's edges by less than a factor of 2.
+    assert 0.95 * 40 / 500 <= matrix["max_cross_ratio"]["x,y"] <= 2 * 40 / 500
+    assert matrix["decoupled_bandwidth"] is not None
+
+
+def _write(path, header, rows):
+    path.write_text(header + "\n" + "\n".join(",".join(str(v) for v in r) for r in rows) + "\n")
+
+
+def rows(n=400, fs=100.0):
+    t = np.arange(n) / fs
+    return [[f"{ti:.4f}", f"{np.sin(ti):.6f}", f"{np.cos(3 * ti):.6f}"] for ti in t]
+
+
+@pytest.mark.parametrize(("mutate", "message", "where"), [
+    (lambda r: r.__setitem__(10, [r[10][0], "nan", r[10][2]]), "NaN or an empty cell",
+     "column 'x', row 12"),
+    (lambda r: r.__setitem__(10, [r[10][0], "", r[10][2]]), "expected a number", "row 12"),
+    (lambda r: r.__setitem__(20, [r[18][0], r[20][1], r[20][2]]), "increasing time",
+     "column 't', row 22"),
+    (lambda r: r.__setitem__(30, [r[30][0], "abc", r[30][2]]), "got 'abc'", "column 'x', row 32"),
+])
+def test_bad_rows_name_column_and_row(cli, tmp_path, mutate, message, where):
+    data = rows()
+    mutate(data)
+    path = tmp_path / "bad.csv"
+    _write(path, "t,x,fx", data)
+    run = cli("verify", path)
+    assert run.exit_code == 2
+    assert message in run.stderr
+    assert where in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def test_constant_short_and_unpaired_columns(cli, tmp_path):
+    path = tmp_path / "const.csv"
+    _write(path, "t,x,fx", [[r[0], r[1], "1.0"] for r in rows()])
+    run = cli("verify", path)
+    assert run.exit_code == 2
+    assert "column 'fx'" in run.stderr and "constant" in run.stderr
+    _write(path, "t,x,fx", rows(100))
+    run = cli("verify", path)
+    assert run.exit_code == 2
+    assert "at least 256 samples" in run.stderr
+    _write(path, "t,x,fy", rows())
+    run = cli("verify", path)
+    assert run.exit_code == 2
+    assert "both a position and its force" in run.stderr
+    _write(path, "t,x[blorp],fx", rows())
+    run = cli("verify", path)
+    assert run.exit_code == 2
+    assert "unit 'furlong'" in run.stderr or "x[blorp]" in run.stderr
+
+
+def test_non_uniform_time_is_resampled_with_a_note(cli, tmp_path):
+    t, x, f = record(K, B, fs=100.0, duration=200.0, seed=3)
+    t = t + 0.002 * np.sin(np.arange(t.size))  # jitter of 20 % of the step
+    path = tmp_path / "jitter.csv"
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    run = cli("verify", path, "--json", "-")
+    assert run.exit_code == 0
+    assert any("resampled" in n for n in run.json()["notes"])
+
+
+def test_missing_file_and_bad_options(cli, tmp_path, measurement):
+    run = cli("verify", tmp_path / "none.csv")
+    assert run.exit_code == 2 and "file not found" in run.stderr
+    run = cli("verify", measurement, "--excitation", "voltage")
+    assert run.exit_code == 2 and "--excitation" in run.stderr
+    run = cli("verify", measurement, "--band", "3:1")
+    assert run.exit_code == 2 and "--band" in run.stderr
+    run = cli("verify", measurement, "--axis", "y")
+    assert run.exit_code == 2 and "axis 'y'" in run.stderr
+    run = cli("verify", measurement, "--column", "q=foo")
+    assert run.exit_code == 2 and "--column" in run.stderr
+
+
+def test_npz_input(cli, tmp_path):
+    t, x, f = record(K, B, fs=100.0, duration=200.0, seed=6)
+    path = tmp_path / "run.npz"
+    np.savez(path, t=t, x=x, fx=f)
+    run = cli("verify", path, "--json", "-")
+    assert run.exit_code == 0
+    assert run.json()["results"]["axes"]["x"]["fit"]["stiffness"] == pytest.approx(K, rel=0.02)

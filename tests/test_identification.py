@@ -1,0 +1,125 @@
+"""Identification on synthetic data from known systems (the truth is the generating impedance).
+
+Tolerances from the issue: K and B within 1 %, delay within 2 ms at 40 dB SNR on both channels,
+at 1 kHz and at the report's 33 Hz control rate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from impedtool.identification import (
+    coherent_band,
+    cross_coupling,
+    fit_impedance,
+    impedance_matrix,
+    impedance_response,
+)
+from tests.synthetic import band_limited, record
+
+LBF_IN = 175.126835
+
+# The report's chapter-6 test: 3 lbf/in and 3 lbf*s/in, delay 0.097 s (35 deg over 1 Hz).
+K, B, T = 3 * LBF_IN, 3 * LBF_IN, 0.097
+
+
+def identify(t, x, f, excitation="force", threshold=0.9):
+    fs = 1 / (t[1] - t[0])
+    r = impedance_response([x], [f], fs, excitation)
+    band = coherent_band(r, threshold)
+    assert band is not None
+    return r, band, fit_impedance(r, band)
+
+
+@pytest.mark.parametrize(("fs", "duration", "cutoff"), [(1000.0, 300.0, 5.0), (33.0, 900.0, 3.0)])
+def test_recovers_k_b_and_delay_at_40_db(fs, duration, cutoff):
+    t, x, f = record(K, B, delay=T, fs=fs, duration=duration, cutoff=cutoff, seed=3)
+    _, band, fit = identify(t, x, f)
+    assert fit.stiffness == pytest.approx(K, rel=0.01)
+    assert fit.damping == pytest.approx(B, rel=0.01)
+    assert fit.delay == pytest.approx(T, abs=0.002)
+    assert band[1] > 1.0
+
+
+@pytest.mark.parametrize("seed", [5, 7, 8])
+def test_intervals_widen_honestly_at_10_db(seed):
+    # The 95 % intervals are statistical (random error of the Welch estimates); the bias that
+    # noise on the excitation channel causes (tested below) is not in them, so the check is
+    # that the truth stays within 3 half-widths at both SNRs and the interval widens at 10 dB.
+    half = {}
+    for snr in (40.0, 10.0):
+        t, x, f = record(K, B, delay=T, snr_position_db=snr, snr_force_db=snr, seed=seed)
+        _, _, fit = identify(t, x, f, threshold=0.5 if snr < 20 else 0.9)
+        for name, truth in (("stiffness", K), ("damping", B), ("delay", T)):
+            lo, hi = fit.ci[name]
+            value = (lo + hi) / 2
+            half[(snr, name)] = (hi - lo) / 2
+            assert abs(value - truth) < 3 * half[(snr, name)], (snr, name)
+    for name in ("stiffness", "damping", "delay"):
+        assert half[(10.0, name)] > 1.5 * half[(40.0, name)]
+
+
+def test_estimator_bias_under_output_noise():
+    # Force excitation with noise only on the measured position: Z = S_ff/S_fx is unbiased;
+    # S_xf/S_xx is biased low where the position noise is comparable to the signal (Bendat &
+    # Piersol: noise on the "input" of an H1 estimate biases it).
+    _, x, f = record(K, B, snr_position_db=-10.0, snr_force_db=None, seed=7, duration=300.0)
+    r = impedance_response([x], [f], 1000.0, "force")
+    sel = (r.frequency > 1.0) & (r.frequency < 3.0)
+    truth = np.abs(K + 2j * np.pi * r.frequency[sel] * B)
+    chosen = np.median(np.abs(r.impedance[sel]) / truth)
+    other = np.median(np.abs(r.impedance_h1[sel]) / truth)
+    assert chosen == pytest.approx(1.0, abs=0.03)
+    assert other < 0.8
+
+
+def test_estimator_bias_under_input_noise_position_excitation():
+    # Position excitation with noise only on the force: Z = S_xf/S_xx is unbiased, and the
+    # force-clean estimate S_ff/S_fx is biased high.
+    _, x, f = record(50 * LBF_IN, 0.0, excitation="position", snr_position_db=None,
+                     snr_force_db=-20.0, seed=8)
+    r = impedance_response([x], [f], 1000.0, "position")
+    sel = (r.frequency > 0.2) & (r.frequency < 1.0)
+    chosen = np.median(np.abs(r.impedance[sel])) / (50 * LBF_IN)
+    other = np.median(np.abs(r.impedance_h2[sel])) / (50 * LBF_IN)
+    assert chosen == pytest.approx(1.0, abs=0.03)
+    assert other > 1.5
+
+
+def test_environment_stiffness_from_position_excitation():
+    # Report section 6.3: the spring fixture reads 33.8 dB re 1 lbf/in, i.e. 48.9 lbf/in.
+    ke = 48.9 * LBF_IN
+    t, x, f = record(ke, 0.0, excitation="position", seed=9)
+    _, band, fit = identify(t, x, f, excitation="position")
+    assert fit.stiffness == pytest.approx(ke, rel=0.01)
+    from impedtool.identification import mean_magnitude_db
+
+    r = impedance_response([x], [f], 1000.0, "position")
+    db_lbf_in = mean_magnitude_db(r, band) - 20 * np.log10(LBF_IN)
+    assert db_lbf_in == pytest.approx(33.8, abs=0.1)
+
+
+def test_cross_impedance_matrix_from_two_runs():
+    # Z = [[Kx, c], [c, Ky]] (a symmetric coupling stiffness c); one run excites each direction.
+    fs, n = 200.0, 200 * 300
+    kx, ky, c = 800.0, 500.0, 40.0
+    zmat = np.array([[kx, c], [c, ky]])
+    y = np.linalg.inv(zmat)
+    rng = np.random.default_rng(11)
+    positions, forces = [], []
+    for run in range(2):
+        f = np.zeros((2, n))
+        f[run] = band_limited(n, fs, 5.0, rng)
+        f[1 - run] = 0.05 * band_limited(n, fs, 5.0, rng)
+        x = y @ f
+        positions.append(x + 1e-4 * x.std() * rng.standard_normal(x.shape))
+        forces.append(f)
+    freq, z = impedance_matrix(positions, forces, fs, "force")
+    sel = (freq > 0.1) & (freq < 3.0)
+    assert np.median(np.abs(z[sel, 0, 0])) == pytest.approx(kx, rel=0.01)
+    assert np.median(np.abs(z[sel, 0, 1])) == pytest.approx(c, rel=0.05)
+    ratios, bandwidth = cross_coupling(freq, z, (0.1, 3.0), threshold=0.1)
+    assert ratios["0,1"] == pytest.approx(c / ky, rel=0.1)
+    assert ratios["1,0"] == pytest.approx(c / kx, rel=0.1)
+    assert bandwidth is not None
