@@ -61,10 +61,59 @@ def segment_length(samples: int, sample_rate: float) -> int:
     return max(16, 2 ** math.floor(math.log2(max(longest, 16))))
 
 
+def _segment_spectra(signals: FloatArray, sample_rate: float, nperseg: int
+                     ) -> tuple[FloatArray, ComplexArray]:
+    """Hann-windowed, linearly detrended, 50 %-overlapping segment spectra of each row:
+    (frequencies, array [channel, frequency, segment]); each channel is transformed once."""
+    from scipy import signal
+
+    f, _, spectra = signal.stft(signals, fs=sample_rate, window="hann", nperseg=nperseg,
+                                noverlap=nperseg // 2, detrend=_detrend_linear, boundary=None,
+                                padded=False, axis=-1)
+    return f, spectra
+
+
+def _detrend_linear(segments: FloatArray) -> FloatArray:
+    """Remove each segment's least-squares line (closed form; scipy's general detrend is slow)."""
+    n = segments.shape[-1]
+    t = np.arange(n) - (n - 1) / 2.0
+    mean = segments.mean(axis=-1, keepdims=True)
+    slope = (segments @ t) / float(t @ t)
+    return segments - mean - slope[..., None] * t
+
+
+def spectral_matrices(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
+                      nperseg: int | None = None
+                      ) -> tuple[FloatArray, ComplexArray, ComplexArray, ComplexArray, int]:
+    """Welch spectral matrices pooled over runs: S_ab[f, i, j] = mean over segments of
+    conj(A_i) B_j, for runs given as (n_axes, samples) arrays; and the segment count.
+
+    A common scale factor is left out: every quantity derived here (impedances, coherence)
+    is a ratio of these matrices.
+    """
+    n = nperseg or segment_length(min(x.shape[-1] for x in positions), sample_rate)
+    s_xx = s_ff = s_xf = None
+    segments = 0
+    freq = np.zeros(0)
+    for x, fo in zip(positions, forces, strict=True):
+        freq, sx = _segment_spectra(np.atleast_2d(x), sample_rate, n)
+        _, sf = _segment_spectra(np.atleast_2d(fo), sample_rate, n)
+        xx = np.einsum("ifs,jfs->fij", np.conj(sx), sx)
+        ff = np.einsum("ifs,jfs->fij", np.conj(sf), sf)
+        xf = np.einsum("ifs,jfs->fij", np.conj(sx), sf)
+        s_xx = xx if s_xx is None else s_xx + xx
+        s_ff = ff if s_ff is None else s_ff + ff
+        s_xf = xf if s_xf is None else s_xf + xf
+        segments += sx.shape[-1]
+    if s_xx is None or s_ff is None or s_xf is None:
+        raise ValueError("no runs given")
+    return freq, s_xx / segments, s_ff / segments, s_xf / segments, segments
+
+
 def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
                        excitation: str = "force", nperseg: int | None = None
                        ) -> FrequencyResponse:
-    """Z(j w) = F/X of one axis from one or more runs (spectra summed over runs).
+    """Z(j w) = F/X of one axis from one or more runs (spectra pooled over runs).
 
     Parameters
     ----------
@@ -77,21 +126,8 @@ def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sa
     nperseg : int, optional
         Welch segment length; default :func:`segment_length` of the shortest run.
     """
-    from scipy import signal
-
-    n = nperseg or segment_length(min(x.size for x in positions), sample_rate)
-    kwargs = {"fs": sample_rate, "nperseg": n, "window": "hann", "detrend": "linear"}
-    s_xx = s_ff = s_xf = 0.0
-    segments = 0
-    f = np.zeros(0)
-    for x, fo in zip(positions, forces, strict=True):
-        f, pxx = signal.welch(x, **kwargs)
-        _, pff = signal.welch(fo, **kwargs)
-        _, pxf = signal.csd(x, fo, **kwargs)  # conj(X) F: x into f
-        weight = 1 + (x.size - n) // (n // 2)
-        # Each run's spectra are averages; summing them weighted by segment count pools the runs.
-        s_xx, s_ff, s_xf = s_xx + weight * pxx, s_ff + weight * pff, s_xf + weight * pxf
-        segments += weight
+    f, s_xx, s_ff, s_xf, segments = spectral_matrices(positions, forces, sample_rate, nperseg)
+    s_xx, s_ff, s_xf = s_xx[:, 0, 0].real, s_ff[:, 0, 0].real, s_xf[:, 0, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
         z_h1 = s_xf / s_xx
         z_h2 = s_ff / np.conj(s_xf)
@@ -100,9 +136,8 @@ def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sa
     averages = max(1.0, segments / 1.11)
     chosen = z_h2 if excitation == "force" else z_h1
     keep = f > 0
-    return FrequencyResponse(f[keep], np.asarray(chosen)[keep], np.asarray(z_h1)[keep],
-                             np.asarray(z_h2)[keep],
-                             np.clip(np.asarray(coherence)[keep].real, 0.0, 1.0), averages)
+    return FrequencyResponse(f[keep], chosen[keep], z_h1[keep], z_h2[keep],
+                             np.clip(coherence[keep], 0.0, 1.0), averages)
 
 
 def coherent_band(response: FrequencyResponse, threshold: float = 0.9) -> tuple[float, float] | None:
@@ -137,17 +172,34 @@ class ImpedanceFit:
     """RMS of the weighted residual (about 1 when the model and noise estimate fit)."""
 
 
-def _linear_fit(w: FloatArray, z: ComplexArray, weight: FloatArray, delay: float,
-                fit_inertia: bool) -> tuple[FloatArray, float]:
-    """(K, B, J) minimising the weighted residual for a fixed delay, and that residual."""
-    zc = z * np.exp(-1j * w * delay)
+def _design_matrix(w: FloatArray, weight: FloatArray, fit_inertia: bool
+                   ) -> tuple[FloatArray, FloatArray]:
     zeros, ones = np.zeros_like(w), np.ones_like(w)
     real_rows = [ones, zeros] + ([-w * w] if fit_inertia else [])
     imag_rows = [zeros, w] + ([zeros] if fit_inertia else [])
     rows = np.concatenate([np.column_stack(real_rows), np.column_stack(imag_rows)])
-    target = np.concatenate([zc.real, zc.imag])
     sw = np.sqrt(np.concatenate([weight, weight]))
-    a = rows * sw[:, None]
+    return rows * sw[:, None], sw
+
+
+def _scan_costs(w: FloatArray, z: ComplexArray, weight: FloatArray, delays: FloatArray,
+                fit_inertia: bool) -> FloatArray:
+    """The weighted residual of the linear fit at every delay at once (the design matrix does
+    not depend on the delay, only the target does)."""
+    a, sw = _design_matrix(w, weight, fit_inertia)
+    q, _ = np.linalg.qr(a)
+    zc = z[:, None] * np.exp(-1j * np.outer(w, delays))
+    target = np.concatenate([zc.real, zc.imag]) * sw[:, None]
+    projected = q @ (q.T @ target)
+    return np.sum((target - projected) ** 2, axis=0)
+
+
+def _linear_fit(w: FloatArray, z: ComplexArray, weight: FloatArray, delay: float,
+                fit_inertia: bool) -> tuple[FloatArray, float]:
+    """(K, B, J) minimising the weighted residual for a fixed delay, and that residual."""
+    zc = z * np.exp(-1j * w * delay)
+    a, sw = _design_matrix(w, weight, fit_inertia)
+    target = np.concatenate([zc.real, zc.imag])
     params, *_ = np.linalg.lstsq(a, target * sw, rcond=None)
     residual = float(np.sum((a @ params - target * sw) ** 2))
     return (params if fit_inertia else np.append(params, 0.0)), residual
@@ -173,7 +225,7 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
 
     limit = max_delay if max_delay is not None else min(1.0, 0.5 / max(f[0], 1e-9), 4.0 / f[-1])
     grid = np.linspace(-limit, limit, 801)
-    costs = np.array([cost(t) for t in grid])
+    costs = _scan_costs(w, z, weight, grid, fit_inertia)
     best = int(np.argmin(costs))
     lo = grid[max(best - 1, 0)]
     hi = grid[min(best + 1, grid.size - 1)]
@@ -287,26 +339,7 @@ def impedance_matrix(positions: list[FloatArray], forces: list[FloatArray], samp
     numpy.linalg.LinAlgError
         When the excitation spectral matrix is singular: the runs do not excite every axis.
     """
-    from scipy import signal
-
-    n = nperseg or segment_length(positions[0].shape[1], sample_rate)
-    kwargs = {"fs": sample_rate, "nperseg": n, "window": "hann", "detrend": "linear"}
-    s_xx = s_ff = s_xf = None
-    freq = None
-
-    def cross(a: FloatArray, b: FloatArray) -> tuple[FloatArray, ComplexArray]:
-        fr, p = signal.csd(a[:, None, :], b[None, :, :], **kwargs)
-        return fr, np.moveaxis(p, -1, 0)
-
-    for x, fo in zip(positions, forces, strict=True):
-        freq, xx = cross(x, x)
-        _, ff = cross(fo, fo)
-        _, xf = cross(x, fo)
-        s_xx = xx if s_xx is None else s_xx + xx
-        s_ff = ff if s_ff is None else s_ff + ff
-        s_xf = xf if s_xf is None else s_xf + xf
-    if freq is None or s_xx is None or s_ff is None or s_xf is None:
-        raise ValueError("no runs given")
+    freq, s_xx, s_ff, s_xf, _ = spectral_matrices(positions, forces, sample_rate, nperseg)
     keep = freq > 0
     freq, s_xx, s_ff, s_xf = freq[keep], s_xx[keep], s_ff[keep], s_xf[keep]
     # f = Z x  =>  E[conj(x_i) f_j] = sum_k Z_jk E[conj(x_i) x_k]: S_xf = S_xx Z^T.
