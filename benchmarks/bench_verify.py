@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from tests.synthetic import band_limited  # noqa: E402
+from tests.synthetic import band_limited
 
 FS, DURATION = 1000.0, 600.0
 AXES = ["x", "y", "z", "rx", "ry", "rz"]

@@ -283,9 +283,10 @@ def _progress_bar(label: str, total: int) -> Callable[[int, int], None] | None:
 
 @app.command()
 def verify(
-    measurements: Annotated[list[Path], typer.Argument(
-        help="Measurement files (CSV with a header row, or NPZ); several = several runs.",
-        metavar="MEASUREMENT.csv...")],
+    measurements: Annotated[Optional[list[Path]], typer.Argument(  # noqa: UP045
+        help="Measurement files (CSV with a header row, or NPZ); several = several runs. "
+             "Default: the spec's verification.measurements.",
+        metavar="[MEASUREMENT.csv...]")] = None,
     spec: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         help="Spec whose impedance (and verification tolerances) to compare with.")] = None,
     axis: Annotated[Optional[str], typer.Option(help="Identify only this axis.")] = None,  # noqa: UP045
@@ -296,6 +297,10 @@ def verify(
         help="Fit band LO:HI in Hz instead of the automatic coherent band.")] = None,
     column: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
         help="Map a column: NAME=HEADER, e.g. fx=Force_X (repeatable).")] = None,
+    fit_inertia: Annotated[Optional[bool], typer.Option(  # noqa: UP045
+        "--fit-inertia/--no-fit-inertia",
+        help="Fit the inertia J too (default: only where the spec's design has one; J and the "
+             "delay are hard to separate over a low band).")] = None,
     plot: Annotated[Optional[str], typer.Option(  # noqa: UP045
         help="Draw Bode plots and coherence to PATH.png|.svg|.pdf.", metavar="PATH")] = None,
     json_target: JsonOption = None,
@@ -311,6 +316,7 @@ def verify(
             load_all,
             parse_band,
             parse_mapping,
+            require_spec_measurements,
             run_verify,
         )
         from impedtool.errors import UsageError
@@ -320,9 +326,17 @@ def verify(
             raise UsageError("--excitation", f"expected 'force' or 'position', got '{excitation}'")
         options = VerifyOptions(axis=axis, excitation=excitation,
                                 band=parse_band(band) if band else None,
-                                column_mapping=parse_mapping(column or []))
+                                column_mapping=parse_mapping(column or []),
+                                fit_inertia=fit_inertia)
         loaded = load_spec(spec) if spec is not None else None
-        records = load_all(measurements, options.column_mapping)
+        if measurements:
+            paths: list[Path] = list(measurements)
+        elif loaded is not None:
+            paths = require_spec_measurements(loaded)
+        else:
+            raise UsageError("MEASUREMENT", "give measurement files, or --spec with "
+                                            "verification.measurements")
+        records = load_all(paths, options.column_mapping)
         return [run_verify(records, loaded, options)]
 
     def draw(results: list[CommandResult]) -> None:

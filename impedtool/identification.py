@@ -217,7 +217,11 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     if f.size < 3:
         raise ValueError("fewer than 3 frequencies in the band: nothing to fit")
     w = 2 * math.pi * f
-    rel_var = (1.0 - g) / (2.0 * response.averages * g)
+    # Random error of the estimate (Bendat & Piersol) plus its possible bias: noise on the
+    # excitation channel scales the estimate by up to gamma^2 (or 1/gamma^2), a relative
+    # error of up to 1 - gamma^2 that no averaging removes; it is counted as uncertainty, so
+    # that bins near the band edge weigh less and the intervals include it.
+    rel_var = (1.0 - g) / (2.0 * response.averages * g) + (1.0 - g) ** 2
     weight = 1.0 / (np.abs(z) ** 2 * rel_var)
 
     def cost(delay: float) -> float:
@@ -243,8 +247,6 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     for i, name in enumerate(names):
         half = Z95 * math.sqrt(max(cov[i, i], 0.0))
         ci[name] = (values[name] - half, values[name] + half)
-    if not fit_inertia:
-        ci["inertia"] = (0.0, 0.0)
     return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
                         int(f.size), residual_rms)
 

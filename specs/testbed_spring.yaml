@@ -16,3 +16,8 @@ stability:
   required_stiffness_margin: 1.5
   required_delay_margin: 0.02 s
   damping: [1 lbf*s/in, 2 lbf*s/in, 3 lbf*s/in, 5 lbf*s/in, 10 lbf*s/in]
+verification:
+  excitation: force
+  magnitude_tolerance_db: 3
+  parameter_tolerance_percent: 10
+  measurements: [measurements/testbed_x_force.csv]

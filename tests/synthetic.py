@@ -39,4 +39,4 @@ def record(stiffness: float, damping: float, inertia: float = 0.0, delay: float 
 def write_csv(path, columns: dict[str, np.ndarray]) -> None:
     names = list(columns)
     data = np.column_stack([columns[n] for n in names])
-    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.12g")
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.9g")

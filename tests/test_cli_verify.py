@@ -37,8 +37,19 @@ def test_identifies_from_csv_with_units_in_header(cli, measurement):
     assert axis["fit"]["delay"] == pytest.approx(T, abs=0.002)
     lo, hi = axis["coherent_band"]
     assert 0 < lo < hi
-    for key in ("stiffness", "damping", "inertia", "delay"):
+    for key in ("stiffness", "damping", "delay"):
         assert len(axis["fit_ci"][key]) == 2
+    assert axis["inertia_fitted"] is False
+    assert axis["fit_ci"]["inertia"] is None
+
+
+def test_fit_inertia_on_request(cli, tmp_path):
+    t, x, f = record(K, B, inertia=20.0, fs=200.0, duration=300.0, seed=12)
+    path = tmp_path / "mass.csv"
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    axis = cli("verify", path, "--fit-inertia", "--json", "-").json()["results"]["axes"]["x"]
+    assert axis["inertia_fitted"] is True
+    assert axis["fit"]["inertia"] == pytest.approx(20.0, rel=0.05)
 
 
 @pytest.mark.parametrize(("k", "tol", "code"), [(K, 10, 0), (1.3 * K, 10, 1)])

@@ -34,6 +34,8 @@ class VerifyOptions:
     excitation: str | None = None
     band: tuple[float, float] | None = None
     column_mapping: dict[str, str] = field(default_factory=dict)
+    fit_inertia: bool | None = None
+    """None: fit J only where the spec's design has a non-zero inertia (see run_verify)."""
 
 
 def load_all(paths: Sequence[str | Path], mapping: dict[str, str]) -> list[Measurement]:
@@ -96,15 +98,22 @@ def run_verify(measurements: list[Measurement], loaded: LoadedSpec | None,
             passed = False
             axes[axis] = entry
             continue
-        fit = fit_impedance(response, band)
+        design = designs.get(axis)
+        # J and the delay are nearly interchangeable over a low band (exp(j w T) ~ 1 + j w T
+        # - w^2 T^2/2 trades against B and J), so J is fitted only when the design has one or
+        # the user asks: the report sets J = 0 in most experiments.
+        fit_j = (options.fit_inertia if options.fit_inertia is not None
+                 else bool(design and design.get("inertia")))
+        fit = fit_impedance(response, band, fit_inertia=fit_j)
         entry["fit"] = {"stiffness": fit.stiffness, "damping": fit.damping,
                         "inertia": fit.inertia, "delay": fit.delay}
-        entry["fit_ci"] = {k: list(v) for k, v in fit.ci.items()}
+        entry["fit_ci"] = {k: list(fit.ci[k]) if k in fit.ci else None
+                           for k in ("stiffness", "damping", "inertia", "delay")}
+        entry["inertia_fitted"] = fit_j
         entry["fit_quality"] = {"points": fit.points, "weighted_residual_rms": fit.residual_rms}
         mean_db = mean_magnitude_db(response, band)
         entry["mean_magnitude_db"] = mean_db
         entry["mean_magnitude"] = 10 ** (mean_db / 20)
-        design = designs.get(axis)
         entry["pass"] = True
         if design is not None and design.get("stiffness") is not None:
             v = verification

@@ -239,6 +239,8 @@ def render_stability_all(results: Sequence[CommandResult], console: Console) -> 
 
 
 def _ci(entry: dict[str, Any], name: str) -> str:
+    if entry["fit_ci"].get(name) is None:
+        return "(not fitted)"
     lo, hi = entry["fit_ci"][name]
     return f"[{fmt(lo)}, {fmt(hi)}]"
 
