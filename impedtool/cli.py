@@ -351,6 +351,78 @@ def verify(
 
 
 @app.command()
+def check(
+    paths: Annotated[Optional[list[str]], typer.Argument(  # noqa: UP045
+        help="Spec files or directories (every *.yaml / *.yml below); default from "
+             "[tool.impedtool] paths in pyproject.toml, else specs/.", metavar="[PATH...]")] = None,
+    output_format: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--format", help="text, json, github (workflow annotations) or sarif; default github "
+                         "under GitHub Actions, else text.")] = None,
+    strict: Annotated[Optional[bool], typer.Option(  # noqa: UP045
+        "--strict/--no-strict", help="Fail (exit 1) on warnings too.")] = None,
+    select: Annotated[Optional[str], typer.Option(help="Only these rules (comma list).")] = None,  # noqa: UP045
+    ignore: Annotated[Optional[str], typer.Option(help="Skip these rules (comma list).")] = None,  # noqa: UP045
+    list_rules: Annotated[bool, typer.Option("--list-rules", help="Print every rule's "
+                                             "documentation and exit.")] = False,
+    jobs: Annotated[Optional[int], typer.Option(help="Worker processes (default: all "  # noqa: UP045
+                                                     "cores, for 32 files or more).")] = None,
+    debug: DebugOption = False,
+) -> None:
+    """The CI gate: check spec files against force limits, jamming, stability margins and
+    measured evidence; one line per problem at its YAML position.
+
+    Exit codes: 0 clean, 1 a rule failed (warnings too with --strict), 2 a file could not be
+    read or parsed. Suppress with '# impedtool: ignore[rule-id] reason' on the line (or the
+    line above), or '# impedtool: ignore-file[rule-id] reason'."""
+    import os
+
+    from impedtool.errors import ImpedtoolError
+
+    try:
+        from impedtool.check.formats import format_github, format_json, format_sarif, format_text
+        from impedtool.check.rules import RULES
+        from impedtool.commands.check import CheckOptions, load_config, rule_ids, run_check
+        from impedtool.errors import UsageError
+
+        if list_rules:
+            for rule in RULES.values():
+                typer.echo(f"{rule.id} ({rule.severity})")
+                typer.echo("    " + rule.doc.strip().replace("\n    ", "\n    ") + "\n")
+            raise typer.Exit(0)
+        config = load_config()
+        fmt = output_format or ("github" if os.environ.get("GITHUB_ACTIONS") == "true" else "text")
+        if fmt not in ("text", "json", "github", "sarif"):
+            raise UsageError("--format", f"expected text, json, github or sarif, got '{fmt}'")
+        options = CheckOptions(
+            paths=list(paths or config.get("paths") or ["specs"]),
+            select=rule_ids(select if select is not None else config.get("select"), "--select"),
+            ignore=rule_ids(ignore if ignore is not None else config.get("ignore"), "--ignore")
+            or set(),
+            strict=bool(strict if strict is not None else config.get("strict", False)),
+            jobs=jobs,
+        )
+        report = run_check(options)
+        if fmt == "json":
+            text = format_json(report.problems, report.files,
+                               report.exit_code(options.strict) == 0)
+        elif fmt == "github":
+            text = format_github(report.problems) + format_text([], len(report.files))
+        elif fmt == "sarif":
+            text = format_sarif(report.problems, {r.id: (r.severity, r.doc) for r in RULES.values()})
+        else:
+            text = format_text(report.problems, len(report.files))
+        sys.stdout.write(text)
+        code = report.exit_code(options.strict)
+    except ImpedtoolError as exc:
+        if debug:
+            raise
+        for line in exc.message().splitlines():
+            typer.echo(f"error: {line}", err=True)
+        raise typer.Exit(exc.exit_code) from None
+    raise typer.Exit(code)
+
+
+@app.command()
 def schema() -> None:
     """Print the JSON Schema of the spec file format (for editors)."""
     import json

@@ -51,6 +51,9 @@ class SpecProblem:
     column: int
     path: str
     problem: str
+    rule: str = "schema"
+    """What kind of problem: 'read' (the file could not be read), 'parse' (not YAML),
+    'schema' (not a valid spec), or a consistency rule id such as 'chamfer-geometry'."""
 
     def format(self) -> str:
         where = f"{self.file}:{self.line}:{self.column}"

@@ -23,11 +23,3 @@ impedance:
   y: {stiffness: 0.62 N/cm, damping: 1.5 N*s/cm}
   z: {stiffness: 0.15 N/cm, damping: 1.5 N*s/cm, inertia: 0 kg}
   rotational: {stiffness: 1000 N*m/rad, damping: 100 N*m*s/rad}
-manipulator:
-  delay: 0.09 s
-  axes:
-    translational: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
-environment:
-  axes:
-    y: {stiffness: 50 lbf/in}
-    z: {stiffness: 50 lbf/in}

@@ -1,6 +1,9 @@
 # The report's planar chamfered insertion (section 4.1.2, figure 4-2) with the design of
 # its experiment 4 (eq. 4-23). The experiments' axes were rotated so that the reference
 # trajectory runs along Y: Y is the insertion axis and Z the lateral one.
+# It jammed on the chamfer in the report, and `derive` / `check` say so; it is kept as the
+# failing example, so the gate over specs/ suppresses that one rule here:
+# impedtool: ignore-file[chamfer-jam] the report's experiment 4 jammed; kept as the failing example
 name: planar-chamfer-insertion-exp4
 description: >
   Aluminium peg into a 45 deg chamfered slot, 3.25 cm lateral misalignment
@@ -23,11 +26,3 @@ impedance:
   y: {stiffness: 0.18 N/cm, damping: 3.5 N*s/cm}
   z: {stiffness: 0.18 N/cm, damping: 3.5 N*s/cm, inertia: 0 kg}
   rotational: {stiffness: 1000 N*m/rad, damping: 100 N*m*s/rad}
-manipulator:
-  delay: 0.09 s
-  axes:
-    translational: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
-environment:
-  axes:
-    y: {stiffness: 50 lbf/in}
-    z: {stiffness: 50 lbf/in}

@@ -18,11 +18,3 @@ impedance:
   y: {stiffness: 1.08 N/cm}
   z: {stiffness: 0.36 N/cm}
   rotational: {stiffness: 500 N*m/rad, damping: 50 N*m*s/rad}
-manipulator:
-  delay: 0.09 s
-  axes:
-    translational: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
-environment:
-  axes:
-    # The second robot held the other half at K = 70 N/cm, B = 35 N*s/cm (section 4.3).
-    translational: {stiffness: 70 N/cm, damping: 35 N*s/cm}

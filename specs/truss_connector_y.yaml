@@ -15,10 +15,3 @@ impedance:
   x: {stiffness: 1.8 N/cm}
   y: {stiffness: 1.8 N/cm}
   z: {stiffness: 1.8 N/cm}
-manipulator:
-  delay: 0.09 s
-  axes:
-    translational: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
-environment:
-  axes:
-    translational: {stiffness: 70 N/cm, damping: 35 N*s/cm}

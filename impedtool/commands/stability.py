@@ -143,7 +143,8 @@ def _slice_json(s: DampingSlice) -> dict[str, Any]:
 
 
 def _boundary(model: LoopModel, delay: float, dampings: Sequence[float],
-              routh: list[float] | None) -> dict[str, Any]:
+              routh: list[float] | None) -> tuple[dict[str, Any], list[DampingSlice]]:
+    """The boundary table at one delay (JSON-ready) and the slices it was made from."""
     slices = damping_slices(model.with_delays((delay,) * len(model.delays)), dampings)
     return {
         "delay": delay,
@@ -151,7 +152,7 @@ def _boundary(model: LoopModel, delay: float, dampings: Sequence[float],
         "stiffness_min": [s.stiffness_min for s in slices],
         "stable_intervals": [[list(i) for i in s.stable_intervals] for s in slices],
         "stiffness_min_zero_delay_closed_form": routh,
-    }
+    }, slices
 
 
 def _neutral_bound(model: LoopModel) -> float:
@@ -235,7 +236,8 @@ def run_stability(loaded: LoadedSpec | None, options: StabilityOptions) -> Comma
         env_eff = Environment(case.environment.inertia + case.added_inertia,
                               case.environment.damping, case.environment.stiffness)
         routh = ([routh_min_stiffness(case.arm, env_eff, b) for b in dampings] if plain else None)
-        boundaries = [_boundary(model, t, dampings, routh) for t in delays]
+        tables = [_boundary(model, t, dampings, routh) for t in delays]
+        boundaries = [table for table, _ in tables]
         entry: dict[str, Any] = {
             "boundaries": boundaries,
             "zero_delay_unconditionally_stable": (routh_unconditionally_stable(case.arm, env_eff)
@@ -247,7 +249,7 @@ def run_stability(loaded: LoadedSpec | None, options: StabilityOptions) -> Comma
                          "does not apply; the zero-delay column is left empty")
         if ac.design is not None:
             design_model = model.with_delays((delays[0],))
-            design_slice = damping_slices(design_model, [ac.design[0]])[0]
+            design_slice = tables[0][1][dampings.index(ac.design[0])]
             design, problems = _design_json(design_model, ac.design, design_slice, required_k,
                                             required_t, delays[0])
             entry["design"] = design

@@ -25,10 +25,10 @@ class LoadedSpec:
     spec: Spec
     positions: Positions
 
-    def problem(self, path: KeyPath, text: str) -> SpecProblem:
+    def problem(self, path: KeyPath, text: str, rule: str = "schema") -> SpecProblem:
         """A problem located at ``path``'s value (or the nearest enclosing key that exists)."""
         mark = self.positions.of_value(path)
-        return SpecProblem(self.file, mark.line, mark.column, dotted(path), text)
+        return SpecProblem(self.file, mark.line, mark.column, dotted(path), text, rule)
 
 
 def load_spec(path: str | Path) -> LoadedSpec:
@@ -130,30 +130,30 @@ def _model_of(annotation: Any) -> Any:
 
 
 def semantic_problems(loaded: LoadedSpec) -> list[SpecProblem]:
-    """Problems that need more than one value to see: the insertion geometry."""
+    """Problems that need more than one value to see: the insertion geometry (rule
+    'chamfer-geometry')."""
     spec = loaded.spec
     problems: list[SpecProblem] = []
     ins = spec.task.insertion if spec.task else None
-    if ins is not None:
-        base = ("task", "insertion")
-        if ins.insertion_axis == ins.lateral_axis:
-            problems.append(loaded.problem((*base, "lateral_axis"),
-                            f"expected an axis other than the insertion axis "
-                            f"'{ins.insertion_axis}', got '{ins.lateral_axis}'"))
-        degrees = math.degrees(ins.chamfer_angle)
-        if not 0.0 < degrees < 90.0:
-            problems.append(loaded.problem((*base, "chamfer_angle"),
-                            f"expected an angle strictly between 0 and 90 deg, got {degrees:g} deg"))
-        if ins.reference_final_depth <= ins.chamfer_end_depth:
-            problems.append(loaded.problem((*base, "reference_final_depth"),
-                            "expected a final reference depth beyond the chamfer end "
-                            f"({ins.chamfer_end_depth:g} m), got {ins.reference_final_depth:g} m"))
-        if ins.slot_end_depth < ins.chamfer_end_depth:
-            problems.append(loaded.problem((*base, "slot_end_depth"),
-                            "expected the slot end at or beyond the chamfer end "
-                            f"({ins.chamfer_end_depth:g} m), got {ins.slot_end_depth:g} m"))
-        if ins.reference_final_depth <= ins.slot_end_depth:
-            problems.append(loaded.problem((*base, "reference_final_depth"),
-                            "expected a final reference depth beyond the slot end "
-                            f"({ins.slot_end_depth:g} m), got {ins.reference_final_depth:g} m"))
+    if ins is None:
+        return problems
+
+    def add(key: str, text: str) -> None:
+        problems.append(loaded.problem(("task", "insertion", key), text, rule="chamfer-geometry"))
+
+    if ins.insertion_axis == ins.lateral_axis:
+        add("lateral_axis", f"expected an axis other than the insertion axis "
+                            f"'{ins.insertion_axis}', got '{ins.lateral_axis}'")
+    degrees = math.degrees(ins.chamfer_angle)
+    if not 0.0 < degrees < 90.0:
+        add("chamfer_angle", f"expected an angle strictly between 0 and 90 deg, got {degrees:g} deg")
+    if ins.reference_final_depth <= ins.chamfer_end_depth:
+        add("reference_final_depth", "expected a final reference depth beyond the chamfer end "
+            f"({ins.chamfer_end_depth:g} m), got {ins.reference_final_depth:g} m")
+    if ins.slot_end_depth < ins.chamfer_end_depth:
+        add("slot_end_depth", "expected the slot end at or beyond the chamfer end "
+            f"({ins.chamfer_end_depth:g} m), got {ins.slot_end_depth:g} m")
+    if ins.reference_final_depth <= ins.slot_end_depth:
+        add("reference_final_depth", "expected a final reference depth beyond the slot end "
+            f"({ins.slot_end_depth:g} m), got {ins.reference_final_depth:g} m")
     return problems

@@ -64,8 +64,8 @@ class LoadedYaml:
     positions: Positions
 
 
-def _problem(file: str, mark: Mark, path: str, text: str) -> SpecError:
-    return SpecError([SpecProblem(file, mark.line, mark.column, path, text)])
+def _problem(file: str, mark: Mark, path: str, text: str, rule: str = "parse") -> SpecError:
+    return SpecError([SpecProblem(file, mark.line, mark.column, path, text, rule)])
 
 
 def _mark(node: yaml.Node) -> Mark:
@@ -131,20 +131,20 @@ def load_yaml(path: str | Path) -> LoadedYaml:
     try:
         size = p.stat().st_size
     except FileNotFoundError:
-        raise _problem(file, Mark(1, 1), "", "file not found") from None
+        raise _problem(file, Mark(1, 1), "", "file not found", rule="read") from None
     except OSError as exc:
-        raise _problem(file, Mark(1, 1), "", f"cannot read: {exc.strerror}") from None
+        raise _problem(file, Mark(1, 1), "", f"cannot read: {exc.strerror}", rule="read") from None
     if p.is_dir():
-        raise _problem(file, Mark(1, 1), "", "is a directory, expected a YAML file")
+        raise _problem(file, Mark(1, 1), "", "is a directory, expected a YAML file", rule="read")
     if size > MAX_FILE_BYTES:
         raise _problem(file, Mark(1, 1), "",
-                       f"file is {size} bytes; spec files above {MAX_FILE_BYTES} are refused")
+                       f"file is {size} bytes; spec files above {MAX_FILE_BYTES} are refused", rule="read")
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise _problem(file, Mark(1, 1), "", f"not UTF-8 text ({exc.reason})") from None
+        raise _problem(file, Mark(1, 1), "", f"not UTF-8 text ({exc.reason})", rule="read") from None
     except OSError as exc:
-        raise _problem(file, Mark(1, 1), "", f"cannot read: {exc.strerror}") from None
+        raise _problem(file, Mark(1, 1), "", f"cannot read: {exc.strerror}", rule="read") from None
     return parse_yaml(text, file)
 
 

@@ -47,7 +47,7 @@ def root_count(model: LoopModel, damping: float, stiffness: float,
 
 def _u_coefficients(model: LoopModel, omega: FloatArray) -> list[ComplexArray]:
     s = 1j * omega
-    return [c(s, model.delays) for c in model.coefficients]
+    return [c(s) for c in model.numeric]
 
 
 def _solve_u(coeffs: list[ComplexArray]) -> ComplexArray:
@@ -128,7 +128,7 @@ class DampingSlice:
 
 def _bisect_crossings(model: LoopModel, lo: FloatArray, hi: FloatArray, damping: FloatArray,
                       g_lo: FloatArray, ref_lo: ComplexArray, ref_hi: ComplexArray,
-                      iterations: int = 60) -> tuple[FloatArray, ComplexArray]:
+                      iterations: int = 48) -> tuple[FloatArray, ComplexArray]:
     """Vectorised bisection of Im u_b(w) - B w = 0 on brackets [lo, hi]."""
     lo, hi, g_lo = lo.copy(), hi.copy(), g_lo.copy()
     ref_lo, ref_hi = ref_lo.copy(), ref_hi.copy()
@@ -155,8 +155,8 @@ def _bisect_crossings(model: LoopModel, lo: FloatArray, hi: FloatArray, damping:
 def _crossing_direction(model: LoopModel, omega: float, damping: float, u: complex) -> int:
     """+2 if raising K through this crossing adds a root pair to the right half-plane, else -2."""
     s = 1j * omega
-    values = [c(s, model.delays) for c in model.coefficients]
-    slopes = [c.derivative(s, model.delays) for c in model.coefficients]
+    values = [c(s) for c in model.numeric]
+    slopes = [c.derivative(s) for c in model.numeric]
     f_u = sum(m * u ** (m - 1) * values[m] for m in range(1, len(values)))
     f_s = sum(u**m * slopes[m] for m in range(len(values))) + damping * f_u
     ds_dk = -f_u / f_s
@@ -258,7 +258,7 @@ def argument_counts(model: LoopModel, damping: FloatArray, stiffness: FloatArray
         extra = np.arange(grid[-1], 2.0 * radius + step, step)[1:]
         grid = np.concatenate([grid, extra[:MAX_GRID]])
     s = 1j * grid
-    coeffs = [c(s, model.delays) for c in model.coefficients]
+    coeffs = [c(s) for c in model.numeric]
     u = k + b * s[None, :]
     f = np.zeros((b.shape[0], grid.size), dtype=complex)
     power = np.ones_like(f)
@@ -268,8 +268,8 @@ def argument_counts(model: LoopModel, damping: FloatArray, stiffness: FloatArray
     n, lead = _principal(model, b[:, 0])
     f0 = np.zeros(b.shape[0], dtype=complex)
     power0 = np.ones(b.shape[0], dtype=complex)
-    for quasi in model.coefficients:
-        f0 += power0 * complex(quasi(0.0, model.delays))
+    for quasi in model.numeric:
+        f0 += power0 * complex(quasi(0.0))
         power0 = power0 * k[:, 0]
     phase = np.unwrap(np.angle(f), axis=1)
     start = np.angle(f[:, 0] / f0)

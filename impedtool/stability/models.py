@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
-from impedtool.stability.quasipoly import QuasiPolynomial
+from impedtool.stability.quasipoly import NumericQuasiPolynomial, QuasiPolynomial
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,11 @@ class LoopModel:
     @property
     def order_in_u(self) -> int:
         return len(self.coefficients) - 1
+
+    @cached_property
+    def numeric(self) -> tuple[NumericQuasiPolynomial, ...]:
+        """The coefficients C_m with this model's delays (built once: evaluated on every grid)."""
+        return tuple(c.at(self.delays) for c in self.coefficients)
 
     def with_delays(self, delays: tuple[float, ...]) -> LoopModel:
         return LoopModel(self.coefficients, delays, self.frequency_scale, self.description)

@@ -1,0 +1,1 @@
+"""`impedtool check`: rules over spec files, suppression comments, output formats."""

@@ -1,0 +1,94 @@
+"""Output formats of `impedtool check`: pure functions from problems to text."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+from impedtool import __version__
+
+SARIF_SCHEMA = "https://json.schemastore.org/sarif-2.1.0.json"
+
+
+@dataclass(frozen=True)
+class CheckProblem:
+    """One problem: where, how bad, which rule, what; ``suppressed`` holds the reason if any."""
+
+    file: str
+    line: int
+    column: int
+    severity: str
+    rule: str
+    message: str
+    suppressed: str | None = None
+
+
+def format_text(problems: Sequence[CheckProblem], files: int) -> str:
+    shown = [p for p in problems if p.suppressed is None]
+    lines = [f"{p.file}:{p.line}:{p.column}: {p.severity} {p.rule} {p.message}" for p in shown]
+    errors = sum(p.severity == "error" for p in shown)
+    warnings = len(shown) - errors
+    suppressed = len(problems) - len(shown)
+    summary = f"{files} file{'s' if files != 1 else ''} checked: {errors} error" \
+              f"{'s' if errors != 1 else ''}, {warnings} warning{'s' if warnings != 1 else ''}"
+    if suppressed:
+        summary += f", {suppressed} suppressed"
+    return "\n".join([*lines, summary]) + "\n"
+
+
+def format_json(problems: Sequence[CheckProblem], files: Sequence[str], passed: bool) -> str:
+    return json.dumps({"tool": "impedtool", "version": __version__, "command": "check",
+                       "files": list(files), "problems": [asdict(p) for p in problems],
+                       "pass": passed}, indent=2) + "\n"
+
+
+def _escape_data(text: str) -> str:
+    return text.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+
+
+def _escape_property(text: str) -> str:
+    return _escape_data(text).replace(":", "%3A").replace(",", "%2C")
+
+
+def format_github(problems: Sequence[CheckProblem]) -> str:
+    """GitHub Actions workflow commands (annotations on the pull request's files)."""
+    out = []
+    for p in problems:
+        if p.suppressed is not None:
+            continue
+        level = "error" if p.severity == "error" else "warning"
+        out.append(f"::{level} file={_escape_property(p.file)},line={p.line},col={p.column},"
+                   f"title={_escape_property('impedtool ' + p.rule)}::{_escape_data(p.message)}")
+    return "\n".join(out) + ("\n" if out else "")
+
+
+def format_sarif(problems: Sequence[CheckProblem], rules: dict[str, tuple[str, str]]) -> str:
+    """SARIF 2.1.0 for code-scanning uploads; ``rules`` maps id -> (severity, documentation)."""
+    def level(severity: str) -> str:
+        return "error" if severity == "error" else "warning"
+
+    results = []
+    for p in problems:
+        result = {
+            "ruleId": p.rule,
+            "level": level(p.severity),
+            "message": {"text": p.message},
+            "locations": [{"physicalLocation": {
+                "artifactLocation": {"uri": p.file},
+                "region": {"startLine": p.line, "startColumn": p.column}}}],
+        }
+        if p.suppressed is not None:
+            result["suppressions"] = [{"kind": "inSource", "justification": p.suppressed}]
+        results.append(result)
+    driver = {
+        "name": "impedtool",
+        "version": __version__,
+        "rules": [{"id": rule_id,
+                   "shortDescription": {"text": doc.strip().splitlines()[0] if doc else rule_id},
+                   "fullDescription": {"text": doc.strip()},
+                   "defaultConfiguration": {"level": level(severity)}}
+                  for rule_id, (severity, doc) in rules.items()],
+    }
+    return json.dumps({"version": "2.1.0", "$schema": SARIF_SCHEMA,
+                       "runs": [{"tool": {"driver": driver}, "results": results}]}, indent=2) + "\n"

@@ -1,0 +1,3 @@
+name: wrong-dimension
+impedance:
+  z: {stiffness: 3 kg}

@@ -1,0 +1,3 @@
+name: unit-left-out
+impedance:
+  z: {stiffness: 0.0001, damping: 150}

@@ -1,0 +1,141 @@
+"""`impedtool check`: the negative corpus must fail with exactly the expected lines; formats,
+exit codes, rule selection, suppression, configuration."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from impedtool.check.rules import RULES
+from impedtool.cli import app
+from tests.conftest import ROOT, SPECS
+
+CORPUS = Path(__file__).parent / "corpus"
+
+
+@pytest.fixture
+def in_root(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    monkeypatch.delenv("GITHUB_ACTIONS", raising=False)
+
+
+def run(*args: str, env: dict[str, str] | None = None):
+    return CliRunner().invoke(app, ["check", *map(str, args)], env=env)
+
+
+def test_negative_corpus_fails_with_exactly_the_expected_lines(in_root):
+    result = run("tests/corpus")
+    assert result.exit_code == 1
+    assert result.stdout == (CORPUS / "expected.txt").read_text()
+
+
+def test_shipped_specs_pass(in_root):
+    result = run("specs")
+    assert result.exit_code == 0, result.stdout
+    assert "1 suppressed" in result.stdout  # experiment 4's chamfer jam, with its reason
+
+
+def test_unreadable_file_exits_2_and_other_files_are_still_checked(in_root, tmp_path):
+    (tmp_path / "broken.yaml").write_text("name: [unclosed\n")
+    (tmp_path / "bad.yml").write_text((CORPUS / "force_limit.yaml").read_text())
+    result = run(tmp_path)
+    assert result.exit_code == 2
+    assert "yaml-syntax" in result.stdout
+    assert "force-limit" in result.stdout
+    missing = run(tmp_path / "nope")
+    assert missing.exit_code == 2
+    assert "unreadable" in missing.stdout
+
+
+def test_strict_makes_warnings_fail(in_root):
+    assert run(CORPUS / "units.yaml").exit_code == 0
+    assert run(CORPUS / "units.yaml", "--strict").exit_code == 1
+
+
+def test_select_and_ignore(in_root):
+    only = run("tests/corpus", "--select", "force-limit")
+    assert {line.split()[2] for line in only.stdout.splitlines()[:-1]} == {"force-limit"}
+    without = run("tests/corpus", "--ignore", "force-limit,stability")
+    rules = {line.split()[2] for line in without.stdout.splitlines()[:-1]}
+    assert "force-limit" not in rules
+    assert "stability" not in rules
+    assert "chamfer-jam" in rules
+    bad = run("tests/corpus", "--select", "no-such-rule")
+    assert bad.exit_code == 2
+    assert "unknown rule" in bad.stderr
+
+
+def test_json_format(in_root):
+    result = run("tests/corpus", "--format", "json")
+    report = json.loads(result.stdout)
+    assert report["pass"] is False
+    assert report["command"] == "check"
+    rules = {p["rule"] for p in report["problems"]}
+    assert {"force-limit", "chamfer-jam", "stability", "schema"} <= rules
+    suppressed = [p for p in report["problems"] if p["suppressed"]]
+    assert suppressed[0]["suppressed"] == "the fixture limits travel to 5 mm in practice"
+
+
+def test_github_format_is_auto_detected(in_root):
+    env = {**os.environ, "GITHUB_ACTIONS": "true"}
+    result = run("tests/corpus/force_limit.yaml", env=env)
+    first = result.stdout.splitlines()[0]
+    assert first.startswith("::error file=tests/corpus/force_limit.yaml,line=7,col=18,"
+                            "title=impedtool force-limit::peak force 21")
+
+
+def test_sarif_format(in_root):
+    sarif = json.loads(run("tests/corpus", "--format", "sarif").stdout)
+    assert sarif["version"] == "2.1.0"
+    run0 = sarif["runs"][0]
+    assert {r["id"] for r in run0["tool"]["driver"]["rules"]} == set(RULES)
+    result = next(r for r in run0["results"] if r["ruleId"] == "chamfer-jam")
+    region = result["locations"][0]["physicalLocation"]["region"]
+    assert (region["startLine"], region["startColumn"]) == (7, 15)
+
+
+def test_list_rules_documents_every_rule_with_examples(in_root):
+    result = run("--list-rules")
+    assert result.exit_code == 0
+    for rule in RULES.values():
+        assert f"{rule.id} ({rule.severity})" in result.stdout
+        assert "Passes" in rule.doc
+        assert "Fails" in rule.doc
+
+
+def test_config_in_pyproject(tmp_path, monkeypatch):
+    monkeypatch.delenv("GITHUB_ACTIONS", raising=False)
+    (tmp_path / "designs").mkdir()
+    (tmp_path / "designs" / "a.yaml").write_text((CORPUS / "force_limit.yaml").read_text())
+    (tmp_path / "pyproject.toml").write_text('[tool.impedtool]\npaths = ["designs"]\n')
+    monkeypatch.chdir(tmp_path)
+    assert run().exit_code == 1
+    (tmp_path / "pyproject.toml").write_text(
+        '[tool.impedtool]\npaths = ["designs"]\nignore = ["force-limit"]\n')
+    assert run().exit_code == 0
+
+
+def test_file_level_suppression(in_root, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("# impedtool: ignore-file[chamfer-jam] accepted: a compliant wrist helps\n"
+                    + (CORPUS / "chamfer_jam.yaml").read_text())
+    result = run(spec)
+    assert result.exit_code == 0
+    assert "1 suppressed" in result.stdout
+
+
+def test_check_runs_in_parallel_with_the_same_result(in_root, tmp_path):
+    for i in range(40):
+        (tmp_path / f"s{i:02d}.yaml").write_text((CORPUS / "force_limit.yaml").read_text())
+    serial = run(tmp_path, "--jobs", "1", "--format", "json")
+    parallel = run(tmp_path, "--jobs", "2", "--format", "json")
+    assert json.loads(serial.stdout) == json.loads(parallel.stdout)
+    assert len(json.loads(serial.stdout)["problems"]) == 40
+
+
+def test_shipped_specs_directory_exists():
+    assert (SPECS / "planar_insertion.yaml").is_file()
