@@ -57,7 +57,8 @@ def _root(
 
 def _execute(work: Callable[[], list[CommandResult]], json_target: str | None,
              render: Callable[[list[CommandResult], Any], None] | None, debug: bool,
-             after: Callable[[list[CommandResult]], None] | None = None) -> None:
+             after: Callable[[list[CommandResult]], None] | None = None,
+             table_stream: Any = None) -> None:
     """Run a command's work, render and report; turn every failure into an exit code.
 
     With ``--json -`` the JSON report alone goes to stdout and no table is printed.
@@ -69,7 +70,7 @@ def _execute(work: Callable[[], list[CommandResult]], json_target: str | None,
         if render is not None and json_target != "-":
             from impedtool.report.tables import make_console
 
-            render(results, make_console(sys.stdout))
+            render(results, make_console(table_stream or sys.stdout))
         if after is not None:
             after(results)
         if json_target is not None:
@@ -420,6 +421,56 @@ def check(
             typer.echo(f"error: {line}", err=True)
         raise typer.Exit(exc.exit_code) from None
     raise typer.Exit(code)
+
+
+@app.command()
+def export(
+    spec: Annotated[Path, typer.Argument(help="Spec with the design to export.",
+                                         metavar="SPEC.yaml")],
+    to: Annotated[str, typer.Option("--to", help="ros2-admittance, iiwa or franka.")],
+    output: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Write the parameters to PATH (atomically); default stdout.", metavar="PATH")] = None,
+    tolerance: Annotated[float, typer.Option(
+        help="Largest relative departure of exported K or B from the spec that still passes.")
+    ] = 0.01,
+    min_mass: Annotated[float, typer.Option(
+        help="ros2-admittance: mass (kg) written where the spec's J is 0.")] = 0.1,
+    json_target: JsonOption = None,
+    debug: DebugOption = False,
+) -> None:
+    """Turn a design into the parameters of a real controller (ros2_controllers'
+    admittance_controller, KUKA Sunrise CartesianImpedanceControlMode, franka_ros' Cartesian
+    impedance example), saying what the target cannot represent. Exit 1 when the exported
+    behaviour departs from the spec by more than --tolerance, or the target cannot represent it."""
+    from impedtool.export import TARGETS
+
+    def work() -> list[CommandResult]:
+        from impedtool.commands.export import run_export
+        from impedtool.errors import UsageError
+        from impedtool.spec import load_spec
+
+        if to not in TARGETS:
+            raise UsageError("--to", f"expected one of {', '.join(TARGETS)}, got '{to}'")
+        if not (tolerance >= 0 and min_mass > 0):
+            raise UsageError("--tolerance", "expected --tolerance >= 0 and --min-mass > 0")
+        return [run_export(load_spec(spec), to, tolerance, min_mass)]
+
+    def write(results: list[CommandResult]) -> None:
+        text = results[0].extra.get("text")
+        if text is None:
+            return
+        if output is None:
+            sys.stdout.write(text)
+        else:
+            from impedtool.report.json_report import write_atomic
+
+            write_atomic(Path(output), text, option="--output")
+
+    from impedtool.report import tables
+
+    # The parameters go to stdout unless --output: the table then goes to stderr.
+    _execute(work, json_target, tables.render_export_all, debug, after=write,
+             table_stream=sys.stderr if output is None else None)
 
 
 @app.command()

@@ -292,3 +292,19 @@ def render_verify_all(results: Sequence[CommandResult], console: Console) -> Non
             console.print(f"  decoupled (all ratios < {matrix['decoupling_threshold']:g}) up to "
                           f"{fmt(bw) + ' Hz' if bw is not None else 'no frequency'}")
         print_notes(result, console)
+
+
+def render_export_all(results: Sequence[CommandResult], console: Console) -> None:
+    for result in results:
+        console.print(f"[bold]impedtool export[/bold] {result.spec} -> {result.inputs['target']}")
+        departures = result.results.get("departures") or []
+        rows = [[d["axis"], fmt(d["stiffness_spec"]), fmt(d["stiffness_exported"]),
+                 fmt(d["damping_spec"]), fmt(d["damping_exported"]),
+                 fmt(d["inertia_spec"]), fmt(d["inertia_exported"]),
+                 f"{d['worst_relative']:.2%}" if math.isfinite(d["worst_relative"]) else "inf"]
+                for d in departures]
+        if rows:
+            console.print(table("Exported behaviour against the spec (SI)",
+                                ["axis", "K spec", "K exported", "B spec", "B exported",
+                                 "J spec", "J exported", "departure"], rows, console))
+        print_notes(result, console)

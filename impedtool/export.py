@@ -1,0 +1,233 @@
+"""Export of an impedance design to real controllers' parameters (pure; SI in, text out).
+
+Targets:
+
+* ``ros2-admittance``: ros2_controllers ``admittance_controller``; its ``admittance`` block takes
+  6-element arrays (x, y, z, rx, ry, rz) ``selected_axes``, ``mass``, ``damping_ratio`` and
+  ``stiffness``, and computes the damping as D = 2 * damping_ratio * sqrt(mass * stiffness).
+  So B is carried by damping_ratio = B / (2 sqrt(M K)); J = 0 needs a minimum mass (the
+  controller integrates M a = F - D v - K x, and bounds mass to [1e-4, 1e6]); K = 0 gives the
+  controller no damping at all, which is refused.
+* ``iiwa``: KUKA Sunrise ``CartesianImpedanceControlMode``: stiffness per Cartesian DOF in
+  0..5000 N/m and 0..300 N*m/rad and a damping ratio (Lehr) in 0.1..1.0, relative to the
+  robot's own effective mass; written as the Java calls of a Sunrise application.
+* ``franka``: franka_ros ``cartesian_impedance_example_controller``: one translational
+  (0..400 N/m) and one rotational (0..30 N*m/rad) stiffness, damping fixed at 2 sqrt(K)
+  (critical for a unit mass); written as its dynamic_reconfigure parameters.
+
+Each export reports, per axis, how far the exported K and B depart from the spec.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+AXES6 = ("x", "y", "z", "rx", "ry", "rz")
+KUKA_DOF = {"x": "X", "y": "Y", "z": "Z", "rz": "A", "ry": "B", "rx": "C"}
+"""Sunrise's A, B, C are rotations about Z, Y and X."""
+TARGETS = ("ros2-admittance", "iiwa", "franka")
+
+
+@dataclass(frozen=True)
+class AxisDesign:
+    stiffness: float
+    damping: float
+    inertia: float = 0.0
+    effective_mass: float | None = None
+    """For iiwa: the mass the damping ratio is relative to (the robot's, at this pose)."""
+
+
+@dataclass(frozen=True)
+class Departure:
+    axis: str
+    stiffness_spec: float
+    stiffness_exported: float
+    damping_spec: float
+    damping_exported: float
+    inertia_spec: float
+    inertia_exported: float | None
+    """None where the target has no inertia parameter (its own dynamics apply)."""
+
+    @property
+    def worst_relative(self) -> float:
+        def rel(a: float, b: float) -> float:
+            if a == b:
+                return 0.0
+            return abs(b - a) / abs(a) if a else math.inf
+        return max(rel(self.stiffness_spec, self.stiffness_exported),
+                   rel(self.damping_spec, self.damping_exported))
+
+
+@dataclass
+class Export:
+    target: str
+    text: str
+    parameters: dict[str, object]
+    departures: list[Departure] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+class ExportRefusedError(ValueError):
+    """The target cannot represent the design at all."""
+
+
+def ros_float(value: float) -> str:
+    """A float the ROS 2 parameter loader reads as a double: always with a decimal point."""
+    text = f"{value:.12g}"
+    mantissa, _, exponent = text.partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    return f"{mantissa}e{exponent}" if exponent else mantissa
+
+
+def _list(values: list[float]) -> str:
+    return "[" + ", ".join(ros_float(v) for v in values) + "]"
+
+
+def ros2_admittance(designs: dict[str, AxisDesign], source: str, controller: str = "admittance_controller",
+                    min_mass: float = 0.1, min_rotational_mass: float = 0.01) -> Export:
+    """Parameters of ros2_controllers' admittance_controller; raises ExportRefusedError for K = 0."""
+    selected, mass, ratio, stiffness = [], [], [], []
+    departures, warnings = [], []
+    for axis in AXES6:
+        d = designs.get(axis)
+        if d is None:
+            selected.append(False)
+            mass.append(1.0)
+            ratio.append(1.0)
+            stiffness.append(0.0)
+            continue
+        if d.stiffness <= 0 and d.damping > 0:
+            raise ExportRefusedError(
+                f"axis {axis}: K = 0 gives admittance_controller no damping at all "
+                "(D = 2 damping_ratio sqrt(M K)); give the design a stiffness, or use another "
+                "controller")
+        m = d.inertia
+        floor = min_rotational_mass if axis.startswith("r") else min_mass
+        if m < floor:
+            corner = _inertia_corner(d.stiffness, d.damping, floor)
+            warnings.append(
+                f"axis {axis}: J = {m:g} is below the minimum mass {floor:g}; exported mass {floor:g} "
+                f"adds inertia (|Z| within 10 % of the spec below {corner:.3g} Hz)")
+            m = floor
+        zeta = d.damping / (2.0 * math.sqrt(m * d.stiffness)) if d.stiffness > 0 else 0.0
+        selected.append(True)
+        mass.append(m)
+        ratio.append(zeta)
+        stiffness.append(d.stiffness)
+        # What the controller will do with the written numbers (round-tripped through the text).
+        m_w, z_w, k_w = float(ros_float(m)), float(ros_float(zeta)), float(ros_float(d.stiffness))
+        departures.append(Departure(axis, d.stiffness, k_w, d.damping,
+                                    2.0 * z_w * math.sqrt(m_w * k_w), d.inertia, m_w))
+    flags = "[" + ", ".join("true" if s else "false" for s in selected) + "]"
+    text = (f"# ros2_controllers admittance_controller parameters, generated by impedtool from "
+            f"{source}\n"
+            "# Axes x, y, z, rx, ry, rz; damping D = 2 * damping_ratio * sqrt(mass * stiffness).\n"
+            f"{controller}:\n  ros__parameters:\n    admittance:\n"
+            f"      selected_axes: {flags}\n      mass: {_list(mass)}\n"
+            f"      damping_ratio: {_list(ratio)}\n      stiffness: {_list(stiffness)}\n")
+    params = {"selected_axes": selected, "mass": mass, "damping_ratio": ratio,
+              "stiffness": stiffness}
+    return Export("ros2-admittance", text, params, departures, warnings)
+
+
+def _inertia_corner(k: float, b: float, m: float) -> float:
+    """Highest frequency (Hz) below which |m w^2| <= 10 % of |K + j w B|."""
+    # m w^2 = 0.1 sqrt(K^2 + B^2 w^2): solve for w^2 = y: m^2 y^2 - 0.01 B^2 y - 0.01 K^2 = 0.
+    a, bb, c = m * m, -0.01 * b * b, -0.01 * k * k
+    y = (-bb + math.sqrt(bb * bb - 4 * a * c)) / (2 * a)
+    return math.sqrt(y) / (2 * math.pi)
+
+
+IIWA_LIMITS = {"translational": (0.0, 5000.0), "rotational": (0.0, 300.0)}
+IIWA_DAMPING = (0.1, 1.0)
+
+
+def iiwa(designs: dict[str, AxisDesign], source: str) -> Export:
+    """Java calls for KUKA Sunrise's CartesianImpedanceControlMode."""
+    lines = [f"// KUKA Sunrise CartesianImpedanceControlMode, generated by impedtool from {source}",
+             "// Damping is Lehr's damping ratio relative to the effective mass stated per axis.",
+             "CartesianImpedanceControlMode mode = new CartesianImpedanceControlMode();"]
+    departures, warnings = [], []
+    params: dict[str, object] = {}
+    for axis in AXES6:
+        d = designs.get(axis)
+        dof = KUKA_DOF[axis]
+        if d is None:
+            warnings.append(f"axis {axis} ({dof}): not in the spec; Sunrise keeps its default "
+                            "(2000 N/m or 200 N*m/rad, damping 0.7)")
+            continue
+        lo, hi = IIWA_LIMITS["rotational" if axis.startswith("r") else "translational"]
+        k = min(max(d.stiffness, lo), hi)
+        if k != d.stiffness:
+            warnings.append(f"axis {axis} ({dof}): stiffness {d.stiffness:g} outside Sunrise's "
+                            f"{lo:g}..{hi:g}; clipped to {k:g}")
+        mass = d.inertia if d.inertia > 0 else d.effective_mass
+        if mass is None or mass <= 0:
+            raise ExportRefusedError(f"axis {axis}: the damping ratio needs the robot's effective mass; "
+                                "give the design an inertia or manipulator.axes."
+                                f"{axis}.inertia")
+        zeta_exact = d.damping / (2.0 * math.sqrt(mass * k)) if k > 0 else math.inf
+        zeta = min(max(zeta_exact, IIWA_DAMPING[0]), IIWA_DAMPING[1])
+        if zeta != zeta_exact:
+            warnings.append(f"axis {axis} ({dof}): damping ratio {zeta_exact:.3g} outside "
+                            f"Sunrise's 0.1..1.0; clipped to {zeta:g}")
+        zeta = round(zeta, 4)
+        k = round(k, 4)
+        lines.append(f"mode.parametrize(CartDOF.{dof}).setStiffness({k!r}).setDamping({zeta!r});"
+                     f"  // {axis}, effective mass {mass:g}")
+        params[dof] = {"stiffness": k, "damping": zeta, "effective_mass": mass}
+        departures.append(Departure(axis, d.stiffness, k, d.damping,
+                                    2.0 * zeta * math.sqrt(mass * k), d.inertia, None))
+    return Export("iiwa", "\n".join(lines) + "\n", params, departures, warnings)
+
+
+FRANKA_LIMITS = {"translational": 400.0, "rotational": 30.0}
+
+
+def _shared_value(values: list[float], top: float) -> float:
+    """One value for several axes: the log-midpoint of their range (it halves the worst ratio),
+    clipped to the target's range."""
+    positive = [v for v in values if v > 0]
+    if not positive:
+        return 0.0
+    mid = math.sqrt(min(positive) * max(positive))
+    return min(mid, top)
+
+
+def franka(designs: dict[str, AxisDesign], source: str) -> Export:
+    """dynamic_reconfigure parameters of franka_ros' cartesian_impedance_example_controller."""
+    warnings, departures = [], []
+    groups = {"translational": ("x", "y", "z"), "rotational": ("rx", "ry", "rz")}
+    chosen: dict[str, float] = {}
+    for group, axes in groups.items():
+        present = [designs[a].stiffness for a in axes if a in designs]
+        if not present:
+            warnings.append(f"no {group} axes in the spec; the controller's default stays")
+            continue
+        value = _shared_value(present, FRANKA_LIMITS[group])
+        if len(set(present)) > 1:
+            warnings.append(f"{group} stiffnesses differ ({', '.join(f'{v:g}' for v in present)}); "
+                            f"the controller has one: {value:.4g}")
+        if max(present) > FRANKA_LIMITS[group]:
+            warnings.append(f"{group} stiffness above the controller's {FRANKA_LIMITS[group]:g}")
+        chosen[group] = round(value, 4)
+        for a in axes:
+            if a in designs:
+                d = designs[a]
+                departures.append(Departure(a, d.stiffness, chosen[group], d.damping,
+                                            2.0 * math.sqrt(chosen[group]), d.inertia, None))
+    warnings.append("damping is fixed at 2 sqrt(K) (critical damping of a unit mass), whatever "
+                    "the spec's B")
+    lines = ["# franka_ros cartesian_impedance_example_controller dynamic_reconfigure parameters,",
+             f"# generated by impedtool from {source}; load with `rosrun dynamic_reconfigure "
+             "dynparam load <node> FILE`."]
+    params: dict[str, object] = {}
+    if "translational" in chosen:
+        lines.append(f"translational_stiffness: {ros_float(chosen['translational'])}")
+        params["translational_stiffness"] = chosen["translational"]
+    if "rotational" in chosen:
+        lines.append(f"rotational_stiffness: {ros_float(chosen['rotational'])}")
+        params["rotational_stiffness"] = chosen["rotational"]
+    return Export("franka", "\n".join(lines) + "\n", params, departures, warnings)

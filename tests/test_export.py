@@ -1,0 +1,113 @@
+"""`impedtool export`: exported parameters reproduce the spec's K and B within rounding, load
+as the targets expect, and departures are reported."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import yaml
+from hypothesis import given
+from hypothesis import strategies as st
+
+from impedtool.export import AxisDesign, franka, iiwa, ros2_admittance, ros_float
+from tests.conftest import SPECS
+
+SPEC = """\
+name: export-me
+impedance:
+  x: {stiffness: 1.8 N/cm, damping: 1.26 N*s/cm}
+  y: {stiffness: 2.7 N/cm, damping: 1.26 N*s/cm, inertia: 2 kg}
+  z: {stiffness: 0.9 N/cm, damping: 1.26 N*s/cm}
+  rz: {stiffness: 20 N*m/rad, damping: 2 N*m*s/rad, inertia: 0.05 kg*m^2}
+manipulator:
+  axes:
+    translational: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+"""
+
+
+@given(st.floats(min_value=-1e12, max_value=1e12, allow_nan=False, allow_infinity=False))
+def test_ros_floats_are_doubles_for_the_parameter_loader(value):
+    text = ros_float(value)
+    assert "." in text.split("e")[0]
+    loaded = yaml.safe_load(f"v: {text}")["v"]
+    assert isinstance(loaded, float)
+    assert loaded == pytest.approx(value, rel=1e-11, abs=1e-300)
+
+
+def test_ros2_admittance_round_trip(cli, tmp_path):
+    spec, out = tmp_path / "s.yaml", tmp_path / "admittance.yaml"
+    spec.write_text(SPEC)
+    run = cli("export", spec, "--to", "ros2-admittance", "--output", out)
+    assert run.exit_code == 0
+    params = yaml.safe_load(out.read_text())["admittance_controller"]["ros__parameters"]
+    adm = params["admittance"]
+    assert adm["selected_axes"] == [True, True, True, False, False, True]
+    for key in ("mass", "damping_ratio", "stiffness"):
+        assert len(adm[key]) == 6
+        assert all(isinstance(v, float) for v in adm[key])
+    specified = {0: (180.0, 126.0), 1: (270.0, 126.0), 2: (90.0, 126.0), 5: (20.0, 2.0)}
+    for i, (k, b) in specified.items():
+        m, zeta, k_out = adm["mass"][i], adm["damping_ratio"][i], adm["stiffness"][i]
+        # The controller's own formula: D = 2 * damping_ratio * sqrt(mass * stiffness).
+        assert k_out == pytest.approx(k, rel=1e-11)
+        assert 2 * zeta * math.sqrt(m * k_out) == pytest.approx(b, rel=1e-10)
+    assert adm["mass"][1] == 2.0  # the spec's own inertia
+    assert adm["mass"][0] == 0.1  # the minimum mass where J = 0, with a warning
+    assert "minimum mass" in run.stdout
+
+
+def test_ros2_refuses_damping_without_stiffness(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: damper\nimpedance:\n  x: {stiffness: 0 N/m, damping: 100 N*s/m}\n")
+    run = cli("export", spec, "--to", "ros2-admittance", "--json", "-")
+    assert run.exit_code == 1
+    assert "no damping at all" in run.json()["results"]["refused"]
+
+
+def test_iiwa_clips_and_maps_axes():
+    designs = {"x": AxisDesign(6000.0, 100.0, 0.0, 10.0), "rz": AxisDesign(50.0, 3.0, 0.1)}
+    export = iiwa(designs, "s.yaml")
+    assert "CartDOF.X).setStiffness(5000.0)" in export.text
+    assert "CartDOF.A)" in export.text  # Sunrise's A is the rotation about Z
+    x = next(d for d in export.departures if d.axis == "x")
+    assert x.stiffness_exported == 5000.0
+    assert any("clipped to 5000" in w for w in export.warnings)
+    rz = next(d for d in export.departures if d.axis == "rz")
+    # Within Sunrise's range, K and B come back within the written rounding (4 decimals).
+    assert rz.stiffness_exported == pytest.approx(50.0)
+    assert rz.damping_exported == pytest.approx(3.0, rel=1e-3)
+
+
+def test_franka_shares_one_stiffness_and_reports_departure(cli, tmp_path):
+    export = franka({"x": AxisDesign(100.0, 20.0), "y": AxisDesign(400.0, 40.0)}, "s.yaml")
+    assert export.parameters["translational_stiffness"] == pytest.approx(200.0)
+    loaded = yaml.safe_load(export.text)
+    assert isinstance(loaded["translational_stiffness"], float)
+    y = next(d for d in export.departures if d.axis == "y")
+    assert y.damping_exported == pytest.approx(2 * math.sqrt(200.0))
+    assert y.worst_relative == pytest.approx(0.5)
+    run = cli("export", SPECS / "truss_connector_x.yaml", "--to", "franka")
+    assert run.exit_code == 1
+    assert "translational_stiffness:" in run.stdout
+
+
+def test_exact_franka_design_passes():
+    export = franka({a: AxisDesign(100.0, 20.0) for a in "xyz"}, "s.yaml")
+    assert all(d.worst_relative == 0 for d in export.departures)
+
+
+def test_bad_target_and_missing_impedance(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: nothing\n")
+    assert cli("export", spec, "--to", "ros2-admittance").exit_code == 2
+    spec.write_text(SPEC)
+    run = cli("export", spec, "--to", "abb")
+    assert run.exit_code == 2
+    assert "--to" in run.stderr
+
+
+def test_ros2_departure_exact_for_shipped_truss_spec():
+    designs = {"x": AxisDesign(180.0, 126.0)}
+    export = ros2_admittance(designs, "s.yaml")
+    assert export.departures[0].worst_relative < 1e-10
