@@ -474,6 +474,98 @@ def export(
 
 
 @app.command()
+def simulate(
+    spec: Annotated[Path, typer.Argument(help="Spec with task.insertion and an impedance.",
+                                         metavar="SPEC.yaml")],
+    duration: Annotated[Optional[float], typer.Option(  # noqa: UP045
+        help="Simulated time (s); default: until the reference ends plus the hold time.")] = None,
+    sweep: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="PARAM=LO:HI:N with PARAM stiffness_ratio (K_ins/K_lat), friction, "
+             "lateral_misalignment, insertion_speed or angular_misalignment (SI).")] = None,
+    jobs: Annotated[Optional[int], typer.Option(help="Worker processes for sweeps.")] = None,  # noqa: UP045
+    csv: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Write the time histories (the trial format `rank` reads).", metavar="PATH")] = None,
+    plot: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Draw position and force histories to PATH.png|.svg|.pdf.", metavar="PATH")] = None,
+    json_target: JsonOption = None,
+    debug: DebugOption = False,
+) -> None:
+    """Simulate the planar peg insertion (translational and rotational misalignment, chamfer,
+    one- and two-point contact, friction with stiction) under the spec's impedance (report
+    section 4.2); sweep a parameter for the empirical jamming boundary."""
+
+    def work() -> list[CommandResult]:
+        from impedtool.commands.simulate import SweepRequest, run_simulate
+        from impedtool.errors import UsageError
+        from impedtool.spec import load_spec
+
+        if duration is not None and not duration > 0:
+            raise UsageError("--duration", f"expected a positive time, got {duration}")
+        request = None
+        progress = None
+        if sweep is not None:
+            name, _, spec_range = sweep.partition("=")
+            lo, hi, n = _range(spec_range, "dimensionless", "--sweep") if spec_range else (0, 0, 0)
+            if not spec_range:
+                raise UsageError("--sweep", f"expected PARAM=LO:HI:N, got '{sweep}'")
+            request = SweepRequest(name, lo, hi, n)
+            progress = _progress_bar(f"sweep {name}", n)
+        try:
+            return [run_simulate(load_spec(spec), duration, request, jobs, progress)]
+        finally:
+            if progress is not None:
+                progress(-1, -1)
+
+    def write(results: list[CommandResult]) -> None:
+        from impedtool.commands.simulate import trajectory_csv
+        from impedtool.report.json_report import write_atomic
+
+        r = results[0]
+        if csv is not None:
+            write_atomic(Path(csv), trajectory_csv(r.extra["case"], r.extra["trajectory"]),
+                         option="--csv")
+        if plot is not None:
+            from impedtool.report.plots import plot_simulation
+
+            plot_simulation(r, plot)
+
+    from impedtool.report import tables
+
+    _execute(work, json_target, tables.render_simulate_all, debug, after=write)
+
+
+@app.command()
+def rank(
+    trials: Annotated[list[Path], typer.Argument(help="Trial CSV files (time histories).",
+                                                 metavar="TRIAL.csv...")],
+    spec: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        help="Spec whose task.insertion gives the insertion axis and target depth.")] = None,
+    insertion_axis: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Column of the insertion axis (default: the trial's target header, or the spec).")
+    ] = None,
+    target: Annotated[Optional[float], typer.Option(  # noqa: UP045
+        help="Depth (m) at which the insertion counts as complete.")] = None,
+    tolerance: Annotated[float, typer.Option(help="Completion tolerance (m).")] = 0.001,
+    json_target: JsonOption = None,
+    debug: DebugOption = False,
+) -> None:
+    """Rank recorded trials by the report's criteria (section 4.3): completion, then minimum
+    interface force, then smooth insertion (stall time, force oscillation, jerk); recommend the
+    best impedance with the reasons."""
+
+    def work() -> list[CommandResult]:
+        from impedtool.commands.rank import load_trials, run_rank
+        from impedtool.spec import load_spec
+
+        loaded = load_spec(spec) if spec is not None else None
+        return [run_rank(load_trials(trials), loaded, insertion_axis, target, tolerance)]
+
+    from impedtool.report import tables
+
+    _execute(work, json_target, tables.render_rank_all, debug)
+
+
+@app.command()
 def schema() -> None:
     """Print the JSON Schema of the spec file format (for editors)."""
     import json

@@ -160,12 +160,20 @@ def _read_npz(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
 _ROW_COL = re.compile(r"at row (\d+), column (\d+)")
 
 
-def _read_csv(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
+def _read_csv(file: str, p: Path, comments: list[str] | None = None
+              ) -> tuple[list[str], NDArray[Any]]:
+    """Header names and data; leading '#' lines are skipped (and collected into ``comments``)."""
+    skipped = 0
     with p.open("r", encoding="utf-8", errors="replace") as handle:
         header = handle.readline()
+        while header.startswith("#"):
+            if comments is not None:
+                comments.append(header[1:].strip())
+            skipped += 1
+            header = handle.readline()
         if not header.strip():
             raise DataError(file, "expected a header row naming the columns, got an empty line",
-                            row=1)
+                            row=skipped + 1)
         names = [h.strip() for h in header.rstrip("\n\r").split(",")]
         try:
             data = np.loadtxt(handle, delimiter=",", dtype=float, ndmin=2)
@@ -179,10 +187,87 @@ def _read_csv(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
                 what = f"'{found.group(1)}'" if found else "text"
                 # numpy counts data rows from 0 after the header: file line = row + 2.
                 raise DataError(file, f"expected a number, got {what}", column=column,
-                                row=row + 2) from None
+                                row=row + 2 + skipped) from None
             raise DataError(file, f"cannot read the rows: {text.splitlines()[0]}") from None
     if data.size == 0:
         raise DataError(file, "no data rows after the header")
     if data.shape[1] != len(names):
         raise DataError(file, f"header names {len(names)} columns, rows have {data.shape[1]}")
     return names, data
+
+
+@dataclass
+class Trial:
+    """A recorded insertion: SI columns (``t``; per axis position ``y``, reference ``y_ref``,
+    force ``fy`` ...), the impedance used and the target depth, from the file's header comments
+    (``# impedance: {...}``, ``# target: {...}``, YAML flow mappings) or a side-car YAML."""
+
+    file: str
+    columns: dict[str, NDArray[Any]]
+    impedance: dict[str, dict[str, float]]
+    target: dict[str, float]
+
+
+def _trial_kind(name: str) -> str | None:
+    base = name[:-4] if name.endswith("_ref") else name
+    if base in KIND_OF:
+        return KIND_OF[base]
+    if base.startswith("f") and base[1:] in KIND_OF:
+        return "torque" if base[1:].startswith("r") else "force"
+    return None
+
+
+def load_trial(path: str | Path) -> Trial:
+    """Read a trial CSV (as `impedtool simulate --csv` writes, or from hardware)."""
+    import yaml
+
+    file = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise DataError(file, "file not found")
+    comments: list[str] = []
+    names, data = _read_csv(file, p, comments)
+    meta: dict[str, Any] = {}
+    for line in comments:
+        key, sep, value = line.partition(":")
+        if sep and key.strip() in ("impedance", "target"):
+            try:
+                meta[key.strip()] = yaml.safe_load(value)
+            except yaml.YAMLError as exc:
+                raise DataError(file, f"header '{key.strip()}:' is not a YAML mapping: {exc}") from None
+    sidecar = p.with_suffix(".yaml")
+    if sidecar.is_file():
+        try:
+            extra = yaml.safe_load(sidecar.read_text(encoding="utf-8")) or {}
+        except yaml.YAMLError as exc:
+            raise DataError(str(sidecar), f"not YAML: {exc}") from None
+        if not isinstance(extra, dict):
+            raise DataError(str(sidecar), "expected a mapping with 'impedance' and 'target'")
+        meta.update({k: v for k, v in extra.items() if k in ("impedance", "target")})
+    columns: dict[str, NDArray[Any]] = {}
+    for raw, col in zip(names, data.T, strict=True):
+        m = _HEADER.match(raw)
+        base, unit = (m.group(1).strip(), m.group(2)) if m else (raw.strip(), None)
+        kind = _trial_kind(base)
+        if kind is None:
+            continue
+        scale = 1.0
+        if unit:
+            try:
+                scale = to_si(f"1 {unit}", KINDS[kind])
+            except QuantityError as exc:
+                raise DataError(file, f"unit '{unit}' in the header: {exc}", column=raw) from None
+        bad = np.flatnonzero(~np.isfinite(col))
+        if bad.size:
+            raise DataError(file, "expected a number, got NaN", column=raw, row=int(bad[0]) + 2)
+        columns[base] = col * scale
+    if "t" not in columns:
+        raise DataError(file, "expected a time column 't'")
+    if np.any(np.diff(columns["t"]) <= 0):
+        row = int(np.flatnonzero(np.diff(columns["t"]) <= 0)[0]) + 3 + len(comments)
+        raise DataError(file, "expected increasing time", column="t", row=row)
+    impedance = meta.get("impedance") or {}
+    target = meta.get("target") or {}
+    if not isinstance(impedance, dict) or not isinstance(target, dict):
+        raise DataError(file, "expected 'impedance' and 'target' to be mappings")
+    return Trial(file, columns, impedance, {k: float(v) for k, v in target.items()})

@@ -152,3 +152,30 @@ def plot_verify(result: CommandResult, path: str) -> None:
                 a.tick_params(labelsize=6)
     _save(fig, path)
     plt.close(fig)
+
+
+def plot_simulation(result: CommandResult, path: str) -> None:
+    """Position and force time histories, reference dashed (report figures 4-4 to 4-7)."""
+    plt = _pyplot()
+    traj = result.extra["trajectory"]
+    axes_names = result.inputs["axes"]
+    fig, ax = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    ax[0][0].plot(traj.t, traj.depth * 100, label="peg")
+    ax[0][0].plot(traj.t, traj.ref_depth * 100, "k--", lw=1, label="reference")
+    ax[0][0].set_ylabel(f"{axes_names['insertion']} (insertion) [cm]")
+    ax[0][1].plot(traj.t, traj.lateral * 100)
+    ax[0][1].plot(traj.t, traj.ref_lateral * 100, "k--", lw=1)
+    ax[0][1].set_ylabel(f"{axes_names['lateral']} (lateral) [cm]")
+    ax[1][0].plot(traj.t, -traj.interface_depth)
+    ax[1][0].set_ylabel(f"F{axes_names['insertion']} [N]")
+    ax[1][1].plot(traj.t, -traj.interface_lateral)
+    ax[1][1].set_ylabel(f"F{axes_names['lateral']} [N]")
+    for a in ax.ravel():
+        a.grid(True, alpha=0.3)
+    for a in ax[1]:
+        a.set_xlabel("time [s]")
+    ax[0][0].legend(fontsize=8)
+    outcome = "inserts" if result.results["success"] else f"jams ({result.results['jam_location']})"
+    fig.suptitle(f"impedtool simulate: {result.spec}: {outcome}", fontsize=10)
+    _save(fig, path)
+    plt.close(fig)

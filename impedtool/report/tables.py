@@ -308,3 +308,52 @@ def render_export_all(results: Sequence[CommandResult], console: Console) -> Non
                                 ["axis", "K spec", "K exported", "B spec", "B exported",
                                  "J spec", "J exported", "departure"], rows, console))
         print_notes(result, console)
+
+
+def render_simulate_all(results: Sequence[CommandResult], console: Console) -> None:
+    for result in results:
+        print_header(result, console)
+        r = result.results
+        pairs = [("success", r["success"]), ("jam location", r["jam_location"] or "-"),
+                 ("wedged", r["wedged"]), ("final depth [m]", r["final_depth"]),
+                 ("time to insert [s]", r["time_to_insert"]),
+                 ("peak / RMS contact force [N]", f"{fmt(r['peak_contact_force'])} / "
+                                                 f"{fmt(r['rms_contact_force'])}"),
+                 *((f"peak / RMS interface force {a}", f"{fmt(v)} / {fmt(r['rms_force'][a])}")
+                   for a, v in r["peak_force"].items()),
+                 ("limit-cycle amplitude [N]", r["limit_cycle_amplitude"]),
+                 ("quasi-static analysis (derive): passes", r["analytic"]["chamfer_ok"]
+                  and r["analytic"]["slot_ok"])]
+        console.print(table("Insertion outcome", ["quantity", "value"],
+                            ([k, fmt(v)] for k, v in pairs), console))
+        sweep = r.get("sweep")
+        if sweep:
+            rows = [[fmt(v), fmt(o["success"]), o["jam_location"] or "-", fmt(o["final_depth"]),
+                     fmt(max(o["peak_force"].values()))]
+                    for v, o in zip(sweep["values"], sweep["outcomes"], strict=True)]
+            console.print(table(f"sweep over {sweep['parameter']}",
+                                [sweep["parameter"], "success", "jam", "final depth [m]",
+                                 "peak force"], rows, console))
+            for key in ("empirical_min_stiffness_ratio", "analytic_min_stiffness_ratio",
+                        "empirical_max_friction", "analytic_max_friction"):
+                if key in sweep:
+                    console.print(f"  {key.replace('_', ' ')}: {fmt(sweep[key])}")
+        print_notes(result, console)
+
+
+def render_rank_all(results: Sequence[CommandResult], console: Console) -> None:
+    for result in results:
+        rows = []
+        for i, m in enumerate(result.results["ranking"], start=1):
+            rows.append([str(i), m["name"], fmt(m["completed"]), fmt(m["peak_force"]),
+                         fmt(m["rms_force"]), fmt(m["stall_time"]), fmt(m["force_oscillation"]),
+                         fmt(m["rms_jerk"]), str(m["impedance"] or "-")])
+        console.print(table("Trials ranked: completion, then peak force, then smoothness",
+                            ["#", "trial", "completed", "peak F [N]", "RMS F [N]", "stall [s]",
+                             "oscillation [N]", "RMS jerk [m/s^3]", "impedance"], rows, console))
+        rec = result.results.get("recommended")
+        if rec:
+            console.print(f"recommended: {rec['file']} ({rec['impedance'] or 'impedance not given'})")
+            for reason in rec["reasons"]:
+                console.print(f"  - {reason}")
+        print_notes(result, console)

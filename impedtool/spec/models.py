@@ -206,6 +206,35 @@ class Verification(StrictModel):
     """Measurement files (CSV or NPZ), relative to the spec file."""
 
 
+class Peg(StrictModel):
+    width: quantity("length", "pos") = 0.02  # type: ignore[valid-type]
+    length: quantity("length", "pos") = 0.08  # type: ignore[valid-type]
+    mass: quantity("mass", "pos") = 0.5  # type: ignore[valid-type]
+    rotational_inertia: quantity("rot_inertia", "pos") = 3e-4  # type: ignore[valid-type]
+
+
+class Contact(StrictModel):
+    stiffness: quantity("stiffness", "pos") = 1e5  # type: ignore[valid-type]
+    damping: quantity("damping") = 20.0  # type: ignore[valid-type]
+
+
+class Simulation(StrictModel):
+    """Planar peg-insertion simulation (`impedtool simulate`); the task geometry and friction
+    come from task.insertion."""
+
+    peg: Peg = Field(default_factory=Peg)
+    clearance: quantity("length") = 0.0005  # type: ignore[valid-type]
+    chamfer_width: quantity("length", "pos") | None = None  # type: ignore[valid-type]
+    insertion_speed: quantity("velocity", "pos") = 0.002  # type: ignore[valid-type]
+    start_height: quantity("length") = 0.01  # type: ignore[valid-type]
+    angular_misalignment: quantity("angle", "any") = 0.0  # type: ignore[valid-type]
+    hold_time: quantity("time") = 10.0  # type: ignore[valid-type]
+    contact: Contact = Field(default_factory=Contact)
+    manipulator_loop: bool = False
+    """Simulate the position-based impedance loop with the manipulator section's dynamics and
+    delay (chapter 5) instead of the ideal impedance."""
+
+
 class Spec(StrictModel):
     """One spec file: a task, a proposed impedance design, and the models it is judged with."""
 
@@ -219,3 +248,4 @@ class Spec(StrictModel):
     stability: StabilityRequirements | None = None
     dual_arm: DualArm | None = None
     verification: Verification | None = None
+    simulation: Simulation | None = None

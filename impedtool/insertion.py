@@ -1,0 +1,441 @@
+"""Planar peg-in-hole insertion under impedance control (report section 4.2), pure computation.
+
+Coordinates (SI): ``l`` lateral, ``d`` depth (positive into the slot), ``theta`` the tilt
+(rad; see :func:`_corners` for its sense). The depth origin is
+the top of the chamfer, so the report's Z_D is the chamfer's depth and its Y_mis the lateral
+travel of the peg's corner along the chamfer (figure 4-2).
+
+Blocks of the report's simulation model (figure 4-9):
+
+* peg geometry: a w x L rectangle whose compliance point is the centre of its tip;
+* task geometry: a slot of width w + clearance between walls from Z_D to the slot end Z_E,
+  with 45-deg-style chamfers of the given angle (to the insertion axis) and width above it;
+* contact forces: corner-on-edge (peg corners against chamfer faces, walls, bottom, top) and
+  edge-on-corner (slot entrance and chamfer-top corners against the peg's sides and tip), so
+  one- and two-point contact both arise; normal force k_c delta + c_c d(delta)/dt (never
+  pulling); Coulomb friction with stiction from an elastic bristle per contact: the tangential
+  force -k_t xi - c_t v_t is kept inside the cone mu f_n, the bristle xi following the sliding
+  while it sticks and being cut back to the cone's edge when it slips. A bristle stores at
+  most the energy it was given and every clamp removes energy, so the contact model creates
+  none (a test checks the energy balance);
+* peg dynamics: the spec's impedance Z = K + B s + J s^2 per axis (y/z and the rotation)
+  between the peg and its reference trajectory, with the peg's own mass and rotational
+  inertia; or, optionally, the position-based impedance loop of chapter 5 (manipulator
+  position dynamics and a computational delay in the force path).
+
+Integrator: fixed step, semi-implicit: the linear impedance (and manipulator) terms are taken
+implicitly (backward Euler, unconditionally stable however stiff the rotational impedance),
+the contact forces explicitly from the current state with a step of 0.3 / omega_c, omega_c the
+contact's natural frequency, so the explicit part is stable and the stick-slip switching,
+which happens through the bristle state rather than through a velocity sign, does not chatter.
+Deterministic: no randomness, fixed step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[Any]
+
+
+@dataclass(frozen=True)
+class PegTask:
+    """Geometry, friction and reference (SI units, angles in rad)."""
+
+    chamfer_angle: float
+    friction: float
+    lateral_misalignment: float
+    chamfer_end_depth: float
+    slot_end_depth: float
+    reference_final_depth: float
+    peg_width: float = 0.02
+    peg_length: float = 0.08
+    peg_mass: float = 0.5
+    peg_rotational_inertia: float = 3e-4
+    clearance: float = 0.0005
+    chamfer_width: float | None = None
+    """Lateral extent of each chamfer face; default Z_D tan(theta) (the chamfer reaches depth 0)."""
+    insertion_speed: float = 0.002
+    start_height: float = 0.01
+    angular_misalignment: float = 0.0
+    hold_time: float = 10.0
+    contact_stiffness: float = 1e5
+    contact_damping: float = 20.0
+
+    @property
+    def chamfer_lateral(self) -> float:
+        return (self.chamfer_width if self.chamfer_width is not None
+                else self.chamfer_end_depth * math.tan(self.chamfer_angle))
+
+    @property
+    def chamfer_depth(self) -> float:
+        return self.chamfer_lateral / math.tan(self.chamfer_angle)
+
+    def reference(self, t: float) -> tuple[float, float, float, float]:
+        """Reference (lateral, depth, depth rate, tilt) at time t."""
+        d0 = -self.start_height
+        travel = self.reference_final_depth - d0
+        t_end = travel / self.insertion_speed
+        if t < t_end:
+            return self.lateral_offset, d0 + self.insertion_speed * t, self.insertion_speed, \
+                self.angular_misalignment
+        return self.lateral_offset, self.reference_final_depth, 0.0, self.angular_misalignment
+
+    @property
+    def lateral_offset(self) -> float:
+        """Reference lateral position: the corner lands at the top of the chamfer and travels
+        Y_mis along it to the slot entrance."""
+        return self.lateral_misalignment + self.clearance / 2.0
+
+    @property
+    def duration(self) -> float:
+        return (self.reference_final_depth + self.start_height) / self.insertion_speed + \
+            self.hold_time
+
+
+@dataclass(frozen=True)
+class AxisImpedance:
+    stiffness: float
+    damping: float
+    inertia: float = 0.0
+
+
+@dataclass(frozen=True)
+class PositionLoop:
+    """Optional position-based impedance loop of chapter 5 on the lateral and insertion axes:
+    the end-effector follows x_c = x_ref - x_i through Km/(Jm s^2 + Bm s + Km), with
+    (B s + K) x_i = F(t - delay) on the sensed force."""
+
+    inertia: float
+    damping: float
+    stiffness: float
+    delay: float
+
+
+@dataclass
+class Trajectory:
+    t: FloatArray
+    lateral: FloatArray
+    depth: FloatArray
+    tilt: FloatArray
+    ref_lateral: FloatArray
+    ref_depth: FloatArray
+    contact_lateral: FloatArray
+    contact_depth: FloatArray
+    interface_lateral: FloatArray
+    interface_depth: FloatArray
+    interface_moment: FloatArray
+    contacts: NDArray[Any]
+    """Number of active contact points at each sample."""
+    energy_dissipated: float = 0.0
+    """Energy the contacts dissipated over the run (J): damping and sliding friction."""
+    final_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def _rot(theta: float) -> tuple[float, float]:
+    return math.cos(theta), math.sin(theta)
+
+
+def _environment(task: PegTask) -> tuple[list[tuple[float, float, float, float, float, float]],
+                                          list[tuple[float, float]]]:
+    """Solid boundary segments (a_l, a_d, b_l, b_d, n_l, n_d) with the outward normal n (into free
+    space), and the solid's convex corners."""
+    half = (task.peg_width + task.clearance) / 2.0
+    cw, ch, zd, ze = task.chamfer_lateral, task.chamfer_depth, task.chamfer_end_depth, \
+        task.slot_end_depth
+    top = zd - ch
+    far = half + cw + 10.0 * task.peg_width
+    segs = []
+
+    def seg(a: tuple[float, float], b: tuple[float, float], n: tuple[float, float]) -> None:
+        norm = math.hypot(*n)
+        segs.append((a[0], a[1], b[0], b[1], n[0] / norm, n[1] / norm))
+
+    for side in (1.0, -1.0):
+        # Chamfer face from the top corner (side*(half+cw), top) to the entrance (side*half, zd);
+        # free space is toward the slot axis and upward.
+        a, b = (side * (half + cw), top), (side * half, zd)
+        seg(a, b, (-(b[1] - a[1]), b[0] - a[0]))  # oriented below
+        seg((side * half, zd), (side * half, ze), (-side, 0.0))        # slot wall
+        seg((side * (half + cw), top), (side * far, top), (0.0, -1.0))  # top surface
+    seg((-half, ze), (half, ze), (0.0, -1.0))                           # slot bottom
+    corners = [(half, zd), (-half, zd), (half + cw, top), (-(half + cw), top)]
+    # Normals must point into free space: check with a point known to be free (the slot axis
+    # above the chamfer).
+    fixed = []
+    for s in segs:
+        mid_l, mid_d = (s[0] + s[2]) / 2, (s[1] + s[3]) / 2
+        probe = (mid_l + 1e-4 * s[4], mid_d + 1e-4 * s[5])
+        if not _free(task, probe):
+            s = (s[0], s[1], s[2], s[3], -s[4], -s[5])
+        fixed.append(s)
+    return fixed, corners
+
+
+def _free(task: PegTask, p: tuple[float, float]) -> bool:
+    """Whether point p is outside the solid (used only to orient normals)."""
+    half = (task.peg_width + task.clearance) / 2.0
+    cw, ch, zd, ze = task.chamfer_lateral, task.chamfer_depth, task.chamfer_end_depth, \
+        task.slot_end_depth
+    top = zd - ch
+    l, d = abs(p[0]), p[1]
+    if d < top:
+        return True
+    if d < zd:
+        edge = half + cw * (zd - d) / ch
+        return l < edge
+    if d < ze:
+        return l < half
+    return False
+
+
+def _corners(l: float, d: float, theta: float, w: float, length: float) -> list[tuple[float, float]]:
+    """Peg corners in the world: body (+-w/2, 0) at the tip and (+-w/2, -L) at the top; the body
+    is turned by theta (positive turns +l toward +d)."""
+    c, s = _rot(theta)
+    out = []
+    for bl, bd in ((w / 2, 0.0), (-w / 2, 0.0), (w / 2, -length), (-w / 2, -length)):
+        out.append((l + c * bl - s * bd, d + s * bl + c * bd))
+    return out
+
+
+@dataclass(frozen=True)
+class InsertionOutcome:
+    success: bool
+    jammed: bool
+    jam_location: str | None
+    wedged: bool
+    final_depth: float
+    time_to_insert: float | None
+    peak_contact_force: float
+    rms_contact_force: float
+    peak_force: dict[str, float]
+    rms_force: dict[str, float]
+    limit_cycle_amplitude: float
+    """Peak-to-peak/2 of the insertion-axis interface force over the last quarter of the hold."""
+
+
+def _solve3(a: list[list[float]], b: list[float]) -> list[float]:
+    """Solve a 3 x 3 system by Cramer's rule (faster than numpy at this size)."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    c0 = a11 * a22 - a12 * a21
+    c1 = a10 * a22 - a12 * a20
+    c2 = a10 * a21 - a11 * a20
+    det = a00 * c0 - a01 * c1 + a02 * c2
+    x0 = (b[0] * c0 - a01 * (b[1] * a22 - a12 * b[2]) + a02 * (b[1] * a21 - a11 * b[2])) / det
+    x1 = (a00 * (b[1] * a22 - a12 * b[2]) - b[0] * c1 + a02 * (a10 * b[2] - b[1] * a20)) / det
+    x2 = (a00 * (a11 * b[2] - b[1] * a21) - a01 * (a10 * b[2] - b[1] * a20) + b[0] * c2) / det
+    return [x0, x1, x2]
+
+
+@dataclass
+class _Contact:
+    key: tuple[int, int]
+    delta: float
+    nl: float
+    nd: float
+    rl: float
+    rd: float
+
+
+def _detect(l: float, d: float, th: float, w: float, length: float,
+            segs: list[tuple[float, float, float, float, float, float]],
+            env_corners: list[tuple[float, float]]) -> list[_Contact]:
+    """Penetrating contacts at the current pose: normal n (on the peg, out of the solid)."""
+    out = []
+    for ci, (pl, pd) in enumerate(_corners(l, d, th, w, length)):
+        for si, (al, ad, bl, bd, nl, nd) in enumerate(segs):
+            el, ed = bl - al, bd - ad
+            u = ((pl - al) * el + (pd - ad) * ed) / (el * el + ed * ed)
+            if u < 0.0 or u > 1.0:
+                continue
+            delta = -((pl - al) * nl + (pd - ad) * nd)
+            if 0.0 < delta <= 0.25 * w:
+                out.append(_Contact((ci, si), delta, nl, nd, pl - l, pd - d))
+    c_th, s_th = _rot(th)
+    for ki, (ql, qd) in enumerate(env_corners):
+        rl, rd = ql - l, qd - d
+        bl_, bd_ = c_th * rl + s_th * rd, -s_th * rl + c_th * rd
+        if not (-length < bd_ < 0.0 and -w / 2 < bl_ < w / 2):
+            continue
+        depths = ((w / 2 - bl_, (1.0, 0.0)), (bl_ + w / 2, (-1.0, 0.0)), (-bd_, (0.0, 1.0)))
+        delta, (nbl, nbd) = min(depths, key=lambda x: x[0])
+        if delta <= 0.25 * w:
+            # The solid's corner pushes the peg inward, against its edge's outward normal.
+            out.append(_Contact((10 + ki, 0), delta, -(c_th * nbl - s_th * nbd),
+                                -(s_th * nbl + c_th * nbd), rl, rd))
+    return out
+
+
+def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
+             rotation: AxisImpedance, loop: PositionLoop | None = None,
+             duration: float | None = None, dt: float = 1e-3, record_every: int = 10,
+             initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+             ) -> tuple[InsertionOutcome, Trajectory]:
+    """Integrate one insertion; returns its outcome and the recorded time histories.
+
+    Each step solves for the new velocities (l, d, theta) with every linear force taken
+    implicitly: the impedance (or manipulator) springs and dampers, and the contacts' normal
+    springs and sticking bristles linearised at the current pose (backward Euler, so the stiff
+    contact is stable at any step). A bristle whose implicit force leaves the friction cone is
+    switched to sliding (force mu f_n against the sliding) and the step solved again.
+    """
+    w, length = task.peg_width, task.peg_length
+    kc, cc, mu = task.contact_stiffness, task.contact_damping, task.friction
+    kt, ct = kc, cc
+    t_end = duration if duration is not None else task.duration
+    steps = math.ceil(t_end / dt)
+    segs, env_corners = _environment(task)
+    if loop is None:
+        masses = (task.peg_mass + lateral.inertia, task.peg_mass + insertion.inertia)
+        springs = (lateral.stiffness, insertion.stiffness)
+        dampers = (lateral.damping, insertion.damping)
+    else:
+        masses = (task.peg_mass + loop.inertia,) * 2
+        springs = (loop.stiffness,) * 2
+        dampers = (loop.damping,) * 2
+    m_rot = task.peg_rotational_inertia + rotation.inertia
+    delay_steps = round(loop.delay / dt) if loop is not None else 0
+    sensed_history: list[tuple[float, float]] = [(0.0, 0.0)] * (delay_steps + 1)
+    filter_state = [0.0, 0.0]
+    l, d, _, th = task.reference(0.0)
+    vl, vd, om = initial_velocity
+    bristles: dict[tuple[int, int], float] = {}
+    n_rec = steps // record_every + 1
+    rec = np.zeros((n_rec, 13))
+    dissipated = 0.0
+    ri = 0
+    for step in range(steps + 1):
+        t = step * dt
+        lr, dr, vdr, thr = task.reference(t)
+        if loop is not None:
+            # Position-based impedance: the filter (B s + K) x_i = F(t - T) moves the command.
+            sensed = sensed_history.pop(0)
+            for i, imp in enumerate((lateral, insertion)):
+                denominator = imp.damping + dt * imp.stiffness
+                filter_state[i] = ((imp.damping * filter_state[i] + dt * sensed[i]) / denominator
+                                   if denominator > 0 else 0.0)
+            lr, dr, vdr = lr - filter_state[0], dr - filter_state[1], 0.0
+        contacts = _detect(l, d, th, w, length, segs, env_corners)
+        slipping: dict[tuple[int, int], float] = {}
+        for _attempt in range(3):
+            a = [[masses[0] + dt * dampers[0] + dt * dt * springs[0], 0.0, 0.0],
+                 [0.0, masses[1] + dt * dampers[1] + dt * dt * springs[1], 0.0],
+                 [0.0, 0.0, m_rot + dt * rotation.damping + dt * dt * rotation.stiffness]]
+            rhs = [masses[0] * vl + dt * (-springs[0] * (l - lr)),
+                   masses[1] * vd + dt * (-springs[1] * (d - dr) + dampers[1] * vdr),
+                   m_rot * om + dt * (-rotation.stiffness * (th - thr))]
+            for c in contacts:
+                # Generalised direction of the normal and tangent: G^T n with G = [[1, 0, -rd],
+                # [0, 1, rl]] mapping (vl, vd, om) to the contact point's velocity.
+                gn = (c.nl, c.nd, -c.rd * c.nl + c.rl * c.nd)
+                gt = (-c.nd, c.nl, c.rd * c.nd + c.rl * c.nl)
+                kn = dt * (kc * dt + cc)
+                for i in range(3):
+                    rhs[i] += dt * kc * c.delta * gn[i]
+                    for j in range(3):
+                        a[i][j] += kn * gn[i] * gn[j]
+                if c.key in slipping:
+                    for i in range(3):
+                        rhs[i] += dt * slipping[c.key] * gt[i]
+                else:
+                    xi = bristles.get(c.key, 0.0)
+                    ks = dt * (kt * dt + ct)
+                    for i in range(3):
+                        rhs[i] += -dt * kt * xi * gt[i]
+                        for j in range(3):
+                            a[i][j] += ks * gt[i] * gt[j]
+            v_new = _solve3(a, rhs)
+            changed = False
+            for c in contacts:
+                if c.key in slipping:
+                    continue
+                gn = (c.nl, c.nd, -c.rd * c.nl + c.rl * c.nd)
+                gt = (-c.nd, c.nl, c.rd * c.nd + c.rl * c.nl)
+                vn = sum(g * v for g, v in zip(gn, v_new, strict=True))
+                vt = sum(g * v for g, v in zip(gt, v_new, strict=True))
+                fn = max(kc * (c.delta - dt * vn) - cc * vn, 0.0)
+                ft = -kt * (bristles.get(c.key, 0.0) + dt * vt) - ct * vt
+                if abs(ft) > mu * fn:
+                    slipping[c.key] = math.copysign(mu * fn, ft)
+                    changed = True
+            if not changed:
+                break
+        vl_new, vd_new, om_new = v_new
+        # Contact forces actually applied, bristle updates and the energy they dissipated.
+        fl = fd = moment = 0.0
+        seen = set()
+        for c in contacts:
+            gn = (c.nl, c.nd, -c.rd * c.nl + c.rl * c.nd)
+            gt = (-c.nd, c.nl, c.rd * c.nd + c.rl * c.nl)
+            vn = sum(g * v for g, v in zip(gn, v_new, strict=True))
+            vt = sum(g * v for g, v in zip(gt, v_new, strict=True))
+            fn = kc * (c.delta - dt * vn) - cc * vn
+            if c.key in slipping:
+                ft = slipping[c.key]
+                bristles[c.key] = -ft / kt
+                dissipated += abs(ft * vt) * dt
+            else:
+                xi = bristles.get(c.key, 0.0) + dt * vt
+                ft = -kt * xi - ct * vt
+                bristles[c.key] = xi
+                dissipated += ct * vt * vt * dt
+            dissipated += cc * vn * vn * dt
+            seen.add(c.key)
+            fl += fn * c.nl - ft * c.nd
+            fd += fn * c.nd + ft * c.nl
+            moment += fn * gn[2] + ft * gt[2]
+        for key in [k for k in bristles if k not in seen]:
+            del bristles[key]
+        if loop is not None:
+            # The force sensor reads what the peg pushes on the environment.
+            sensed_history.append((-fl, -fd))
+        fil = -springs[0] * (l + dt * vl_new - lr) - dampers[0] * vl_new
+        fid = -springs[1] * (d + dt * vd_new - dr) - dampers[1] * (vd_new - vdr)
+        mi = -rotation.stiffness * (th + dt * om_new - thr) - rotation.damping * om_new
+        if step % record_every == 0 and ri < n_rec:
+            ref = task.reference(t)
+            rec[ri] = (t, l, d, th, ref[0], ref[1], fl, fd, fil, fid, mi, len(contacts),
+                       dissipated)
+            ri += 1
+        l, d, th = l + dt * vl_new, d + dt * vd_new, th + dt * om_new
+        vl, vd, om = vl_new, vd_new, om_new
+    rec = rec[:ri]
+    traj = Trajectory(rec[:, 0], rec[:, 1], rec[:, 2], rec[:, 3], rec[:, 4], rec[:, 5], rec[:, 6],
+                      rec[:, 7], rec[:, 8], rec[:, 9], rec[:, 10], rec[:, 11].astype(int),
+                      float(dissipated), (vl, vd, om))
+    return _outcome(task, traj), traj
+
+
+def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
+    tol = 0.25 * task.clearance + 1e-4
+    reached = np.nonzero(traj.depth >= task.slot_end_depth - tol)[0]
+    success = bool(reached.size)
+    final = float(traj.depth[-1])
+    t_insert = float(traj.t[reached[0]]) if success else None
+    contact = np.hypot(traj.contact_lateral, traj.contact_depth)
+    hold = traj.t >= traj.t[-1] - task.hold_time / 4
+    tail = traj.interface_depth[hold]
+    amplitude = float((tail.max() - tail.min()) / 2) if tail.size else 0.0
+    jam_location = None
+    if not success:
+        jam_location = "chamfer" if final < task.chamfer_end_depth else "slot"
+    wedged = bool(not success and jam_location == "slot" and traj.contacts[-1] >= 2
+                  and abs(traj.tilt[-1]) > 1e-4)
+    return InsertionOutcome(
+        success=success, jammed=not success, jam_location=jam_location, wedged=wedged,
+        final_depth=final, time_to_insert=t_insert,
+        peak_contact_force=float(contact.max()), rms_contact_force=float(np.sqrt(np.mean(contact**2))),
+        peak_force={"lateral": float(np.max(np.abs(traj.interface_lateral))),
+                    "insertion": float(np.max(np.abs(traj.interface_depth))),
+                    "rotation": float(np.max(np.abs(traj.interface_moment)))},
+        rms_force={"lateral": float(np.sqrt(np.mean(traj.interface_lateral**2))),
+                   "insertion": float(np.sqrt(np.mean(traj.interface_depth**2))),
+                   "rotation": float(np.sqrt(np.mean(traj.interface_moment**2)))},
+        limit_cycle_amplitude=amplitude,
+    )

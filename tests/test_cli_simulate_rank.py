@@ -1,0 +1,119 @@
+"""`impedtool simulate` and `impedtool rank` from the command line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.conftest import SPECS
+
+QUASI_STATIC = """\
+name: quasi-static
+task:
+  insertion:
+    insertion_axis: y
+    lateral_axis: z
+    chamfer_angle: 45 deg
+    friction: 0.3
+    lateral_misalignment: 3.25 cm
+    chamfer_end_depth: 3.25 cm
+    slot_end_depth: 5 cm
+    reference_final_depth: 8 cm
+impedance:
+  y: {stiffness: 200 N/m, damping: 2 N*s/m}
+  z: {stiffness: 100 N/m, damping: 2 N*s/m}
+simulation:
+  peg: {mass: 0.1 kg}
+  insertion_speed: 2 cm/s
+  hold_time: 1 s
+"""
+
+
+def test_simulate_report_json_csv_plot(cli, tmp_path):
+    csv, png = tmp_path / "trial.csv", tmp_path / "run.png"
+    run = cli("simulate", SPECS / "planar_insertion.yaml", "--csv", csv, "--plot", png,
+              "--json", "-")
+    assert run.exit_code == 0
+    r = run.json()["results"]
+    for key in ("success", "jammed", "jam_location", "final_depth", "peak_force"):
+        assert key in r
+    assert r["success"] is True
+    assert set(r["peak_force"]) == {"y", "z", "rx"}
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert "# impedance:" in csv.read_text().splitlines()[1]
+
+
+def test_jammed_experiment_exits_1(cli):
+    run = cli("simulate", SPECS / "planar_insertion_exp4.yaml", "--json", "-")
+    assert run.exit_code == 1
+    assert run.json()["results"]["jam_location"] == "chamfer"
+
+
+def test_stiffness_ratio_sweep_finds_the_analytic_boundary(cli, tmp_path):
+    spec = tmp_path / "q.yaml"
+    spec.write_text(QUASI_STATIC)
+    run = cli("simulate", spec, "--sweep", "stiffness_ratio=0.9:1.7:9", "--jobs", "2",
+              "--json", "-")
+    sweep = run.json()["results"]["sweep"]
+    analytic = sweep["analytic_min_stiffness_ratio"]
+    assert analytic == pytest.approx(1.2707, rel=1e-3)
+    # Sweep step 0.1: the empirical boundary is the first sampled ratio above the analytic one.
+    assert analytic <= sweep["empirical_min_stiffness_ratio"] <= analytic + 0.1
+
+
+def test_rank_orders_trials_by_the_reports_criteria(cli, tmp_path):
+    paths = []
+    for name in ("planar_insertion.yaml", "planar_insertion_exp3.yaml",
+                 "planar_insertion_exp4.yaml"):
+        out = tmp_path / name.replace(".yaml", ".csv")
+        cli("simulate", SPECS / name, "--csv", out)
+        paths.append(out)
+    run = cli("rank", *paths, "--json", "-")
+    assert run.exit_code == 0
+    ranking = run.json()["results"]["ranking"]
+    names = [r["name"] for r in ranking]
+    # Experiment 4 jams: last. Of the two that insert, experiment 1 has the lower peak force.
+    assert names[-1].endswith("planar_insertion_exp4.csv")
+    assert names[0].endswith("planar_insertion.csv")
+    assert ranking[0]["peak_force"] < ranking[1]["peak_force"]
+    assert run.json()["results"]["recommended"]["impedance"]["y"]["stiffness"] == 62.0
+
+
+def test_rank_ties_are_broken_by_smoothness(tmp_path):
+    from impedtool.ranking import rank, trial_metrics
+
+    t = np.linspace(0, 10, 1001)
+    ref = np.minimum(t * 0.01, 0.06)
+    smooth = np.minimum(t * 0.01, 0.05)
+    stuck = np.where(t < 3, 0.0, np.minimum((t - 3) * 0.02, 0.05))
+    f = [np.full_like(t, 1.0)]
+    a = trial_metrics("smooth", t, smooth, ref, f, 0.05, 1e-3)
+    b = trial_metrics("sticky", t, stuck, ref, [np.full_like(t, 1.05)], 0.05, 1e-3)
+    c = trial_metrics("forceful", t, smooth, ref, [np.full_like(t, 3.0)], 0.05, 1e-3)
+    assert b.stall_time == pytest.approx(3.0, abs=0.15)  # the 0.2-s position smoothing blurs the edges
+    assert [m.name for m in rank([c, b, a])] == ["smooth", "sticky", "forceful"]
+
+
+def test_rank_errors(cli, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,y,fy\n0,0,1\n0.1,nan,1\n0.2,0,1\n")
+    run = cli("rank", bad, "--target", "0.05", "--insertion-axis", "y")
+    assert run.exit_code == 2
+    assert "column 'y', row 3" in run.stderr
+    good = tmp_path / "g.csv"
+    good.write_text("t,y,fy\n0,0,1\n0.1,0.01,1\n0.2,0.02,1\n")
+    run = cli("rank", good)
+    assert run.exit_code == 2
+    assert "insertion axis" in run.stderr
+
+
+def test_simulate_errors(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: no-insertion\nimpedance: {z: {stiffness: 1 N/m}}\n")
+    run = cli("simulate", spec)
+    assert run.exit_code == 2
+    assert "task.insertion" in run.stderr
+    spec.write_text(QUASI_STATIC)
+    run = cli("simulate", spec, "--sweep", "mass=1:2:3")
+    assert run.exit_code == 2
+    assert "--sweep" in run.stderr

@@ -1,0 +1,103 @@
+"""Planar insertion simulation against the quasi-static analysis and the report's experiments.
+
+References: the jamming condition of report eq. 4-13 at point D (`derive`, independently
+derived); the outcomes of the report's four planar experiments (section 4.1.2); energy and
+determinism properties of the integrator.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from impedtool.commands.simulate import run_simulate
+from impedtool.insertion import AxisImpedance, PegTask, simulate
+from impedtool.requirements import InsertionGeometry, min_stiffness_ratio
+from impedtool.spec import load_spec
+from tests.conftest import SPECS
+
+STIFF_ROTATION = AxisImpedance(1000.0, 10.0)
+
+
+def quasi_static_task(angle_deg: float, friction: float, y_mis: float = 0.0325,
+                      z_d: float = 0.0325, z_e: float = 0.05, z_r: float = 0.08) -> PegTask:
+    # Light peg, small damping against stiff springs and a fast but quasi-static reference:
+    # damping and inertia forces are under 2 % of the spring forces.
+    return PegTask(chamfer_angle=math.radians(angle_deg), friction=friction,
+                   lateral_misalignment=y_mis, chamfer_end_depth=z_d, slot_end_depth=z_e,
+                   reference_final_depth=z_r, insertion_speed=0.02, hold_time=1.0,
+                   peg_mass=0.1, chamfer_width=z_d * math.tan(math.radians(angle_deg)))
+
+
+@pytest.mark.parametrize(("angle", "friction", "y_mis", "z_d"), [
+    (45.0, 0.3, 0.0325, 0.0325), (30.0, 0.2, 0.0173, 0.03), (60.0, 0.2, 0.0346, 0.02),
+    (45.0, 0.5, 0.02, 0.02),
+])
+def test_simulated_jamming_boundary_matches_quasi_static_analysis(angle, friction, y_mis, z_d):
+    # Geometry with chamfer width Z_D tan(theta) = Y_mis, so the corner travels the whole chamfer.
+    task = quasi_static_task(angle, friction, y_mis=z_d * math.tan(math.radians(angle)), z_d=z_d)
+    g = InsertionGeometry(task.chamfer_angle, friction, task.lateral_misalignment, z_d,
+                          task.slot_end_depth, task.reference_final_depth)
+    ratio = min_stiffness_ratio(g)
+    assert ratio is not None
+    k_lat = 100.0
+    # Stated tolerance: the simulated boundary lies within 8 % of the analytic ratio.
+    below, _ = simulate(task, AxisImpedance(k_lat, 2.0), AxisImpedance(0.92 * ratio * k_lat, 2.0),
+                        STIFF_ROTATION)
+    above, _ = simulate(task, AxisImpedance(k_lat, 2.0), AxisImpedance(1.08 * ratio * k_lat, 2.0),
+                        STIFF_ROTATION)
+    assert not below.success
+    assert below.jam_location == "chamfer"
+    assert above.success
+
+
+@pytest.mark.parametrize(("name", "inserts"), [
+    ("planar_insertion.yaml", True), ("planar_insertion_exp2.yaml", True),
+    ("planar_insertion_exp3.yaml", True), ("planar_insertion_exp4.yaml", False),
+])
+def test_reports_planar_experiments(name, inserts):
+    # Report section 4.1.2 at friction 0.3: experiments 1 to 3 insert, experiment 4 sticks on
+    # the chamfer "after travelling almost 1 inch".
+    result = run_simulate(load_spec(SPECS / name))
+    assert result.results["success"] is inserts
+    if not inserts:
+        assert result.results["jam_location"] == "chamfer"
+        assert 0.02 < result.results["final_depth"] < 0.0325
+
+
+def test_contact_creates_no_energy():
+    # A free peg (no impedance) thrown onto the chamfer: whatever the contacts do, the kinetic
+    # energy after the bounce cannot exceed the energy it came with.
+    task = PegTask(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0325,
+                   chamfer_end_depth=0.0325, slot_end_depth=0.05, reference_final_depth=0.08,
+                   start_height=0.001, hold_time=0.0)
+    free = AxisImpedance(0.0, 0.0)
+    v0 = (0.0, 0.3, 0.0)
+    _, traj = simulate(task, free, free, free, duration=0.3, initial_velocity=v0)
+    m, inertia = task.peg_mass, task.peg_rotational_inertia
+    vl, vd, om = traj.final_velocity
+    before = 0.5 * m * v0[1] ** 2
+    after = 0.5 * m * (vl * vl + vd * vd) + 0.5 * inertia * om * om
+    assert traj.contacts.max() >= 1
+    assert after <= before
+    assert traj.energy_dissipated >= 0
+
+
+def test_deterministic():
+    task = quasi_static_task(45.0, 0.3)
+    a = simulate(task, AxisImpedance(100.0, 2.0), AxisImpedance(150.0, 2.0), STIFF_ROTATION)[1]
+    b = simulate(task, AxisImpedance(100.0, 2.0), AxisImpedance(150.0, 2.0), STIFF_ROTATION)[1]
+    assert np.array_equal(a.depth, b.depth)
+    assert np.array_equal(a.contact_lateral, b.contact_lateral)
+
+
+def test_angular_misalignment_gives_two_point_contact():
+    task = PegTask(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
+                   chamfer_end_depth=0.002, slot_end_depth=0.05, reference_final_depth=0.06,
+                   insertion_speed=0.01, hold_time=1.0, angular_misalignment=math.radians(2))
+    outcome, traj = simulate(task, AxisImpedance(200.0, 20.0), AxisImpedance(2000.0, 50.0),
+                             AxisImpedance(2.0, 0.1))
+    assert traj.contacts.max() >= 2
+    assert outcome.success
