@@ -66,6 +66,9 @@ class PegTask:
     hold_time: float = 10.0
     contact_stiffness: float = 1e5
     contact_damping: float = 20.0
+    compliance_offset: float = 0.0
+    """Distance from the tip, up the peg's axis, to the point where the impedance holds the
+    peg (0: the tip, as a remote-centre compliance; the peg's length: held at its top)."""
 
     @property
     def chamfer_lateral(self) -> float:
@@ -218,6 +221,8 @@ class InsertionOutcome:
     rms_force: dict[str, float]
     limit_cycle_amplitude: float
     """Peak-to-peak/2 of the insertion-axis interface force over the last quarter of the hold."""
+    two_point_depth: float | None
+    """Depth into the slot (below Z_D) at which two-point contact first occurred, if it did."""
 
 
 def _solve3(a: list[list[float]], b: list[float]) -> list[float]:
@@ -322,14 +327,28 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
                                    if denominator > 0 else 0.0)
             lr, dr, vdr = lr - filter_state[0], dr - filter_state[1], 0.0
         contacts = _detect(l, d, th, w, length, segs, env_corners)
+        # The impedance holds the compliance point c = tip + R(theta) (0, -h); its rows of
+        # dc/d(l, d, theta) carry the springs and dampers onto the peg's coordinates.
+        c_th, s_th = _rot(th)
+        h = task.compliance_offset
+        cl, cd = l + h * s_th, d - h * c_th
+        c_th_r, s_th_r = _rot(thr)
+        clr, cdr = lr + h * s_th_r, dr - h * c_th_r
+        rows = ((1.0, 0.0, h * c_th), (0.0, 1.0, h * s_th))
+        errors = (cl - clr, cd - cdr)
+        rates = (0.0, vdr)
         slipping: dict[tuple[int, int], float] = {}
         for _attempt in range(3):
-            a = [[masses[0] + dt * dampers[0] + dt * dt * springs[0], 0.0, 0.0],
-                 [0.0, masses[1] + dt * dampers[1] + dt * dt * springs[1], 0.0],
+            a = [[masses[0], 0.0, 0.0], [0.0, masses[1], 0.0],
                  [0.0, 0.0, m_rot + dt * rotation.damping + dt * dt * rotation.stiffness]]
-            rhs = [masses[0] * vl + dt * (-springs[0] * (l - lr)),
-                   masses[1] * vd + dt * (-springs[1] * (d - dr) + dampers[1] * vdr),
+            rhs = [masses[0] * vl, masses[1] * vd,
                    m_rot * om + dt * (-rotation.stiffness * (th - thr))]
+            for g, k_i, b_i, e_i, r_i in zip(rows, springs, dampers, errors, rates, strict=True):
+                gain = dt * (k_i * dt + b_i)
+                for i in range(3):
+                    rhs[i] += dt * (-k_i * e_i + b_i * r_i) * g[i]
+                    for j in range(3):
+                        a[i][j] += gain * g[i] * g[j]
             for c in contacts:
                 # Generalised direction of the normal and tangent: G^T n with G = [[1, 0, -rd],
                 # [0, 1, rl]] mapping (vl, vd, om) to the contact point's velocity.
@@ -395,8 +414,10 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
         if loop is not None:
             # The force sensor reads what the peg pushes on the environment.
             sensed_history.append((-fl, -fd))
-        fil = -springs[0] * (l + dt * vl_new - lr) - dampers[0] * vl_new
-        fid = -springs[1] * (d + dt * vd_new - dr) - dampers[1] * (vd_new - vdr)
+        cvl = sum(g * v for g, v in zip(rows[0], v_new, strict=True))
+        cvd = sum(g * v for g, v in zip(rows[1], v_new, strict=True))
+        fil = -springs[0] * (errors[0] + dt * cvl) - dampers[0] * cvl
+        fid = -springs[1] * (errors[1] + dt * cvd) - dampers[1] * (cvd - vdr)
         mi = -rotation.stiffness * (th + dt * om_new - thr) - rotation.damping * om_new
         if step % record_every == 0 and ri < n_rec:
             ref = task.reference(t)
@@ -425,8 +446,14 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     jam_location = None
     if not success:
         jam_location = "chamfer" if final < task.chamfer_end_depth else "slot"
-    wedged = bool(not success and jam_location == "slot" and traj.contacts[-1] >= 2
-                  and abs(traj.tilt[-1]) > 1e-4)
+    in_slot = traj.depth > task.chamfer_end_depth
+    two = np.nonzero(in_slot & (traj.contacts >= 2) & (np.abs(traj.tilt) > 1e-4))[0]
+    two_point = float(traj.depth[two[0]] - task.chamfer_end_depth) if two.size else None
+    # Whitney's wedging condition: stuck in two-point contact that began shallower than mu times
+    # the peg's width (there the contact forces can balance with no applied force at all);
+    # stuck deeper, it is jamming, which other applied forces would clear.
+    wedged = bool(not success and jam_location == "slot" and two_point is not None
+                  and two_point < task.friction * task.peg_width)
     return InsertionOutcome(
         success=success, jammed=not success, jam_location=jam_location, wedged=wedged,
         final_depth=final, time_to_insert=t_insert,
@@ -438,4 +465,5 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
                    "insertion": float(np.sqrt(np.mean(traj.interface_depth**2))),
                    "rotation": float(np.sqrt(np.mean(traj.interface_moment**2)))},
         limit_cycle_amplitude=amplitude,
+        two_point_depth=two_point,
     )

@@ -101,3 +101,49 @@ def test_angular_misalignment_gives_two_point_contact():
                              AxisImpedance(2.0, 0.1))
     assert traj.contacts.max() >= 2
     assert outcome.success
+
+
+def tilted_task(tilt_deg: float, offset: float) -> PegTask:
+    # 20 mm peg, 0.5 mm clearance, stiff contact (1e6 N/m) so that penetration stays far below
+    # the clearance; soft impedance; the peg held at its top (offset = its length) or its tip.
+    return PegTask(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
+                   chamfer_end_depth=0.001, slot_end_depth=0.04, reference_final_depth=0.045,
+                   insertion_speed=0.01, hold_time=1.0, angular_misalignment=math.radians(tilt_deg),
+                   compliance_offset=offset, contact_stiffness=1e6, contact_damping=50.0)
+
+
+SOFT = AxisImpedance(300.0, 10.0)
+SOFT_ROTATION = AxisImpedance(5.0, 0.2)
+
+
+@pytest.mark.parametrize("tilt_deg", [2.0, 4.0, 8.0])
+def test_two_point_contact_depth_is_clearance_over_tilt(tilt_deg):
+    # Whitney (1982): a peg tilted by theta in a hole with clearance c first touches both sides
+    # when its inserted depth is l = c / sin(theta) (small-angle geometry). Tolerance 10 %.
+    outcome, _ = simulate(tilted_task(tilt_deg, 0.08), SOFT, SOFT, SOFT_ROTATION)
+    expected = 0.0005 / math.sin(math.radians(tilt_deg))
+    assert outcome.two_point_depth == pytest.approx(expected, rel=0.1)
+
+
+@pytest.mark.parametrize(("tilt_deg", "wedged"), [(3.0, False), (4.0, False), (6.0, True),
+                                                   (8.0, True)])
+def test_wedging_where_two_point_contact_is_shallower_than_mu_d(tilt_deg, wedged):
+    # Whitney's condition: two-point contact at l < mu D can wedge (here mu D = 6 mm, i.e. tilts
+    # above c / mu = 4.8 deg); deeper two-point contact jams instead. Held at its top, the peg
+    # gets stuck in the slot in every case; `wedged` tells which.
+    outcome, _ = simulate(tilted_task(tilt_deg, 0.08), SOFT, SOFT, SOFT_ROTATION)
+    assert not outcome.success
+    assert outcome.jam_location == "slot"
+    assert outcome.wedged is wedged
+
+
+def test_compliance_nearer_the_tip_goes_deeper_with_lower_contact_forces():
+    # Whitney's remote-centre compliance: the nearer the compliance point is to the tip, the
+    # smaller the contact forces of a tilted insertion and the deeper it gets before sticking
+    # (with this rotational stiffness holding the 3 deg tilt it sticks in all three cases).
+    outcomes = [simulate(tilted_task(3.0, h), SOFT, SOFT, SOFT_ROTATION)[0]
+                for h in (0.0, 0.04, 0.08)]
+    depths = [o.final_depth for o in outcomes]
+    forces = [o.peak_contact_force for o in outcomes]
+    assert depths == sorted(depths, reverse=True)
+    assert forces == sorted(forces)

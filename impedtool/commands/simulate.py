@@ -82,7 +82,7 @@ def build_case(loaded: LoadedSpec) -> Case:
         chamfer_width=sim.chamfer_width, insertion_speed=sim.insertion_speed,
         start_height=sim.start_height, angular_misalignment=sim.angular_misalignment,
         hold_time=sim.hold_time, contact_stiffness=sim.contact.stiffness,
-        contact_damping=sim.contact.damping)
+        contact_damping=sim.contact.damping, compliance_offset=sim.compliance_point_height)
     loop = None
     if sim.manipulator_loop:
         manip = spec.manipulator
@@ -123,6 +123,7 @@ def _outcome_json(case: Case, o: InsertionOutcome) -> dict[str, Any]:
         "peak_force": {rename[k]: v for k, v in o.peak_force.items()},
         "rms_force": {rename[k]: v for k, v in o.rms_force.items()},
         "limit_cycle_amplitude": o.limit_cycle_amplitude,
+        "two_point_contact_depth": o.two_point_depth,
     }
 
 

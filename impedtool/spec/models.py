@@ -230,6 +230,8 @@ class Simulation(StrictModel):
     angular_misalignment: quantity("angle", "any") = 0.0  # type: ignore[valid-type]
     hold_time: quantity("time") = 10.0  # type: ignore[valid-type]
     contact: Contact = Field(default_factory=Contact)
+    compliance_point_height: quantity("length") = 0.0  # type: ignore[valid-type]
+    """Where the impedance holds the peg, up its axis from the tip (0: at the tip)."""
     manipulator_loop: bool = False
     """Simulate the position-based impedance loop with the manipulator section's dynamics and
     delay (chapter 5) instead of the ideal impedance."""
