@@ -3,8 +3,9 @@
 Run:  python benchmarks/bench_simulate.py
 The insertion is the report's experiment 1 (specs/planar_insertion.yaml) with the reference
 sped up to 0.5 cm/s and a 2 s hold, so that it lasts 20 s: 20 000 implicit steps of 1 ms with
-contact detection, friction and stick-slip switching, the peg sliding the whole chamfer. The sweep runs 100 stiffness ratios of the
-same task through `run_simulate`, serially and on all cores.
+contact detection, friction and stick-slip switching, the peg sliding the whole chamfer.
+The sweep runs 100 stiffness ratios of the same task through `run_simulate`, serially and on
+all cores.
 """
 
 from __future__ import annotations
