@@ -14,7 +14,8 @@ import os
 import time
 from pathlib import Path
 
-from impedtool.commands.simulate import SweepRequest, run_simulate
+from impedtool.commands.common import SweepRequest
+from impedtool.commands.simulate import run_simulate
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "planar_insertion.yaml"
 

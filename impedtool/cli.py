@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn, Optional
 
 import typer
 
@@ -19,6 +19,7 @@ from impedtool import __version__
 
 if TYPE_CHECKING:
     from impedtool.commands.result import CommandResult
+    from impedtool.errors import ImpedtoolError
     from impedtool.spec import LoadedSpec
 
 EXIT_INTERNAL = 3
@@ -55,6 +56,15 @@ def _root(
     """impedtool: derive, check and verify end-effector impedance specifications."""
 
 
+def _fail(exc: ImpedtoolError, debug: bool) -> NoReturn:
+    """Report a user-facing error on stderr, one line per problem, and exit with its code."""
+    if debug:
+        raise exc
+    for line in exc.message().splitlines():
+        typer.echo(f"error: {line}", err=True)
+    raise typer.Exit(exc.exit_code) from None
+
+
 def _execute(work: Callable[[], list[CommandResult]], json_target: str | None,
              render: Callable[[list[CommandResult], Any], None] | None, debug: bool,
              after: Callable[[list[CommandResult]], None] | None = None,
@@ -78,11 +88,7 @@ def _execute(work: Callable[[], list[CommandResult]], json_target: str | None,
 
             write_json(envelope(results), json_target)
     except ImpedtoolError as exc:
-        if debug:
-            raise
-        for line in exc.message().splitlines():
-            typer.echo(f"error: {line}", err=True)
-        raise typer.Exit(exc.exit_code) from None
+        _fail(exc, debug)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(130) from None
@@ -208,7 +214,8 @@ def stability(
     def work() -> list[CommandResult]:
         import numpy as np
 
-        from impedtool.commands.stability import StabilityOptions, SweepRequest, run_stability
+        from impedtool.commands.common import SweepRequest
+        from impedtool.commands.stability import StabilityOptions, run_stability
         from impedtool.errors import UsageError
         from impedtool.spec import load_spec
 
@@ -415,11 +422,7 @@ def check(
         sys.stdout.write(text)
         code = report.exit_code(options.strict)
     except ImpedtoolError as exc:
-        if debug:
-            raise
-        for line in exc.message().splitlines():
-            typer.echo(f"error: {line}", err=True)
-        raise typer.Exit(exc.exit_code) from None
+        _fail(exc, debug)
     raise typer.Exit(code)
 
 
@@ -495,7 +498,8 @@ def simulate(
     section 4.2); sweep a parameter for the empirical jamming boundary."""
 
     def work() -> list[CommandResult]:
-        from impedtool.commands.simulate import SweepRequest, run_simulate
+        from impedtool.commands.common import SweepRequest
+        from impedtool.commands.simulate import run_simulate
         from impedtool.errors import UsageError
         from impedtool.spec import load_spec
 

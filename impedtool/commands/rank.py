@@ -6,25 +6,16 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from impedtool.commands.common import load_each
 from impedtool.commands.result import CommandResult
-from impedtool.errors import DataError, ManyDataError, UsageError
+from impedtool.errors import UsageError
 from impedtool.measurements import Trial, load_trial
 from impedtool.ranking import rank, reasons, trial_metrics
 from impedtool.spec.loader import LoadedSpec
 
 
 def load_trials(paths: list[Path]) -> list[Trial]:
-    trials, problems = [], []
-    for p in paths:
-        try:
-            trials.append(load_trial(p))
-        except DataError as exc:
-            problems.append(exc)
-    if len(problems) == 1:
-        raise problems[0]
-    if problems:
-        raise ManyDataError(problems)
-    return trials
+    return load_each(paths, load_trial)
 
 
 def run_rank(trials: list[Trial], loaded: LoadedSpec | None, insertion_axis: str | None,

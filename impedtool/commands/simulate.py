@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from impedtool.commands.common import SweepRequest
 from impedtool.commands.result import CommandResult
 from impedtool.errors import SpecError, UsageError
 from impedtool.insertion import (
@@ -127,14 +128,6 @@ def _outcome_json(case: Case, o: InsertionOutcome) -> dict[str, Any]:
     }
 
 
-@dataclass(frozen=True)
-class SweepRequest:
-    parameter: str
-    low: float
-    high: float
-    count: int
-
-
 def run_simulate(loaded: LoadedSpec, duration: float | None = None,
                  sweep: SweepRequest | None = None, jobs: int | None = None,
                  progress: Callable[[int, int], None] | None = None) -> CommandResult:
@@ -174,7 +167,7 @@ def _sweep(case: Case, request: SweepRequest, duration: float | None, jobs: int 
     if request.parameter not in SWEEP_PARAMETERS:
         raise UsageError("--sweep", f"unknown parameter '{request.parameter}'; expected one of "
                                     f"{', '.join(SWEEP_PARAMETERS)}")
-    values = [float(v) for v in np.linspace(request.low, request.high, request.count)]
+    values = request.values()
     tasks = [(case.with_parameter(request.parameter, v), duration) for v in values]
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
     outcomes: list[InsertionOutcome] = []

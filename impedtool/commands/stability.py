@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from impedtool.commands.common import SweepRequest
 from impedtool.commands.result import CommandResult
 from impedtool.errors import SpecError, UsageError
 from impedtool.spec.loader import LoadedSpec
@@ -34,17 +35,6 @@ from impedtool.stability.sweep import SWEEP_PARAMETERS, SingleArmCase, sweep_min
 DEFAULT_ARM = ArmDynamics(inertia=10.0, damping=600.0, stiffness=8000.0, delay=0.09)
 DEFAULT_ENVIRONMENT = Environment(stiffness=8756.35)
 DEFAULT_AXIS = "z"
-
-
-@dataclass(frozen=True)
-class SweepRequest:
-    parameter: str
-    low: float
-    high: float
-    count: int
-
-    def values(self) -> list[float]:
-        return [float(v) for v in np.linspace(self.low, self.high, self.count)]
 
 
 @dataclass

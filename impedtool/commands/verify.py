@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from impedtool.commands.common import load_each
 from impedtool.commands.result import CommandResult
-from impedtool.errors import DataError, ManyDataError, SpecError, UsageError
+from impedtool.errors import SpecError, UsageError
 from impedtool.identification import (
     coherent_band,
     compare_with_spec,
@@ -40,17 +41,7 @@ class VerifyOptions:
 
 def load_all(paths: Sequence[str | Path], mapping: dict[str, str]) -> list[Measurement]:
     """Load every measurement, collecting every file's problem before failing."""
-    loaded, problems = [], []
-    for path in paths:
-        try:
-            loaded.append(load_measurement(path, mapping))
-        except DataError as exc:
-            problems.append(exc)
-    if len(problems) == 1:
-        raise problems[0]
-    if problems:
-        raise ManyDataError(problems)
-    return loaded
+    return load_each(paths, lambda p: load_measurement(p, mapping))
 
 
 def measurement_paths(loaded: LoadedSpec) -> list[Path]:
