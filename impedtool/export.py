@@ -12,7 +12,7 @@ Targets:
   0..5000 N/m and 0..300 N*m/rad and a damping ratio (Lehr) in 0.1..1.0, relative to the
   robot's own effective mass; written as the Java calls of a Sunrise application.
 * ``franka``: franka_ros ``cartesian_impedance_example_controller``: one translational
-  (0..400 N/m) and one rotational (0..30 N*m/rad) stiffness, damping fixed at 2 sqrt(K)
+  (0..400 N/m) and one rotational (0..100 N*m/rad) stiffness, damping fixed at 2 sqrt(K)
   (critical for a unit mass); written as its dynamic_reconfigure parameters.
 
 Each export reports, per axis, how far the exported K and B depart from the spec.
@@ -183,7 +183,8 @@ def iiwa(designs: dict[str, AxisDesign], source: str) -> Export:
     return Export("iiwa", "\n".join(lines) + "\n", params, departures, warnings)
 
 
-FRANKA_LIMITS = {"translational": 400.0, "rotational": 30.0}
+# franka_ros franka_example_controllers/cfg/compliance_param.cfg: 0..400 N/m, 0..100 N*m/rad.
+FRANKA_LIMITS = {"translational": 400.0, "rotational": 100.0}
 
 
 def _shared_value(values: list[float], top: float) -> float:
