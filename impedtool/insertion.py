@@ -280,7 +280,9 @@ def _detect(l: float, d: float, th: float, w: float, length: float,
 def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
              rotation: AxisImpedance, loop: PositionLoop | None = None,
              duration: float | None = None, dt: float = 1e-3, record_every: int = 10,
-             initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+             initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0),
+             initial_pose: tuple[float, float, float] | None = None,
+             applied: tuple[float, float, float] = (0.0, 0.0, 0.0),
              ) -> tuple[InsertionOutcome, Trajectory]:
     """Integrate one insertion; returns its outcome and the recorded time histories.
 
@@ -289,6 +291,10 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
     springs and sticking bristles linearised at the current pose (backward Euler, so the stiff
     contact is stable at any step). A bristle whose implicit force leaves the friction cone is
     switched to sliding (force mu f_n against the sliding) and the step solved again.
+
+    ``initial_pose`` (l, d, theta) replaces the reference's start, and ``applied`` adds a
+    constant force (lateral, axial) and moment at the tip: with zero impedances this is
+    Whitney's quasi-static setting of a peg pushed by given loads.
     """
     w, length = task.peg_width, task.peg_length
     kc, cc, mu = task.contact_stiffness, task.contact_damping, task.friction
@@ -309,6 +315,8 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
     sensed_history: list[tuple[float, float]] = [(0.0, 0.0)] * (delay_steps + 1)
     filter_state = [0.0, 0.0]
     l, d, _, th = task.reference(0.0)
+    if initial_pose is not None:
+        l, d, th = initial_pose
     vl, vd, om = initial_velocity
     bristles: dict[tuple[int, int], float] = {}
     n_rec = steps // record_every + 1
@@ -341,8 +349,8 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
         for _attempt in range(3):
             a = [[masses[0], 0.0, 0.0], [0.0, masses[1], 0.0],
                  [0.0, 0.0, m_rot + dt * rotation.damping + dt * dt * rotation.stiffness]]
-            rhs = [masses[0] * vl, masses[1] * vd,
-                   m_rot * om + dt * (-rotation.stiffness * (th - thr))]
+            rhs = [masses[0] * vl + dt * applied[0], masses[1] * vd + dt * applied[1],
+                   m_rot * om + dt * (applied[2] - rotation.stiffness * (th - thr))]
             for g, k_i, b_i, e_i, r_i in zip(rows, springs, dampers, errors, rates, strict=True):
                 gain = dt * (k_i * dt + b_i)
                 for i in range(3):

@@ -147,3 +147,43 @@ def test_compliance_nearer_the_tip_goes_deeper_with_lower_contact_forces():
     forces = [o.peak_contact_force for o in outcomes]
     assert depths == sorted(depths, reverse=True)
     assert forces == sorted(forces)
+
+
+def whitney_jam_threshold(depth: float, friction: float, half_width: float) -> float:
+    """|F_lateral| / F_axial above which a peg in two-point contact jams (M = 0).
+
+    Quasi-static balance (Whitney 1982), derived independently of the simulator: contact 1 at the
+    tip corner against one wall (normal f1, lever r = w/2 for its friction), contact 2 where the
+    far side meets the slot's entrance corner a depth l above the tip (normal f2), friction
+    mu f opposing insertion at both, and the lateral load |F_x| pushing toward wall 1.
+    Lateral: f1 = f2 + |F_x|. Moments about the tip: mu r f1 - l f2 - mu r f2 = 0, so
+    f2 = mu r |F_x| / l. The peg slides only while F_z > mu (f1 + f2) = mu |F_x| (1 + 2 mu r / l).
+    """
+    return 1.0 / (friction * (1.0 + 2.0 * friction * half_width / depth))
+
+
+@pytest.mark.parametrize("depth", [0.02, 0.03])
+@pytest.mark.parametrize(("factor", "slides"), [(0.8, True), (1.25, False)])
+def test_two_point_contact_jams_where_whitneys_force_balance_says(depth, factor, slides):
+    # No impedance: a constant applied axial force of 1 N and a lateral force of `factor` times
+    # Whitney's jamming threshold, starting in two-point contact at `depth` below the entrance.
+    w, clearance, mu, z_d = 0.02, 0.0005, 0.3, 0.002
+    task = PegTask(chamfer_angle=math.radians(45), friction=mu, lateral_misalignment=0.0,
+                   chamfer_end_depth=z_d, slot_end_depth=0.06, reference_final_depth=0.07,
+                   clearance=clearance, contact_stiffness=1e6, contact_damping=50.0,
+                   hold_time=0.0)
+    tilt = math.atan(clearance / depth)
+    for _ in range(5):  # two-point contact: tan(tilt) depth = clearance + w (1 - cos tilt)
+        tilt = math.atan((clearance + w * (1 - math.cos(tilt))) / depth)
+    pose = (-(w + clearance) / 2 + math.cos(tilt) * w / 2, z_d + depth, tilt)
+    lateral = -factor * whitney_jam_threshold(depth, mu, w / 2)
+    free = AxisImpedance(0.0, 0.0)
+    _, traj = simulate(task, free, free, free, duration=0.05, dt=1e-4, initial_pose=pose,
+                       applied=(lateral, 1.0, 0.0))
+    moved = traj.depth[-1] - pose[1]
+    # Tolerance: the loads sit 20 % and 25 % either side of the threshold. Sliding covers
+    # millimetres in 50 ms; a jammed peg creeps only by its contacts' elastic give (microns).
+    if slides:
+        assert moved > 2e-4
+    else:
+        assert moved < 2e-5
