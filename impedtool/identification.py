@@ -95,16 +95,25 @@ def spectral_matrices(positions: list[FloatArray], forces: list[FloatArray], sam
     s_xx = s_ff = s_xf = None
     segments = 0
     freq = np.zeros(0)
+    hop = n // 2
+    batch = 16
     for x, fo in zip(positions, forces, strict=True):
-        freq, sx = _segment_spectra(np.atleast_2d(x), sample_rate, n)
-        _, sf = _segment_spectra(np.atleast_2d(fo), sample_rate, n)
-        xx = np.einsum("ifs,jfs->fij", np.conj(sx), sx)
-        ff = np.einsum("ifs,jfs->fij", np.conj(sf), sf)
-        xf = np.einsum("ifs,jfs->fij", np.conj(sx), sf)
-        s_xx = xx if s_xx is None else s_xx + xx
-        s_ff = ff if s_ff is None else s_ff + ff
-        s_xf = xf if s_xf is None else s_xf + xf
-        segments += sx.shape[-1]
+        x, fo = np.atleast_2d(x), np.atleast_2d(fo)
+        total = 1 + (x.shape[-1] - n) // hop
+        # Batches of segments bound the memory however long the record: an hour at 1 kHz
+        # would otherwise hold every segment's spectrum of every channel at once.
+        for first in range(0, total, batch):
+            count = min(batch, total - first)
+            span = slice(first * hop, (first + count - 1) * hop + n)
+            freq, sx = _segment_spectra(x[:, span], sample_rate, n)
+            _, sf = _segment_spectra(fo[:, span], sample_rate, n)
+            xx = np.einsum("ifs,jfs->fij", np.conj(sx), sx)
+            ff = np.einsum("ifs,jfs->fij", np.conj(sf), sf)
+            xf = np.einsum("ifs,jfs->fij", np.conj(sx), sf)
+            s_xx = xx if s_xx is None else s_xx + xx
+            s_ff = ff if s_ff is None else s_ff + ff
+            s_xf = xf if s_xf is None else s_xf + xf
+            segments += sx.shape[-1]
     if s_xx is None or s_ff is None or s_xf is None:
         raise ValueError("no runs given")
     return freq, s_xx / segments, s_ff / segments, s_xf / segments, segments

@@ -98,7 +98,7 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
             continue
         if name in columns:
             raise DataError(file, f"column '{name}' appears twice", column=raw)
-        columns[name] = col * scale
+        columns[name] = col * scale if scale != 1.0 else col
         raw_names[name] = raw
     if "t" not in columns:
         raise DataError(file, f"expected a time column 't'; header has {', '.join(names)}")
