@@ -104,15 +104,3 @@ class ManyDataError(ImpedtoolError):
 
     def message(self) -> str:
         return "\n".join(e.message() for e in self.errors)
-
-
-class AnalysisError(ImpedtoolError):
-    """The inputs are valid but describe a case the analysis cannot treat."""
-
-    def __init__(self, problem: str, where: str | None = None) -> None:
-        super().__init__(problem, where)
-        self.problem = problem
-        self.where = where
-
-    def message(self) -> str:
-        return f"{self.where}: {self.problem}" if self.where else self.problem

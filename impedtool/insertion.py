@@ -247,6 +247,12 @@ class _Contact:
     rl: float
     rd: float
 
+    def __post_init__(self) -> None:
+        # Generalised directions of the normal and the tangent: G^T n and G^T t with
+        # G = [[1, 0, -rd], [0, 1, rl]] mapping (vl, vd, omega) to the contact point's velocity.
+        self.gn = (self.nl, self.nd, -self.rd * self.nl + self.rl * self.nd)
+        self.gt = (-self.nd, self.nl, self.rd * self.nd + self.rl * self.nl)
+
 
 def _detect(l: float, d: float, th: float, w: float, length: float,
             segs: list[tuple[float, float, float, float, float, float]],
@@ -358,10 +364,7 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
                     for j in range(3):
                         a[i][j] += gain * g[i] * g[j]
             for c in contacts:
-                # Generalised direction of the normal and tangent: G^T n with G = [[1, 0, -rd],
-                # [0, 1, rl]] mapping (vl, vd, om) to the contact point's velocity.
-                gn = (c.nl, c.nd, -c.rd * c.nl + c.rl * c.nd)
-                gt = (-c.nd, c.nl, c.rd * c.nd + c.rl * c.nl)
+                gn, gt = c.gn, c.gt
                 kn = dt * (kc * dt + cc)
                 for i in range(3):
                     rhs[i] += dt * kc * c.delta * gn[i]
@@ -382,8 +385,7 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
             for c in contacts:
                 if c.key in slipping:
                     continue
-                gn = (c.nl, c.nd, -c.rd * c.nl + c.rl * c.nd)
-                gt = (-c.nd, c.nl, c.rd * c.nd + c.rl * c.nl)
+                gn, gt = c.gn, c.gt
                 vn = sum(g * v for g, v in zip(gn, v_new, strict=True))
                 vt = sum(g * v for g, v in zip(gt, v_new, strict=True))
                 fn = max(kc * (c.delta - dt * vn) - cc * vn, 0.0)
@@ -395,11 +397,10 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
                 break
         vl_new, vd_new, om_new = v_new
         # Contact forces actually applied, bristle updates and the energy they dissipated.
-        fl = fd = moment = 0.0
+        fl = fd = 0.0
         seen = set()
         for c in contacts:
-            gn = (c.nl, c.nd, -c.rd * c.nl + c.rl * c.nd)
-            gt = (-c.nd, c.nl, c.rd * c.nd + c.rl * c.nl)
+            gn, gt = c.gn, c.gt
             vn = sum(g * v for g, v in zip(gn, v_new, strict=True))
             vt = sum(g * v for g, v in zip(gt, v_new, strict=True))
             fn = kc * (c.delta - dt * vn) - cc * vn
@@ -416,7 +417,6 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
             seen.add(c.key)
             fl += fn * c.nl - ft * c.nd
             fd += fn * c.nd + ft * c.nl
-            moment += fn * gn[2] + ft * gt[2]
         for key in [k for k in bristles if k not in seen]:
             del bristles[key]
         if loop is not None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -41,7 +41,6 @@ class RuleContext:
     """One spec and its analyses, each computed at most once."""
 
     loaded: LoadedSpec
-    cache: dict[str, Any] = field(default_factory=dict)
 
     @property
     def spec(self) -> Any:

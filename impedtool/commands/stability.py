@@ -127,11 +127,6 @@ def default_dampings(design: tuple[float, float] | None, count: int = 12) -> lis
     return [float(v) for v in np.geomspace(lo, hi, count)]
 
 
-def _slice_json(s: DampingSlice) -> dict[str, Any]:
-    return {"damping": s.damping, "stiffness_min": s.stiffness_min,
-            "stable_intervals": [list(i) for i in s.stable_intervals]}
-
-
 def _boundary(model: LoopModel, delay: float, dampings: Sequence[float],
               routh: list[float] | None) -> tuple[dict[str, Any], list[DampingSlice]]:
     """The boundary table at one delay (JSON-ready) and the slices it was made from."""
@@ -360,9 +355,4 @@ def _dual_delays(t1: float, t2: float, t: float) -> tuple[float, float]:
         return (t, t2 if t2 > 0 else t)
     return (t, t2 * t / t1)
 
-
-def check_finite(values: Sequence[float], option: str) -> None:
-    for v in values:
-        if not math.isfinite(v):
-            raise UsageError(option, f"expected finite numbers, got {v}")
 

@@ -65,10 +65,6 @@ class LoopModel:
     """A typical frequency of the loop (rad/s), to place frequency grids."""
     description: str
 
-    @property
-    def order_in_u(self) -> int:
-        return len(self.coefficients) - 1
-
     @cached_property
     def numeric(self) -> tuple[NumericQuasiPolynomial, ...]:
         """The coefficients C_m with this model's delays (built once: evaluated on every grid)."""
