@@ -40,6 +40,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from impedtool.requirements import InsertionGeometry
+
 FloatArray = NDArray[Any]
 
 
@@ -69,6 +71,13 @@ class PegTask:
     compliance_offset: float = 0.0
     """Distance from the tip, up the peg's axis, to the point where the impedance holds the
     peg (0: the tip, as a remote-centre compliance; the peg's length: held at its top)."""
+
+    @property
+    def geometry(self) -> InsertionGeometry:
+        """The task as `derive` sees it (the quasi-static analysis of the same insertion)."""
+        return InsertionGeometry(self.chamfer_angle, self.friction, self.lateral_misalignment,
+                                 self.chamfer_end_depth, self.slot_end_depth,
+                                 self.reference_final_depth)
 
     @property
     def chamfer_lateral(self) -> float:

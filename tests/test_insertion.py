@@ -14,7 +14,7 @@ import pytest
 
 from impedtool.commands.simulate import run_simulate
 from impedtool.insertion import AxisImpedance, PegTask, simulate
-from impedtool.requirements import InsertionGeometry, min_stiffness_ratio
+from impedtool.requirements import min_stiffness_ratio
 from impedtool.spec import load_spec
 from tests.conftest import SPECS
 
@@ -38,9 +38,7 @@ def quasi_static_task(angle_deg: float, friction: float, y_mis: float = 0.0325,
 def test_simulated_jamming_boundary_matches_quasi_static_analysis(angle, friction, y_mis, z_d):
     # Geometry with chamfer width Z_D tan(theta) = Y_mis, so the corner travels the whole chamfer.
     task = quasi_static_task(angle, friction, y_mis=z_d * math.tan(math.radians(angle)), z_d=z_d)
-    g = InsertionGeometry(task.chamfer_angle, friction, task.lateral_misalignment, z_d,
-                          task.slot_end_depth, task.reference_final_depth)
-    ratio = min_stiffness_ratio(g)
+    ratio = min_stiffness_ratio(task.geometry)
     assert ratio is not None
     k_lat = 100.0
     # Stated tolerance: the simulated boundary lies within 8 % of the analytic ratio.

@@ -133,9 +133,7 @@ def run_simulate(loaded: LoadedSpec, duration: float | None = None,
                  progress: Callable[[int, int], None] | None = None) -> CommandResult:
     case = build_case(loaded)
     outcome, trajectory = _run(case, duration)
-    geometry = InsertionGeometry(case.task.chamfer_angle, case.task.friction,
-                                 case.task.lateral_misalignment, case.task.chamfer_end_depth,
-                                 case.task.slot_end_depth, case.task.reference_final_depth)
+    geometry = case.task.geometry
     analytic = insertion_analysis(geometry, case.insertion.stiffness, case.lateral.stiffness)
     results: dict[str, Any] = _outcome_json(case, outcome)
     results["analytic"] = {"chamfer_ok": analytic.chamfer_ok, "slot_ok": analytic.slot_ok,
