@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from impedtool.commands.common import SweepRequest
+
 from impedtool.commands.simulate import run_simulate
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "planar_insertion.yaml"

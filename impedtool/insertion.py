@@ -34,27 +34,24 @@ Deterministic: no randomness, fixed step.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from impedtool.requirements import InsertionGeometry
+from impedtool.jsonfields import flattened, renamed
+from impedtool.records import ArmDynamics, Impedance, InsertionGeometry
 
 FloatArray = NDArray[Any]
 
 
 @dataclass(frozen=True)
 class PegTask:
-    """Geometry, friction and reference (SI units, angles in rad)."""
+    """The insertion as `derive` sees it (geometry, friction, depths), and what the simulation
+    adds: the peg, the slot's clearance, the reference trajectory and the contact (SI, rad)."""
 
-    chamfer_angle: float
-    friction: float
-    lateral_misalignment: float
-    chamfer_end_depth: float
-    slot_end_depth: float
-    reference_final_depth: float
+    geometry: InsertionGeometry = flattened()
     peg_width: float = 0.02
     peg_length: float = 0.08
     peg_mass: float = 0.5
@@ -72,61 +69,44 @@ class PegTask:
     """Distance from the tip, up the peg's axis, to the point where the impedance holds the
     peg (0: the tip, as a remote-centre compliance; the peg's length: held at its top)."""
 
-    @property
-    def geometry(self) -> InsertionGeometry:
-        """The task as `derive` sees it (the quasi-static analysis of the same insertion)."""
-        return InsertionGeometry(self.chamfer_angle, self.friction, self.lateral_misalignment,
-                                 self.chamfer_end_depth, self.slot_end_depth,
-                                 self.reference_final_depth)
+    @classmethod
+    def of(cls, *, chamfer_angle: float, friction: float, lateral_misalignment: float,
+           chamfer_end_depth: float, slot_end_depth: float, reference_final_depth: float,
+           **simulation: Any) -> PegTask:
+        """A task from the geometry's values and the simulation's, as keywords."""
+        return cls(InsertionGeometry(chamfer_angle, friction, lateral_misalignment,
+                                     chamfer_end_depth, slot_end_depth, reference_final_depth),
+                   **simulation)
 
     @property
     def chamfer_lateral(self) -> float:
         return (self.chamfer_width if self.chamfer_width is not None
-                else self.chamfer_end_depth * math.tan(self.chamfer_angle))
+                else self.geometry.chamfer_end_depth * math.tan(self.geometry.chamfer_angle))
 
     @property
     def chamfer_depth(self) -> float:
-        return self.chamfer_lateral / math.tan(self.chamfer_angle)
+        return self.chamfer_lateral / math.tan(self.geometry.chamfer_angle)
 
     def reference(self, t: float) -> tuple[float, float, float, float]:
         """Reference (lateral, depth, depth rate, tilt) at time t."""
         d0 = -self.start_height
-        travel = self.reference_final_depth - d0
+        travel = self.geometry.reference_final_depth - d0
         t_end = travel / self.insertion_speed
         if t < t_end:
             return self.lateral_offset, d0 + self.insertion_speed * t, self.insertion_speed, \
                 self.angular_misalignment
-        return self.lateral_offset, self.reference_final_depth, 0.0, self.angular_misalignment
+        return self.lateral_offset, self.geometry.reference_final_depth, 0.0, self.angular_misalignment
 
     @property
     def lateral_offset(self) -> float:
         """Reference lateral position: the corner lands at the top of the chamfer and travels
         Y_mis along it to the slot entrance."""
-        return self.lateral_misalignment + self.clearance / 2.0
+        return self.geometry.lateral_misalignment + self.clearance / 2.0
 
     @property
     def duration(self) -> float:
-        return (self.reference_final_depth + self.start_height) / self.insertion_speed + \
+        return (self.geometry.reference_final_depth + self.start_height) / self.insertion_speed + \
             self.hold_time
-
-
-@dataclass(frozen=True)
-class AxisImpedance:
-    stiffness: float
-    damping: float
-    inertia: float = 0.0
-
-
-@dataclass(frozen=True)
-class PositionLoop:
-    """Optional position-based impedance loop of chapter 5 on the lateral and insertion axes:
-    the end-effector follows x_c = x_ref - x_i through Km/(Jm s^2 + Bm s + Km), with
-    (B s + K) x_i = F(t - delay) on the sensed force."""
-
-    inertia: float
-    damping: float
-    stiffness: float
-    delay: float
 
 
 @dataclass
@@ -158,8 +138,8 @@ def _environment(task: PegTask) -> tuple[list[tuple[float, float, float, float, 
     """Solid boundary segments (a_l, a_d, b_l, b_d, n_l, n_d) with the outward normal n (into free
     space), and the solid's convex corners."""
     half = (task.peg_width + task.clearance) / 2.0
-    cw, ch, zd, ze = task.chamfer_lateral, task.chamfer_depth, task.chamfer_end_depth, \
-        task.slot_end_depth
+    cw, ch, zd, ze = task.chamfer_lateral, task.chamfer_depth, task.geometry.chamfer_end_depth, \
+        task.geometry.slot_end_depth
     top = zd - ch
     far = half + cw + 10.0 * task.peg_width
     segs = []
@@ -192,8 +172,8 @@ def _environment(task: PegTask) -> tuple[list[tuple[float, float, float, float, 
 def _free(task: PegTask, p: tuple[float, float]) -> bool:
     """Whether point p is outside the solid (used only to orient normals)."""
     half = (task.peg_width + task.clearance) / 2.0
-    cw, ch, zd, ze = task.chamfer_lateral, task.chamfer_depth, task.chamfer_end_depth, \
-        task.slot_end_depth
+    cw, ch, zd, ze = task.chamfer_lateral, task.chamfer_depth, task.geometry.chamfer_end_depth, \
+        task.geometry.slot_end_depth
     top = zd - ch
     l, d = abs(p[0]), p[1]
     if d < top:
@@ -230,8 +210,13 @@ class InsertionOutcome:
     rms_force: dict[str, float]
     limit_cycle_amplitude: float
     """Peak-to-peak/2 of the insertion-axis interface force over the last quarter of the hold."""
-    two_point_depth: float | None
+    two_point_depth: float | None = renamed("two_point_contact_depth")
     """Depth into the slot (below Z_D) at which two-point contact first occurred, if it did."""
+
+    def named(self, names: dict[str, str]) -> InsertionOutcome:
+        """The same outcome with the per-axis forces keyed by ``names`` (role -> axis name)."""
+        return replace(self, peak_force={names[k]: v for k, v in self.peak_force.items()},
+                       rms_force={names[k]: v for k, v in self.rms_force.items()})
 
 
 def _solve3(a: list[list[float]], b: list[float]) -> list[float]:
@@ -292,8 +277,8 @@ def _detect(l: float, d: float, th: float, w: float, length: float,
     return out
 
 
-def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
-             rotation: AxisImpedance, loop: PositionLoop | None = None,
+def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
+             rotation: Impedance, loop: ArmDynamics | None = None,
              duration: float | None = None, dt: float = 1e-3, record_every: int = 10,
              initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0),
              initial_pose: tuple[float, float, float] | None = None,
@@ -312,20 +297,20 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
     Whitney's quasi-static setting of a peg pushed by given loads.
     """
     w, length = task.peg_width, task.peg_length
-    kc, cc, mu = task.contact_stiffness, task.contact_damping, task.friction
+    kc, cc, mu = task.contact_stiffness, task.contact_damping, task.geometry.friction
     kt, ct = kc, cc
     t_end = duration if duration is not None else task.duration
     steps = math.ceil(t_end / dt)
     segs, env_corners = _environment(task)
     if loop is None:
-        masses = (task.peg_mass + lateral.inertia, task.peg_mass + insertion.inertia)
-        springs = (lateral.stiffness, insertion.stiffness)
-        dampers = (lateral.damping, insertion.damping)
+        masses = (task.peg_mass + lateral.j, task.peg_mass + insertion.j)
+        springs = (lateral.k, insertion.k)
+        dampers = (lateral.b, insertion.b)
     else:
         masses = (task.peg_mass + loop.inertia,) * 2
         springs = (loop.stiffness,) * 2
         dampers = (loop.damping,) * 2
-    m_rot = task.peg_rotational_inertia + rotation.inertia
+    m_rot = task.peg_rotational_inertia + rotation.j
     delay_steps = round(loop.delay / dt) if loop is not None else 0
     sensed_history: list[tuple[float, float]] = [(0.0, 0.0)] * (delay_steps + 1)
     filter_state = [0.0, 0.0]
@@ -345,8 +330,8 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
             # Position-based impedance: the filter (B s + K) x_i = F(t - T) moves the command.
             sensed = sensed_history.pop(0)
             for i, imp in enumerate((lateral, insertion)):
-                denominator = imp.damping + dt * imp.stiffness
-                filter_state[i] = ((imp.damping * filter_state[i] + dt * sensed[i]) / denominator
+                denominator = imp.b + dt * imp.k
+                filter_state[i] = ((imp.b * filter_state[i] + dt * sensed[i]) / denominator
                                    if denominator > 0 else 0.0)
             lr, dr, vdr = lr - filter_state[0], dr - filter_state[1], 0.0
         contacts = _detect(l, d, th, w, length, segs, env_corners)
@@ -363,9 +348,9 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
         slipping: dict[tuple[int, int], float] = {}
         for _attempt in range(3):
             a = [[masses[0], 0.0, 0.0], [0.0, masses[1], 0.0],
-                 [0.0, 0.0, m_rot + dt * rotation.damping + dt * dt * rotation.stiffness]]
+                 [0.0, 0.0, m_rot + dt * rotation.b + dt * dt * rotation.k]]
             rhs = [masses[0] * vl + dt * applied[0], masses[1] * vd + dt * applied[1],
-                   m_rot * om + dt * (applied[2] - rotation.stiffness * (th - thr))]
+                   m_rot * om + dt * (applied[2] - rotation.k * (th - thr))]
             for g, k_i, b_i, e_i, r_i in zip(rows, springs, dampers, errors, rates, strict=True):
                 gain = dt * (k_i * dt + b_i)
                 for i in range(3):
@@ -435,7 +420,7 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
         cvd = sum(g * v for g, v in zip(rows[1], v_new, strict=True))
         fil = -springs[0] * (errors[0] + dt * cvl) - dampers[0] * cvl
         fid = -springs[1] * (errors[1] + dt * cvd) - dampers[1] * (cvd - vdr)
-        mi = -rotation.stiffness * (th + dt * om_new - thr) - rotation.damping * om_new
+        mi = -rotation.k * (th + dt * om_new - thr) - rotation.b * om_new
         if step % record_every == 0 and ri < n_rec:
             ref = task.reference(t)
             rec[ri] = (t, l, d, th, ref[0], ref[1], fl, fd, fil, fid, mi, len(contacts),
@@ -452,7 +437,7 @@ def simulate(task: PegTask, lateral: AxisImpedance, insertion: AxisImpedance,
 
 def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     tol = 0.25 * task.clearance + 1e-4
-    reached = np.nonzero(traj.depth >= task.slot_end_depth - tol)[0]
+    reached = np.nonzero(traj.depth >= task.geometry.slot_end_depth - tol)[0]
     success = bool(reached.size)
     final = float(traj.depth[-1])
     t_insert = float(traj.t[reached[0]]) if success else None
@@ -462,15 +447,15 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     amplitude = float((tail.max() - tail.min()) / 2) if tail.size else 0.0
     jam_location = None
     if not success:
-        jam_location = "chamfer" if final < task.chamfer_end_depth else "slot"
-    in_slot = traj.depth > task.chamfer_end_depth
+        jam_location = "chamfer" if final < task.geometry.chamfer_end_depth else "slot"
+    in_slot = traj.depth > task.geometry.chamfer_end_depth
     two = np.nonzero(in_slot & (traj.contacts >= 2) & (np.abs(traj.tilt) > 1e-4))[0]
-    two_point = float(traj.depth[two[0]] - task.chamfer_end_depth) if two.size else None
+    two_point = float(traj.depth[two[0]] - task.geometry.chamfer_end_depth) if two.size else None
     # Whitney's wedging condition: stuck in two-point contact that began shallower than mu times
     # the peg's width (there the contact forces can balance with no applied force at all);
     # stuck deeper, it is jamming, which other applied forces would clear.
     wedged = bool(not success and jam_location == "slot" and two_point is not None
-                  and two_point < task.friction * task.peg_width)
+                  and two_point < task.geometry.friction * task.peg_width)
     return InsertionOutcome(
         success=success, jammed=not success, jam_location=jam_location, wedged=wedged,
         final_depth=final, time_to_insert=t_insert,

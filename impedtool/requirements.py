@@ -22,24 +22,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
-@dataclass(frozen=True)
-class AxisTask:
-    """Force limit and worst-case errors along one axis (SI; None where not given)."""
-
-    force_limit: float | None
-    max_position_error: float | None = None
-    max_velocity_error: float | None = None
-    max_acceleration_error: float | None = None
-
-
-@dataclass(frozen=True)
-class AxisImpedance:
-    """A designed impedance Z = K + B s + J s^2 along one axis (SI)."""
-
-    stiffness: float | None = None
-    damping: float | None = None
-    inertia: float | None = None
+from impedtool.jsonfields import flattened
+from impedtool.records import (
+    Axis,
+    AxisTask,
+    Impedance,
+    InsertionAxes,
+    InsertionGeometry,
+    TaskDesign,
+)
 
 
 @dataclass(frozen=True)
@@ -61,7 +52,7 @@ def _ratio(force: float | None, error: float | None) -> float | None:
     return math.inf if error == 0 else force / error
 
 
-def peak_force(task: AxisTask, design: AxisImpedance) -> float | None:
+def peak_force(task: AxisTask, design: Impedance) -> float | None:
     """Worst-case interface force J da + B dv + K dx (eq. 4-6); None when no error is known.
 
     Terms whose error or whose parameter is not given contribute nothing.
@@ -76,14 +67,14 @@ def peak_force(task: AxisTask, design: AxisImpedance) -> float | None:
     return sum((param or 0.0) * (error or 0.0) for param, error in terms)
 
 
-def axis_bounds(task: AxisTask, design: AxisImpedance | None) -> AxisBounds:
+def axis_bounds(task: AxisTask, design: Impedance | None) -> AxisBounds:
     """Bounds K <= F/dx, B <= F/dv, J <= F/da (eqs. 4-3 to 4-5) and the combined eq. 4-6.
 
     Parameters
     ----------
     task : AxisTask
         Force limit F_M (N or N*m) and maximum errors dx, dv, da.
-    design : AxisImpedance or None
+    design : Impedance or None
         The proposed impedance, if any.
 
     Returns
@@ -117,26 +108,6 @@ def stiffness_budget(task: AxisTask, damping: float = 0.0, inertia: float = 0.0)
     if left <= 0:
         return 0.0
     return math.inf if task.max_position_error == 0 else left / task.max_position_error
-
-
-@dataclass(frozen=True)
-class InsertionGeometry:
-    """Chamfered planar insertion, report figure 4-2 (lengths in m, angle in rad).
-
-    ``chamfer_angle`` is the angle between the chamfer face and the insertion axis.
-    """
-
-    chamfer_angle: float
-    friction: float
-    lateral_misalignment: float
-    chamfer_end_depth: float
-    slot_end_depth: float
-    reference_final_depth: float
-
-    @property
-    def geometry_factor(self) -> float:
-        """Y_mis / (Z_R(t_f) - Z_D): the 0.684 of eq. 4-18 for the report's example."""
-        return self.lateral_misalignment / (self.reference_final_depth - self.chamfer_end_depth)
 
 
 def friction_limit(chamfer_angle: float) -> float:
@@ -261,9 +232,9 @@ class RecommendedAxis:
     """What fixed the stiffness: 'force_limit' or 'stiffness_ratio'."""
 
 
-def recommend(tasks: dict[str, AxisTask], designs: dict[str, AxisImpedance],
-              insertion_axes: tuple[str, str] | None,
-              required_ratio: float | None) -> dict[str, RecommendedAxis] | None:
+def recommend(tasks: dict[Axis, AxisTask], designs: dict[Axis, Impedance],
+              insertion_axes: InsertionAxes | None,
+              required_ratio: float | None) -> dict[Axis, RecommendedAxis] | None:
     """The stiffest per-axis design within the force limits and the jamming ratio.
 
     Keeps each axis's designed damping and inertia (0 where not given) and gives
@@ -274,18 +245,17 @@ def recommend(tasks: dict[str, AxisTask], designs: dict[str, AxisImpedance],
 
     Returns None when an insertion is given and no stiffness ratio avoids jamming.
     """
-    out: dict[str, RecommendedAxis] = {}
+    out: dict[Axis, RecommendedAxis] = {}
     for axis, task in tasks.items():
-        design = designs.get(axis, AxisImpedance())
-        b, j = design.damping or 0.0, design.inertia or 0.0
-        k = stiffness_budget(task, b, j)
+        design = designs.get(axis, Impedance())
+        k = stiffness_budget(task, design.b, design.j)
         if k is None or math.isinf(k):
             continue
-        out[axis] = _recommended(task, k, b, j, "force_limit")
+        out[axis] = _recommended(task, k, design.b, design.j, "force_limit")
     if insertion_axes is not None:
         if required_ratio is None:
             return None
-        ins, lat = insertion_axes
+        ins, lat = insertion_axes.insertion, insertion_axes.lateral
         if ins in out and lat in out and out[lat].stiffness * required_ratio > out[ins].stiffness:
             lowered = out[ins].stiffness / required_ratio
             old = out[lat]
@@ -295,6 +265,40 @@ def recommend(tasks: dict[str, AxisTask], designs: dict[str, AxisImpedance],
 
 
 def _recommended(task: AxisTask, k: float, b: float, j: float, limited_by: str) -> RecommendedAxis:
-    peak = peak_force(task, AxisImpedance(k, b, j))
+    peak = peak_force(task, Impedance(k, b, j))
     margin = None if peak is None or task.force_limit is None else task.force_limit - peak
     return RecommendedAxis(k, b, j, peak, margin, limited_by)
+
+
+@dataclass(frozen=True)
+class InsertionReport:
+    insertion_axis: Axis
+    lateral_axis: Axis
+    analysis: InsertionResult = flattened()
+
+
+@dataclass(frozen=True)
+class RequirementsReport:
+    """Every `derive` analysis of one task and design."""
+
+    axes: dict[Axis, AxisBounds]
+    insertion: InsertionReport | None
+    recommended: dict[Axis, RecommendedAxis] | None
+
+
+def analyse(inputs: TaskDesign) -> RequirementsReport:
+    """Force-limit bounds per axis, the insertion's jamming conditions, and the stiffest
+    admissible design (report section 4.1)."""
+    axes = {axis: axis_bounds(task, inputs.impedance.get(axis))
+            for axis, task in inputs.task.items()}
+    insertion = None
+    required_ratio = None
+    if inputs.insertion is not None and inputs.insertion_axes is not None:
+        which = inputs.insertion_axes
+        k_ins = inputs.impedance.get(which.insertion, Impedance()).stiffness
+        k_lat = inputs.impedance.get(which.lateral, Impedance()).stiffness
+        analysis = insertion_analysis(inputs.insertion, k_ins, k_lat)
+        insertion = InsertionReport(which.insertion, which.lateral, analysis)
+        required_ratio = analysis.required_stiffness_ratio
+    recommended = recommend(inputs.task, inputs.impedance, inputs.insertion_axes, required_ratio)
+    return RequirementsReport(axes, insertion, recommended)

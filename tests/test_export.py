@@ -66,7 +66,7 @@ def test_ros2_refuses_damping_without_stiffness(cli, tmp_path):
 
 
 def test_iiwa_clips_and_maps_axes():
-    designs = {"x": AxisDesign(6000.0, 100.0, 0.0, 10.0), "rz": AxisDesign(50.0, 3.0, 0.1)}
+    designs = {"x": AxisDesign.of(6000.0, 100.0, 0.0, 10.0), "rz": AxisDesign.of(50.0, 3.0, 0.1)}
     export = iiwa(designs, "s.yaml")
     assert "CartDOF.X).setStiffness(5000.0)" in export.text
     assert "CartDOF.A)" in export.text  # Sunrise's A is the rotation about Z
@@ -80,7 +80,7 @@ def test_iiwa_clips_and_maps_axes():
 
 
 def test_franka_shares_one_stiffness_and_reports_departure(cli, tmp_path):
-    export = franka({"x": AxisDesign(100.0, 20.0), "y": AxisDesign(400.0, 40.0)}, "s.yaml")
+    export = franka({"x": AxisDesign.of(100.0, 20.0), "y": AxisDesign.of(400.0, 40.0)}, "s.yaml")
     assert export.parameters["translational_stiffness"] == pytest.approx(200.0)
     loaded = yaml.safe_load(export.text)
     assert isinstance(loaded["translational_stiffness"], float)
@@ -93,7 +93,7 @@ def test_franka_shares_one_stiffness_and_reports_departure(cli, tmp_path):
 
 
 def test_exact_franka_design_passes():
-    export = franka({a: AxisDesign(100.0, 20.0) for a in "xyz"}, "s.yaml")
+    export = franka({a: AxisDesign.of(100.0, 20.0) for a in "xyz"}, "s.yaml")
     assert all(d.worst_relative == 0 for d in export.departures)
 
 
@@ -108,6 +108,6 @@ def test_bad_target_and_missing_impedance(cli, tmp_path):
 
 
 def test_ros2_departure_exact_for_shipped_truss_spec():
-    designs = {"x": AxisDesign(180.0, 126.0)}
+    designs = {"x": AxisDesign.of(180.0, 126.0)}
     export = ros2_admittance(designs, "s.yaml")
     assert export.departures[0].worst_relative < 1e-10

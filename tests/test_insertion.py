@@ -12,20 +12,20 @@ import math
 import numpy as np
 import pytest
 
-from impedtool.commands.simulate import run_simulate
-from impedtool.insertion import AxisImpedance, PegTask, simulate
+from impedtool.commands.simulate import SimulateRequest, run
+from impedtool.insertion import PegTask, simulate
+from impedtool.records import Impedance
 from impedtool.requirements import min_stiffness_ratio
-from impedtool.spec import load_spec
 from tests.conftest import SPECS
 
-STIFF_ROTATION = AxisImpedance(1000.0, 10.0)
+STIFF_ROTATION = Impedance(1000.0, 10.0)
 
 
 def quasi_static_task(angle_deg: float, friction: float, y_mis: float = 0.0325,
                       z_d: float = 0.0325, z_e: float = 0.05, z_r: float = 0.08) -> PegTask:
     # Light peg, small damping against stiff springs and a fast but quasi-static reference:
     # damping and inertia forces are under 2 % of the spring forces.
-    return PegTask(chamfer_angle=math.radians(angle_deg), friction=friction,
+    return PegTask.of(chamfer_angle=math.radians(angle_deg), friction=friction,
                    lateral_misalignment=y_mis, chamfer_end_depth=z_d, slot_end_depth=z_e,
                    reference_final_depth=z_r, insertion_speed=0.02, hold_time=1.0,
                    peg_mass=0.1, chamfer_width=z_d * math.tan(math.radians(angle_deg)))
@@ -42,9 +42,9 @@ def test_simulated_jamming_boundary_matches_quasi_static_analysis(angle, frictio
     assert ratio is not None
     k_lat = 100.0
     # Stated tolerance: the simulated boundary lies within 8 % of the analytic ratio.
-    below, _ = simulate(task, AxisImpedance(k_lat, 2.0), AxisImpedance(0.92 * ratio * k_lat, 2.0),
+    below, _ = simulate(task, Impedance(k_lat, 2.0), Impedance(0.92 * ratio * k_lat, 2.0),
                         STIFF_ROTATION)
-    above, _ = simulate(task, AxisImpedance(k_lat, 2.0), AxisImpedance(1.08 * ratio * k_lat, 2.0),
+    above, _ = simulate(task, Impedance(k_lat, 2.0), Impedance(1.08 * ratio * k_lat, 2.0),
                         STIFF_ROTATION)
     assert not below.success
     assert below.jam_location == "chamfer"
@@ -58,20 +58,20 @@ def test_simulated_jamming_boundary_matches_quasi_static_analysis(angle, frictio
 def test_reports_planar_experiments(name, inserts):
     # Report section 4.1.2 at friction 0.3: experiments 1 to 3 insert, experiment 4 sticks on
     # the chamfer "after travelling almost 1 inch".
-    result = run_simulate(load_spec(SPECS / name))
-    assert result.results["success"] is inserts
+    outcome = run(SimulateRequest(SPECS / name)).results.outcome
+    assert outcome.success is inserts
     if not inserts:
-        assert result.results["jam_location"] == "chamfer"
-        assert 0.02 < result.results["final_depth"] < 0.0325
+        assert outcome.jam_location == "chamfer"
+        assert 0.02 < outcome.final_depth < 0.0325
 
 
 def test_contact_creates_no_energy():
     # A free peg (no impedance) thrown onto the chamfer: whatever the contacts do, the kinetic
     # energy after the bounce cannot exceed the energy it came with.
-    task = PegTask(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0325,
+    task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0325,
                    chamfer_end_depth=0.0325, slot_end_depth=0.05, reference_final_depth=0.08,
                    start_height=0.001, hold_time=0.0)
-    free = AxisImpedance(0.0, 0.0)
+    free = Impedance(0.0, 0.0)
     v0 = (0.0, 0.3, 0.0)
     _, traj = simulate(task, free, free, free, duration=0.3, initial_velocity=v0)
     m, inertia = task.peg_mass, task.peg_rotational_inertia
@@ -85,18 +85,18 @@ def test_contact_creates_no_energy():
 
 def test_deterministic():
     task = quasi_static_task(45.0, 0.3)
-    a = simulate(task, AxisImpedance(100.0, 2.0), AxisImpedance(150.0, 2.0), STIFF_ROTATION)[1]
-    b = simulate(task, AxisImpedance(100.0, 2.0), AxisImpedance(150.0, 2.0), STIFF_ROTATION)[1]
+    a = simulate(task, Impedance(100.0, 2.0), Impedance(150.0, 2.0), STIFF_ROTATION)[1]
+    b = simulate(task, Impedance(100.0, 2.0), Impedance(150.0, 2.0), STIFF_ROTATION)[1]
     assert np.array_equal(a.depth, b.depth)
     assert np.array_equal(a.contact_lateral, b.contact_lateral)
 
 
 def test_angular_misalignment_gives_two_point_contact():
-    task = PegTask(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
+    task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
                    chamfer_end_depth=0.002, slot_end_depth=0.05, reference_final_depth=0.06,
                    insertion_speed=0.01, hold_time=1.0, angular_misalignment=math.radians(2))
-    outcome, traj = simulate(task, AxisImpedance(200.0, 20.0), AxisImpedance(2000.0, 50.0),
-                             AxisImpedance(2.0, 0.1))
+    outcome, traj = simulate(task, Impedance(200.0, 20.0), Impedance(2000.0, 50.0),
+                             Impedance(2.0, 0.1))
     assert traj.contacts.max() >= 2
     assert outcome.success
 
@@ -104,14 +104,14 @@ def test_angular_misalignment_gives_two_point_contact():
 def tilted_task(tilt_deg: float, offset: float) -> PegTask:
     # 20 mm peg, 0.5 mm clearance, stiff contact (1e6 N/m) so that penetration stays far below
     # the clearance; soft impedance; the peg held at its top (offset = its length) or its tip.
-    return PegTask(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
+    return PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
                    chamfer_end_depth=0.001, slot_end_depth=0.04, reference_final_depth=0.045,
                    insertion_speed=0.01, hold_time=1.0, angular_misalignment=math.radians(tilt_deg),
                    compliance_offset=offset, contact_stiffness=1e6, contact_damping=50.0)
 
 
-SOFT = AxisImpedance(300.0, 10.0)
-SOFT_ROTATION = AxisImpedance(5.0, 0.2)
+SOFT = Impedance(300.0, 10.0)
+SOFT_ROTATION = Impedance(5.0, 0.2)
 
 
 @pytest.mark.parametrize("tilt_deg", [2.0, 4.0, 8.0])
@@ -166,7 +166,7 @@ def test_two_point_contact_jams_where_whitneys_force_balance_says(depth, factor,
     # No impedance: a constant applied axial force of 1 N and a lateral force of `factor` times
     # Whitney's jamming threshold, starting in two-point contact at `depth` below the entrance.
     w, clearance, mu, z_d = 0.02, 0.0005, 0.3, 0.002
-    task = PegTask(chamfer_angle=math.radians(45), friction=mu, lateral_misalignment=0.0,
+    task = PegTask.of(chamfer_angle=math.radians(45), friction=mu, lateral_misalignment=0.0,
                    chamfer_end_depth=z_d, slot_end_depth=0.06, reference_final_depth=0.07,
                    clearance=clearance, contact_stiffness=1e6, contact_damping=50.0,
                    hold_time=0.0)
@@ -175,7 +175,7 @@ def test_two_point_contact_jams_where_whitneys_force_balance_says(depth, factor,
         tilt = math.atan((clearance + w * (1 - math.cos(tilt))) / depth)
     pose = (-(w + clearance) / 2 + math.cos(tilt) * w / 2, z_d + depth, tilt)
     lateral = -factor * whitney_jam_threshold(depth, mu, w / 2)
-    free = AxisImpedance(0.0, 0.0)
+    free = Impedance(0.0, 0.0)
     _, traj = simulate(task, free, free, free, duration=0.05, dt=1e-4, initial_pose=pose,
                        applied=(lateral, 1.0, 0.0))
     moved = traj.depth[-1] - pose[1]

@@ -11,10 +11,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from impedtool.records import Axis, AxisTask, Impedance, InsertionAxes, InsertionGeometry
 from impedtool.requirements import (
-    AxisImpedance,
-    AxisTask,
-    InsertionGeometry,
     axis_bounds,
     chamfer_max_friction,
     insertion_analysis,
@@ -155,20 +153,20 @@ def test_slot_condition_keeps_lateral_stiffness():
        st.floats(min_value=1e-4, max_value=1.0), st.floats(min_value=0, max_value=1e3))
 def test_force_bounds_and_budget(force, dx, dv, damping):
     task = AxisTask(force, dx, dv)
-    bounds = axis_bounds(task, AxisImpedance(force / dx, 0.0))
+    bounds = axis_bounds(task, Impedance(force / dx, 0.0))
     assert bounds.stiffness_max == pytest.approx(force / dx)
     assert bounds.damping_max == pytest.approx(force / dv)
     assert bounds.peak_force == pytest.approx(force)
     k = stiffness_budget(task, damping)
-    peak = axis_bounds(task, AxisImpedance(k, damping)).peak_force
+    peak = axis_bounds(task, Impedance(k, damping)).peak_force
     assert peak == pytest.approx(max(force, damping * dv), rel=1e-9)
 
 
 def test_recommended_meets_limits_and_ratio():
     tasks = {"y": AxisTask(10.0, 0.0475, 0.002), "z": AxisTask(8.0, 0.0325, 0.002)}
-    designs = {"y": AxisImpedance(62.0, 150.0), "z": AxisImpedance(3.5, 150.0)}
+    designs = {"y": Impedance(62.0, 150.0), "z": Impedance(3.5, 150.0)}
     ratio = insertion_analysis(REPORT, None, None).required_stiffness_ratio
-    rec = recommend(tasks, designs, ("y", "z"), ratio)
+    rec = recommend(tasks, designs, InsertionAxes(Axis.Y, Axis.Z), ratio)
     assert rec is not None
     assert rec["y"].peak_force == pytest.approx(10.0)
     assert rec["y"].stiffness / rec["z"].stiffness == pytest.approx(ratio)

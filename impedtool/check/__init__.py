@@ -1,1 +1,3 @@
-"""`impedtool check`: rules over spec files, suppression comments, output formats."""
+"""`impedtool check`: the CI gate's engine (:mod:`.engine`), one module per rule (:mod:`.rules`,
+each module's docstring its documentation), suppression comments (:mod:`.suppress`) and output
+formats (:mod:`.formats`)."""

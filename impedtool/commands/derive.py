@@ -1,177 +1,168 @@
-"""`impedtool derive`: force-limit bounds, jamming conditions and a recommended design."""
+"""`impedtool derive`: force-limit bounds, jamming conditions and a recommended design.
+
+Request, run and rendering of the command; the analysis is :func:`impedtool.requirements.analyse`.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from impedtool.commands.result import CommandResult
-from impedtool.requirements import (
-    AxisImpedance,
-    AxisTask,
-    InsertionGeometry,
-    axis_bounds,
-    insertion_analysis,
-    recommend,
-)
-from impedtool.spec.loader import LoadedSpec
-from impedtool.spec.models import AXES, is_rotational
+from impedtool.records import TaskDesign
+from impedtool.requirements import RequirementsReport, analyse
+from impedtool.spec import LoadedSpec, load_specs, resolve
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+DeriveResult = CommandResult[TaskDesign, RequirementsReport]
 
 
 @dataclass(frozen=True)
-class DeriveInputs:
-    """The SI numbers `derive` works on, with where each inferred value came from."""
-
-    tasks: dict[str, AxisTask]
-    designs: dict[str, AxisImpedance]
-    geometry: InsertionGeometry | None
-    insertion_axes: tuple[str, str] | None
-    inferred: dict[str, str]
-    """``axis.field`` -> the spec key it was taken from, for values the user did not set."""
+class DeriveRequest:
+    specs: tuple[Path, ...]
 
 
-def derive_inputs(loaded: LoadedSpec) -> DeriveInputs:
-    """Collect per-axis tasks and designs from a spec, applying defaults.
-
-    The task's ``force_limit`` (``torque_limit`` on rotational axes) is the default
-    F_M of every axis. With an insertion, the lateral axis's position error
-    defaults to the lateral misalignment, and the insertion axis's to
-    Z_R(t_f) - Z_D: the reference-position error at which the peg jams at D, the
-    largest the task produces.
-    """
-    spec = loaded.spec
-    task = spec.task
-    task_axes: dict[str, dict[str, float | None]] = (
-        task.axes.resolved() if task and task.axes else {})
-    designs_raw: dict[str, dict[str, float | None]] = (
-        spec.impedance.resolved() if spec.impedance else {})
-    ins = task.insertion if task else None
-    inferred: dict[str, str] = {}
-
-    geometry = None
-    insertion_axes = None
-    if ins is not None:
-        geometry = InsertionGeometry(
-            chamfer_angle=ins.chamfer_angle,
-            friction=ins.friction,
-            lateral_misalignment=ins.lateral_misalignment,
-            chamfer_end_depth=ins.chamfer_end_depth,
-            slot_end_depth=ins.slot_end_depth,
-            reference_final_depth=ins.reference_final_depth,
-        )
-        insertion_axes = (ins.insertion_axis, ins.lateral_axis)
-
-    names = set(task_axes) | set(designs_raw) | set(insertion_axes or ())
-    tasks: dict[str, AxisTask] = {}
-    for axis in sorted(names, key=AXES.index):
-        values = dict(task_axes.get(axis, {}))
-        if values.get("force_limit") is None and task is not None:
-            default = task.torque_limit if is_rotational(axis) else task.force_limit
-            if default is not None:
-                values["force_limit"] = default
-                inferred[f"{axis}.force_limit"] = (
-                    "task.torque_limit" if is_rotational(axis) else "task.force_limit")
-        if ins is not None and values.get("max_position_error") is None:
-            if axis == ins.lateral_axis:
-                values["max_position_error"] = ins.lateral_misalignment
-                inferred[f"{axis}.max_position_error"] = "task.insertion.lateral_misalignment"
-            elif axis == ins.insertion_axis:
-                values["max_position_error"] = ins.reference_final_depth - ins.chamfer_end_depth
-                inferred[f"{axis}.max_position_error"] = (
-                    "task.insertion.reference_final_depth - task.insertion.chamfer_end_depth")
-        tasks[axis] = AxisTask(
-            force_limit=values.get("force_limit"),
-            max_position_error=values.get("max_position_error"),
-            max_velocity_error=values.get("max_velocity_error"),
-            max_acceleration_error=values.get("max_acceleration_error"),
-        )
-    designs = {axis: AxisImpedance(v.get("stiffness"), v.get("damping"), v.get("inertia"))
-               for axis, v in designs_raw.items()}
-    return DeriveInputs(tasks, designs, geometry, insertion_axes, inferred)
+def run(request: DeriveRequest) -> list[DeriveResult]:
+    return [derive_spec(loaded) for loaded in load_specs(request.specs)]
 
 
-def run_derive(loaded: LoadedSpec) -> CommandResult:
-    """Run every derive analysis on one spec."""
-    inputs = derive_inputs(loaded)
+def derive_spec(loaded: LoadedSpec) -> DeriveResult:
+    """Every derive analysis on one spec, with the verdict and the notes that explain it."""
+    inputs = resolve.task_design(loaded)
+    report = analyse(inputs)
     notes: list[str] = []
-    axes_results: dict[str, Any] = {}
     checks: list[bool] = []
     unjudged = []
-    for axis, task in inputs.tasks.items():
-        design = inputs.designs.get(axis)
-        bounds = axis_bounds(task, design)
-        axes_results[axis] = asdict(bounds)
+    for axis, bounds in report.axes.items():
+        task = inputs.task[axis]
         if bounds.within_force_limit is not None:
             checks.append(bounds.within_force_limit)
             if not bounds.within_force_limit:
                 notes.append(f"{axis}: peak force {bounds.peak_force:.4g} exceeds the limit "
                              f"{task.force_limit:.4g} (J da + B dv + K dx <= F, eq. 4-6)")
-        elif design is not None:
+        elif axis in inputs.impedance:
             unjudged.append(axis)
     if unjudged:
         notes.append(f"{' '.join(unjudged)}: no force limit and error bound, so the design's "
                      "peak force is not judged there")
-
-    insertion: dict[str, Any] | None = None
-    required_ratio = None
-    if inputs.geometry is not None and inputs.insertion_axes is not None:
-        ins_axis, lat_axis = inputs.insertion_axes
-        k_ins = inputs.designs.get(ins_axis, AxisImpedance()).stiffness
-        k_lat = inputs.designs.get(lat_axis, AxisImpedance()).stiffness
-        analysis = insertion_analysis(inputs.geometry, k_ins, k_lat)
-        insertion = {"insertion_axis": ins_axis, "lateral_axis": lat_axis, **asdict(analysis)}
-        required_ratio = analysis.required_stiffness_ratio
+    if report.insertion is not None and inputs.insertion is not None:
+        ins = report.insertion
+        analysis = ins.analysis
         if analysis.min_stiffness_ratio is None:
             notes.append(
-                f"friction {inputs.geometry.friction:g} >= cot(chamfer angle) = "
+                f"friction {inputs.insertion.friction:g} >= cot(chamfer angle) = "
                 f"{analysis.friction_limit:.4g}: every design jams on the chamfer")
             checks.append(False)
         if analysis.chamfer_ok is not None and analysis.slot_ok is not None:
             checks.extend([analysis.chamfer_ok, analysis.slot_ok])
-            mu = inputs.geometry.friction
+            mu = inputs.insertion.friction
             if not analysis.chamfer_ok:
                 notes.append(
                     f"jams on the chamfer: friction {mu:g} above the design's maximum "
-                    f"{analysis.max_friction:.4g}; K_{ins_axis}/K_{lat_axis} = "
+                    f"{analysis.max_friction:.4g}; K_{ins.insertion_axis}/K_{ins.lateral_axis} = "
                     f"{analysis.stiffness_ratio:.4g} needs to be at least "
                     f"{analysis.min_stiffness_ratio or math.inf:.4g} (eq. 4-16)")
             if not analysis.slot_ok:
                 notes.append(
                     f"jams in the slot: friction {mu:g} above the design's maximum "
-                    f"{analysis.slot_max_friction:.4g}; K_{ins_axis}/K_{lat_axis} needs to be "
-                    f"at least {analysis.min_slot_stiffness_ratio:.4g}")
-        elif inputs.designs:
-            notes.append(f"the design needs stiffness on both {ins_axis} and {lat_axis} "
-                         "for the jamming checks")
-
-    recommended = recommend(inputs.tasks, inputs.designs, inputs.insertion_axes, required_ratio)
-    recommended_json = None if recommended is None else {a: asdict(r) for a, r in recommended.items()}
-    if not inputs.designs:
-        if recommended is None:
+                    f"{analysis.slot_max_friction:.4g}; K_{ins.insertion_axis}/"
+                    f"K_{ins.lateral_axis} needs to be at least "
+                    f"{analysis.min_slot_stiffness_ratio:.4g}")
+        elif inputs.impedance:
+            notes.append(f"the design needs stiffness on both {ins.insertion_axis} and "
+                         f"{ins.lateral_axis} for the jamming checks")
+    if not inputs.impedance:
+        if report.recommended is None:
             checks.append(False)
-        elif not recommended:
+        elif not report.recommended:
             notes.append("no axis has both a force limit and a position error: nothing to derive")
+    return CommandResult("derive", loaded.file, inputs, report, all(checks), tuple(notes))
 
-    results = {"axes": axes_results, "insertion": insertion, "recommended": recommended_json}
-    return CommandResult(
-        command="derive",
-        spec=loaded.file,
-        inputs=_inputs_json(inputs),
-        results=results,
-        passed=all(checks),
-        notes=notes,
+
+def render(results: Sequence[DeriveResult], console: Console) -> None:
+    """Full tables for one spec; a summary row per spec for several."""
+    from impedtool.report.console import render_summary
+
+    if len(results) == 1:
+        _render_one(results[0], console)
+        return
+
+    def insertion(name: str) -> Any:
+        return lambda r: getattr(r.results.insertion.analysis, name) if r.results.insertion else None
+
+    def force_ok(r: DeriveResult) -> bool | None:
+        verdicts = [a.within_force_limit for a in r.results.axes.values()
+                    if a.within_force_limit is not None]
+        return all(verdicts) if verdicts else None
+
+    render_summary(results, console, [
+        ("force ok", force_ok),
+        ("K_ins/K_lat", insertion("stiffness_ratio")),
+        ("min ratio", insertion("required_stiffness_ratio")),
+        ("max friction", insertion("max_friction")),
+        ("chamfer ok", insertion("chamfer_ok")),
+        ("slot ok", insertion("slot_ok")),
+    ])
+
+
+def _render_one(result: DeriveResult, console: Console) -> None:
+    from impedtool.records import Impedance
+    from impedtool.report.console import (
+        ROTATIONAL_UNITS_NOTE,
+        fmt,
+        pairs_table,
+        print_header,
+        print_notes,
+        table,
     )
 
-
-def _inputs_json(inputs: DeriveInputs) -> dict[str, Any]:
-    geometry = None
-    if inputs.geometry is not None:
-        geometry = asdict(inputs.geometry)
-        geometry["chamfer_angle_deg"] = math.degrees(inputs.geometry.chamfer_angle)
-    return {
-        "task": {axis: asdict(t) for axis, t in inputs.tasks.items()},
-        "impedance": {axis: asdict(d) for axis, d in inputs.designs.items()},
-        "insertion": geometry,
-        "inferred": inputs.inferred,
-    }
+    print_header(result, console)
+    inputs, report = result.inputs, result.results
+    rows = []
+    for axis, bounds in report.axes.items():
+        task = inputs.task[axis]
+        design = inputs.impedance.get(axis, Impedance())
+        rows.append([
+            axis, fmt(task.force_limit), fmt(task.max_position_error),
+            fmt(task.max_velocity_error), fmt(task.max_acceleration_error),
+            fmt(bounds.stiffness_max), fmt(bounds.damping_max), fmt(bounds.inertia_max),
+            fmt(design.stiffness), fmt(design.damping), fmt(design.inertia),
+            fmt(bounds.peak_force), fmt(bounds.force_margin), fmt(bounds.within_force_limit),
+        ])
+    console.print(table(
+        "Force-limit bounds (eqs. 4-3 to 4-6)",
+        ["axis", "F_M [N]", "dx [m]", "dv [m/s]", "da [m/s^2]", "K_max [N/m]", "B_max [N*s/m]",
+         "J_max [kg]", "K", "B", "J", "peak [N]", "margin [N]", "ok"], rows, console))
+    if any(a.rotational for a in report.axes):
+        console.print(f"  {ROTATIONAL_UNITS_NOTE}")
+    if report.insertion is not None:
+        ins, a = report.insertion, report.insertion.analysis
+        console.print(pairs_table("Chamfered insertion (section 4.1.2)", [
+            ("insertion / lateral axis", f"{ins.insertion_axis} / {ins.lateral_axis}"),
+            ("geometry factor Y_mis/(Z_R-Z_D)", a.geometry_factor),
+            ("friction limit cot(theta)", a.friction_limit),
+            ("min K_ins/K_lat, chamfer (eq. 4-16)", a.min_stiffness_ratio),
+            ("min K_ins/K_lat, slot", a.min_slot_stiffness_ratio),
+            ("design K_ins/K_lat", a.stiffness_ratio),
+            ("design max friction, chamfer", a.max_friction),
+            ("design max friction, slot", a.slot_max_friction),
+            ("chamfer margin F_T - F_mu [N]", a.chamfer_margin),
+            ("slot margin [N]", a.slot_margin),
+            ("chamfer ok", a.chamfer_ok),
+            ("slot ok", a.slot_ok),
+        ], console))
+    rec = report.recommended
+    if rec:
+        console.print(table(
+            "Recommended design: stiffest within force limits and jamming ratio",
+            ["axis", "K", "B", "J", "peak [N]", "margin [N]", "limited by"],
+            ([a, fmt(r.stiffness), fmt(r.damping), fmt(r.inertia), fmt(r.peak_force),
+              fmt(r.force_margin), r.limited_by] for a, r in rec.items()), console))
+    elif rec is None:
+        console.print("Recommended design: none (no stiffness ratio avoids jamming)")
+    print_notes(result, console)

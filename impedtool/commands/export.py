@@ -1,60 +1,138 @@
-"""`impedtool export`: a spec's impedance design as a real controller's parameters."""
+"""`impedtool export`: a spec's impedance design as a real controller's parameters.
+
+Request (options checked before any work), run (spec -> :mod:`impedtool.export`), and the
+rendering: the departure table, and the parameter file itself (to stdout or ``--output``).
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
+from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult
-from impedtool.errors import SpecError
-from impedtool.export import AxisDesign, ExportRefusedError, franka, iiwa, ros2_admittance
-from impedtool.spec.loader import LoadedSpec
+from impedtool.errors import SpecError, UsageError
+from impedtool.export import (
+    TARGETS,
+    AxisDesign,
+    Departure,
+    ExportRefusedError,
+    franka,
+    iiwa,
+    ros2_admittance,
+)
+from impedtool.jsonfields import figure_data, omitted_when_none
+from impedtool.records import Axis, Impedance
+from impedtool.spec import LoadedSpec, load_spec, resolve
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 
-def designs_of(loaded: LoadedSpec) -> dict[str, AxisDesign]:
-    spec = loaded.spec
-    if spec.impedance is None:
+@dataclass(frozen=True)
+class ExportInputs:
+    target: str
+    designs: dict[Axis, AxisDesign] | None = omitted_when_none()
+
+
+@dataclass(frozen=True)
+class ExportResults:
+    target: str
+    parameters: dict[str, object]
+    departures: tuple[Departure, ...]
+    tolerance: float
+    text: str = figure_data("")
+    """The parameter file the target loads."""
+
+
+@dataclass(frozen=True)
+class ExportRefusal:
+    refused: str
+
+
+ExportResult = CommandResult[ExportInputs, ExportResults | ExportRefusal]
+
+
+@dataclass(frozen=True)
+class ExportRequest:
+    spec: Path
+    target: str
+    tolerance: float = 0.01
+    min_mass: float = 0.1
+    output: Path | None = None
+
+    @classmethod
+    def from_options(cls, spec: Path, target: str, tolerance: float, min_mass: float,
+                     output: str | None) -> ExportRequest:
+        if target not in TARGETS:
+            raise UsageError("--to", f"expected one of {', '.join(TARGETS)}, got '{target}'")
+        if not (tolerance >= 0 and min_mass > 0):
+            raise UsageError("--tolerance", "expected --tolerance >= 0 and --min-mass > 0")
+        return cls(spec, target, tolerance, min_mass, opt.output_path(output, "--output"))
+
+
+def designs_of(loaded: LoadedSpec) -> dict[Axis, AxisDesign]:
+    if loaded.spec.impedance is None:
         raise SpecError([loaded.problem(("impedance",), "expected an 'impedance' section to "
                                                         "export")])
-    arms = spec.manipulator.axes.resolved() if spec.manipulator and spec.manipulator.axes else {}
-    out = {}
-    for axis, v in spec.impedance.resolved().items():
-        if v.get("stiffness") is None and v.get("damping") is None:
-            continue
-        out[axis] = AxisDesign(v.get("stiffness") or 0.0, v.get("damping") or 0.0,
-                               v.get("inertia") or 0.0, arms.get(axis, {}).get("inertia"))
+    arms = resolve.manipulator_axes(loaded)
+    out = {axis: AxisDesign(v.filled(), arms.get(axis, Impedance()).inertia)
+           for axis, v in resolve.designs(loaded).items()
+           if v.stiffness is not None or v.damping is not None}
     if not out:
         raise SpecError([loaded.problem(("impedance",), "expected stiffness or damping on at "
                                                         "least one axis")])
     return out
 
 
-def run_export(loaded: LoadedSpec, target: str, tolerance: float = 0.01,
-               min_mass: float = 0.1) -> CommandResult:
-    """Export; passes when every axis's K and B are reproduced within ``tolerance`` (relative)."""
+def run(request: ExportRequest) -> ExportResult:
+    """Export; passes when every axis's K and B are reproduced within the tolerance (relative)."""
+    loaded = load_spec(request.spec)
     designs = designs_of(loaded)
+    target = request.target
     try:
         if target == "ros2-admittance":
-            export = ros2_admittance(designs, loaded.file, min_mass=min_mass)
+            export = ros2_admittance(designs, loaded.file, min_mass=request.min_mass)
         elif target == "iiwa":
             export = iiwa(designs, loaded.file)
         else:
             export = franka(designs, loaded.file)
     except ExportRefusedError as exc:
-        return CommandResult("export", loaded.file, {"target": target}, {"refused": str(exc)},
-                             False, [f"refused: {exc}"])
+        return CommandResult("export", loaded.file, ExportInputs(target),
+                             ExportRefusal(str(exc)), False, (f"refused: {exc}",))
     notes = list(export.warnings)
-    failing = [d for d in export.departures if d.worst_relative > tolerance]
+    failing = [d for d in export.departures if d.worst_relative > request.tolerance]
     for d in failing:
         notes.append(f"axis {d.axis}: exported K {d.stiffness_exported:.4g} (spec "
                      f"{d.stiffness_spec:.4g}), B {d.damping_exported:.4g} (spec "
                      f"{d.damping_spec:.4g}): departs by {d.worst_relative:.1%}")
-    results = {
-        "target": target,
-        "parameters": export.parameters,
-        "departures": [{**asdict(d), "worst_relative": d.worst_relative}
-                       for d in export.departures],
-        "tolerance": tolerance,
-    }
-    return CommandResult("export", loaded.file, {"target": target,
-                                                 "designs": {a: asdict(d) for a, d in designs.items()}},
-                         results, not failing, notes, extra={"text": export.text})
+    return CommandResult("export", loaded.file, ExportInputs(target, designs),
+                         ExportResults(target, export.parameters, export.departures,
+                                       request.tolerance, export.text), not failing,
+                         tuple(notes))
+
+
+def render(results: Sequence[ExportResult], console: Console) -> None:
+    from impedtool.report.console import fmt, print_notes, table
+
+    for result in results:
+        console.print(f"[bold]impedtool export[/bold] {result.spec} -> {result.inputs.target}")
+        if isinstance(result.results, ExportResults):
+            rows = [[d.axis, fmt(d.stiffness_spec), fmt(d.stiffness_exported),
+                     fmt(d.damping_spec), fmt(d.damping_exported),
+                     fmt(d.inertia_spec), fmt(d.inertia_exported),
+                     f"{d.worst_relative:.2%}" if math.isfinite(d.worst_relative) else "inf"]
+                    for d in result.results.departures]
+            if rows:
+                console.print(table("Exported behaviour against the spec (SI)",
+                                    ["axis", "K spec", "K exported", "B spec", "B exported",
+                                     "J spec", "J exported", "departure"], rows, console))
+        print_notes(result, console)
+
+
+def parameter_text(result: ExportResult) -> str | None:
+    """The parameter file the target loads (None when the export was refused)."""
+    return result.results.text if isinstance(result.results, ExportResults) else None

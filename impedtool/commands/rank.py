@@ -1,53 +1,125 @@
-"""`impedtool rank`: order recorded insertion trials by the report's three criteria."""
+"""`impedtool rank`: order recorded insertion trials by the report's three criteria.
+
+Request, run (trials -> :mod:`impedtool.ranking`), and the rendering of the ranking table.
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from impedtool.commands.common import load_each
 from impedtool.commands.result import CommandResult
+from impedtool.data import load_each
+from impedtool.data.measurements import Trial, load_trial
 from impedtool.errors import UsageError
-from impedtool.measurements import Trial, load_trial
-from impedtool.ranking import rank, reasons, trial_metrics
-from impedtool.spec.loader import LoadedSpec
+from impedtool.jsonfields import flattened
+from impedtool.ranking import TrialMetrics, rank, reasons, trial_metrics
+from impedtool.spec import load_spec, resolve
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 
-def load_trials(paths: list[Path]) -> list[Trial]:
+@dataclass(frozen=True)
+class TrialInputs:
+    file: str
+    insertion_axis: str
+    target: float
+    impedance: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RankInputs:
+    trials: tuple[TrialInputs, ...]
+
+
+@dataclass(frozen=True)
+class RankedTrial:
+    metrics: TrialMetrics = flattened()
+    impedance: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class Recommendation:
+    file: str
+    impedance: dict[str, Any] | None
+    reasons: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class RankReport:
+    ranking: tuple[RankedTrial, ...]
+    recommended: Recommendation | None
+
+
+RankResult = CommandResult[RankInputs, RankReport]
+
+
+@dataclass(frozen=True)
+class RankRequest:
+    trials: tuple[Path, ...]
+    spec: Path | None = None
+    insertion_axis: str | None = None
+    target: float | None = None
+    tolerance: float = 0.001
+
+
+def load_trials(paths: Sequence[Path]) -> list[Trial]:
     return load_each(paths, load_trial)
 
 
-def run_rank(trials: list[Trial], loaded: LoadedSpec | None, insertion_axis: str | None,
-             target: float | None, tolerance: float) -> CommandResult:
-    ins = loaded.spec.task.insertion if loaded and loaded.spec.task else None
+def run(request: RankRequest) -> RankResult:
+    loaded = load_spec(request.spec) if request.spec is not None else None
+    found = resolve.insertion(loaded) if loaded is not None else None
+    trials = load_trials(request.trials)
     metrics = []
-    inputs: dict[str, Any] = {"trials": []}
+    inputs = []
     for trial in trials:
-        axis = insertion_axis or (next(iter(trial.target)) if trial.target else None) or (
-            ins.insertion_axis if ins else None)
+        axis = request.insertion_axis or (next(iter(trial.target)) if trial.target else None) or (
+            found[1].insertion.value if found else None)
         if axis is None or axis not in trial.columns:
             raise UsageError("--insertion-axis", f"{trial.file}: which column is the insertion "
                              "axis? give --insertion-axis, a '# target:' header, or --spec")
-        depth_target = target if target is not None else trial.target.get(axis) or (
-            ins.slot_end_depth if ins else None)
+        depth_target = request.target if request.target is not None else (
+            trial.target.get(axis) or (found[0].slot_end_depth if found else None))
         if depth_target is None:
             raise UsageError("--target", f"{trial.file}: no target depth; give --target, a "
                              "'# target:' header, or --spec with task.insertion")
         forces = [v for k, v in trial.columns.items() if k.startswith("f")]
-        m = trial_metrics(trial.file, trial.columns["t"], trial.columns[axis],
-                          trial.columns.get(f"{axis}_ref"), forces, depth_target, tolerance)
-        metrics.append(m)
-        inputs["trials"].append({"file": trial.file, "insertion_axis": axis,
-                                 "target": depth_target, "impedance": trial.impedance})
+        metrics.append(trial_metrics(trial.file, trial.columns["t"], trial.columns[axis],
+                                     trial.columns.get(f"{axis}_ref"), forces, depth_target,
+                                     request.tolerance))
+        inputs.append(TrialInputs(trial.file, axis, depth_target, trial.impedance))
     ordered = rank(metrics)
     by_file = {t.file: t for t in trials}
-    results = {
-        "ranking": [{**asdict(m), "impedance": by_file[m.name].impedance} for m in ordered],
-        "recommended": {"file": ordered[0].name,
-                        "impedance": by_file[ordered[0].name].impedance,
-                        "reasons": reasons(ordered)} if ordered else None,
-    }
+    recommended = (Recommendation(ordered[0].name, by_file[ordered[0].name].impedance,
+                                  tuple(reasons(ordered))) if ordered else None)
+    report = RankReport(tuple(RankedTrial(m, by_file[m.name].impedance) for m in ordered),
+                        recommended)
     passed = bool(ordered) and ordered[0].completed
-    notes = [] if passed else ["no trial completed the insertion"]
-    return CommandResult("rank", loaded.file if loaded else None, inputs, results, passed, notes)
+    notes = () if passed else ("no trial completed the insertion",)
+    return CommandResult("rank", loaded.file if loaded else None, RankInputs(tuple(inputs)),
+                         report, passed, notes)
+
+
+def render(results: Sequence[RankResult], console: Console) -> None:
+    from impedtool.report.console import fmt, print_notes, table
+
+    for result in results:
+        rows = []
+        for i, ranked in enumerate(result.results.ranking, start=1):
+            m = ranked.metrics
+            rows.append([str(i), m.name, fmt(m.completed), fmt(m.peak_force), fmt(m.rms_force),
+                         fmt(m.stall_time), fmt(m.force_oscillation), fmt(m.rms_jerk),
+                         str(ranked.impedance or "-")])
+        console.print(table("Trials ranked: completion, then peak force, then smoothness",
+                            ["#", "trial", "completed", "peak F [N]", "RMS F [N]", "stall [s]",
+                             "oscillation [N]", "RMS jerk [m/s^3]", "impedance"], rows, console))
+        rec = result.results.recommended
+        if rec:
+            console.print(f"recommended: {rec.file} ({rec.impedance or 'impedance not given'})")
+            for reason in rec.reasons:
+                console.print(f"  - {reason}")
+        print_notes(result, console)

@@ -1,30 +1,32 @@
-"""The result every command returns: what the JSON report holds, and the verdict."""
+"""The result every command returns: typed inputs and results, the verdict and the notes."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 from impedtool.errors import EXIT_OK, EXIT_REQUIREMENT_FAILED
 
+InputsT = TypeVar("InputsT")
+ResultsT = TypeVar("ResultsT")
 
-@dataclass
-class CommandResult:
+
+@dataclass(frozen=True)
+class CommandResult(Generic[InputsT, ResultsT]):
     """One command's outcome on one spec (or on the built-in default, ``spec=None``).
 
-    ``inputs`` and ``results`` hold JSON-ready values in SI units; ``passed`` is the
-    verdict the exit code follows; ``notes`` are remarks for the reader (what was
-    inferred, what could not be evaluated).
+    ``inputs`` and ``results`` are frozen records in SI units; the JSON report is generated
+    from them (:func:`impedtool.report.json_report.envelope`). ``passed`` is the verdict the
+    exit code follows; ``notes`` are remarks for the reader (what was inferred, what failed,
+    what could not be evaluated).
     """
 
     command: str
     spec: str | None
-    inputs: dict[str, Any]
-    results: dict[str, Any]
+    inputs: InputsT
+    results: ResultsT
     passed: bool
-    notes: list[str] = field(default_factory=list)
-    extra: dict[str, Any] = field(default_factory=dict)
-    """Data for renderers (e.g. plot arrays) that does not go into the JSON report."""
+    notes: tuple[str, ...] = ()
 
     @property
     def exit_code(self) -> int:

@@ -1,36 +1,39 @@
-"""`impedtool simulate`: planar peg insertion under the spec's impedance; sweeps."""
+"""`impedtool simulate`: planar peg insertion under the spec's impedance; sweeps.
+
+Request (options checked before any work, sweep parameter included), run (spec -> case ->
+:func:`impedtool.insertion.simulate`), and the rendering: the outcome table, the figure of the
+recorded histories, and the trial CSV that `rank` reads.
+"""
 
 from __future__ import annotations
 
 import math
-import multiprocessing
-import os
-from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, replace
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from impedtool.commands.common import SweepRequest
+from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult
 from impedtool.errors import SpecError, UsageError
-from impedtool.insertion import (
-    AxisImpedance,
-    InsertionOutcome,
-    PegTask,
-    PositionLoop,
-    Trajectory,
-    simulate,
-)
-from impedtool.requirements import InsertionGeometry, insertion_analysis
-from impedtool.spec.loader import LoadedSpec
+from impedtool.insertion import InsertionOutcome, PegTask, Trajectory, simulate
+from impedtool.jsonfields import figure_data, flattened, omitted_when_none
+from impedtool.parallel import Progress, parallel_map
+from impedtool.records import ArmDynamics, Impedance, InsertionAxes, InsertionGeometry
+from impedtool.requirements import chamfer_max_friction, insertion_analysis
+from impedtool.spec import LoadedSpec, load_spec, resolve
+from impedtool.spec.models import Simulation
 
-ROTATION_OF_PLANE = {frozenset("yz"): "rx", frozenset("xz"): "ry", frozenset("xy"): "rz"}
-STIFF_ROTATION = AxisImpedance(1000.0, 50.0)
+if TYPE_CHECKING:
+    from rich.console import Console
+
+STIFF_ROTATION = Impedance(1000.0, 50.0, 0.0)
 """Rotation held 'very stiff' where the spec gives none, as in the report's experiments."""
-SWEEP_PARAMETERS = ("stiffness_ratio", "friction", "lateral_misalignment", "insertion_speed",
-                    "angular_misalignment")
+SWEEP_KINDS = dict.fromkeys(("stiffness_ratio", "friction", "lateral_misalignment",
+                             "insertion_speed", "angular_misalignment"), "dimensionless")
+"""The parameters `simulate --sweep` takes (values in SI)."""
 
 
 @dataclass(frozen=True)
@@ -38,154 +41,178 @@ class Case:
     """Everything one simulation needs, as plain data (picklable for worker processes)."""
 
     task: PegTask
-    lateral: AxisImpedance
-    insertion: AxisImpedance
-    rotation: AxisImpedance
-    loop: PositionLoop | None
-    axes: tuple[str, str, str]
-    """Spec names of the lateral, insertion and rotational axes."""
+    lateral: Impedance
+    insertion: Impedance
+    rotation: Impedance
+    loop: ArmDynamics | None
+    axes: InsertionAxes
 
     def with_parameter(self, name: str, value: float) -> Case:
         if name == "stiffness_ratio":
             return replace(self, insertion=replace(self.insertion,
-                                                   stiffness=value * self.lateral.stiffness))
-        return replace(self, task=replace(self.task, **{name: value}))
+                                                   stiffness=value * self.lateral.k))
+        if name in ("friction", "lateral_misalignment"):
+            changed: dict[str, float] = {name: value}
+            return replace(self, task=replace(self.task,
+                                              geometry=replace(self.task.geometry, **changed)))
+        if name == "insertion_speed":
+            return replace(self, task=replace(self.task, insertion_speed=value))
+        if name == "angular_misalignment":
+            return replace(self, task=replace(self.task, angular_misalignment=value))
+        raise ValueError(f"unknown sweep parameter {name!r}")
+
+    @property
+    def names(self) -> dict[str, str]:
+        """Simulation role -> the spec's axis name."""
+        return {"lateral": self.axes.lateral.value, "insertion": self.axes.insertion.value,
+                "rotation": self.axes.rotation.value}
+
+
+@dataclass(frozen=True)
+class AnalyticCheck:
+    """The quasi-static analysis of `derive` for the same design."""
+
+    chamfer_ok: bool | None
+    slot_ok: bool | None
+    required_stiffness_ratio: float | None
+    stiffness_ratio: float | None
+
+
+@dataclass(frozen=True)
+class RatioBoundary:
+    empirical_min_stiffness_ratio: float | None
+    analytic_min_stiffness_ratio: float | None
+
+
+@dataclass(frozen=True)
+class FrictionBoundary:
+    empirical_max_friction: float | None
+    analytic_max_friction: float
+
+
+@dataclass(frozen=True)
+class SimulationSweep:
+    parameter: str
+    values: tuple[float, ...]
+    success: tuple[bool, ...]
+    outcomes: tuple[InsertionOutcome, ...]
+    ratio_boundary: RatioBoundary | None = flattened(None)
+    friction_boundary: FrictionBoundary | None = flattened(None)
+
+
+@dataclass(frozen=True)
+class SimulationReport:
+    outcome: InsertionOutcome = flattened()
+    analytic: AnalyticCheck | None = None
+    sweep: SimulationSweep | None = omitted_when_none()
+    trajectory: Trajectory | None = figure_data()
+
+
+SimulateResult = CommandResult[Case, SimulationReport]
+
+
+@dataclass(frozen=True)
+class SimulateRequest:
+    spec: Path
+    duration: float | None = None
+    sweep: tuple[str, list[float]] | None = None
+    jobs: int | None = None
+    csv: Path | None = None
+    plot: Path | None = None
+
+    @classmethod
+    def from_options(cls, spec: Path, duration: float | None = None, sweep: str | None = None,
+                     jobs: int | None = None, csv: str | None = None,
+                     plot: str | None = None) -> SimulateRequest:
+        if duration is not None and not duration > 0:
+            raise UsageError("--duration", f"expected a positive time, got {duration}")
+        request = None
+        if sweep is not None:
+            name, lo, hi, n = opt.sweep(sweep, SWEEP_KINDS)
+            request = (name, [float(v) for v in np.linspace(lo, hi, n)])
+        return cls(spec, duration, request, opt.jobs(jobs), opt.output_path(csv, "--csv"),
+                   opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES))
 
 
 def build_case(loaded: LoadedSpec) -> Case:
     spec = loaded.spec
-    ins = spec.task.insertion if spec.task else None
-    if ins is None:
+    found = resolve.insertion(loaded)
+    if found is None:
         raise SpecError([loaded.problem(("task",), "expected task.insertion for `simulate`")])
-    sim = spec.simulation or _default_simulation()
-    designs: dict[str, dict[str, float | None]] = (
-        spec.impedance.resolved() if spec.impedance else {})
+    geometry, which = found
+    sim = spec.simulation or Simulation()
+    designs = resolve.designs(loaded)
 
-    def axis(name: str, path: tuple[str, ...]) -> AxisImpedance:
-        v = designs.get(name, {})
-        if v.get("stiffness") is None:
-            raise SpecError([loaded.problem(path, f"expected impedance.{name}.stiffness for the "
-                                                  "simulation")])
-        return AxisImpedance(v["stiffness"] or 0.0, v.get("damping") or 0.0, v.get("inertia") or 0.0)
+    def axis(role: str) -> Impedance:
+        name = getattr(which, role)
+        v = designs.get(name, Impedance())
+        if v.stiffness is None:
+            raise SpecError([loaded.problem(("task", "insertion", f"{role}_axis"),
+                             f"expected impedance.{name}.stiffness for the simulation")])
+        return v.filled()
 
-    lateral = axis(ins.lateral_axis, ("task", "insertion", "lateral_axis"))
-    insertion = axis(ins.insertion_axis, ("task", "insertion", "insertion_axis"))
-    rot_name = ROTATION_OF_PLANE[frozenset(ins.insertion_axis + ins.lateral_axis)]
-    r = designs.get(rot_name, {})
-    rotation = (AxisImpedance(r.get("stiffness") or 0.0, r.get("damping") or 0.0,
-                              r.get("inertia") or 0.0) if r.get("stiffness") else STIFF_ROTATION)
+    r = designs.get(which.rotation, Impedance())
+    rotation = r.filled() if r.stiffness else STIFF_ROTATION
     task = PegTask(
-        chamfer_angle=ins.chamfer_angle, friction=ins.friction,
-        lateral_misalignment=ins.lateral_misalignment, chamfer_end_depth=ins.chamfer_end_depth,
-        slot_end_depth=ins.slot_end_depth, reference_final_depth=ins.reference_final_depth,
-        peg_width=sim.peg.width, peg_length=sim.peg.length, peg_mass=sim.peg.mass,
-        peg_rotational_inertia=sim.peg.rotational_inertia, clearance=sim.clearance,
-        chamfer_width=sim.chamfer_width, insertion_speed=sim.insertion_speed,
-        start_height=sim.start_height, angular_misalignment=sim.angular_misalignment,
-        hold_time=sim.hold_time, contact_stiffness=sim.contact.stiffness,
-        contact_damping=sim.contact.damping, compliance_offset=sim.compliance_point_height)
+        geometry=geometry, peg_width=sim.peg.width, peg_length=sim.peg.length,
+        peg_mass=sim.peg.mass, peg_rotational_inertia=sim.peg.rotational_inertia,
+        clearance=sim.clearance, chamfer_width=sim.chamfer_width,
+        insertion_speed=sim.insertion_speed, start_height=sim.start_height,
+        angular_misalignment=sim.angular_misalignment, hold_time=sim.hold_time,
+        contact_stiffness=sim.contact.stiffness, contact_damping=sim.contact.damping,
+        compliance_offset=sim.compliance_point_height)
     loop = None
     if sim.manipulator_loop:
-        manip = spec.manipulator
-        arms: dict[str, dict[str, float | None]] = (
-            manip.axes.resolved() if manip is not None and manip.axes else {})
-        arm = arms.get(ins.insertion_axis)
-        if manip is None or not arm or not arm.get("inertia"):
+        arm = resolve.manipulator_axes(loaded).get(which.insertion)
+        if spec.manipulator is None or arm is None or not arm.inertia:
             raise SpecError([loaded.problem(("simulation", "manipulator_loop"),
-                             f"expected manipulator.axes.{ins.insertion_axis} with a positive "
+                             f"expected manipulator.axes.{which.insertion} with a positive "
                              "inertia for the manipulator loop")])
-        loop = PositionLoop(arm["inertia"] or 0.0, arm.get("damping") or 0.0,
-                            arm.get("stiffness") or 0.0, manip.delay)
-    return Case(task, lateral, insertion, rotation, loop,
-                (ins.lateral_axis, ins.insertion_axis, rot_name))
-
-
-def _default_simulation() -> Any:
-    from impedtool.spec.models import Simulation
-
-    return Simulation()
+        loop = ArmDynamics(arm.j, arm.b, arm.k, spec.manipulator.delay)
+    return Case(task, axis("lateral"), axis("insertion"), rotation, loop, which)
 
 
 def _run(case: Case, duration: float | None = None) -> tuple[InsertionOutcome, Trajectory]:
-    return simulate(case.task, case.lateral, case.insertion, case.rotation, case.loop, duration)
+    outcome, trajectory = simulate(case.task, case.lateral, case.insertion, case.rotation,
+                                   case.loop, duration)
+    return outcome.named(case.names), trajectory
 
 
 def _outcome_only(args: tuple[Case, float | None]) -> InsertionOutcome:
     return _run(*args)[0]
 
 
-def _outcome_json(case: Case, o: InsertionOutcome) -> dict[str, Any]:
-    lat, ins, rot = case.axes
-    rename = {"lateral": lat, "insertion": ins, "rotation": rot}
-    return {
-        "success": o.success, "jammed": o.jammed, "jam_location": o.jam_location,
-        "wedged": o.wedged, "final_depth": o.final_depth, "time_to_insert": o.time_to_insert,
-        "peak_contact_force": o.peak_contact_force, "rms_contact_force": o.rms_contact_force,
-        "peak_force": {rename[k]: v for k, v in o.peak_force.items()},
-        "rms_force": {rename[k]: v for k, v in o.rms_force.items()},
-        "limit_cycle_amplitude": o.limit_cycle_amplitude,
-        "two_point_contact_depth": o.two_point_depth,
-    }
-
-
-def run_simulate(loaded: LoadedSpec, duration: float | None = None,
-                 sweep: SweepRequest | None = None, jobs: int | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> CommandResult:
+def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateResult:
+    loaded = load_spec(request.spec)
     case = build_case(loaded)
-    outcome, trajectory = _run(case, duration)
+    outcome, trajectory = _run(case, request.duration)
     geometry = case.task.geometry
-    analytic = insertion_analysis(geometry, case.insertion.stiffness, case.lateral.stiffness)
-    results: dict[str, Any] = _outcome_json(case, outcome)
-    results["analytic"] = {"chamfer_ok": analytic.chamfer_ok, "slot_ok": analytic.slot_ok,
-                           "required_stiffness_ratio": analytic.required_stiffness_ratio,
-                           "stiffness_ratio": analytic.stiffness_ratio}
+    a = insertion_analysis(geometry, case.insertion.k, case.lateral.k)
+    analytic = AnalyticCheck(a.chamfer_ok, a.slot_ok, a.required_stiffness_ratio,
+                             a.stiffness_ratio)
     notes = []
-    if analytic.chamfer_ok is not None and bool(analytic.chamfer_ok and analytic.slot_ok) \
-            != outcome.success:
+    if a.chamfer_ok is not None and bool(a.chamfer_ok and a.slot_ok) != outcome.success:
         notes.append("the simulation and the quasi-static analysis of `derive` disagree: "
                      "dynamics (damping forces, speed, tilt) decide this case")
-    if sweep is not None:
-        results["sweep"] = _sweep(case, sweep, duration, jobs, progress, geometry)
-    inputs = {"task": asdict(case.task), "lateral": asdict(case.lateral),
-              "insertion": asdict(case.insertion), "rotation": asdict(case.rotation),
-              "loop": asdict(case.loop) if case.loop else None,
-              "axes": {"lateral": case.axes[0], "insertion": case.axes[1],
-                       "rotation": case.axes[2]}}
-    passed = outcome.success
+    sweep = None
+    if request.sweep is not None:
+        sweep = _sweep(case, *request.sweep, request.duration, request.jobs, progress, geometry)
     if not outcome.success:
         notes.append(f"the peg jams ({outcome.jam_location}) at depth {outcome.final_depth:.4g} m "
-                     f"(slot end {case.task.slot_end_depth:.4g} m)")
-    return CommandResult("simulate", loaded.file, inputs, results, passed, notes,
-                         extra={"trajectory": trajectory, "case": case})
+                     f"(slot end {geometry.slot_end_depth:.4g} m)")
+    return CommandResult("simulate", loaded.file, case,
+                         SimulationReport(outcome, analytic, sweep, trajectory),
+                         outcome.success, tuple(notes))
 
 
-def _sweep(case: Case, request: SweepRequest, duration: float | None, jobs: int | None,
-           progress: Callable[[int, int], None] | None,
-           geometry: InsertionGeometry) -> dict[str, Any]:
-    if request.parameter not in SWEEP_PARAMETERS:
-        raise UsageError("--sweep", f"unknown parameter '{request.parameter}'; expected one of "
-                                    f"{', '.join(SWEEP_PARAMETERS)}")
-    values = request.values()
-    tasks = [(case.with_parameter(request.parameter, v), duration) for v in values]
-    workers = jobs if jobs is not None else (os.cpu_count() or 1)
-    outcomes: list[InsertionOutcome] = []
-    if workers > 1 and len(tasks) >= 4:
-        context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            for i, o in enumerate(pool.map(_outcome_only, tasks)):
-                outcomes.append(o)
-                if progress:
-                    progress(i + 1, len(tasks))
-    else:
-        for i, t in enumerate(tasks):
-            outcomes.append(_outcome_only(t))
-            if progress:
-                progress(i + 1, len(tasks))
+def _sweep(case: Case, parameter: str, values: list[float], duration: float | None,
+           jobs: int | None, progress: Progress | None,
+           geometry: InsertionGeometry) -> SimulationSweep:
+    tasks = [(case.with_parameter(parameter, v), duration) for v in values]
+    outcomes = parallel_map(_outcome_only, tasks, jobs, progress, threshold=4)
     success = [o.success for o in outcomes]
-    out: dict[str, Any] = {"parameter": request.parameter, "values": values,
-                           "success": success,
-                           "outcomes": [_outcome_json(case, o) for o in outcomes]}
-    if request.parameter == "stiffness_ratio":
+    ratio_boundary = friction_boundary = None
+    if parameter == "stiffness_ratio":
         # The empirical boundary: the smallest ratio from which every larger one succeeds.
         boundary = None
         for v, ok in zip(reversed(values), reversed(success), strict=True):
@@ -193,32 +220,29 @@ def _sweep(case: Case, request: SweepRequest, duration: float | None, jobs: int 
                 break
             boundary = v
         analytic = insertion_analysis(geometry, None, None).required_stiffness_ratio
-        out["empirical_min_stiffness_ratio"] = boundary
-        out["analytic_min_stiffness_ratio"] = analytic
-    if request.parameter == "friction":
+        ratio_boundary = RatioBoundary(boundary, analytic)
+    if parameter == "friction":
         limit = None
         for v, ok in zip(values, success, strict=True):
             if not ok:
                 break
             limit = v
-        ratio = case.insertion.stiffness / case.lateral.stiffness if case.lateral.stiffness else math.inf
-        from impedtool.requirements import chamfer_max_friction
-
-        out["empirical_max_friction"] = limit
-        out["analytic_max_friction"] = chamfer_max_friction(geometry, ratio, 1.0)
-    return out
+        ratio = case.insertion.k / case.lateral.k if case.lateral.k else math.inf
+        friction_boundary = FrictionBoundary(limit, chamfer_max_friction(geometry, ratio, 1.0))
+    return SimulationSweep(parameter, tuple(values), tuple(success), tuple(outcomes),
+                           ratio_boundary, friction_boundary)
 
 
 def trajectory_csv(case: Case, trajectory: Trajectory) -> str:
     """Time histories in the trial format `rank` reads: impedance in the header comments, columns
     in the spec's axis names (positions and references in m, forces in N)."""
-    lat, ins, rot = case.axes
+    lat, ins, rot = case.axes.lateral.value, case.axes.insertion.value, case.axes.rotation.value
     header = [
         "# impedtool simulate trial",
         f"# impedance: {{{lat}: {{stiffness: {case.lateral.stiffness!r}, damping: "
         f"{case.lateral.damping!r}}}, {ins}: {{stiffness: {case.insertion.stiffness!r}, "
         f"damping: {case.insertion.damping!r}}}}}",
-        f"# target: {{{ins}: {case.task.slot_end_depth!r}}}",
+        f"# target: {{{ins}: {case.task.geometry.slot_end_depth!r}}}",
     ]
     names = ["t", lat, f"{lat}_ref", ins, f"{ins}_ref", rot, f"f{lat}", f"f{ins}"]
     columns = [trajectory.t, trajectory.lateral, trajectory.ref_lateral, trajectory.depth,
@@ -227,3 +251,79 @@ def trajectory_csv(case: Case, trajectory: Trajectory) -> str:
     rows = np.column_stack(columns)
     body = "\n".join(",".join(f"{v:.9g}" for v in row) for row in rows)
     return "\n".join(header) + "\n" + ",".join(names) + "\n" + body + "\n"
+
+
+def render(results: Sequence[SimulateResult], console: Console) -> None:
+    from impedtool.report.console import fmt, pairs_table, print_header, print_notes, table
+
+    for result in results:
+        print_header(result, console)
+        r = result.results
+        o = r.outcome
+        analytic = r.analytic
+        pairs = [("success", o.success), ("jam location", o.jam_location or "-"),
+                 ("wedged", o.wedged), ("final depth [m]", o.final_depth),
+                 ("time to insert [s]", o.time_to_insert),
+                 ("peak / RMS contact force [N]", f"{fmt(o.peak_contact_force)} / "
+                                                 f"{fmt(o.rms_contact_force)}"),
+                 *((f"peak / RMS interface force {a}", f"{fmt(v)} / {fmt(o.rms_force[a])}")
+                   for a, v in o.peak_force.items()),
+                 ("limit-cycle amplitude [N]", o.limit_cycle_amplitude),
+                 ("quasi-static analysis (derive): passes",
+                  analytic.chamfer_ok and analytic.slot_ok if analytic else None)]
+        console.print(pairs_table("Insertion outcome", pairs, console))
+        sweep = r.sweep
+        if sweep:
+            rows = [[fmt(v), fmt(s.success), s.jam_location or "-", fmt(s.final_depth),
+                     fmt(max(s.peak_force.values()))]
+                    for v, s in zip(sweep.values, sweep.outcomes, strict=True)]
+            console.print(table(f"sweep over {sweep.parameter}",
+                                [sweep.parameter, "success", "jam", "final depth [m]",
+                                 "peak force"], rows, console))
+            for boundary in (sweep.ratio_boundary, sweep.friction_boundary):
+                if boundary is None:
+                    continue
+                for name, value in vars(boundary).items():
+                    console.print(f"  {name.replace('_', ' ')}: {fmt(value)}")
+        print_notes(result, console)
+
+
+def draw(result: SimulateResult, path: Path) -> None:
+    """Position and force time histories, reference dashed (report figures 4-4 to 4-7)."""
+    from impedtool.report.figures import pyplot, save
+
+    plt = pyplot()
+    traj = result.results.trajectory
+    assert traj is not None
+    names = result.inputs.names
+    fig, ax = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    ax[0][0].plot(traj.t, traj.depth * 100, label="peg")
+    ax[0][0].plot(traj.t, traj.ref_depth * 100, "k--", lw=1, label="reference")
+    ax[0][0].set_ylabel(f"{names['insertion']} (insertion) [cm]")
+    ax[0][1].plot(traj.t, traj.lateral * 100)
+    ax[0][1].plot(traj.t, traj.ref_lateral * 100, "k--", lw=1)
+    ax[0][1].set_ylabel(f"{names['lateral']} (lateral) [cm]")
+    ax[1][0].plot(traj.t, -traj.interface_depth)
+    ax[1][0].set_ylabel(f"F{names['insertion']} [N]")
+    ax[1][1].plot(traj.t, -traj.interface_lateral)
+    ax[1][1].set_ylabel(f"F{names['lateral']} [N]")
+    for a in ax.ravel():
+        a.grid(True, alpha=0.3)
+    for a in ax[1]:
+        a.set_xlabel("time [s]")
+    ax[0][0].legend(fontsize=8)
+    o = result.results.outcome
+    outcome = "inserts" if o.success else f"jams ({o.jam_location})"
+    fig.suptitle(f"impedtool simulate: {result.spec}: {outcome}", fontsize=10)
+    save(fig, path)
+    plt.close(fig)
+
+
+def write_files(result: SimulateResult, request: SimulateRequest) -> None:
+    from impedtool.report.json_report import write_atomic
+
+    if request.csv is not None and result.results.trajectory is not None:
+        write_atomic(request.csv, trajectory_csv(result.inputs, result.results.trajectory),
+                     option="--csv")
+    if request.plot is not None:
+        draw(result, request.plot)

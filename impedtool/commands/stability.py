@@ -1,358 +1,280 @@
-"""`impedtool stability`: (B, K) stability boundaries with delay, margins, sweeps."""
+"""`impedtool stability`: (B, K) stability boundaries with delay, margins, sweeps, figures.
+
+Request (options checked before any work), run (spec -> loops ->
+:mod:`impedtool.stability.analysis`), and the rendering: tables and the figure, which draws
+the curves the analysis computed.
+"""
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from impedtool.commands.common import SweepRequest
+from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult
-from impedtool.errors import SpecError, UsageError
-from impedtool.spec.loader import LoadedSpec
-from impedtool.stability.boundary import (
-    DampingSlice,
-    damping_slices,
-    delay_margin,
-    root_count,
+from impedtool.errors import UsageError
+from impedtool.parallel import Progress
+from impedtool.records import ArmDynamics, Axis, ContactLoop, Environment
+from impedtool.spec import LoadedSpec, load_spec, resolve
+from impedtool.stability.analysis import (
+    Coupling,
+    DualArmSetup,
+    StabilityInputs,
+    StabilityOptions,
+    StabilityReport,
+    SweepSpec,
+    analyse,
 )
-from impedtool.stability.models import (
-    ArmDynamics,
-    Environment,
-    LoopModel,
-    dual_arm,
-    routh_min_stiffness,
-    routh_unconditionally_stable,
-)
-from impedtool.stability.sweep import SWEEP_PARAMETERS, SingleArmCase, sweep_min_stiffness
+from impedtool.stability.sweep import SWEEP_KINDS
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 # Built-in default: a manipulator like the report's testbed (Jm = 10 kg, Bm = 600 N*s/m,
 # Km = 8000 N/m: natural frequency sqrt(Km/Jm) = 28.3 rad/s = 4.5 Hz) against the
 # spring fixture of section 5.1.1 (50 lbf/in = 8756 N/m), with the testbed's 0.09 s delay.
-DEFAULT_ARM = ArmDynamics(inertia=10.0, damping=600.0, stiffness=8000.0, delay=0.09)
-DEFAULT_ENVIRONMENT = Environment(stiffness=8756.35)
-DEFAULT_AXIS = "z"
+DEFAULT_LOOP = ContactLoop(ArmDynamics(inertia=10.0, damping=600.0, stiffness=8000.0, delay=0.09),
+                           Environment(stiffness=8756.35))
+DEFAULT_AXIS = Axis.Z
 
-
-@dataclass
-class StabilityOptions:
-    """Parsed command-line options of `impedtool stability` (SI units)."""
-
-    axis: str | None = None
-    delays: list[float] | None = None
-    dampings: list[float] | None = None
-    sweep: SweepRequest | None = None
-    jobs: int | None = None
-    progress: Callable[[int, int], None] | None = field(default=None, repr=False)
+StabilityResult = CommandResult[StabilityInputs, StabilityReport]
 
 
 @dataclass(frozen=True)
-class AxisCase:
-    axis: str
-    case: SingleArmCase
-    design: tuple[float, float] | None
-    """(B, K) of the spec's impedance on this axis, if both are given."""
+class StabilityRequest:
+    spec: Path | None
+    axis: Axis | None
+    options: StabilityOptions
+    plot: Path | None = None
+
+    @classmethod
+    def from_options(cls, spec: Path | None, axis: str | None = None, delay: str | None = None,
+                     damping: str | None = None, damping_range: str | None = None,
+                     sweep: str | None = None, jobs: int | None = None,
+                     plot: str | None = None) -> StabilityRequest:
+        delays = dampings = None
+        if delay is not None:
+            delays = tuple(opt.quantities(delay, "time", "--delay"))
+            if any(t < 0 for t in delays):
+                raise UsageError("--delay", "expected delays >= 0")
+        if damping is not None and damping_range is not None:
+            raise UsageError("--damping", "give --damping or --damping-range, not both")
+        if damping is not None:
+            dampings = tuple(opt.quantities(damping, "damping", "--damping"))
+        if damping_range is not None:
+            lo, hi, n = opt.value_range(damping_range, "damping", "--damping-range")
+            if lo <= 0:
+                raise UsageError("--damping-range", "expected LO > 0 (B = 0 is the neutral edge)")
+            dampings = tuple(float(v) for v in np.geomspace(lo, hi, n))
+        if dampings is not None and any(b <= 0 for b in dampings):
+            raise UsageError("--damping", "expected dampings > 0 (B = 0 is the neutral edge)")
+        sweep_spec = None
+        if sweep is not None:
+            name, lo, hi, n = opt.sweep(sweep, SWEEP_KINDS)
+            if lo < 0 or (name == "series_stiffness" and lo <= 0):
+                raise UsageError("--sweep", f"expected {name} values "
+                                            f"{'> 0' if name == 'series_stiffness' else '>= 0'}")
+            if name == "delay" and delay is not None:
+                raise UsageError("--sweep", "a delay sweep and --delay exclude each other")
+            sweep_spec = SweepSpec(name, lo, hi, n)
+        plot_path = opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES)
+        options = StabilityOptions(delays=delays, dampings=dampings, sweep=sweep_spec,
+                                   jobs=opt.jobs(jobs), figure=plot_path is not None)
+        return cls(spec, opt.axis(axis), options, plot_path)
 
 
-def _design(loaded: LoadedSpec | None, axis: str) -> tuple[float, float] | None:
-    if loaded is None or loaded.spec.impedance is None:
-        return None
-    values = loaded.spec.impedance.resolved().get(axis, {})
-    b, k = values.get("damping"), values.get("stiffness")
-    if b is None or k is None:
-        return None
-    if values.get("inertia"):
-        raise SpecError([loaded.problem(("impedance", axis, "inertia"),
-                         "expected no impedance inertia for `stability`: the report's position-"
-                         "based filter is 1/(B s + K); model added inertia with "
-                         "end_effector.axes.<axis>.added_inertia")])
-    return b, k
+def spec_analysis(loaded: LoadedSpec, axis: Axis | None, options: StabilityOptions,
+                  progress: Progress | None = None) -> tuple[StabilityInputs, StabilityReport]:
+    """The stability analysis of a spec's loops with its own requirements (also `check`'s)."""
+    loops = resolve.contact_loops(loaded, axis)
+    designs = {a: resolve.stability_design(loaded, a) for a in loops}
+    st = loaded.spec.stability
+    if st is not None:
+        options = replace(options, required_stiffness_margin=st.required_stiffness_margin,
+                          required_delay_margin=st.required_delay_margin,
+                          spec_dampings=tuple(st.damping) if st.damping else None)
+    dual = None
+    if loaded.spec.dual_arm is not None:
+        dual_loops = resolve.dual_arm_loops(loaded, axis)
+        coupling = loaded.spec.dual_arm.coupling
+        dual = DualArmSetup(Coupling(coupling.stiffness, coupling.damping), dual_loops,
+                            {a: resolve.stability_design(loaded, a) for a in dual_loops})
+    return analyse(loops, designs, options, dual, progress)
 
 
-def axis_cases(loaded: LoadedSpec | None, axis: str | None) -> list[AxisCase]:
-    """The single-arm loops to analyse: one per axis with both manipulator and environment."""
-    if loaded is None:
-        chosen = axis or DEFAULT_AXIS
-        return [AxisCase(chosen, SingleArmCase(DEFAULT_ARM, DEFAULT_ENVIRONMENT), None)]
-    spec = loaded.spec
-    if spec.manipulator is None or spec.manipulator.axes is None:
-        raise SpecError([loaded.problem(("manipulator",),
-                         "expected a 'manipulator' section with 'axes' for `stability`")])
-    arms = spec.manipulator.axes.resolved()
-    envs = spec.environment.axes.resolved() if spec.environment and spec.environment.axes else {}
-    ends = (spec.end_effector.axes.resolved()
-            if spec.end_effector and spec.end_effector.axes else {})
-    if axis is not None:
-        for section, table in (("manipulator", arms), ("environment", envs)):
-            if axis not in table:
-                raise SpecError([loaded.problem(
-                    (section, "axes"),
-                    f"axis '{axis}' has no {section} model; expected it under {section}.axes")])
-        names = [axis]
-    else:
-        names = [a for a in arms if a in envs]
-        if not names:
-            raise SpecError([loaded.problem(("environment",),
-                             "expected at least one axis present in both manipulator.axes and "
-                             f"environment.axes; manipulator has {sorted(arms) or 'none'}, "
-                             f"environment has {sorted(envs) or 'none'}")])
-    cases = []
-    for name in names:
-        arm_values, env_values = arms[name], envs[name]
-        inertia = arm_values.get("inertia") or 0.0
-        if inertia <= 0:
-            raise SpecError([loaded.problem(("manipulator", "axes", name, "inertia"),
-                             "expected a positive manipulator inertia Jm for `stability` (the "
-                             "report's analysis requires Jm > 0), got "
-                             f"{arm_values.get('inertia')}")])
-        arm = ArmDynamics(inertia, arm_values.get("damping") or 0.0,
-                          arm_values.get("stiffness") or 0.0, spec.manipulator.delay)
-        env = Environment(env_values.get("inertia") or 0.0, env_values.get("damping") or 0.0,
-                          env_values.get("stiffness") or 0.0)
-        end = ends.get(name, {})
-        case = SingleArmCase(arm, env, end.get("series_stiffness"), end.get("added_inertia") or 0.0)
-        cases.append(AxisCase(name, case, _design(loaded, name)))
-    return cases
-
-
-def default_dampings(design: tuple[float, float] | None, count: int = 12) -> list[float]:
-    """Log-spaced dampings around the design's B (a decade each way), else 20 to 5000 N*s/m."""
-    if design is not None:
-        lo, hi = design[0] / 10.0, design[0] * 10.0
-    else:
-        lo, hi = 20.0, 5000.0
-    return [float(v) for v in np.geomspace(lo, hi, count)]
-
-
-def _boundary(model: LoopModel, delay: float, dampings: Sequence[float],
-              routh: list[float] | None) -> tuple[dict[str, Any], list[DampingSlice]]:
-    """The boundary table at one delay (JSON-ready) and the slices it was made from."""
-    slices = damping_slices(model.with_delays((delay,) * len(model.delays)), dampings)
-    return {
-        "delay": delay,
-        "damping": [s.damping for s in slices],
-        "stiffness_min": [s.stiffness_min for s in slices],
-        "stable_intervals": [[list(i) for i in s.stable_intervals] for s in slices],
-        "stiffness_min_zero_delay_closed_form": routh,
-    }, slices
-
-
-def _neutral_bound(model: LoopModel) -> float:
-    """lim |u(j w)| as w -> infinity: K below which small enough B is unstable (B -> 0 edge)."""
-    w = np.array([1e7, 2e7]) * model.frequency_scale
-    s = 1j * w
-    values = [c(s, model.delays) for c in model.coefficients]
-    u = np.abs(values[0] / values[1]) if len(values) == 2 else np.abs(values[1] / values[2])
-    return float(u[-1]) if u[-1] > 1e-9 * (1 + u[0]) else 0.0
-
-
-def _design_json(model: LoopModel, design: tuple[float, float], dampings_slice: DampingSlice,
-                 required_k: float | None, required_t: float | None,
-                 nominal_delay: float) -> tuple[dict[str, Any], list[str]]:
-    b, k = design
-    count = root_count(model, b, k)
-    k_min = dampings_slice.stiffness_min
-    margin = math.inf if k_min == 0 else (None if k_min is None else k / k_min)
-    dm = delay_margin(model, b, k)
-    excess = dm.delay - nominal_delay
-    problems = []
-    stable = count.unstable == 0
-    if not stable:
-        problems.append(f"design B = {b:.4g}, K = {k:.4g} is unstable "
-                        f"({count.unstable} roots with Re s > 0, rightmost "
-                        f"{count.rightmost.real:.4g}{count.rightmost.imag:+.4g}j rad/s)")
-    if required_k is not None and stable and (margin is None or margin < required_k):
-        problems.append(f"stiffness margin {margin:.4g} below the required {required_k:g}")
-    if required_t is not None and stable and excess < required_t:
-        problems.append(f"delay margin {dm.delay:.4g} s leaves {excess:.4g} s beyond the "
-                        f"{nominal_delay:g} s delay; required {required_t:g} s")
-    containing = next(([lo, hi] for lo, hi in dampings_slice.stable_intervals if lo <= k <= hi),
-                      None)
-    return {
-        "damping": b,
-        "stiffness": k,
-        "stable": stable,
-        "unstable_roots": count.unstable,
-        "rightmost_root": [count.rightmost.real, count.rightmost.imag],
-        "stiffness_min": k_min,
-        "stiffness_margin": margin,
-        "stable_interval": containing,
-        "delay": nominal_delay,
-        "delay_margin": dm.delay,
-        "delay_margin_excess": excess,
-        "delay_margin_frequency": dm.frequency,
-        "delay_margin_exact": dm.exact,
-        "required_stiffness_margin": required_k,
-        "required_delay_margin": required_t,
-        "pass": not problems,
-    }, problems
-
-
-def _requirements(loaded: LoadedSpec | None) -> tuple[float | None, float | None]:
-    st = loaded.spec.stability if loaded else None
-    return (st.required_stiffness_margin, st.required_delay_margin) if st else (None, None)
-
-
-def run_stability(loaded: LoadedSpec | None, options: StabilityOptions) -> CommandResult:
+def run(request: StabilityRequest, progress: Progress | None = None) -> StabilityResult:
     """Boundaries, design margins, sweeps and the dual-arm analysis for one spec (or the default)."""
-    cases = axis_cases(loaded, options.axis)
-    if options.sweep is not None and options.sweep.parameter not in SWEEP_PARAMETERS:
-        raise UsageError("--sweep", f"unknown parameter '{options.sweep.parameter}'; expected "
-                                    f"one of {', '.join(SWEEP_PARAMETERS)}")
-    required_k, required_t = _requirements(loaded)
-    spec_dampings = (loaded.spec.stability.damping
-                     if loaded and loaded.spec.stability and loaded.spec.stability.damping else None)
-    notes: list[str] = []
-    axes: dict[str, Any] = {}
-    inputs: dict[str, Any] = {"axes": {}}
-    plot_data: dict[str, Any] = {}
-    passed = True
-    for ac in cases:
-        case = ac.case
-        model = case.model()
-        delays = options.delays if options.delays is not None else [case.arm.delay]
-        dampings = options.dampings or spec_dampings or default_dampings(ac.design)
-        if ac.design is not None and ac.design[0] not in dampings:
-            dampings = sorted([*dampings, ac.design[0]])
-        plain = case.series_stiffness is None
-        env_eff = Environment(case.environment.inertia + case.added_inertia,
-                              case.environment.damping, case.environment.stiffness)
-        routh = ([routh_min_stiffness(case.arm, env_eff, b) for b in dampings] if plain else None)
-        tables = [_boundary(model, t, dampings, routh) for t in delays]
-        boundaries = [table for table, _ in tables]
-        entry: dict[str, Any] = {
-            "boundaries": boundaries,
-            "zero_delay_unconditionally_stable": (routh_unconditionally_stable(case.arm, env_eff)
-                                                  if plain else None),
-            "neutral_stiffness_bound": _neutral_bound(model),
-        }
-        if not plain:
-            notes.append(f"{ac.axis}: with a series compliance the Routh closed form (eq. 5-11) "
-                         "does not apply; the zero-delay column is left empty")
-        if ac.design is not None:
-            design_model = model.with_delays((delays[0],))
-            design_slice = tables[0][1][dampings.index(ac.design[0])]
-            design, problems = _design_json(design_model, ac.design, design_slice, required_k,
-                                            required_t, delays[0])
-            entry["design"] = design
-            passed &= design["pass"]
-            notes.extend(f"{ac.axis}: {p}" for p in problems)
-        if options.sweep is not None:
-            entry["sweep"] = _sweep(case, ac, options, dampings)
-        axes[ac.axis] = entry
-        inputs["axes"][ac.axis] = {
-            "manipulator": asdict(case.arm), "environment": asdict(case.environment),
-            "series_stiffness": case.series_stiffness, "added_inertia": case.added_inertia,
-            "delays": delays, "impedance": None if ac.design is None else
-            {"damping": ac.design[0], "stiffness": ac.design[1]},
-        }
-        plot_data[ac.axis] = {"model": model, "delays": delays, "dampings": dampings,
-                              "design": ac.design}
-    results: dict[str, Any] = {"axes": axes}
-    if loaded is not None and loaded.spec.dual_arm is not None:
-        dual, dual_plots, dual_pass, dual_notes = _dual(loaded, options, required_k, required_t)
-        results["dual_arm"] = dual
-        plot_data.update({f"dual {k}": v for k, v in dual_plots.items()})
-        passed &= dual_pass
-        notes.extend(dual_notes)
-    return CommandResult("stability", loaded.file if loaded else None, inputs, results, passed,
-                         notes, extra={"plot": plot_data})
-
-
-def _sweep(case: SingleArmCase, ac: AxisCase, options: StabilityOptions,
-           dampings: list[float]) -> dict[str, Any]:
-    assert options.sweep is not None
-    request = options.sweep
-    values = request.values()
-    if ac.design is not None:
-        sweep_dampings = [ac.design[0]]
-    elif len(dampings) <= 3:
-        sweep_dampings = list(dampings)
+    if request.spec is None:
+        loaded = None
+        inputs, report = analyse({request.axis or DEFAULT_AXIS: DEFAULT_LOOP}, {},
+                                 request.options, None, progress)
     else:
-        sweep_dampings = [dampings[0], dampings[len(dampings) // 2], dampings[-1]]
-    if request.parameter == "delay" and options.delays is not None:
-        raise UsageError("--sweep", "a delay sweep and --delay exclude each other")
-    rows = sweep_min_stiffness(case, request.parameter, values, sweep_dampings, options.jobs,
-                               options.progress)
-    return {"parameter": request.parameter, "description": SWEEP_PARAMETERS[request.parameter],
-            "values": values, "damping": sweep_dampings, "stiffness_min": rows}
+        loaded = load_spec(request.spec)
+        inputs, report = spec_analysis(loaded, request.axis, request.options, progress)
+    notes = []
+    for axis, entry in report.axes.items():
+        if inputs.axes[axis].series_stiffness is not None:
+            notes.append(f"{axis}: with a series compliance the Routh closed form (eq. 5-11) "
+                         "does not apply; the zero-delay column is left empty")
+        notes += [f"{axis}: {p}" for p in (entry.design.problems if entry.design else ())]
+    if report.dual_arm is not None:
+        notes += [f"dual arm {a}: {p}" for a, e in report.dual_arm.axes.items() if e.design
+                  for p in e.design.problems]
+    return CommandResult("stability", loaded.file if loaded else None, inputs, report,
+                         report.passed, tuple(notes))
 
 
-def _dual(loaded: LoadedSpec, options: StabilityOptions, required_k: float | None,
-          required_t: float | None) -> tuple[dict[str, Any], dict[str, Any], bool, list[str]]:
-    spec = loaded.spec
-    dual = spec.dual_arm
-    if dual is None or spec.manipulator is None or spec.manipulator.axes is None:
-        raise SpecError([loaded.problem(("dual_arm",), "expected 'dual_arm' and 'manipulator.axes'")])
-    first = spec.manipulator.axes.resolved()
-    second_manip = dual.second_arm.manipulator
-    second = (second_manip.axes.resolved() if second_manip and second_manip.axes else first)
-    second_delay = (second_manip.delay if second_manip and "delay" in
-                    second_manip.model_fields_set else spec.manipulator.delay)
-    fixed = dual.second_arm.impedance.resolved() if dual.second_arm.impedance else None
-    names = [options.axis] if options.axis else list(first)
-    out: dict[str, Any] = {"coupling": {"stiffness": dual.coupling.stiffness,
-                                        "damping": dual.coupling.damping},
-                           "mode": "arm 2 impedance fixed" if fixed else "both arms at (B, K)",
-                           "axes": {}}
-    passed, notes = True, []
-    plots: dict[str, Any] = {}
-    for name in names:
-        if name not in first or name not in second:
-            raise SpecError([loaded.problem(("dual_arm",),
-                             f"axis '{name}' needs a manipulator model for both arms")])
-        a1, a2 = first[name], second[name]
-        arm1 = ArmDynamics(a1.get("inertia") or 0.0, a1.get("damping") or 0.0,
-                           a1.get("stiffness") or 0.0, spec.manipulator.delay)
-        arm2 = ArmDynamics(a2.get("inertia") or 0.0, a2.get("damping") or 0.0,
-                           a2.get("stiffness") or 0.0, second_delay)
-        for arm, path in ((arm1, ("manipulator",)), (arm2, ("dual_arm", "second_arm"))):
-            if arm.inertia <= 0:
-                raise SpecError([loaded.problem(path, f"axis '{name}': expected a positive "
-                                                      "manipulator inertia Jm")])
-        second_impedance = None
-        if fixed is not None:
-            values = fixed.get(name, {})
-            if values.get("damping") is None or values.get("stiffness") is None:
-                raise SpecError([loaded.problem(("dual_arm", "second_arm", "impedance"),
-                                 f"expected stiffness and damping for axis '{name}'")])
-            second_impedance = (values["damping"], values["stiffness"])
-        model = dual_arm(arm1, arm2, dual.coupling.stiffness, dual.coupling.damping,
-                         second_impedance)
-        design = _design(loaded, name)
-        delays = options.delays if options.delays is not None else [arm1.delay]
-        dampings = options.dampings or default_dampings(design)
-        if design is not None and design[0] not in dampings:
-            dampings = sorted([*dampings, design[0]])
-        boundaries = []
-        for t in delays:
-            scaled = model.with_delays(_dual_delays(arm1.delay, arm2.delay, t))
-            slices = damping_slices(scaled, dampings)
-            boundaries.append({"delay": t, "damping": [s.damping for s in slices],
-                               "stiffness_min": [s.stiffness_min for s in slices],
-                               "stable_intervals": [[list(i) for i in s.stable_intervals]
-                                                    for s in slices],
-                               "stiffness_min_zero_delay_closed_form": None})
-        entry: dict[str, Any] = {"boundaries": boundaries}
-        if design is not None:
-            design_model = model.with_delays(_dual_delays(arm1.delay, arm2.delay, delays[0]))
-            design_slice = damping_slices(design_model, [design[0]])[0]
-            entry["design"], problems = _design_json(design_model, design, design_slice,
-                                                     required_k, required_t, delays[0])
-            passed &= entry["design"]["pass"]
-            notes.extend(f"dual arm {name}: {p}" for p in problems)
-        out["axes"][name] = entry
-        plots[name] = {"model": model, "delays": delays, "dampings": dampings, "design": design}
-    return out, plots, passed, notes
+def render(results: Sequence[StabilityResult], console: Console) -> None:
+    from impedtool.report.console import fmt, print_header, print_notes
+
+    for result in results:
+        print_header(result, console)
+        for axis, entry in result.results.axes.items():
+            model = result.inputs.axes[axis]
+            arm, env = model.manipulator, model.environment
+            title = (f"axis {axis}: arm Jm={fmt(arm.inertia)} kg, Bm={fmt(arm.damping)}, "
+                     f"Km={fmt(arm.stiffness)} N/m; environment Je={fmt(env.inertia)}, "
+                     f"Be={fmt(env.damping)}, Ke={fmt(env.stiffness)}")
+            if model.series_stiffness:
+                title += f"; series Ks={fmt(model.series_stiffness)}"
+            if model.added_inertia:
+                title += f"; added inertia {fmt(model.added_inertia)} kg"
+            _render_axis(title, entry.boundaries, console,
+                         unconditional=entry.zero_delay_unconditionally_stable,
+                         neutral=entry.neutral_stiffness_bound)
+            _render_design_and_sweep(entry.design, entry.sweep, console)
+        dual = result.results.dual_arm
+        if dual:
+            c = dual.coupling
+            for axis, dual_entry in dual.axes.items():
+                _render_axis(f"dual arm, axis {axis}: {dual.mode}, coupling "
+                             f"Kc={fmt(c.stiffness)} N/m, Bc={fmt(c.damping)}",
+                             dual_entry.boundaries, console)
+                _render_design_and_sweep(dual_entry.design, None, console)
+        print_notes(result, console)
 
 
-def _dual_delays(t1: float, t2: float, t: float) -> tuple[float, float]:
-    """Both arms' delays when arm 1's is set to t: arm 2 keeps its ratio to arm 1."""
-    if t1 <= 0:
-        return (t, t2 if t2 > 0 else t)
-    return (t, t2 * t / t1)
+def _render_axis(title: str, boundaries: Sequence[Any], console: Console,
+                 unconditional: bool | None = None, neutral: float | None = None) -> None:
+    from impedtool.report.console import fmt, table
+
+    first = boundaries[0]
+    closed = first.stiffness_min_zero_delay_closed_form
+    columns = ["B [N*s/m]"]
+    if closed is not None:
+        columns.append("K_min T=0, eq. 5-11")
+    columns += [f"K_min T={fmt(b.delay)} s" for b in boundaries]
+    columns.append(f"stable K at T={fmt(first.delay)} s")
+    rows = []
+    for i, damping in enumerate(first.damping):
+        row = [fmt(damping)]
+        if closed is not None:
+            row.append(fmt(closed[i]))
+        row += [fmt(b.stiffness_min[i]) if b.stiffness_min[i] is not None else "none"
+                for b in boundaries]
+        intervals = first.stable_intervals[i]
+        row.append(" U ".join(f"[{fmt(lo)}, {fmt(hi)})" for lo, hi in intervals) or "none")
+        rows.append(row)
+    console.print(table(title, columns, rows, console))
+    if unconditional is not None:
+        console.print("  every B, K > 0 stable at T = 0 (eq. 5-12 for all B): "
+                      + fmt(unconditional))
+    if neutral:
+        console.print(f"  B -> 0 edge: K below {fmt(neutral)} N/m is "
+                      "unstable for small enough B (neutral limit Km Je / Jeq)")
 
 
+def _render_design_and_sweep(design: Any, sweep: Any, console: Console) -> None:
+    from impedtool.report.console import fmt, table
+
+    if design:
+        pairs = [
+            ("B, K", f"{fmt(design.damping)} N*s/m, {fmt(design.stiffness)} N/m"),
+            ("stable at T = " + fmt(design.delay) + " s", fmt(design.stable)),
+            ("rightmost root [rad/s]", f"{fmt(design.rightmost_root[0])} "
+                                       f"{design.rightmost_root[1]:+.4g}j"),
+            ("K_min at this B", fmt(design.stiffness_min)),
+            ("stiffness margin K/K_min", fmt(design.stiffness_margin)),
+            ("delay margin [s]", fmt(design.delay_margin)
+             + ("" if design.delay_margin_exact else " (scan)")),
+            ("delay beyond nominal [s]", fmt(design.delay_margin_excess)),
+            ("required margins (K, delay)", f"{fmt(design.required_stiffness_margin)}, "
+                                            f"{fmt(design.required_delay_margin)}"),
+            ("design ok", fmt(design.passed)),
+        ]
+        console.print(table("  design", ["quantity", "value"], ([k, v] for k, v in pairs),
+                            console))
+    if sweep:
+        cols = [sweep.parameter, *(f"K_min at B={fmt(b)}" for b in sweep.damping)]
+        rows = [[fmt(v), *(fmt(k) if k is not None else "none" for k in row)]
+                for v, row in zip(sweep.values, sweep.stiffness_min, strict=True)]
+        console.print(table(f"  sweep: {sweep.description}", cols, rows, console))
+
+
+def draw(result: StabilityResult, path: Path) -> None:
+    """(B, K) boundaries with the unstable region shaded and the design marked (figs. 5-2 to
+    5-5), and the sweep (figure 2-2 style) beside them where one was run. Draws the curves the
+    analysis computed for exactly the table's delays."""
+    from impedtool.report.figures import pyplot, save
+
+    plt = pyplot()
+    report = result.results
+    panels = [e.figure for e in report.axes.values() if e.figure is not None]
+    if report.dual_arm is not None:
+        panels += [e.figure for e in report.dual_arm.axes.values() if e.figure is not None]
+    sweeps = {str(a): e.sweep for a, e in report.axes.items() if e.sweep}
+    ncols = 2 if sweeps else 1
+    fig, axes = plt.subplots(len(panels), ncols, figsize=(6.4 * ncols, 4.6 * len(panels)),
+                             squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for row, panel in enumerate(panels):
+        ax = axes[row][0]
+        grid = np.asarray(panel.grid)
+        lo, hi = float(grid[0]), float(grid[-1])
+        top = 0.0
+        for i, delay in enumerate(panel.delays):
+            kmin = np.asarray(panel.stiffness_min[i])
+            colour = colours[i % len(colours)]
+            ax.fill_between(grid, 0, kmin, color=colour, alpha=0.18, lw=0)
+            ax.plot(grid, kmin, color=colour, lw=2, label=f"K_min, T = {delay:g} s")
+            for b_curve, k_curve in panel.crossing_curves[i]:
+                keep = (b_curve >= lo) & (b_curve <= hi) & (k_curve > 0)
+                ax.plot(np.where(keep, b_curve, np.nan), np.where(keep, k_curve, np.nan),
+                        color=colour, lw=0.6, ls=":")
+            if np.any(np.isfinite(kmin)):
+                top = max(top, float(np.nanmax(kmin)))
+        if panel.design is not None:
+            ax.plot([panel.design.damping], [panel.design.stiffness], marker="*", ms=14,
+                    color="k", ls="none", label="design")
+            top = max(top, panel.design.stiffness)
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(0, top * 1.3 if top > 0 else 1.0)
+        if hi / lo > 20:
+            ax.set_xscale("log")
+        ax.set_xlabel("impedance damping B [N*s/m]")
+        ax.set_ylabel("impedance stiffness K [N/m]")
+        ax.set_title(f"{panel.title}: unstable below the curves (shaded)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        if sweeps:
+            ax2 = axes[row][1]
+            sweep = sweeps.get(panel.title)
+            if sweep is None:
+                ax2.axis("off")
+                continue
+            values = np.asarray(sweep.values)
+            for j, b in enumerate(sweep.damping):
+                k = np.array([np.nan if r[j] is None else r[j] for r in sweep.stiffness_min])
+                ax2.plot(values, k, marker="o", ms=3, label=f"B = {b:.4g} N*s/m")
+            ax2.set_xlabel(sweep.description)
+            ax2.set_ylabel("minimum stable stiffness K_min [N/m]")
+            ax2.set_title(f"{panel.title}: trade-off sweep")
+            ax2.grid(True, alpha=0.3)
+            ax2.legend(fontsize=8)
+    fig.suptitle(f"impedtool stability: {result.spec or 'built-in default'}", fontsize=10)
+    save(fig, path)
+    plt.close(fig)

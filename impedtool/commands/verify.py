@@ -1,174 +1,57 @@
-"""`impedtool verify`: identify the achieved impedance from measurements, compare with the spec."""
+"""`impedtool verify`: identify the achieved impedance from measurements, compare with the spec.
+
+Request (options checked before any work), run (records -> :func:`impedtool.verification.verify`),
+and the rendering: the table and the Bode figure, drawn from the result's own responses.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from impedtool.commands.common import load_each
+from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult
+from impedtool.data import load_each
+from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS, Measurement, load_measurement
 from impedtool.errors import SpecError, UsageError
-from impedtool.identification import (
-    coherent_band,
-    compare_with_spec,
-    cross_coupling,
-    fit_impedance,
-    impedance_matrix,
-    impedance_response,
-    mean_magnitude_db,
-)
-from impedtool.measurements import FORCE_OF, POSITION_COLUMNS, Measurement, load_measurement
-from impedtool.spec.loader import LoadedSpec
+from impedtool.spec import LoadedSpec, load_spec, resolve
+from impedtool.verification import VerifyInputs, VerifyOptions, VerifyReport, summarise, verify
 
-DECOUPLING_THRESHOLD = 0.1
-"""Cross terms below a tenth of the diagonal (-20 dB) count as decoupled."""
+if TYPE_CHECKING:
+    from rich.console import Console
+
+VerifyResult = CommandResult[VerifyInputs, VerifyReport]
 
 
-@dataclass
-class VerifyOptions:
-    axis: str | None = None
-    excitation: str | None = None
-    band: tuple[float, float] | None = None
-    column_mapping: dict[str, str] = field(default_factory=dict)
-    fit_inertia: bool | None = None
-    """None: fit J only where the spec's design has a non-zero inertia (see run_verify)."""
+@dataclass(frozen=True)
+class VerifyRequest:
+    measurements: tuple[Path, ...]
+    """Empty: the spec's verification.measurements."""
+    spec: Path | None
+    options: VerifyOptions
+    excitation_given: bool
+    column_mapping: dict[str, str]
+    plot: Path | None = None
 
-
-def load_all(paths: Sequence[str | Path], mapping: dict[str, str]) -> list[Measurement]:
-    """Load every measurement, collecting every file's problem before failing."""
-    return load_each(paths, lambda p: load_measurement(p, mapping))
-
-
-def measurement_paths(loaded: LoadedSpec) -> list[Path]:
-    """The spec's `verification.measurements`, relative to the spec file."""
-    v = loaded.spec.verification
-    if v is None or not v.measurements:
-        return []
-    base = Path(loaded.file).parent
-    return [base / m for m in v.measurements]
-
-
-def run_verify(measurements: list[Measurement], loaded: LoadedSpec | None,
-               options: VerifyOptions) -> CommandResult:
-    """Identify each measured axis, the cross-impedance matrix, and compare with the spec."""
-    rates = {round(m.sample_rate, 6) for m in measurements}
-    if len(rates) > 1:
-        raise UsageError("MEASUREMENT", "the records have different sample rates "
-                         f"({', '.join(f'{r:g} Hz' for r in sorted(rates))}); resample them alike")
-    fs = measurements[0].sample_rate
-    verification = loaded.spec.verification if loaded else None
-    excitation = options.excitation or (verification.excitation if verification else "force")
-    threshold = verification.coherence_threshold if verification else 0.9
-    designs: dict[str, dict[str, float | None]] = (loaded.spec.impedance.resolved()
-               if loaded is not None and loaded.spec.impedance is not None else {})
-    measured_axes = [a for a in POSITION_COLUMNS if any(a in m.axes() for m in measurements)]
-    if options.axis is not None:
-        if options.axis not in measured_axes:
-            raise UsageError("--axis", f"axis '{options.axis}' has no position and force columns "
-                             f"in the records; measured: {', '.join(measured_axes) or 'none'}")
-        measured_axes = [options.axis]
-    notes = [n for m in measurements for n in m.notes]
-    axes: dict[str, Any] = {}
-    passed = True
-    plots: dict[str, Any] = {}
-    for axis in measured_axes:
-        runs = [m for m in measurements if axis in m.axes()]
-        response = impedance_response([m.columns[axis] for m in runs],
-                                      [m.columns[FORCE_OF[axis]] for m in runs], fs, excitation)
-        band = options.band or coherent_band(response, threshold)
-        entry: dict[str, Any] = {"runs": [m.file for m in runs], "coherent_band": band,
-                                 "coherence_threshold": threshold}
-        if band is None:
-            notes.append(f"{axis}: no band with coherence >= {threshold:g}; nothing identified")
-            entry["pass"] = False
-            passed = False
-            axes[axis] = entry
-            continue
-        design = designs.get(axis)
-        # J and the delay are nearly interchangeable over a low band (exp(j w T) ~ 1 + j w T
-        # - w^2 T^2/2 trades against B and J), so J is fitted only when the design has one or
-        # the user asks: the report sets J = 0 in most experiments.
-        fit_j = (options.fit_inertia if options.fit_inertia is not None
-                 else bool(design and design.get("inertia")))
-        fit = fit_impedance(response, band, fit_inertia=fit_j)
-        entry["fit"] = {"stiffness": fit.stiffness, "damping": fit.damping,
-                        "inertia": fit.inertia, "delay": fit.delay}
-        entry["fit_ci"] = {k: list(fit.ci[k]) if k in fit.ci else None
-                           for k in ("stiffness", "damping", "inertia", "delay")}
-        entry["inertia_fitted"] = fit_j
-        entry["fit_quality"] = {"points": fit.points, "weighted_residual_rms": fit.residual_rms}
-        mean_db = mean_magnitude_db(response, band)
-        entry["mean_magnitude_db"] = mean_db
-        entry["mean_magnitude"] = 10 ** (mean_db / 20)
-        entry["pass"] = True
-        if design is not None and design.get("stiffness") is not None:
-            v = verification
-            comparison = compare_with_spec(
-                response, band, fit, design.get("stiffness") or 0.0,
-                design.get("damping") or 0.0, design.get("inertia") or 0.0,
-                v.magnitude_tolerance_db if v else 3.0,
-                math.degrees(v.phase_tolerance) if v and v.phase_tolerance is not None else None,
-                v.parameter_tolerance_percent if v else None)
-            entry["spec"] = {"stiffness": design.get("stiffness"),
-                             "damping": design.get("damping") or 0.0,
-                             "inertia": design.get("inertia") or 0.0}
-            entry["comparison"] = asdict(comparison)
-            entry["pass"] = comparison.passed
-            passed &= comparison.passed
-            notes.extend(f"{axis}: {f}" for f in comparison.failures)
-        elif loaded is not None:
-            notes.append(f"{axis}: the spec has no impedance stiffness for this axis; identified "
-                         "only")
-        axes[axis] = entry
-        plots[axis] = {"response": response, "band": band, "fit": fit,
-                       "spec": entry.get("spec"), "verification": verification}
-    matrix, matrix_note, matrix_plot = _matrix(measurements, measured_axes, fs, excitation, axes)
-    if matrix_note:
-        notes.append(matrix_note)
-    inputs = {"measurements": [{"file": m.file, "sample_rate": m.sample_rate,
-                                "samples": int(m.columns["t"].size),
-                                "columns": sorted(m.columns)} for m in measurements],
-              "excitation": excitation, "band": options.band}
-    extra = {"plot": plots, "matrix": matrix_plot}
-    return CommandResult("verify", loaded.file if loaded else None, inputs,
-                         {"axes": axes, "matrix": matrix}, passed, notes, extra)
-
-
-def _matrix(measurements: list[Measurement], axes: list[str], fs: float, excitation: str,
-            per_axis: dict[str, Any]) -> tuple[dict[str, Any] | None, str | None, Any]:
-    common = [a for a in axes if all(a in m.axes() for m in measurements)]
-    if len(common) < 2:
-        return None, None, None
-    positions = [np.vstack([m.columns[a] for a in common]) for m in measurements]
-    forces = [np.vstack([m.columns[FORCE_OF[a]] for a in common]) for m in measurements]
-    bands = [per_axis[a]["coherent_band"] for a in common if per_axis[a].get("coherent_band")]
-    if not bands:
-        return None, "cross-impedances: no coherent band on any axis", None
-    band = (max(b[0] for b in bands), min(b[1] for b in bands))
-    if band[0] >= band[1]:
-        band = (min(b[0] for b in bands), max(b[1] for b in bands))
-    try:
-        freq, z = impedance_matrix(positions, forces, fs, excitation)
-    except np.linalg.LinAlgError:
-        return None, ("cross-impedances: the runs do not excite every axis independently "
-                      "(singular excitation spectrum); record one run per direction"), None
-    condition = float(np.nanmedian(np.linalg.cond(z)))
-    if not math.isfinite(condition):
-        return None, "cross-impedances: ill-conditioned estimate", None
-    ratios, bandwidth = cross_coupling(freq, z, band, DECOUPLING_THRESHOLD)
-    named = {}
-    for key, value in ratios.items():
-        i, j = (int(v) for v in key.split(","))
-        named[f"{common[i]},{common[j]}"] = value
-    return ({"axes": common, "band": list(band), "max_cross_ratio": named,
-             "decoupling_threshold": DECOUPLING_THRESHOLD,
-             "decoupled_bandwidth": bandwidth},
-            None, {"axes": common, "frequency": freq, "z": z, "band": band})
+    @classmethod
+    def from_options(cls, measurements: Sequence[Path] | None, spec: Path | None,
+                     axis: str | None = None, excitation: str | None = None,
+                     band: str | None = None, column: Sequence[str] | None = None,
+                     fit_inertia: bool | None = None, plot: str | None = None) -> VerifyRequest:
+        if excitation is not None and excitation not in ("force", "position"):
+            raise UsageError("--excitation", f"expected 'force' or 'position', got '{excitation}'")
+        if not measurements and spec is None:
+            raise UsageError("MEASUREMENT", "give measurement files, or --spec with "
+                                            "verification.measurements")
+        options = VerifyOptions(axis=opt.axis(axis), excitation=excitation or "force",
+                                band=parse_band(band) if band else None, fit_inertia=fit_inertia)
+        return cls(tuple(measurements or ()), spec, options, excitation is not None,
+                   parse_mapping(column or []), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES))
 
 
 def parse_band(text: str) -> tuple[float, float]:
@@ -194,11 +77,153 @@ def parse_mapping(items: Sequence[str]) -> dict[str, str]:
     return out
 
 
+def load_measurements(paths: Sequence[str | Path], mapping: dict[str, str]) -> list[Measurement]:
+    """Load every measurement, collecting every file's problem before failing."""
+    return load_each(paths, lambda p: load_measurement(p, mapping))
+
+
 def require_spec_measurements(loaded: LoadedSpec) -> list[Path]:
-    paths = measurement_paths(loaded)
+    paths = resolve.measurement_paths(loaded)
     if not paths:
         raise SpecError([loaded.problem(("verification",), "expected measurement files: give "
                                         "them on the command line or in "
                                         "verification.measurements")])
     return paths
 
+
+def run(request: VerifyRequest) -> VerifyResult:
+    loaded = load_spec(request.spec) if request.spec is not None else None
+    paths: list[Path] = list(request.measurements)
+    if not paths and loaded is not None:
+        paths = require_spec_measurements(loaded)
+    records = load_measurements(paths, request.column_mapping)
+    return verify_records(records, loaded, request.options, request.excitation_given)
+
+
+def verify_records(records: Sequence[Measurement], loaded: LoadedSpec | None,
+                   options: VerifyOptions, excitation_given: bool = False) -> VerifyResult:
+    """Verify loaded records against a loaded spec (the `measured-evidence` check uses this)."""
+    from dataclasses import replace
+
+    verification = loaded.spec.verification if loaded is not None else None
+    if not excitation_given and verification is not None:
+        options = replace(options, excitation=verification.excitation)
+    designs = resolve.designs(loaded) if loaded is not None else {}
+    report, notes = verify(records, designs, resolve.tolerances(loaded), options,
+                           compare=loaded is not None)
+    return CommandResult("verify", loaded.file if loaded else None,
+                         summarise(records, options.excitation, options.band), report,
+                         report.passed, tuple(notes))
+
+
+def render(results: Sequence[VerifyResult], console: Console) -> None:
+    from impedtool.report.console import fmt, print_notes, table
+
+    def interval(values: tuple[float, float] | None) -> str:
+        return "(not fitted)" if values is None else f"[{fmt(values[0])}, {fmt(values[1])}]"
+
+    for result in results:
+        files = ", ".join(m.file for m in result.inputs.measurements)
+        console.print(f"[bold]impedtool verify[/bold]: {files}"
+                      + (f" against {result.spec}" if result.spec else "")
+                      + f" ({result.inputs.excitation} excitation)")
+        rows = []
+        for axis, e in result.results.axes.items():
+            band = e.coherent_band
+            if e.fit is None or e.fit_ci is None or band is None:
+                rows.append([axis, "-", "-", "-", "-", "none", "-", fmt(e.passed)])
+                continue
+            comp = e.comparison
+            deviation = (f"{comp.worst_magnitude_db:+.2f} dB @ "
+                         f"{fmt(comp.worst_magnitude_frequency)} Hz, "
+                         f"{comp.worst_phase_deg:+.1f} deg @ "
+                         f"{fmt(comp.worst_phase_frequency)} Hz") if comp else "-"
+            rows.append([
+                axis,
+                f"{fmt(e.fit.stiffness)} {interval(e.fit_ci.stiffness)}",
+                f"{fmt(e.fit.damping)} {interval(e.fit_ci.damping)}",
+                f"{fmt(e.fit.inertia)} {interval(e.fit_ci.inertia)}",
+                f"{fmt(e.fit.delay)} {interval(e.fit_ci.delay)}",
+                f"{fmt(band[0])}-{fmt(band[1])}",
+                deviation,
+                fmt(e.passed),
+            ])
+        console.print(table(
+            "Identified impedance Z = K + B s + J s^2, times exp(s T) (95 % intervals)",
+            ["axis", "K [N/m]", "B [N*s/m]", "J [kg]", "delay T [s]", "coherent band [Hz]",
+             "worst deviation from spec", "ok"], rows, console))
+        for axis, e in result.results.axes.items():
+            if e.mean_magnitude_db is not None:
+                console.print(f"  {axis}: mean |Z| over the band {e.mean_magnitude_db:.2f} dB "
+                              f"re 1 SI unit = {fmt(e.mean_magnitude)} (the analyser reading "
+                              "of report section 6.3)")
+        matrix = result.results.matrix
+        if matrix:
+            pairs = [[k, fmt(v)] for k, v in matrix.max_cross_ratio.items()]
+            console.print(table(
+                f"Cross-impedances over {fmt(matrix.band[0])}-{fmt(matrix.band[1])} Hz: "
+                "max |Z_ij| / |Z_jj|", ["i,j", "ratio"], pairs, console))
+            bw = matrix.decoupled_bandwidth
+            console.print(f"  decoupled (all ratios < {matrix.decoupling_threshold:g}) up to "
+                          f"{fmt(bw) + ' Hz' if bw is not None else 'no frequency'}")
+        print_notes(result, console)
+
+
+def draw(result: VerifyResult, path: Path) -> None:
+    """Bode magnitude and phase of measured and specified impedance with the tolerance band and
+    the coherence (report figures 2-4, 6-6); a grid of |Z_ij| for the cross-impedances."""
+    from impedtool.identification import model_impedance
+    from impedtool.report.figures import pyplot, save
+
+    plt = pyplot()
+    panels = {a: e for a, e in result.results.axes.items()
+              if e.response is not None and e.model is not None and e.coherent_band is not None}
+    matrix = result.results.matrix
+    n = max(len(panels), 1)
+    extra_rows = 1 if matrix else 0
+    fig = plt.figure(figsize=(6.2 * n, 7.5 + 3.0 * extra_rows))
+    grid = fig.add_gridspec(3 + extra_rows, n, height_ratios=[3, 2, 1.2] + [3] * extra_rows)
+    for col, (axis, entry) in enumerate(panels.items()):
+        r, band, fit = entry.response, entry.coherent_band, entry.model
+        assert r is not None and band is not None and fit is not None
+        f = r.frequency
+        ax_mag = fig.add_subplot(grid[0, col])
+        ax_ph = fig.add_subplot(grid[1, col], sharex=ax_mag)
+        ax_coh = fig.add_subplot(grid[2, col], sharex=ax_mag)
+        ax_mag.semilogx(f, 20 * np.log10(np.abs(r.impedance)), lw=1, label="measured")
+        ax_ph.semilogx(f, np.degrees(np.angle(r.impedance)), lw=1)
+        fitted = model_impedance(f, fit.stiffness, fit.damping, fit.inertia, fit.delay)
+        ax_mag.semilogx(f, 20 * np.log10(np.abs(fitted)), lw=1, ls="-.", label="fit")
+        ax_ph.semilogx(f, np.degrees(np.angle(fitted)), lw=1, ls="-.")
+        spec = entry.spec
+        if spec is not None:
+            z = model_impedance(f, spec.k, spec.b, spec.j)
+            mag = 20 * np.log10(np.abs(z))
+            ax_mag.semilogx(f, mag, "k--", lw=1, label="spec")
+            tol = entry.magnitude_tolerance_db
+            if tol is not None:
+                ax_mag.fill_between(f, mag - tol, mag + tol, color="k", alpha=0.1,
+                                    label=f"+-{tol:g} dB")
+            ax_ph.semilogx(f, np.degrees(np.angle(z)), "k--", lw=1)
+        for a in (ax_mag, ax_ph, ax_coh):
+            a.axvspan(band[0], band[1], color="g", alpha=0.06)
+            a.grid(True, which="both", alpha=0.3)
+        ax_coh.semilogx(f, r.coherence, lw=1, color="g")
+        ax_coh.set_ylim(0, 1.05)
+        ax_mag.set_title(f"axis {axis}: impedance F/X (coherent band shaded)")
+        ax_mag.set_ylabel("|Z| [dB re 1 SI]")
+        ax_ph.set_ylabel("phase [deg]")
+        ax_coh.set_ylabel("coherence")
+        ax_coh.set_xlabel("frequency [Hz]")
+        ax_mag.legend(fontsize=8)
+    if matrix and matrix.frequency is not None and matrix.impedance is not None:
+        names = matrix.axes
+        sub = grid[3, :].subgridspec(len(names), len(names))
+        for i in range(len(names)):
+            for j in range(len(names)):
+                a = fig.add_subplot(sub[i, j])
+                a.loglog(matrix.frequency, np.abs(matrix.impedance[:, i, j]), lw=0.8)
+                a.set_title(f"Z[{names[i]},{names[j]}]", fontsize=7)
+                a.tick_params(labelsize=6)
+    save(fig, path)
+    plt.close(fig)

@@ -1,34 +1,65 @@
-"""JSON reports, written atomically."""
+"""JSON reports, generated from the result records and written atomically."""
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import json
 import math
 import os
 import sys
 import tempfile
-from dataclasses import asdict, is_dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from impedtool import __version__
 from impedtool.commands.result import CommandResult
 from impedtool.errors import UsageError
+from impedtool.jsonfields import FLATTEN, OMIT_NONE, SKIP
+
+
+def _record(value: Any, properties: bool = True) -> dict[str, Any]:
+    """A record's JSON object; ``json_properties`` (a class attribute naming computed
+    properties) are added unless the record is flattened into another."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(value):
+        how = f.metadata.get("json")
+        if how == SKIP:
+            continue
+        item = getattr(value, f.name)
+        if how == FLATTEN:
+            if item is not None:
+                out.update(_record(item, properties=False))
+            continue
+        if how == OMIT_NONE and item is None:
+            continue
+        out[f.metadata.get("json_name", f.name)] = jsonable(item)
+    if properties:
+        for name in getattr(value, "json_properties", ()):
+            out[name] = jsonable(getattr(value, name))
+    return out
 
 
 def jsonable(value: Any) -> Any:
-    """Plain JSON data: dataclasses to dicts, numpy to lists, non-finite floats to strings.
+    """Plain JSON data from result records: dataclasses to objects (their fields' JSON rules
+    applied), axes to their names, numpy to lists, non-finite floats to strings.
 
     JSON has no infinity; ``"inf"``, ``"-inf"`` and ``"nan"`` stand for them.
     """
-    if is_dataclass(value) and not isinstance(value, type):
-        return jsonable(asdict(value))
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _record(value)
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, Mapping):
+        return {(k.value if isinstance(k, enum.Enum) else str(k)): jsonable(v)
+                for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [jsonable(v) for v in value]
     if hasattr(value, "tolist"):
         return jsonable(value.tolist())
+    if isinstance(value, complex):
+        return [jsonable(value.real), jsonable(value.imag)]
     if isinstance(value, bool) or value is None or isinstance(value, (int, str)):
         return value
     if isinstance(value, float):
@@ -38,26 +69,28 @@ def jsonable(value: Any) -> Any:
     return str(value)
 
 
-def envelope(results: list[CommandResult]) -> dict[str, Any]:
+def _one(r: CommandResult[Any, Any]) -> dict[str, Any]:
+    return {
+        "tool": "impedtool",
+        "version": __version__,
+        "command": r.command,
+        "spec": r.spec,
+        "inputs": jsonable(r.inputs),
+        "results": jsonable(r.results),
+        "notes": list(r.notes),
+        "pass": r.passed,
+    }
+
+
+def envelope(results: Sequence[CommandResult[Any, Any]]) -> dict[str, Any]:
     """The report for one or more results: a single spec gives the flat envelope."""
-    def one(r: CommandResult) -> dict[str, Any]:
-        return {
-            "tool": "impedtool",
-            "version": __version__,
-            "command": r.command,
-            "spec": r.spec,
-            "inputs": jsonable(r.inputs),
-            "results": jsonable(r.results),
-            "notes": list(r.notes),
-            "pass": r.passed,
-        }
     if len(results) == 1:
-        return one(results[0])
+        return _one(results[0])
     return {
         "tool": "impedtool",
         "version": __version__,
         "command": results[0].command if results else None,
-        "reports": [one(r) for r in results],
+        "reports": [_one(r) for r in results],
         "pass": all(r.passed for r in results),
     }
 

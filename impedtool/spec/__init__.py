@@ -1,5 +1,8 @@
-"""Spec files: YAML with units, validated by pydantic, converted to SI at this boundary."""
+"""Spec files: YAML with units, validated by pydantic, converted to SI at this boundary.
 
-from impedtool.spec.loader import LoadedSpec, load_spec, parse_spec
+:mod:`impedtool.spec.resolve` turns a loaded spec into the records the analyses take.
+"""
 
-__all__ = ["LoadedSpec", "load_spec", "parse_spec"]
+from impedtool.spec.loader import LoadedSpec, load_spec, load_specs, parse_spec
+
+__all__ = ["LoadedSpec", "load_spec", "load_specs", "parse_spec"]

@@ -36,6 +36,19 @@ def load_spec(path: str | Path) -> LoadedSpec:
     return validate(load_yaml(path))
 
 
+def load_specs(paths: Sequence[str | Path]) -> list[LoadedSpec]:
+    """Load every spec, collecting the problems of all files before failing."""
+    loaded, problems = [], []
+    for path in paths:
+        try:
+            loaded.append(load_spec(path))
+        except SpecError as exc:
+            problems.extend(exc.problems)
+    if problems:
+        raise SpecError(problems)
+    return loaded
+
+
 def parse_spec(text: str, file: str = "<string>") -> LoadedSpec:
     return validate(parse_yaml(text, file))
 

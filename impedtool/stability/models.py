@@ -33,26 +33,8 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+from impedtool.records import ArmDynamics, ContactLoop, DualArmLoop, Environment
 from impedtool.stability.quasipoly import NumericQuasiPolynomial, QuasiPolynomial
-
-
-@dataclass(frozen=True)
-class ArmDynamics:
-    """Closed-loop position dynamics Km/(Jm s^2 + Bm s + Km) of one axis (SI)."""
-
-    inertia: float
-    damping: float
-    stiffness: float
-    delay: float = 0.0
-
-
-@dataclass(frozen=True)
-class Environment:
-    """Environment impedance Ze = Je s^2 + Be s + Ke (SI)."""
-
-    inertia: float = 0.0
-    damping: float = 0.0
-    stiffness: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -103,6 +85,19 @@ def single_arm(arm: ArmDynamics, env: Environment, series_stiffness: float | Non
     jeq = arm.inertia + env.inertia + added_inertia
     scale = _scale(math.sqrt((arm.stiffness + env.stiffness) / jeq), arm.damping / jeq)
     return LoopModel((c0, c1), (arm.delay,), scale, "single arm")
+
+
+def contact_model(loop: ContactLoop) -> LoopModel:
+    """:func:`single_arm` of a contact loop record."""
+    return single_arm(loop.arm, loop.environment, loop.end_effector.series_stiffness,
+                      loop.end_effector.added_inertia)
+
+
+def dual_arm_model(loop: DualArmLoop) -> LoopModel:
+    """:func:`dual_arm` of a dual-arm loop record."""
+    second = loop.second_impedance
+    return dual_arm(loop.arm1, loop.arm2, loop.coupling.stiffness, loop.coupling.damping,
+                    None if second is None else (second.b, second.k))
 
 
 def dual_arm(arm1: ArmDynamics, arm2: ArmDynamics, coupling_stiffness: float,

@@ -1,30 +1,15 @@
-"""Pieces several commands share."""
+"""Data files at the input boundary: measurements and trials (:mod:`impedtool.data.measurements`),
+read into SI arrays, with errors that name file, column and row."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
-
-import numpy as np
 
 from impedtool.errors import DataError, ManyDataError
 
 T = TypeVar("T")
-
-
-@dataclass(frozen=True)
-class SweepRequest:
-    """A parameter sweep, ``--sweep PARAM=LO:HI:N``: N evenly spaced values from LO to HI."""
-
-    parameter: str
-    low: float
-    high: float
-    count: int
-
-    def values(self) -> list[float]:
-        return [float(v) for v in np.linspace(self.low, self.high, self.count)]
 
 
 def load_each(paths: Sequence[str | Path], load: Callable[[str | Path], T]) -> list[T]:

@@ -1,0 +1,68 @@
+"""What a rule sees: one loaded spec and its analyses, each computed at most once and shared
+by every rule that needs it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+from impedtool.errors import SpecError
+from impedtool.records import TaskDesign
+from impedtool.requirements import RequirementsReport, analyse
+from impedtool.spec import LoadedSpec, resolve
+from impedtool.spec.models import Spec
+from impedtool.spec.yamlpos import KeyPath
+from impedtool.stability.analysis import StabilityOptions, StabilityReport
+
+
+@dataclass(frozen=True)
+class Finding:
+    """A rule's finding, located at a key path of the spec."""
+
+    path: KeyPath
+    message: str
+
+
+@dataclass
+class RuleContext:
+    loaded: LoadedSpec
+
+    @property
+    def spec(self) -> Spec:
+        return self.loaded.spec
+
+    @cached_property
+    def task_design(self) -> TaskDesign:
+        return resolve.task_design(self.loaded)
+
+    @cached_property
+    def requirements(self) -> RequirementsReport:
+        """The `derive` analyses of the spec."""
+        return analyse(self.task_design)
+
+    @cached_property
+    def stability(self) -> StabilityReport | SpecError | None:
+        """The stability analysis at the spec's own delay and the design's dampings; None when
+        the spec has no manipulator and design to analyse, the SpecError when its models are
+        incomplete."""
+        from impedtool.commands.stability import spec_analysis
+
+        spec = self.spec
+        if spec.manipulator is None or spec.manipulator.axes is None or spec.impedance is None:
+            return None
+        designs = resolve.designs(self.loaded)
+        dampings = sorted({v.damping for v in designs.values()
+                           if v.damping and v.stiffness is not None})
+        if not dampings:
+            return None
+        try:
+            return spec_analysis(self.loaded, None, StabilityOptions(dampings=tuple(dampings)))[1]
+        except SpecError as exc:
+            return exc
+
+    def impedance_path(self, axis: str, name: str) -> KeyPath:
+        """Where the design's ``name`` on ``axis`` was set (the axis or its group key)."""
+        from impedtool.records import Axis
+
+        assert self.spec.impedance is not None
+        return ("impedance", *self.spec.impedance.source(Axis(axis), name))

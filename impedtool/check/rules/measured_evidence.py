@@ -1,0 +1,51 @@
+"""Where a spec lists measurements (`verification.measurements`), they match its impedance.
+
+Runs the identification of `impedtool verify` on them; reported at the list entry of the
+failing measurement.
+
+Passes::
+
+    verification: {measurements: [measurements/testbed_x_force.csv]}
+
+Fails (a file that is missing, unreadable, or measures another impedance)::
+
+    verification: {measurements: [measurements/other_arm.csv]}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+from impedtool.check.context import Finding, RuleContext
+from impedtool.errors import ImpedtoolError
+from impedtool.spec import resolve
+
+ID = "measured-evidence"
+SEVERITY = "error"
+
+
+def check(ctx: RuleContext) -> Iterator[Finding]:
+    from impedtool.commands.verify import load_measurements, verify_records
+    from impedtool.verification import VerifyOptions
+
+    paths = resolve.measurement_paths(ctx.loaded)
+    if not paths:
+        return
+    for i, p in enumerate(paths):
+        if not p.is_file():
+            yield Finding(("verification", "measurements", i), f"measurement '{p}' not found")
+    if not all(p.is_file() for p in paths):
+        return
+    try:
+        result = verify_records(load_measurements(paths, {}), ctx.loaded, VerifyOptions())
+    except ImpedtoolError as exc:
+        yield Finding(("verification", "measurements"), f"cannot verify: {exc.message()}")
+        return
+    for axis, entry in result.results.axes.items():
+        if not entry.passed:
+            index = next((i for i, p in enumerate(paths) if str(p) in entry.runs), 0)
+            failures = (entry.comparison.failures if entry.comparison else None) or [
+                "no coherent band to identify from"]
+            yield Finding(("verification", "measurements", index),
+                          f"axis {axis}: measured impedance does not match the spec: "
+                          + "; ".join(failures))

@@ -1,0 +1,53 @@
+"""Values are of a plausible size for a manipulator (a plain number is SI: 0.62 is N/m).
+
+Flags translational stiffness outside 1e-3 to 1e8 N/m, damping outside 1e-3 to 1e6 N*s/m,
+inertia above 1e4 kg, delays above 1 s and friction above 2: most often a unit left out.
+
+Passes::
+
+    impedance: {z: {stiffness: 0.62 N/cm}}
+
+Fails (0.0001 N/m is far softer than any controller; "1e-4 N/mm" was meant?)::
+
+    impedance: {z: {stiffness: 0.0001}}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+from impedtool.check.context import Finding, RuleContext
+from impedtool.spec.models import SecondOrderAxes
+
+ID = "plausible-units"
+SEVERITY = "warning"
+PLAUSIBLE = {
+    "stiffness": (1e-3, 1e8, "N/m"), "damping": (1e-3, 1e6, "N*s/m"), "inertia": (0.0, 1e4, "kg"),
+}
+
+
+def check(ctx: RuleContext) -> Iterator[Finding]:
+    spec = ctx.spec
+    sections: list[tuple[tuple[str, ...], SecondOrderAxes | None]] = [
+        (("impedance",), spec.impedance),
+        (("manipulator", "axes"), spec.manipulator.axes if spec.manipulator else None),
+        (("environment", "axes"), spec.environment.axes if spec.environment else None)]
+    for base, axes in sections:
+        if axes is None:
+            continue
+        for axis, values in axes.impedances().items():
+            if axis.rotational:
+                continue
+            for name, (lo, hi, unit) in PLAUSIBLE.items():
+                v = getattr(values, name)
+                if v is not None and v != 0 and not lo <= v <= hi:
+                    yield Finding((*base, *axes.source(axis, name)),
+                                  f"{name} {v:.4g} {unit} is implausible for a manipulator; "
+                                  "a unit missing?")
+    if spec.manipulator is not None and spec.manipulator.delay > 1.0:
+        yield Finding(("manipulator", "delay"), f"delay {spec.manipulator.delay:g} s is "
+                      "implausibly long for a control loop; a unit missing (ms)?")
+    ins = spec.task.insertion if spec.task else None
+    if ins is not None and ins.friction > 2.0:
+        yield Finding(("task", "insertion", "friction"),
+                      f"friction coefficient {ins.friction:g} is implausibly high")

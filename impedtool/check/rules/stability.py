@@ -1,0 +1,41 @@
+"""The design is stable against the spec's environment with the spec's delay (chapter 5).
+
+Needs `manipulator` and `environment` for the axis; reported at the design's damping (the
+boundary is steep in B, section 5.2).
+
+Passes::
+
+    impedance: {x: {stiffness: 3 lbf/in, damping: 3 lbf*s/in}}
+    manipulator: {delay: 0.09 s, axes: {x: {inertia: 10 kg, damping: 600 N*s/m,
+                  stiffness: 8000 N/m}}}
+    environment: {axes: {x: {stiffness: 50 lbf/in}}}
+
+Fails::
+
+    impedance: {x: {stiffness: 500 N/m, damping: 50 N*s/m}}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+from impedtool.check.context import Finding, RuleContext
+from impedtool.check.rules.shared import designs_judged, show
+from impedtool.errors import SpecError
+
+ID = "stability"
+SEVERITY = "error"
+
+
+def check(ctx: RuleContext) -> Iterator[Finding]:
+    result = ctx.stability
+    if isinstance(result, SpecError):
+        for p in result.problems:
+            yield Finding(tuple(p.path.split(".")) if p.path else (), p.problem)
+        return
+    for axis, design in designs_judged(ctx):
+        if not design.stable:
+            yield Finding(ctx.impedance_path(axis, "damping"),
+                          f"axis {axis}: design B = {design.damping:.4g}, K = "
+                          f"{design.stiffness:.4g} is unstable at the {design.delay:g} s "
+                          f"delay (K_min = {show(design.stiffness_min)} at this B)")

@@ -1,0 +1,29 @@
+"""The stable design clears the boundary by `stability.required_stiffness_margin` (K/K_min).
+
+Passes::
+
+    stability: {required_stiffness_margin: 1.5}   # and K = 3 K_min at the design's B
+
+Fails::
+
+    stability: {required_stiffness_margin: 1.5}   # and K = 1.2 K_min
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+from impedtool.check.context import Finding, RuleContext
+from impedtool.check.rules.shared import designs_judged, show
+
+ID = "stiffness-margin"
+SEVERITY = "error"
+
+
+def check(ctx: RuleContext) -> Iterator[Finding]:
+    for axis, design in designs_judged(ctx):
+        need, margin = design.required_stiffness_margin, design.stiffness_margin
+        if design.stable and need is not None and (margin is None or margin < need):
+            yield Finding(ctx.impedance_path(axis, "stiffness"),
+                          f"axis {axis}: stiffness margin K/K_min = {show(margin)} below "
+                          f"the required {need:g}")

@@ -1,0 +1,92 @@
+"""Readable tables for people, with rich (plain text when not a terminal; NO_COLOR honoured).
+
+The pieces every command's rendering shares: the console, number formatting, a table, the
+header and the closing verdict.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TextIO
+
+from rich import box
+from rich.console import Console
+from rich.table import Table
+
+from impedtool.commands.result import CommandResult
+
+ROTATIONAL_UNITS_NOTE = "rotational axes (rx ry rz): N*m/rad, N*m*s/rad, kg*m^2, N*m, rad"
+AnyResult = CommandResult[Any, Any]
+
+
+def make_console(stream: TextIO | None = None) -> Console:
+    stream = stream or sys.stdout
+    is_tty = stream.isatty()
+    return Console(file=stream, no_color="NO_COLOR" in os.environ or not is_tty,
+                   highlight=False, soft_wrap=False, width=None if is_tty else 160)
+
+
+def fmt(value: Any, digits: int = 4) -> str:
+    """A number for a table: 4 significant digits, '-' for unknown, 'inf' for infinite."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "NO"
+    if isinstance(value, str):
+        return value
+    if isinstance(value, float) and not math.isfinite(value):
+        return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
+    if value == 0:
+        return "0"
+    magnitude = abs(value)
+    if 1e-3 <= magnitude < 1e5:
+        return f"{value:.{digits}g}"
+    return f"{value:.{digits - 1}e}"
+
+
+def table(title: str, columns: Sequence[str], rows: Iterable[Sequence[str]],
+          console: Console) -> Table:
+    t = Table(title=title, box=box.SIMPLE_HEAD if console.is_terminal else box.ASCII2,
+              title_justify="left", show_edge=False)
+    for i, col in enumerate(columns):
+        t.add_column(col, justify="left" if i == 0 else "right")
+    for row in rows:
+        t.add_row(*row)
+    return t
+
+
+def pairs_table(title: str, pairs: Iterable[tuple[str, Any]], console: Console) -> Table:
+    """A two-column quantity/value table."""
+    return table(title, ["quantity", "value"], ([k, fmt(v)] for k, v in pairs), console)
+
+
+def verdict(result: AnyResult) -> str:
+    return "PASS" if result.passed else "FAIL"
+
+
+def print_header(result: AnyResult, console: Console) -> None:
+    console.print(f"[bold]impedtool {result.command}[/bold]: {result.spec or 'built-in default'}")
+
+
+def print_notes(result: AnyResult, console: Console) -> None:
+    for note in result.notes:
+        console.print(f"note: {note}")
+    style = "green" if result.passed else "red"
+    console.print(f"[bold {style}]{verdict(result)}[/bold {style}]")
+
+
+def render_summary(results: Sequence[AnyResult], console: Console,
+                   columns: Sequence[tuple[str, Callable[[Any], Any]]]) -> None:
+    """One row per spec, for runs over many files; notes only for the failing ones."""
+    rows = [[r.spec or "-", *(fmt(get(r)) for _, get in columns), verdict(r)] for r in results]
+    console.print(table(f"impedtool {results[0].command}: {len(results)} specs",
+                        ["spec", *(name for name, _ in columns), "verdict"], rows, console))
+    for r in results:
+        if not r.passed:
+            for note in r.notes:
+                console.print(f"{r.spec}: note: {note}")
+    failed = sum(not r.passed for r in results)
+    console.print(f"{len(results) - failed} passed, {failed} failed")

@@ -1,0 +1,207 @@
+"""From a validated spec to the records the analyses take: defaults applied, groups resolved,
+and what each analysis needs checked, with the spec position of what is missing.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from impedtool.errors import SpecError
+from impedtool.records import (
+    AXES,
+    ArmDynamics,
+    Axis,
+    AxisTask,
+    ContactLoop,
+    DualArmLoop,
+    EndEffectorOptions,
+    Environment,
+    Impedance,
+    InsertionAxes,
+    InsertionGeometry,
+    TaskDesign,
+    Tolerances,
+)
+from impedtool.spec.loader import LoadedSpec
+
+
+def designs(loaded: LoadedSpec) -> dict[Axis, Impedance]:
+    """The spec's impedance design per axis (empty without an `impedance` section)."""
+    return loaded.spec.impedance.impedances() if loaded.spec.impedance else {}
+
+
+def insertion(loaded: LoadedSpec) -> tuple[InsertionGeometry, InsertionAxes] | None:
+    """The chamfered insertion of `task.insertion` and its axes, if the spec has one."""
+    ins = loaded.spec.task.insertion if loaded.spec.task else None
+    if ins is None:
+        return None
+    geometry = InsertionGeometry(
+        chamfer_angle=ins.chamfer_angle, friction=ins.friction,
+        lateral_misalignment=ins.lateral_misalignment, chamfer_end_depth=ins.chamfer_end_depth,
+        slot_end_depth=ins.slot_end_depth, reference_final_depth=ins.reference_final_depth)
+    return geometry, InsertionAxes(Axis(ins.insertion_axis), Axis(ins.lateral_axis))
+
+
+def task_design(loaded: LoadedSpec) -> TaskDesign:
+    """Per-axis tasks and designs of a spec, defaults applied.
+
+    The task's ``force_limit`` (``torque_limit`` on rotational axes) is the default
+    F_M of every axis. With an insertion, the lateral axis's position error
+    defaults to the lateral misalignment, and the insertion axis's to
+    Z_R(t_f) - Z_D: the reference-position error at which the peg jams at D, the
+    largest the task produces.
+    """
+    task = loaded.spec.task
+    task_axes = task.axes.tasks() if task and task.axes else {}
+    design = designs(loaded)
+    found = insertion(loaded)
+    geometry, which = found if found else (None, None)
+    inferred: dict[str, str] = {}
+    named = set(task_axes) | set(design) | ({which.insertion, which.lateral} if which else set())
+    tasks: dict[Axis, AxisTask] = {}
+    for axis in sorted(named, key=AXES.index):
+        given = task_axes.get(axis, AxisTask(None))
+        force_limit = given.force_limit
+        if force_limit is None and task is not None:
+            default = task.torque_limit if axis.rotational else task.force_limit
+            if default is not None:
+                force_limit = default
+                inferred[f"{axis}.force_limit"] = (
+                    "task.torque_limit" if axis.rotational else "task.force_limit")
+        position_error = given.max_position_error
+        if geometry is not None and which is not None and position_error is None:
+            if axis == which.lateral:
+                position_error = geometry.lateral_misalignment
+                inferred[f"{axis}.max_position_error"] = "task.insertion.lateral_misalignment"
+            elif axis == which.insertion:
+                position_error = geometry.reference_final_depth - geometry.chamfer_end_depth
+                inferred[f"{axis}.max_position_error"] = (
+                    "task.insertion.reference_final_depth - task.insertion.chamfer_end_depth")
+        tasks[axis] = AxisTask(force_limit, position_error, given.max_velocity_error,
+                               given.max_acceleration_error)
+    return TaskDesign(tasks, design, geometry, inferred, which)
+
+
+def manipulator_axes(loaded: LoadedSpec) -> dict[Axis, Impedance]:
+    """`manipulator.axes` as Km, Bm, Jm per axis (empty where not given)."""
+    m = loaded.spec.manipulator
+    return m.axes.impedances() if m is not None and m.axes is not None else {}
+
+
+def environment_axes(loaded: LoadedSpec) -> dict[Axis, Environment]:
+    env = loaded.spec.environment
+    axes = env.axes.impedances() if env is not None and env.axes is not None else {}
+    return {a: Environment(v.j, v.b, v.k) for a, v in axes.items()}
+
+
+def end_effector_axes(loaded: LoadedSpec) -> dict[Axis, EndEffectorOptions]:
+    end = loaded.spec.end_effector
+    if end is None or end.axes is None:
+        return {}
+    return {a: EndEffectorOptions(v.series_stiffness, v.added_inertia or 0.0)
+            for a, v in end.axes.resolved().items()}
+
+
+def arm(loaded: LoadedSpec, axis: Axis, values: Impedance, delay: float,
+        path: tuple[str, ...]) -> ArmDynamics:
+    """One arm's position dynamics on ``axis``; Jm must be positive (the report's analysis
+    requires it)."""
+    if not values.j > 0:
+        raise SpecError([loaded.problem((*path, axis.value, "inertia"),
+                         "expected a positive manipulator inertia Jm (the report's analysis "
+                         f"requires Jm > 0), got {values.inertia}")])
+    return ArmDynamics(values.j, values.b, values.k, delay)
+
+
+def stability_design(loaded: LoadedSpec, axis: Axis) -> Impedance | None:
+    """The design's (B, K) on ``axis`` when both are given; the position-based filter has no
+    inertia, so an impedance inertia is an error here."""
+    design = designs(loaded).get(axis)
+    if design is None or design.damping is None or design.stiffness is None:
+        return None
+    if design.inertia:
+        raise SpecError([loaded.problem(("impedance", axis.value, "inertia"),
+                         "expected no impedance inertia for `stability`: the report's position-"
+                         "based filter is 1/(B s + K); model added inertia with "
+                         "end_effector.axes.<axis>.added_inertia")])
+    return design
+
+
+def contact_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, ContactLoop]:
+    """The single-arm loops to analyse: one per axis with both manipulator and environment."""
+    spec = loaded.spec
+    if spec.manipulator is None or spec.manipulator.axes is None:
+        raise SpecError([loaded.problem(("manipulator",),
+                         "expected a 'manipulator' section with 'axes' for `stability`")])
+    arms = manipulator_axes(loaded)
+    envs = environment_axes(loaded)
+    ends = end_effector_axes(loaded)
+    if only is not None:
+        for section, table in (("manipulator", arms), ("environment", envs)):
+            if only not in table:
+                raise SpecError([loaded.problem(
+                    (section, "axes"),
+                    f"axis '{only}' has no {section} model; expected it under {section}.axes")])
+        names = [only]
+    else:
+        names = [a for a in arms if a in envs]
+        if not names:
+            raise SpecError([loaded.problem(("environment",),
+                             "expected at least one axis present in both manipulator.axes and "
+                             f"environment.axes; manipulator has {sorted(arms) or 'none'}, "
+                             f"environment has {sorted(envs) or 'none'}")])
+    return {name: ContactLoop(arm(loaded, name, arms[name], spec.manipulator.delay,
+                                  ("manipulator", "axes")),
+                              envs[name], ends.get(name, EndEffectorOptions()))
+            for name in names}
+
+
+def dual_arm_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, DualArmLoop]:
+    """The coupled two-arm loops of `dual_arm`, one per axis of the first arm's manipulator."""
+    spec = loaded.spec
+    dual = spec.dual_arm
+    if dual is None or spec.manipulator is None or spec.manipulator.axes is None:
+        raise SpecError([loaded.problem(("dual_arm",), "expected 'dual_arm' and 'manipulator.axes'")])
+    first = manipulator_axes(loaded)
+    second_manip = dual.second_arm.manipulator
+    second = (second_manip.axes.impedances() if second_manip and second_manip.axes else first)
+    second_delay = (second_manip.delay if second_manip and "delay" in
+                    second_manip.model_fields_set else spec.manipulator.delay)
+    fixed = dual.second_arm.impedance.impedances() if dual.second_arm.impedance else None
+    coupling = Environment(0.0, dual.coupling.damping, dual.coupling.stiffness)
+    out: dict[Axis, DualArmLoop] = {}
+    for name in [only] if only is not None else list(first):
+        if name not in first or name not in second:
+            raise SpecError([loaded.problem(("dual_arm",),
+                             f"axis '{name}' needs a manipulator model for both arms")])
+        arm1 = arm(loaded, name, first[name], spec.manipulator.delay, ("manipulator", "axes"))
+        arm2 = arm(loaded, name, second[name], second_delay, ("dual_arm", "second_arm"))
+        second_impedance = None
+        if fixed is not None:
+            values = fixed.get(name, Impedance())
+            if values.damping is None or values.stiffness is None:
+                raise SpecError([loaded.problem(("dual_arm", "second_arm", "impedance"),
+                                 f"expected stiffness and damping for axis '{name}'")])
+            second_impedance = values
+        out[name] = DualArmLoop(arm1, arm2, coupling, second_impedance)
+    return out
+
+
+def measurement_paths(loaded: LoadedSpec) -> list[Path]:
+    """The spec's `verification.measurements`, relative to the spec file."""
+    v = loaded.spec.verification
+    if v is None or not v.measurements:
+        return []
+    base = Path(loaded.file).parent
+    return [base / m for m in v.measurements]
+
+
+def tolerances(loaded: LoadedSpec | None) -> Tolerances:
+    """The spec's `verification` tolerances (the defaults without a spec or section)."""
+    v = loaded.spec.verification if loaded is not None else None
+    if v is None:
+        return Tolerances()
+    return Tolerances(v.magnitude_tolerance_db,
+                      math.degrees(v.phase_tolerance) if v.phase_tolerance is not None else None,
+                      v.parameter_tolerance_percent, v.coherence_threshold)

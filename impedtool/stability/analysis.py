@@ -1,0 +1,387 @@
+"""The stability analysis of a spec's loops: boundaries per delay, design margins, sweeps,
+the dual arm, and the curves a figure draws (report chapter 5).
+
+Pure: records in, frozen result records out (SI units). The command `impedtool stability`
+(:mod:`impedtool.commands.stability`) builds the loops from a spec and renders the result.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from impedtool.jsonfields import figure_data, omitted_when_none, renamed
+from impedtool.parallel import Progress
+from impedtool.records import ArmDynamics, Axis, ContactLoop, DualArmLoop, Environment, Impedance
+from impedtool.stability.boundary import (
+    DampingSlice,
+    boundary_curves,
+    damping_slices,
+    delay_margin,
+    root_count,
+)
+from impedtool.stability.models import (
+    LoopModel,
+    contact_model,
+    dual_arm_model,
+    routh_min_stiffness,
+    routh_unconditionally_stable,
+)
+from impedtool.stability.sweep import SWEEP_PARAMETERS, sweep_min_stiffness
+
+
+@dataclass(frozen=True)
+class PlanePoint:
+    """A point (B, K) of the impedance plane."""
+
+    damping: float
+    stiffness: float
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parameter sweep: N evenly spaced values from ``low`` to ``high``."""
+
+    parameter: str
+    low: float
+    high: float
+    count: int
+
+    def values(self) -> list[float]:
+        return [float(v) for v in np.linspace(self.low, self.high, self.count)]
+
+
+@dataclass(frozen=True)
+class StabilityOptions:
+    """What to compute (SI): the delays (None: each arm's own), the table's dampings (None: the
+    spec's, else a decade around the design's B), a sweep, and whether a figure is wanted."""
+
+    delays: tuple[float, ...] | None = None
+    dampings: tuple[float, ...] | None = None
+    spec_dampings: tuple[float, ...] | None = None
+    sweep: SweepSpec | None = None
+    required_stiffness_margin: float | None = None
+    required_delay_margin: float | None = None
+    jobs: int | None = None
+    figure: bool = False
+
+
+@dataclass(frozen=True)
+class AxisLoopInputs:
+    """One axis's loop as the report's `inputs` show it."""
+
+    manipulator: ArmDynamics
+    environment: Environment
+    series_stiffness: float | None
+    added_inertia: float
+    delays: tuple[float, ...]
+    impedance: PlanePoint | None
+
+
+@dataclass(frozen=True)
+class StabilityInputs:
+    axes: dict[Axis, AxisLoopInputs]
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """K_min(B) and the stable K intervals at one delay, over the table's dampings."""
+
+    delay: float
+    damping: tuple[float, ...]
+    stiffness_min: tuple[float | None, ...]
+    """None where no K is stable."""
+    stable_intervals: tuple[tuple[tuple[float, float], ...], ...]
+    stiffness_min_zero_delay_closed_form: tuple[float, ...] | None
+    """Eq. 5-11 at each damping (single arm without series compliance only)."""
+
+
+@dataclass(frozen=True)
+class DesignMargins:
+    """The design against the boundary at the first delay: stable or not, and its margins."""
+
+    damping: float
+    stiffness: float
+    stable: bool
+    unstable_roots: int
+    rightmost_root: tuple[float, float]
+    """(Re, Im) of the rightmost root, rad/s."""
+    stiffness_min: float | None
+    stiffness_margin: float | None
+    """K / K_min at the design's B; inf when every K > 0 is stable there."""
+    stable_interval: tuple[float, float] | None
+    delay: float
+    delay_margin: float
+    """The smallest delay (s) at which the design is unstable; inf if none."""
+    delay_margin_excess: float
+    delay_margin_frequency: float | None
+    delay_margin_exact: bool
+    required_stiffness_margin: float | None
+    required_delay_margin: float | None
+    passed: bool = renamed("pass")
+    problems: tuple[str, ...] = figure_data(())
+    """What failed, for the notes."""
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    parameter: str
+    description: str
+    values: tuple[float, ...]
+    damping: tuple[float, ...]
+    stiffness_min: tuple[tuple[float | None, ...], ...]
+    """Rows follow ``values``, columns ``damping``."""
+
+
+@dataclass(frozen=True)
+class BoundaryFigure:
+    """The curves a figure draws: K_min over a dense damping grid at each delay, and the raw
+    crossing curves (B(w), K(w)) of each branch."""
+
+    title: str
+    grid: tuple[float, ...]
+    delays: tuple[float, ...]
+    stiffness_min: tuple[tuple[float, ...], ...]
+    """K_min per delay over ``grid`` (nan where no K is stable)."""
+    crossing_curves: tuple[tuple[tuple[np.ndarray, np.ndarray], ...], ...]
+    design: PlanePoint | None
+
+
+@dataclass(frozen=True)
+class AxisStability:
+    boundaries: tuple[Boundary, ...]
+    zero_delay_unconditionally_stable: bool | None
+    neutral_stiffness_bound: float
+    design: DesignMargins | None = omitted_when_none()
+    sweep: SweepResult | None = omitted_when_none()
+    figure: BoundaryFigure | None = figure_data()
+
+
+@dataclass(frozen=True)
+class DualArmAxis:
+    boundaries: tuple[Boundary, ...]
+    design: DesignMargins | None = omitted_when_none()
+    figure: BoundaryFigure | None = figure_data()
+
+
+@dataclass(frozen=True)
+class Coupling:
+    stiffness: float
+    damping: float
+
+
+@dataclass(frozen=True)
+class DualArmStability:
+    coupling: Coupling
+    mode: str
+    axes: dict[Axis, DualArmAxis]
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    axes: dict[Axis, AxisStability]
+    dual_arm: DualArmStability | None = omitted_when_none()
+
+    @property
+    def passed(self) -> bool:
+        designs = [e.design for e in self.axes.values()]
+        if self.dual_arm is not None:
+            designs += [e.design for e in self.dual_arm.axes.values()]
+        return all(d.passed for d in designs if d is not None)
+
+
+def default_dampings(design: PlanePoint | None, count: int = 12) -> list[float]:
+    """Log-spaced dampings around the design's B (a decade each way), else 20 to 5000 N*s/m."""
+    lo, hi = (design.damping / 10.0, design.damping * 10.0) if design else (20.0, 5000.0)
+    return [float(v) for v in np.geomspace(lo, hi, count)]
+
+
+def _table_dampings(options: StabilityOptions, design: PlanePoint | None,
+                    use_spec: bool = True) -> list[float]:
+    dampings = list(options.dampings or (options.spec_dampings if use_spec else None)
+                    or default_dampings(design))
+    if design is not None and design.damping not in dampings:
+        dampings = sorted([*dampings, design.damping])
+    return dampings
+
+
+def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
+              dampings: Sequence[float], routh: list[float] | None
+              ) -> tuple[Boundary, list[DampingSlice]]:
+    slices = damping_slices(model.with_delays(delays), dampings)
+    return Boundary(
+        delay=delay,
+        damping=tuple(s.damping for s in slices),
+        stiffness_min=tuple(s.stiffness_min for s in slices),
+        stable_intervals=tuple(tuple(s.stable_intervals) for s in slices),
+        stiffness_min_zero_delay_closed_form=None if routh is None else tuple(routh),
+    ), slices
+
+
+def neutral_bound(model: LoopModel) -> float:
+    """lim |u(j w)| as w -> infinity: K below which small enough B is unstable (B -> 0 edge)."""
+    w = np.array([1e7, 2e7]) * model.frequency_scale
+    s = 1j * w
+    values = [c(s, model.delays) for c in model.coefficients]
+    u = np.abs(values[0] / values[1]) if len(values) == 2 else np.abs(values[1] / values[2])
+    return float(u[-1]) if u[-1] > 1e-9 * (1 + u[0]) else 0.0
+
+
+def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice,
+                   options: StabilityOptions, nominal_delay: float) -> DesignMargins:
+    """Stability, K/K_min and the delay margin of the design, against the required margins."""
+    b, k = design.damping, design.stiffness
+    required_k, required_t = options.required_stiffness_margin, options.required_delay_margin
+    count = root_count(model, b, k)
+    k_min = at_design.stiffness_min
+    margin = math.inf if k_min == 0 else (None if k_min is None else k / k_min)
+    dm = delay_margin(model, b, k)
+    excess = dm.delay - nominal_delay
+    problems = []
+    stable = count.unstable == 0
+    if not stable:
+        problems.append(f"design B = {b:.4g}, K = {k:.4g} is unstable "
+                        f"({count.unstable} roots with Re s > 0, rightmost "
+                        f"{count.rightmost.real:.4g}{count.rightmost.imag:+.4g}j rad/s)")
+    if required_k is not None and stable and (margin is None or margin < required_k):
+        problems.append(f"stiffness margin {margin:.4g} below the required {required_k:g}")
+    if required_t is not None and stable and excess < required_t:
+        problems.append(f"delay margin {dm.delay:.4g} s leaves {excess:.4g} s beyond the "
+                        f"{nominal_delay:g} s delay; required {required_t:g} s")
+    containing = next(((lo, hi) for lo, hi in at_design.stable_intervals if lo <= k <= hi), None)
+    return DesignMargins(
+        damping=b, stiffness=k, stable=stable, unstable_roots=count.unstable,
+        rightmost_root=(count.rightmost.real, count.rightmost.imag), stiffness_min=k_min,
+        stiffness_margin=margin, stable_interval=containing, delay=nominal_delay,
+        delay_margin=dm.delay, delay_margin_excess=excess, delay_margin_frequency=dm.frequency,
+        delay_margin_exact=dm.exact, required_stiffness_margin=required_k,
+        required_delay_margin=required_t, passed=not problems, problems=tuple(problems))
+
+
+def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]],
+            delays: Sequence[float], dampings: Sequence[float],
+            design: PlanePoint | None) -> BoundaryFigure:
+    """The figure's curves, with exactly the delays the table used."""
+    lo, hi = min(dampings) / 2.0, max(dampings) * 2.0
+    grid = np.geomspace(lo, hi, 160) if hi / lo > 20 else np.linspace(lo, hi, 160)
+    curves, kmins = [], []
+    for delay_set in delay_sets:
+        m = model.with_delays(delay_set)
+        kmins.append(tuple(math.nan if s.stiffness_min is None else s.stiffness_min
+                           for s in damping_slices(m, grid)))
+        curves.append(tuple(boundary_curves(m)))
+    return BoundaryFigure(title, tuple(float(g) for g in grid), tuple(delays), tuple(kmins),
+                          tuple(curves), design)
+
+
+def _point(design: Impedance | None) -> PlanePoint | None:
+    if design is None or design.damping is None or design.stiffness is None:
+        return None
+    return PlanePoint(design.damping, design.stiffness)
+
+
+def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
+                    options: StabilityOptions, progress: Progress | None = None
+                    ) -> tuple[AxisLoopInputs, AxisStability]:
+    """Boundaries at every delay, the design's margins, a sweep: one single-arm axis."""
+    model = contact_model(loop)
+    point = _point(design)
+    delays = options.delays if options.delays is not None else (loop.arm.delay,)
+    dampings = _table_dampings(options, point)
+    plain = loop.end_effector.series_stiffness is None
+    sensed = loop.sensed_environment
+    routh = [routh_min_stiffness(loop.arm, sensed, b) for b in dampings] if plain else None
+    tables = [_boundary(model, (t,), t, dampings, routh) for t in delays]
+    margins = None
+    if point is not None:
+        margins = design_margins(model.with_delays((delays[0],)), point,
+                                 tables[0][1][dampings.index(point.damping)], options, delays[0])
+    sweep = None
+    if options.sweep is not None:
+        sweep = _sweep(loop, options.sweep, point, dampings, options.jobs, progress)
+    figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point)
+              if options.figure else None)
+    entry = AxisStability(
+        boundaries=tuple(b for b, _ in tables),
+        zero_delay_unconditionally_stable=(routh_unconditionally_stable(loop.arm, sensed)
+                                           if plain else None),
+        neutral_stiffness_bound=neutral_bound(model),
+        design=margins, sweep=sweep, figure=figure)
+    inputs = AxisLoopInputs(loop.arm, loop.environment, loop.end_effector.series_stiffness,
+                            loop.end_effector.added_inertia, tuple(delays), point)
+    return inputs, entry
+
+
+def _sweep(loop: ContactLoop, request: SweepSpec, design: PlanePoint | None,
+           dampings: list[float], jobs: int | None, progress: Progress | None) -> SweepResult:
+    values = request.values()
+    if design is not None:
+        sweep_dampings = [design.damping]
+    elif len(dampings) <= 3:
+        sweep_dampings = list(dampings)
+    else:
+        sweep_dampings = [dampings[0], dampings[len(dampings) // 2], dampings[-1]]
+    rows = sweep_min_stiffness(loop, request.parameter, values, sweep_dampings, jobs, progress)
+    return SweepResult(request.parameter, SWEEP_PARAMETERS[request.parameter], tuple(values),
+                       tuple(sweep_dampings), tuple(tuple(r) for r in rows))
+
+
+def dual_delays(t1: float, t2: float, t: float) -> tuple[float, float]:
+    """Both arms' delays when arm 1's is set to t: arm 2 keeps its ratio to arm 1."""
+    if t1 <= 0:
+        return (t, t2 if t2 > 0 else t)
+    return (t, t2 * t / t1)
+
+
+def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
+                     options: StabilityOptions) -> DualArmAxis:
+    """Boundaries and the design's margins of the coupled two-arm loop on one axis."""
+    model = dual_arm_model(loop)
+    point = _point(design)
+    delays = options.delays if options.delays is not None else (loop.arm1.delay,)
+    dampings = _table_dampings(options, point, use_spec=False)
+    delay_sets = [dual_delays(loop.arm1.delay, loop.arm2.delay, t) for t in delays]
+    boundaries = tuple(_boundary(model, ds, t, dampings, None)[0]
+                       for ds, t in zip(delay_sets, delays, strict=True))
+    margins = None
+    if point is not None:
+        design_model = model.with_delays(delay_sets[0])
+        at_design = damping_slices(design_model, [point.damping])[0]
+        margins = design_margins(design_model, point, at_design, options, delays[0])
+    figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point)
+              if options.figure else None)
+    return DualArmAxis(boundaries, margins, figure)
+
+
+def dual_arm_mode(loops: dict[Axis, DualArmLoop]) -> str:
+    fixed = any(loop.second_impedance is not None for loop in loops.values())
+    return "arm 2 impedance fixed" if fixed else "both arms at (B, K)"
+
+
+@dataclass(frozen=True)
+class DualArmSetup:
+    """The dual-arm section of a spec: the coupling, and per axis the loop and arm 1's design."""
+
+    coupling: Coupling
+    loops: dict[Axis, DualArmLoop]
+    designs: dict[Axis, Impedance | None]
+
+
+def analyse(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance | None],
+            options: StabilityOptions, dual: DualArmSetup | None = None,
+            progress: Progress | None = None) -> tuple[StabilityInputs, StabilityReport]:
+    """Every single-arm axis, and the dual arm where there is one."""
+    inputs, axes = {}, {}
+    for axis, loop in loops.items():
+        inputs[axis], axes[axis] = analyse_contact(axis, loop, designs.get(axis), options,
+                                                   progress)
+    dual_report = None
+    if dual is not None:
+        dual_report = DualArmStability(
+            dual.coupling, dual_arm_mode(dual.loops),
+            {a: analyse_dual_arm(a, loop, dual.designs.get(a), options)
+             for a, loop in dual.loops.items()})
+    return StabilityInputs(inputs), StabilityReport(axes, dual_report)

@@ -1,0 +1,242 @@
+"""Verification of an achieved impedance from measurements (report chapter 6), as one analysis.
+
+Pure: measured records and the spec's design (records) in, a frozen report out. Per axis the
+frequency response, the coherent band, the fit of K, B (J) and the delay, the comparison with
+the design; over axes the cross-impedance matrix. :mod:`impedtool.identification` holds the
+estimators this combines.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS, Measurement
+from impedtool.errors import UsageError
+from impedtool.identification import (
+    FrequencyResponse,
+    ImpedanceFit,
+    SpecComparison,
+    coherent_band,
+    compare_with_spec,
+    cross_coupling,
+    fit_impedance,
+    impedance_matrix,
+    impedance_response,
+    mean_magnitude_db,
+)
+from impedtool.jsonfields import figure_data, omitted_when_none, renamed
+from impedtool.records import Axis, Impedance, Tolerances
+
+DECOUPLING_THRESHOLD = 0.1
+"""Cross terms below a tenth of the diagonal (-20 dB) count as decoupled."""
+
+
+@dataclass(frozen=True)
+class VerifyOptions:
+    axis: Axis | None = None
+    excitation: str = "force"
+    band: tuple[float, float] | None = None
+    fit_inertia: bool | None = None
+    """None: fit J only where the design has a non-zero inertia."""
+
+
+@dataclass(frozen=True)
+class MeasurementSummary:
+    file: str
+    sample_rate: float
+    samples: int
+    columns: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class VerifyInputs:
+    measurements: tuple[MeasurementSummary, ...]
+    excitation: str
+    band: tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class FittedParameters:
+    stiffness: float
+    damping: float
+    inertia: float
+    delay: float
+
+
+@dataclass(frozen=True)
+class FitIntervals:
+    """95 % intervals; None where the parameter was not fitted."""
+
+    stiffness: tuple[float, float] | None
+    damping: tuple[float, float] | None
+    inertia: tuple[float, float] | None
+    delay: tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class FitQuality:
+    points: int
+    weighted_residual_rms: float
+
+
+@dataclass(frozen=True)
+class AxisVerification:
+    runs: tuple[str, ...]
+    coherent_band: tuple[float, float] | None
+    coherence_threshold: float
+    passed: bool = renamed("pass")
+    fit: FittedParameters | None = omitted_when_none()
+    fit_ci: FitIntervals | None = omitted_when_none()
+    inertia_fitted: bool | None = omitted_when_none()
+    fit_quality: FitQuality | None = omitted_when_none()
+    mean_magnitude_db: float | None = omitted_when_none()
+    mean_magnitude: float | None = omitted_when_none()
+    spec: Impedance | None = omitted_when_none()
+    comparison: SpecComparison | None = omitted_when_none()
+    response: FrequencyResponse | None = figure_data()
+    model: ImpedanceFit | None = figure_data()
+    magnitude_tolerance_db: float | None = figure_data()
+
+
+@dataclass(frozen=True)
+class ImpedanceMatrix:
+    axes: tuple[Axis, ...]
+    band: tuple[float, float]
+    max_cross_ratio: dict[str, float]
+    """"i,j" -> max |Z_ij| / |Z_jj| over the band."""
+    decoupling_threshold: float
+    decoupled_bandwidth: float | None
+    frequency: np.ndarray | None = figure_data()
+    impedance: np.ndarray | None = figure_data()
+    """Z(f) as an (n_f, n, n) array."""
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    axes: dict[Axis, AxisVerification]
+    matrix: ImpedanceMatrix | None
+
+    @property
+    def passed(self) -> bool:
+        return all(e.passed for e in self.axes.values())
+
+
+def summarise(measurements: Sequence[Measurement], excitation: str,
+              band: tuple[float, float] | None) -> VerifyInputs:
+    return VerifyInputs(tuple(MeasurementSummary(m.file, m.sample_rate, int(m.columns["t"].size),
+                                                 tuple(sorted(m.columns)))
+                              for m in measurements), excitation, band)
+
+
+def verify(measurements: Sequence[Measurement], designs: dict[Axis, Impedance],
+           tolerances: Tolerances, options: VerifyOptions,
+           compare: bool = True) -> tuple[VerifyReport, list[str]]:
+    """Identify each measured axis and the cross-impedance matrix, and compare with the designs.
+
+    ``compare``: whether there is a spec to compare with (without one, an axis is identified
+    only and says nothing about a design). Returns the report and the notes explaining it.
+    """
+    rates = {round(m.sample_rate, 6) for m in measurements}
+    if len(rates) > 1:
+        raise UsageError("MEASUREMENT", "the records have different sample rates "
+                         f"({', '.join(f'{r:g} Hz' for r in sorted(rates))}); resample them alike")
+    fs = measurements[0].sample_rate
+    measured = [Axis(a) for a in POSITION_COLUMNS if any(a in m.axes() for m in measurements)]
+    if options.axis is not None:
+        if options.axis not in measured:
+            raise UsageError("--axis", f"axis '{options.axis}' has no position and force columns "
+                             f"in the records; measured: {', '.join(measured) or 'none'}")
+        measured = [options.axis]
+    notes = [n for m in measurements for n in m.notes]
+    axes: dict[Axis, AxisVerification] = {}
+    for axis in measured:
+        entry, axis_notes = _verify_axis(axis, measurements, fs, designs.get(axis), tolerances,
+                                         options, compare)
+        axes[axis] = entry
+        notes.extend(axis_notes)
+    matrix, matrix_note = _matrix(measurements, measured, fs, options.excitation, axes)
+    if matrix_note:
+        notes.append(matrix_note)
+    return VerifyReport(axes, matrix), notes
+
+
+def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
+                 design: Impedance | None, tolerances: Tolerances, options: VerifyOptions,
+                 compare: bool) -> tuple[AxisVerification, list[str]]:
+    runs = [m for m in measurements if axis in m.axes()]
+    response = impedance_response([m.columns[axis] for m in runs],
+                                  [m.columns[FORCE_OF[axis]] for m in runs], fs,
+                                  options.excitation)
+    threshold = tolerances.coherence_threshold
+    band = options.band or coherent_band(response, threshold)
+    files = tuple(m.file for m in runs)
+    if band is None:
+        return (AxisVerification(files, None, threshold, passed=False),
+                [f"{axis}: no band with coherence >= {threshold:g}; nothing identified"])
+    # J and the delay are nearly interchangeable over a low band (exp(j w T) ~ 1 + j w T
+    # - w^2 T^2/2 trades against B and J), so J is fitted only when the design has one or
+    # the user asks: the report sets J = 0 in most experiments.
+    fit_j = (options.fit_inertia if options.fit_inertia is not None
+             else bool(design and design.inertia))
+    fit = fit_impedance(response, band, fit_inertia=fit_j)
+    mean_db = mean_magnitude_db(response, band)
+    notes: list[str] = []
+    comparison = spec = None
+    passed = True
+    if design is not None and design.stiffness is not None:
+        comparison = compare_with_spec(response, band, fit, design.k, design.b, design.j,
+                                       tolerances.magnitude_db, tolerances.phase_deg,
+                                       tolerances.parameter_percent)
+        spec = design.filled()
+        passed = comparison.passed
+        notes.extend(f"{axis}: {f}" for f in comparison.failures)
+    elif compare:
+        notes.append(f"{axis}: the spec has no impedance stiffness for this axis; identified "
+                     "only")
+
+    def interval(name: str) -> tuple[float, float] | None:
+        return fit.ci.get(name)
+
+    return AxisVerification(
+        runs=files, coherent_band=band, coherence_threshold=threshold, passed=passed,
+        fit=FittedParameters(fit.stiffness, fit.damping, fit.inertia, fit.delay),
+        fit_ci=FitIntervals(interval("stiffness"), interval("damping"), interval("inertia"),
+                            interval("delay")),
+        inertia_fitted=fit_j, fit_quality=FitQuality(fit.points, fit.residual_rms),
+        mean_magnitude_db=mean_db, mean_magnitude=10 ** (mean_db / 20), spec=spec,
+        comparison=comparison, response=response, model=fit,
+        magnitude_tolerance_db=tolerances.magnitude_db), notes
+
+
+def _matrix(measurements: Sequence[Measurement], axes: list[Axis], fs: float, excitation: str,
+            per_axis: dict[Axis, AxisVerification]) -> tuple[ImpedanceMatrix | None, str | None]:
+    common = [a for a in axes if all(a in m.axes() for m in measurements)]
+    if len(common) < 2:
+        return None, None
+    positions = [np.vstack([m.columns[a] for a in common]) for m in measurements]
+    forces = [np.vstack([m.columns[FORCE_OF[a]] for a in common]) for m in measurements]
+    bands = [b for a in common if (b := per_axis[a].coherent_band) is not None]
+    if not bands:
+        return None, "cross-impedances: no coherent band on any axis"
+    band = (max(b[0] for b in bands), min(b[1] for b in bands))
+    if band[0] >= band[1]:
+        band = (min(b[0] for b in bands), max(b[1] for b in bands))
+    try:
+        freq, z = impedance_matrix(positions, forces, fs, excitation)
+    except np.linalg.LinAlgError:
+        return None, ("cross-impedances: the runs do not excite every axis independently "
+                      "(singular excitation spectrum); record one run per direction")
+    condition = float(np.nanmedian(np.linalg.cond(z)))
+    if not math.isfinite(condition):
+        return None, "cross-impedances: ill-conditioned estimate"
+    ratios, bandwidth = cross_coupling(freq, z, band, DECOUPLING_THRESHOLD)
+    named = {}
+    for pair, value in ratios.items():
+        i, j = (int(v) for v in pair.split(","))
+        named[f"{common[i]},{common[j]}"] = value
+    return ImpedanceMatrix(tuple(common), band, named, DECOUPLING_THRESHOLD, bandwidth, freq,
+                           z), None
