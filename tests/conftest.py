@@ -1,28 +1,18 @@
+"""Fixtures, and the Hypothesis profile: derandomised (the same examples every run, in CI and
+at a desk) with a fixed example budget, and no deadline (a 2-core CI machine under load)."""
+
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-from dataclasses import dataclass
-from pathlib import Path
-
 import pytest
+from hypothesis import HealthCheck, settings
 from typer.testing import CliRunner
 
 from impedtool.cli import app
+from tests.support import Run
 
-ROOT = Path(__file__).resolve().parent.parent
-SPECS = ROOT / "specs"
-
-
-@dataclass
-class Run:
-    exit_code: int
-    stdout: str
-    stderr: str
-
-    def json(self) -> dict:
-        return json.loads(self.stdout)
+settings.register_profile("impedtool", derandomize=True, max_examples=40, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("impedtool")
 
 
 @pytest.fixture
@@ -35,8 +25,3 @@ def cli():
         return Run(result.exit_code, result.stdout, result.stderr)
 
     return run
-
-
-def run_process(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "impedtool", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=120)

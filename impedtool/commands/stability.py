@@ -29,7 +29,7 @@ from impedtool.stability.analysis import (
     SweepSpec,
     analyse,
 )
-from impedtool.stability.sweep import SWEEP_KINDS
+from impedtool.stability.sweep import SWEEP_PARAMETERS
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -74,7 +74,7 @@ class StabilityRequest:
             raise UsageError("--damping", "expected dampings > 0 (B = 0 is the neutral edge)")
         sweep_spec = None
         if sweep is not None:
-            name, lo, hi, n = opt.sweep(sweep, SWEEP_KINDS)
+            name, lo, hi, n = opt.sweep(sweep, {n: p.kind for n, p in SWEEP_PARAMETERS.items()})
             if lo < 0 or (name == "series_stiffness" and lo <= 0):
                 raise UsageError("--sweep", f"expected {name} values "
                                             f"{'> 0' if name == 'series_stiffness' else '>= 0'}")

@@ -325,7 +325,8 @@ def _sweep(loop: ContactLoop, request: SweepSpec, design: PlanePoint | None,
     else:
         sweep_dampings = [dampings[0], dampings[len(dampings) // 2], dampings[-1]]
     rows = sweep_min_stiffness(loop, request.parameter, values, sweep_dampings, jobs, progress)
-    return SweepResult(request.parameter, SWEEP_PARAMETERS[request.parameter], tuple(values),
+    return SweepResult(request.parameter, SWEEP_PARAMETERS[request.parameter].description,
+                       tuple(values),
                        tuple(sweep_dampings), tuple(tuple(r) for r in rows))
 
 

@@ -8,26 +8,31 @@ chosen dampings. Points are independent, so long sweeps run on all cores
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from impedtool.parallel import Progress, parallel_map
 from impedtool.records import ContactLoop
 from impedtool.stability.boundary import damping_slices
 from impedtool.stability.models import contact_model
 
+
+@dataclass(frozen=True)
+class SweepParameter:
+    kind: str
+    """The kind of quantity (:data:`impedtool.units.KINDS`) its values are read as."""
+    description: str
+
+
 SWEEP_PARAMETERS = {
-    "delay": "computational delay T (s)",
-    "environment_stiffness": "environment stiffness Ke (N/m)",
-    "environment_inertia": "environment inertia Je (kg)",
-    "environment_damping": "environment damping Be (N*s/m)",
-    "series_stiffness": "compliant element between sensor and environment Ks (N/m)",
-    "added_inertia": "inertia added outboard of the force sensor (kg)",
+    "delay": SweepParameter("time", "computational delay T (s)"),
+    "environment_stiffness": SweepParameter("stiffness", "environment stiffness Ke (N/m)"),
+    "environment_inertia": SweepParameter("inertia", "environment inertia Je (kg)"),
+    "environment_damping": SweepParameter("damping", "environment damping Be (N*s/m)"),
+    "series_stiffness": SweepParameter(
+        "stiffness", "compliant element between sensor and environment Ks (N/m)"),
+    "added_inertia": SweepParameter("inertia", "inertia added outboard of the force sensor (kg)"),
 }
-"""The parameters `stability --sweep` takes, with what each one is."""
-SWEEP_KINDS = {"delay": "time", "environment_stiffness": "stiffness",
-               "environment_inertia": "inertia", "environment_damping": "damping",
-               "series_stiffness": "stiffness", "added_inertia": "inertia"}
-"""The kind of quantity (:data:`impedtool.units.KINDS`) of each sweep parameter."""
+"""The parameters `stability --sweep` takes: the one list of them."""
 
 
 def with_parameter(loop: ContactLoop, name: str, value: float) -> ContactLoop:

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from impedtool.export import AxisDesign, franka, iiwa, ros2_admittance, ros_float
-from tests.conftest import SPECS
+from tests.support import SPECS
 
 SPEC = """\
 name: export-me

@@ -134,6 +134,7 @@ def simulate_growth(model, b, k, t_end, steps_per_delay=200):
     return x[-q:].max() / x[q:2 * q].max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("b", [60.0, 200.0])
 def test_time_domain_simulation_just_inside_and_outside(b):
     model = single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.09), SPRING)

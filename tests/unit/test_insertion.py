@@ -16,7 +16,7 @@ from impedtool.commands.simulate import SimulateRequest, run
 from impedtool.insertion import PegTask, simulate
 from impedtool.records import Impedance
 from impedtool.requirements import min_stiffness_ratio
-from tests.conftest import SPECS
+from tests.support import SPECS
 
 STIFF_ROTATION = Impedance(1000.0, 10.0)
 
@@ -51,6 +51,7 @@ def test_simulated_jamming_boundary_matches_quasi_static_analysis(angle, frictio
     assert above.success
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "inserts"), [
     ("planar_insertion.yaml", True), ("planar_insertion_exp2.yaml", True),
     ("planar_insertion_exp3.yaml", True), ("planar_insertion_exp4.yaml", False),

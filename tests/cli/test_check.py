@@ -5,16 +5,13 @@ from __future__ import annotations
 
 import json
 import os
-from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
 from impedtool.check.rules import RULES
 from impedtool.cli import app
-from tests.conftest import ROOT, SPECS
-
-CORPUS = Path(__file__).parent / "corpus"
+from tests.support import CORPUS, ROOT, SPECS
 
 
 @pytest.fixture

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import SPECS
+from tests.support import SPECS
 
 QUASI_STATIC = """\
 name: quasi-static
@@ -29,6 +29,7 @@ simulation:
 """
 
 
+@pytest.mark.slow
 def test_simulate_report_json_csv_plot(cli, tmp_path):
     csv, png = tmp_path / "trial.csv", tmp_path / "run.png"
     run = cli("simulate", SPECS / "planar_insertion.yaml", "--csv", csv, "--plot", png,
@@ -43,6 +44,7 @@ def test_simulate_report_json_csv_plot(cli, tmp_path):
     assert "# impedance:" in csv.read_text().splitlines()[1]
 
 
+@pytest.mark.slow
 def test_jammed_experiment_exits_1(cli):
     run = cli("simulate", SPECS / "planar_insertion_exp4.yaml", "--json", "-")
     assert run.exit_code == 1
@@ -61,6 +63,7 @@ def test_stiffness_ratio_sweep_finds_the_analytic_boundary(cli, tmp_path):
     assert analytic <= sweep["empirical_min_stiffness_ratio"] <= analytic + 0.1
 
 
+@pytest.mark.slow
 def test_rank_orders_trials_by_the_reports_criteria(cli, tmp_path):
     paths = []
     for name in ("planar_insertion.yaml", "planar_insertion_exp3.yaml",

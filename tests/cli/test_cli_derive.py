@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from tests.conftest import SPECS, run_process
+from tests.support import SPECS, run_process
 
 GOOD = """\
 name: t

@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from tests.conftest import SPECS
+from tests.support import SPECS
 
 UNSTABLE = """\
 name: unstable

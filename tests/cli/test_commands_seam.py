@@ -1,0 +1,80 @@
+"""Bugs the seam between analyses and their rendering removed: a figure drawn for other delays
+than its table, `check` reading an internal error as a failed rule, a sweep refused only after
+the work."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from impedtool.stability.boundary import damping_slices
+from impedtool.stability.models import dual_arm_model
+
+DUAL_UNEQUAL = """\
+name: dual-unequal
+manipulator:
+  delay: 0.05 s
+  axes: {x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}}
+environment: {axes: {x: {stiffness: 3222 N/m}}}
+dual_arm:
+  coupling: {stiffness: 3222 N/m}
+  second_arm:
+    manipulator: {delay: 0.10 s, axes: {x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}}}
+"""
+
+
+def test_dual_arm_figure_is_drawn_for_the_tables_delays(tmp_path):
+    from impedtool.commands.stability import StabilityRequest, run
+    from impedtool.spec import load_spec, resolve
+
+    spec = tmp_path / "dual.yaml"
+    spec.write_text(DUAL_UNEQUAL)
+    request = StabilityRequest.from_options(spec, damping="100", plot=str(tmp_path / "f.png"))
+    result = run(request)
+    entry = result.results.dual_arm.axes["x"]
+    figure = entry.figure
+    assert figure.delays == (0.05,)
+    # Independent reference: the coupled loop with arm 2 at its own 0.10 s, at three grid points.
+    model = dual_arm_model(resolve.dual_arm_loops(load_spec(spec), None)["x"])
+    grid = np.asarray(figure.grid)
+    picks = [40, 80, 120]
+    unequal = [s.stiffness_min for s in damping_slices(model.with_delays((0.05, 0.10)), grid[picks])]
+    equal = [s.stiffness_min for s in damping_slices(model.with_delays((0.05, 0.05)), grid[picks])]
+    drawn = [figure.stiffness_min[0][i] for i in picks]
+    assert drawn == pytest.approx(unequal, rel=1e-9)
+    assert not np.allclose(drawn, equal, rtol=1e-2)  # the old figure took both delays equal
+    # The table at B = 100 uses the same delays as the figure.
+    table = entry.boundaries[0].stiffness_min[entry.boundaries[0].damping.index(100.0)]
+    reference = damping_slices(model.with_delays((0.05, 0.10)), [100.0])[0].stiffness_min
+    assert table == pytest.approx(reference, rel=1e-12)
+
+
+def test_check_internal_error_exits_3_not_1(cli, monkeypatch):
+    from dataclasses import replace
+
+    import impedtool.check.engine as engine
+    from tests.support import SPECS
+
+    def broken(ctx):
+        raise RuntimeError("a bug in a rule")
+
+    rules = dict(engine.RULES)
+    rules["force-limit"] = replace(rules["force-limit"], check=broken)
+    monkeypatch.setattr(engine, "RULES", rules)
+    run = cli("check", str(SPECS / "truss_connector_y.yaml"))
+    assert run.exit_code == 3
+    assert "internal error: RuntimeError: a bug in a rule" in run.stderr
+    assert "Traceback" not in run.stderr + run.stdout
+
+
+def test_simulate_refuses_an_unknown_sweep_before_simulating(cli, monkeypatch):
+    import impedtool.commands.simulate as command
+    from tests.support import SPECS
+
+    def never(*args, **kwargs):
+        raise AssertionError("simulated before checking the options")
+
+    monkeypatch.setattr(command, "simulate", never)
+    run = cli("simulate", str(SPECS / "planar_insertion.yaml"), "--sweep", "mass=1:2:3")
+    assert run.exit_code == 2
+    assert "--sweep" in run.stderr and "stiffness_ratio" in run.stderr
