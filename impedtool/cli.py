@@ -285,7 +285,10 @@ def export(
         help="Largest relative departure of exported K or B from the spec that still passes.")
     ] = 0.01,
     min_mass: Annotated[float, typer.Option(
-        help="ros2-admittance: mass (kg) written where the spec's J is 0.")] = 0.1,
+        help="ros2-admittance: the smallest mass (kg) written where the spec's J is 0.")] = 0.1,
+    rate: Annotated[Optional[float], typer.Option(  # noqa: UP045
+        help="The controller's update rate in Hz (ros2-admittance: required; its integration "
+             "step is checked there).")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:
@@ -298,7 +301,8 @@ def export(
     request: list[Any] = []
 
     def run() -> Any:
-        request.append(command.ExportRequest.from_options(spec, to, tolerance, min_mass, output))
+        request.append(command.ExportRequest.from_options(spec, to, tolerance, min_mass, output,
+                                                                  rate))
         return command.run(request[0])
 
     def write(results: Sequence[Any]) -> None:

@@ -110,11 +110,77 @@ def _list(values: list[float]) -> str:
     return "[" + ", ".join(ros_float(v) for v in values) + "]"
 
 
-def ros2_admittance(designs: dict[Axis, AxisDesign], source: str, controller: str = "admittance_controller",
-                    min_mass: float = 0.1, min_rotational_mass: float = 0.01) -> Export:
-    """Parameters of ros2_controllers' admittance_controller; raises ExportRefusedError for K = 0."""
+# ros2_controllers admittance_controller, as of commit 94e74de35f9d04f313aca8f29df66c3a76004aa7
+# (2026-08-18): admittance_rule_impl.hpp, calculate_admittance_rule, integrates per axis
+#   a = (F - D v - K x) / M - joint_damping * v;  v += a * dt;  x += v * dt
+# (semi-implicit Euler in joint space; identity kinematics taken here), with
+# D = 2 damping_ratio sqrt(M K); admittance_controller_parameters.yaml bounds mass to
+# [1e-4, 1e6] and defaults joint_damping to 5.
+ROS2_MASS_BOUNDS = (1e-4, 1e6)
+RATE_MARGIN = 2.0
+"""The exported update must stay stable at 1/RATE_MARGIN of the rate: an overrun that doubles
+one step's dt, or a controller configured at half the rate, must not make it diverge."""
+
+
+@dataclass(frozen=True)
+class UpdateCheck:
+    """The controller's integration step on one axis at the export's rate."""
+
+    axis: Axis
+    rate: float
+    """Update rate (Hz)."""
+    mass: float
+    spectral_radius: float
+    """Of the step matrix at the rate (< 1: stable)."""
+    spectral_radius_at_margin: float
+    """At 1/RATE_MARGIN of the rate."""
+    stable: bool
+    matching_bandwidth: float | None
+    """Frequency (Hz) up to which |Z| of the exported mass stays within 10 % of the spec's."""
+
+
+def admittance_step(stiffness: float, damping: float, mass: float, dt: float,
+                    joint_damping: float = 0.0) -> list[list[float]]:
+    """The step matrix of (x, v) of admittance_controller's update with F = 0."""
+    c = damping / mass + joint_damping
+    return [[1.0 - dt * dt * stiffness / mass, dt * (1.0 - dt * c)],
+            [-dt * stiffness / mass, 1.0 - dt * c]]
+
+
+def spectral_radius(matrix: list[list[float]]) -> float:
+    (a, b), (c, d) = matrix
+    tr, det = a + d, a * d - b * c
+    disc = tr * tr - 4.0 * det
+    if disc >= 0:
+        r = math.sqrt(disc)
+        return max(abs((tr + r) / 2.0), abs((tr - r) / 2.0))
+    return math.sqrt(det)
+
+
+def min_stable_mass(stiffness: float, damping: float, dt: float) -> float:
+    """The smallest mass with which the update, at step dt, is stable (joint_damping 0).
+
+    With a = dt^2 K/M and b = dt B/M the step's characteristic polynomial is
+    z^2 - (2 - a - b) z + (1 - b); Jury's conditions give 0 < b < 2 and a + 2 b < 4, so
+    M > dt (dt K + 2 B) / 4 (which implies b < 2).
+    """
+    return dt * (dt * stiffness + 2.0 * damping) / 4.0
+
+
+def ros2_admittance(designs: dict[Axis, AxisDesign], source: str, rate: float,
+                    controller: str = "admittance_controller", min_mass: float = 0.1,
+                    min_rotational_mass: float = 0.01) -> tuple[Export, tuple[UpdateCheck, ...]]:
+    """Parameters of ros2_controllers' admittance_controller at update ``rate`` (Hz), and the
+    check of its integration step on every axis.
+
+    The mass is the design's J where it has one; else the smallest of the floor
+    (``min_mass``) and the mass that keeps the update stable at 1/RATE_MARGIN of the rate.
+    ``joint_damping`` is written as 0, so that the controller's damping is exactly the spec's B.
+    Raises ExportRefusedError for K = 0 with B > 0 (D = 2 damping_ratio sqrt(M K) is then 0).
+    """
+    dt = 1.0 / rate
     selected, mass, ratio, stiffness = [], [], [], []
-    departures, warnings = [], []
+    departures, warnings, checks = [], [], []
     for axis in AXES:
         d = designs.get(axis)
         if d is None:
@@ -130,12 +196,21 @@ def ros2_admittance(designs: dict[Axis, AxisDesign], source: str, controller: st
                 "controller")
         m = d.inertia
         floor = min_rotational_mass if axis.rotational else min_mass
-        if m < floor:
-            corner = _inertia_corner(d.stiffness, d.damping, floor)
+        # 1 % above the boundary, so that the update is strictly stable at the margin too.
+        needed = min_stable_mass(d.stiffness, d.damping, RATE_MARGIN * dt) * 1.01
+        if needed > ROS2_MASS_BOUNDS[1]:
+            raise ExportRefusedError(
+                f"axis {axis}: at {rate:g} Hz the update needs a mass above {needed:.4g}, beyond "
+                f"the controller's bound {ROS2_MASS_BOUNDS[1]:g}; raise the rate")
+        if m < max(floor, needed):
+            chosen = max(floor, needed, ROS2_MASS_BOUNDS[0])
+            reason = (f"the mass that keeps the update stable at {rate / RATE_MARGIN:g} Hz"
+                      if needed > floor else "the minimum mass")
+            corner = _inertia_corner(d.stiffness, d.damping, chosen - m)
             warnings.append(
-                f"axis {axis}: J = {m:g} is below the minimum mass {floor:g}; exported mass {floor:g} "
+                f"axis {axis}: J = {m:g} is below {reason}; exported mass {chosen:.4g} "
                 f"adds inertia (|Z| within 10 % of the spec below {corner:.3g} Hz)")
-            m = floor
+            m = chosen
         zeta = d.damping / (2.0 * math.sqrt(m * d.stiffness)) if d.stiffness > 0 else 0.0
         selected.append(True)
         mass.append(m)
@@ -143,18 +218,32 @@ def ros2_admittance(designs: dict[Axis, AxisDesign], source: str, controller: st
         stiffness.append(d.stiffness)
         # What the controller will do with the written numbers (round-tripped through the text).
         m_w, z_w, k_w = float(ros_float(m)), float(ros_float(zeta)), float(ros_float(d.stiffness))
-        departures.append(Departure(axis, d.stiffness, k_w, d.damping,
-                                    2.0 * z_w * math.sqrt(m_w * k_w), d.inertia, m_w))
+        d_w = 2.0 * z_w * math.sqrt(m_w * k_w)
+        departures.append(Departure(axis, d.stiffness, k_w, d.damping, d_w, d.inertia, m_w))
+        rho = spectral_radius(admittance_step(k_w, d_w, m_w, dt))
+        rho_margin = spectral_radius(admittance_step(k_w, d_w, m_w, RATE_MARGIN * dt))
+        added = m_w - d.inertia
+        checks.append(UpdateCheck(axis, rate, m_w, rho, rho_margin, rho_margin < 1.0,
+                                  _inertia_corner(d.stiffness, d.damping, added)
+                                  if added > 0 else None))
     flags = "[" + ", ".join("true" if s else "false" for s in selected) + "]"
     text = (f"# ros2_controllers admittance_controller parameters, generated by impedtool from "
             f"{source}\n"
-            "# Axes x, y, z, rx, ry, rz; damping D = 2 * damping_ratio * sqrt(mass * stiffness).\n"
+            f"# For an update rate of {rate:g} Hz: the integration step is stable there and at "
+            f"{rate / RATE_MARGIN:g} Hz.\n"
+            "# An overlay: load it after your controller's own parameters (joints, interfaces, "
+            "kinematics,\n# frames), e.g. `spawner admittance_controller --param-file yours.yaml "
+            "--param-file this.yaml`.\n"
+            "# Axes x, y, z, rx, ry, rz; damping D = 2 * damping_ratio * sqrt(mass * stiffness); "
+            "joint_damping 0\n# so that D is the spec's B.\n"
             f"{controller}:\n  ros__parameters:\n    admittance:\n"
             f"      selected_axes: {flags}\n      mass: {_list(mass)}\n"
-            f"      damping_ratio: {_list(ratio)}\n      stiffness: {_list(stiffness)}\n")
+            f"      damping_ratio: {_list(ratio)}\n      stiffness: {_list(stiffness)}\n"
+            "      joint_damping: 0.0\n")
     params = {"selected_axes": selected, "mass": mass, "damping_ratio": ratio,
-              "stiffness": stiffness}
-    return Export("ros2-admittance", params, tuple(departures), text, tuple(warnings))
+              "stiffness": stiffness, "joint_damping": 0.0}
+    return (Export("ros2-admittance", params, tuple(departures), text, tuple(warnings)),
+            tuple(checks))
 
 
 def _inertia_corner(k: float, b: float, m: float) -> float:

@@ -16,10 +16,12 @@ from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult
 from impedtool.errors import SpecError, UsageError
 from impedtool.export import (
+    RATE_MARGIN,
     TARGETS,
     AxisDesign,
     Departure,
     ExportRefusedError,
+    UpdateCheck,
     franka,
     iiwa,
     ros2_admittance,
@@ -44,6 +46,8 @@ class ExportResults:
     parameters: dict[str, object]
     departures: tuple[Departure, ...]
     tolerance: float
+    update: tuple[UpdateCheck, ...] = ()
+    """ros2-admittance: the controller's integration step at the rate, per axis."""
     text: str = figure_data("")
     """The parameter file the target loads."""
 
@@ -63,15 +67,30 @@ class ExportRequest:
     tolerance: float = 0.01
     min_mass: float = 0.1
     output: Path | None = None
+    rate: float | None = None
+    """The controller's update rate (Hz); ros2-admittance needs it."""
 
     @classmethod
     def from_options(cls, spec: Path, target: str, tolerance: float, min_mass: float,
-                     output: str | None) -> ExportRequest:
+                     output: str | None, rate: float | None = None) -> ExportRequest:
         if target not in TARGETS:
             raise UsageError("--to", f"expected one of {', '.join(TARGETS)}, got '{target}'")
-        if not (tolerance >= 0 and min_mass > 0):
-            raise UsageError("--tolerance", "expected --tolerance >= 0 and --min-mass > 0")
-        return cls(spec, target, tolerance, min_mass, opt.output_path(output, "--output"))
+        if not (math.isfinite(tolerance) and tolerance >= 0):
+            raise UsageError("--tolerance", f"expected a finite number >= 0, got {tolerance}")
+        if not (math.isfinite(min_mass) and min_mass > 0):
+            raise UsageError("--min-mass", f"expected a finite mass > 0, got {min_mass}")
+        if rate is not None and not (math.isfinite(rate) and rate > 0):
+            raise UsageError("--rate", f"expected an update rate > 0 Hz, got {rate}")
+        if target == "ros2-admittance" and rate is None:
+            raise UsageError("--rate", "ros2-admittance needs the controller's update rate "
+                             "(e.g. --rate 500): the controller integrates the admittance with "
+                             "one explicit step per update, which diverges when the step is too "
+                             "long for the mass it is given")
+        output_path = opt.output_path(output, "--output")
+        if output_path is not None and output_path.resolve() == spec.resolve():
+            raise UsageError("--output", f"'{output}' is the spec being exported; refusing to "
+                             "write over an input")
+        return cls(spec, target, tolerance, min_mass, output_path, rate)
 
 
 def designs_of(loaded: LoadedSpec) -> dict[Axis, AxisDesign]:
@@ -93,9 +112,12 @@ def run(request: ExportRequest) -> ExportResult:
     loaded = load_spec(request.spec)
     designs = designs_of(loaded)
     target = request.target
+    update: tuple[UpdateCheck, ...] = ()
     try:
         if target == "ros2-admittance":
-            export = ros2_admittance(designs, loaded.file, min_mass=request.min_mass)
+            assert request.rate is not None
+            export, update = ros2_admittance(designs, loaded.file, request.rate,
+                                             min_mass=request.min_mass)
         elif target == "iiwa":
             export = iiwa(designs, loaded.file)
         else:
@@ -109,10 +131,14 @@ def run(request: ExportRequest) -> ExportResult:
         notes.append(f"axis {d.axis}: exported K {d.stiffness_exported:.4g} (spec "
                      f"{d.stiffness_spec:.4g}), B {d.damping_exported:.4g} (spec "
                      f"{d.damping_spec:.4g}): departs by {d.worst_relative:.1%}")
+    diverging = [u for u in update if not u.stable]
+    for u in diverging:
+        notes.append(f"axis {u.axis}: the controller's update diverges at {u.rate / RATE_MARGIN:g} Hz "
+                     f"(spectral radius {u.spectral_radius_at_margin:.4g} with mass {u.mass:.4g})")
     return CommandResult("export", loaded.file, ExportInputs(target, designs),
                          ExportResults(target, export.parameters, export.departures,
-                                       request.tolerance, export.text), not failing,
-                         tuple(notes))
+                                       request.tolerance, update, export.text),
+                         not failing and not diverging, tuple(notes))
 
 
 def render(results: Sequence[ExportResult], console: Console) -> None:
@@ -130,6 +156,17 @@ def render(results: Sequence[ExportResult], console: Console) -> None:
                 console.print(table("Exported behaviour against the spec (SI)",
                                     ["axis", "K spec", "K exported", "B spec", "B exported",
                                      "J spec", "J exported", "departure"], rows, console))
+            if result.results.update:
+                u0 = result.results.update[0]
+                console.print(table(
+                    f"Controller update at {fmt(u0.rate)} Hz (stable with margin: also at "
+                    f"{fmt(u0.rate / RATE_MARGIN)} Hz)",
+                    ["axis", "mass", "spectral radius", f"at {fmt(u0.rate / RATE_MARGIN)} Hz",
+                     "stable", "|Z| within 10 % up to [Hz]"],
+                    ([u.axis, fmt(u.mass), fmt(u.spectral_radius, 6),
+                      fmt(u.spectral_radius_at_margin, 6), fmt(u.stable),
+                      fmt(u.matching_bandwidth) if u.matching_bandwidth else "all"]
+                     for u in result.results.update), console))
         print_notes(result, console)
 
 

@@ -38,7 +38,7 @@ def test_ros_floats_are_doubles_for_the_parameter_loader(value):
 def test_ros2_admittance_round_trip(cli, tmp_path):
     spec, out = tmp_path / "s.yaml", tmp_path / "admittance.yaml"
     spec.write_text(SPEC)
-    run = cli("export", spec, "--to", "ros2-admittance", "--output", out)
+    run = cli("export", spec, "--to", "ros2-admittance", "--rate", "1000", "--output", out)
     assert run.exit_code == 0
     params = yaml.safe_load(out.read_text())["admittance_controller"]["ros__parameters"]
     adm = params["admittance"]
@@ -53,14 +53,17 @@ def test_ros2_admittance_round_trip(cli, tmp_path):
         assert k_out == pytest.approx(k, rel=1e-11)
         assert 2 * zeta * math.sqrt(m * k_out) == pytest.approx(b, rel=1e-10)
     assert adm["mass"][1] == 2.0  # the spec's own inertia
-    assert adm["mass"][0] == 0.1  # the minimum mass where J = 0, with a warning
-    assert "minimum mass" in run.stdout
+    # J = 0 on x: the smallest mass whose update is stable at half of 1 kHz (Jury, dt = 2 ms:
+    # M > dt (dt K + 2 B)/4, 1 % above), with a warning; y keeps its own 2 kg.
+    assert adm["mass"][0] == pytest.approx(2e-3 * (2e-3 * 180 + 2 * 126) / 4 * 1.01, rel=1e-9)
+    assert "keeps the update stable" in run.stdout
+    assert adm["joint_damping"] == 0.0
 
 
 def test_ros2_refuses_damping_without_stiffness(cli, tmp_path):
     spec = tmp_path / "s.yaml"
     spec.write_text("name: damper\nimpedance:\n  x: {stiffness: 0 N/m, damping: 100 N*s/m}\n")
-    run = cli("export", spec, "--to", "ros2-admittance", "--json", "-")
+    run = cli("export", spec, "--to", "ros2-admittance", "--rate", "500", "--json", "-")
     assert run.exit_code == 1
     assert "no damping at all" in run.json()["results"]["refused"]
 
@@ -100,7 +103,7 @@ def test_exact_franka_design_passes():
 def test_bad_target_and_missing_impedance(cli, tmp_path):
     spec = tmp_path / "s.yaml"
     spec.write_text("name: nothing\n")
-    assert cli("export", spec, "--to", "ros2-admittance").exit_code == 2
+    assert cli("export", spec, "--to", "ros2-admittance", "--rate", "500").exit_code == 2
     spec.write_text(SPEC)
     run = cli("export", spec, "--to", "abb")
     assert run.exit_code == 2
@@ -109,5 +112,74 @@ def test_bad_target_and_missing_impedance(cli, tmp_path):
 
 def test_ros2_departure_exact_for_shipped_truss_spec():
     designs = {"x": AxisDesign.of(180.0, 126.0)}
-    export = ros2_admittance(designs, "s.yaml")
+    export, update = ros2_admittance(designs, "s.yaml", 500.0)
     assert export.departures[0].worst_relative < 1e-10
+    assert update[0].stable
+
+
+def _replay(params: dict, axis: int, rate: float, force: float, steps: int,
+            x0: float = 0.0) -> tuple[float, float]:
+    """admittance_controller's update for one axis exactly as admittance_rule_impl.hpp does it
+    (ros2_controllers 94e74de): a = (F - D v - K x)/M - joint_damping v; v += a dt; x += v dt.
+    Returns the final position and the largest |x| seen."""
+    adm = params["admittance"]
+    m, zeta, k = adm["mass"][axis], adm["damping_ratio"][axis], adm["stiffness"][axis]
+    d = zeta * 2 * math.sqrt(m * k)
+    jd = adm.get("joint_damping", 5.0)
+    dt = 1.0 / rate
+    x, v, peak = x0, 0.0, abs(x0)
+    for _ in range(steps):
+        a = (force - d * v - k * x) / m - jd * v
+        v += a * dt
+        x += v * dt
+        peak = max(peak, abs(x))
+    return x, peak
+
+
+@pytest.mark.parametrize("rate", [1000.0, 500.0, 100.0])
+@pytest.mark.parametrize("spec", sorted(p.name for p in SPECS.glob("*.yaml")))
+def test_every_shipped_export_is_stable_at_its_rate_with_the_specs_stiffness(cli, tmp_path,
+                                                                           spec, rate):
+    out = tmp_path / "a.yaml"
+    run = cli("export", SPECS / spec, "--to", "ros2-admittance", "--rate", str(rate),
+              "--output", out, "--json", str(tmp_path / "r.json"))
+    if run.exit_code != 0:  # refused or failing: it must say why, and never pass
+        assert run.exit_code in (1, 2) and ("error" in run.stderr or "note" in run.stderr + run.stdout)
+        return
+    params = yaml.safe_load(out.read_text())["admittance_controller"]["ros__parameters"]
+    adm = params["admittance"]
+    for axis, selected in enumerate(adm["selected_axes"]):
+        if not selected:
+            continue
+        k = adm["stiffness"][axis]
+        # Free response from a 1 cm offset decays; at half the rate (an overrun) it stays bounded.
+        final, peak = _replay(params, axis, rate, 0.0, int(60 * rate), x0=0.01)
+        assert abs(final) < 0.01 and peak < 0.02
+        _, peak_slow = _replay(params, axis, rate / 2.0, 0.0, int(60 * rate), x0=0.01)
+        assert peak_slow < 0.05
+        # Static stiffness under a constant force: the spec's K within 1 % (closed form F/K).
+        slow_pole = k / (2 * adm["damping_ratio"][axis] * math.sqrt(adm["mass"][axis] * k))
+        steps = int(min(20.0 / slow_pole, 2000.0) * rate)
+        x_ss, _ = _replay(params, axis, rate, 1.0, steps)
+        assert 1.0 / x_ss == pytest.approx(k, rel=0.01)
+
+
+def test_the_old_minimum_mass_diverges_at_500_hz():
+    # M = 0.1 kg, B = 150 N*s/m, K = 62 N/m at 500 Hz (the planar-insertion y axis): the step
+    # matrix's eigenvalues by numpy, as an independent check of the closed form.
+    import numpy as np
+
+    from impedtool.export import admittance_step, min_stable_mass, spectral_radius
+
+    step = admittance_step(62.0, 150.0, 0.1, 1 / 500)
+    assert spectral_radius(step) == pytest.approx(max(abs(np.linalg.eigvals(step))), rel=1e-12)
+    assert spectral_radius(step) > 2.0
+    m = min_stable_mass(62.0, 150.0, 1 / 500)
+    assert spectral_radius(admittance_step(62.0, 150.0, m * 1.001, 1 / 500)) < 1.0
+    assert spectral_radius(admittance_step(62.0, 150.0, m * 0.999, 1 / 500)) > 1.0
+
+
+def test_ros2_export_needs_the_rate(cli):
+    run = cli("export", SPECS / "truss_connector_y.yaml", "--to", "ros2-admittance")
+    assert run.exit_code == 2
+    assert "--rate" in run.stderr and "diverges" in run.stderr
