@@ -119,7 +119,8 @@ def render(results: Sequence[RankResult], console: Console) -> None:
                              "oscillation [N]", "RMS jerk [m/s^3]", "impedance"], rows, console))
         rec = result.results.recommended
         if rec:
-            console.print(f"recommended: {rec.file} ({rec.impedance or 'impedance not given'})")
+            console.print(f"recommended: {rec.file} ({rec.impedance or 'impedance not given'})",
+                          markup=False)
             for reason in rec.reasons:
-                console.print(f"  - {reason}")
+                console.print(f"  - {reason}", markup=False)
         print_notes(result, console)

@@ -28,6 +28,7 @@ from impedtool.stability.analysis import (
     StabilityReport,
     SweepSpec,
     analyse,
+    judged,
 )
 from impedtool.stability.sweep import SWEEP_PARAMETERS
 
@@ -120,10 +121,14 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
         if inputs.axes[axis].series_stiffness is not None:
             notes.append(f"{axis}: with a series compliance the Routh closed form (eq. 5-11) "
                          "does not apply; the zero-delay column is left empty")
-        notes += [f"{axis}: {p}" for p in (entry.design.problems if entry.design else ())]
+        notes += [f"{axis}: {p}" for d in judged(entry) for p in d.problems]
+        if entry.sweep is not None and entry.sweep.delay is not None and len(
+                inputs.axes[axis].delays) > 1:
+            notes.append(f"{axis}: the sweep is computed at the first delay given, "
+                         f"{entry.sweep.delay:g} s")
     if report.dual_arm is not None:
-        notes += [f"dual arm {a}: {p}" for a, e in report.dual_arm.axes.items() if e.design
-                  for p in e.design.problems]
+        notes += [f"dual arm {a}: {p}" for a, e in report.dual_arm.axes.items()
+                  for d in judged(e) for p in d.problems]
     return CommandResult("stability", loaded.file if loaded else None, inputs, report,
                          report.passed, tuple(notes))
 
@@ -147,6 +152,7 @@ def render(results: Sequence[StabilityResult], console: Console) -> None:
                          unconditional=entry.zero_delay_unconditionally_stable,
                          neutral=entry.neutral_stiffness_bound)
             _render_design_and_sweep(entry.design, entry.sweep, console)
+            _render_each_delay(entry.design_at_each_delay, console)
         dual = result.results.dual_arm
         if dual:
             c = dual.coupling
@@ -155,6 +161,7 @@ def render(results: Sequence[StabilityResult], console: Console) -> None:
                              f"Kc={fmt(c.stiffness)} N/m, Bc={fmt(c.damping)}",
                              dual_entry.boundaries, console)
                 _render_design_and_sweep(dual_entry.design, None, console)
+                _render_each_delay(dual_entry.design_at_each_delay, console)
         print_notes(result, console)
 
 
@@ -188,6 +195,19 @@ def _render_axis(title: str, boundaries: Sequence[Any], console: Console,
                       "unstable for small enough B (neutral limit Km Je / Jeq)")
 
 
+def _render_each_delay(designs: Sequence[Any] | None, console: Console) -> None:
+    from impedtool.report.console import fmt, table
+
+    if not designs:
+        return
+    console.print(table("  design at each delay given (each one judged)",
+                        ["delay T [s]", "stable", "K_min [N/m]", "K/K_min",
+                         "delay beyond T [s]", "ok"],
+                        ([fmt(d.delay), fmt(d.stable), fmt(d.stiffness_min),
+                          fmt(d.stiffness_margin), fmt(d.delay_margin_excess), fmt(d.passed)]
+                         for d in designs), console))
+
+
 def _render_design_and_sweep(design: Any, sweep: Any, console: Console) -> None:
     from impedtool.report.console import fmt, table
 
@@ -212,7 +232,8 @@ def _render_design_and_sweep(design: Any, sweep: Any, console: Console) -> None:
         cols = [sweep.parameter, *(f"K_min at B={fmt(b)}" for b in sweep.damping)]
         rows = [[fmt(v), *(fmt(k) if k is not None else "none" for k in row)]
                 for v, row in zip(sweep.values, sweep.stiffness_min, strict=True)]
-        console.print(table(f"  sweep: {sweep.description}", cols, rows, console))
+        at = f" at T = {fmt(sweep.delay)} s" if sweep.delay is not None else ""
+        console.print(table(f"  sweep: {sweep.description}{at}", cols, rows, console))
 
 
 def draw(result: StabilityResult, path: Path) -> None:

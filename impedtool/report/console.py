@@ -14,6 +14,7 @@ from typing import Any, TextIO
 
 from rich import box
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from impedtool.commands.result import CommandResult
@@ -49,12 +50,13 @@ def fmt(value: Any, digits: int = 4) -> str:
 
 def table(title: str, columns: Sequence[str], rows: Iterable[Sequence[str]],
           console: Console) -> Table:
-    t = Table(title=title, box=box.SIMPLE_HEAD if console.is_terminal else box.ASCII2,
+    # Units in brackets ("[s]", "[rad/s]") are text, not rich markup: escape every cell.
+    t = Table(title=escape(title), box=box.SIMPLE_HEAD if console.is_terminal else box.ASCII2,
               title_justify="left", show_edge=False)
     for i, col in enumerate(columns):
-        t.add_column(col, justify="left" if i == 0 else "right")
+        t.add_column(escape(col), justify="left" if i == 0 else "right")
     for row in rows:
-        t.add_row(*row)
+        t.add_row(*(escape(cell) for cell in row))
     return t
 
 
@@ -73,7 +75,7 @@ def print_header(result: AnyResult, console: Console) -> None:
 
 def print_notes(result: AnyResult, console: Console) -> None:
     for note in result.notes:
-        console.print(f"note: {note}")
+        console.print(f"note: {note}", markup=False)
     style = "green" if result.passed else "red"
     console.print(f"[bold {style}]{verdict(result)}[/bold {style}]")
 
@@ -87,6 +89,6 @@ def render_summary(results: Sequence[AnyResult], console: Console,
     for r in results:
         if not r.passed:
             for note in r.notes:
-                console.print(f"{r.spec}: note: {note}")
+                console.print(f"{r.spec}: note: {note}", markup=False)
     failed = sum(not r.passed for r in results)
     console.print(f"{len(results) - failed} passed, {failed} failed")

@@ -18,6 +18,7 @@ from impedtool.parallel import Progress
 from impedtool.records import ArmDynamics, Axis, ContactLoop, DualArmLoop, Environment, Impedance
 from impedtool.stability.boundary import (
     DampingSlice,
+    DelayMargin,
     boundary_curves,
     damping_slices,
     delay_margin,
@@ -30,7 +31,7 @@ from impedtool.stability.models import (
     routh_min_stiffness,
     routh_unconditionally_stable,
 )
-from impedtool.stability.sweep import SWEEP_PARAMETERS, sweep_min_stiffness
+from impedtool.stability.sweep import SWEEP_PARAMETERS, sweep_min_stiffness, with_parameter
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,7 @@ class DesignMargins:
     """(Re, Im) of the rightmost root, rad/s."""
     stiffness_min: float | None
     stiffness_margin: float | None
-    """K / K_min at the design's B; inf when every K > 0 is stable there."""
+    """K / K_min at the design's B; inf when every K > 0 above K_min is stable there."""
     stable_interval: tuple[float, float] | None
     delay: float
     delay_margin: float
@@ -134,6 +135,8 @@ class SweepResult:
     damping: tuple[float, ...]
     stiffness_min: tuple[tuple[float | None, ...], ...]
     """Rows follow ``values``, columns ``damping``."""
+    delay: float | None = None
+    """The delay (s) every point was computed at; None for a delay sweep."""
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,9 @@ class AxisStability:
     zero_delay_unconditionally_stable: bool | None
     neutral_stiffness_bound: float
     design: DesignMargins | None = omitted_when_none()
+    """The design at the first delay given."""
+    design_at_each_delay: tuple[DesignMargins, ...] | None = omitted_when_none()
+    """The design at every delay given, when more than one: each one is judged."""
     sweep: SweepResult | None = omitted_when_none()
     figure: BoundaryFigure | None = figure_data()
 
@@ -164,6 +170,7 @@ class AxisStability:
 class DualArmAxis:
     boundaries: tuple[Boundary, ...]
     design: DesignMargins | None = omitted_when_none()
+    design_at_each_delay: tuple[DesignMargins, ...] | None = omitted_when_none()
     figure: BoundaryFigure | None = figure_data()
 
 
@@ -187,10 +194,18 @@ class StabilityReport:
 
     @property
     def passed(self) -> bool:
-        designs = [e.design for e in self.axes.values()]
+        """Every design judged passes, at every delay given."""
+        entries: list[AxisStability | DualArmAxis] = list(self.axes.values())
         if self.dual_arm is not None:
-            designs += [e.design for e in self.dual_arm.axes.values()]
-        return all(d.passed for d in designs if d is not None)
+            entries += list(self.dual_arm.axes.values())
+        return all(d.passed for e in entries for d in judged(e))
+
+
+def judged(entry: AxisStability | DualArmAxis) -> tuple[DesignMargins, ...]:
+    """The design margins judged on one axis: at each delay given."""
+    if entry.design_at_each_delay is not None:
+        return entry.design_at_each_delay
+    return (entry.design,) if entry.design is not None else ()
 
 
 def default_dampings(design: PlanePoint | None, count: int = 12) -> list[float]:
@@ -231,14 +246,18 @@ def neutral_bound(model: LoopModel) -> float:
 
 
 def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice,
-                   options: StabilityOptions, nominal_delay: float) -> DesignMargins:
-    """Stability, K/K_min and the delay margin of the design, against the required margins."""
+                   options: StabilityOptions, nominal_delay: float,
+                   dm: DelayMargin | None = None, several: bool = False) -> DesignMargins:
+    """Stability, K/K_min and the delay margin of the design at ``nominal_delay``, against the
+    required margins. ``dm``: the delay margin if already known (it does not depend on the
+    nominal delay); ``several``: the problems name the delay (several delays are judged)."""
     b, k = design.damping, design.stiffness
     required_k, required_t = options.required_stiffness_margin, options.required_delay_margin
     count = root_count(model, b, k)
     k_min = at_design.stiffness_min
     margin = math.inf if k_min == 0 else (None if k_min is None else k / k_min)
-    dm = delay_margin(model, b, k)
+    if dm is None:
+        dm = delay_margin(model, b, k)
     excess = dm.delay - nominal_delay
     problems = []
     stable = count.unstable == 0
@@ -251,6 +270,8 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
     if required_t is not None and stable and excess < required_t:
         problems.append(f"delay margin {dm.delay:.4g} s leaves {excess:.4g} s beyond the "
                         f"{nominal_delay:g} s delay; required {required_t:g} s")
+    if several:
+        problems = [f"at T = {nominal_delay:g} s: {p}" for p in problems]
     containing = next(((lo, hi) for lo, hi in at_design.stable_intervals if lo <= k <= hi), None)
     return DesignMargins(
         damping=b, stiffness=k, stable=stable, unstable_roots=count.unstable,
@@ -295,13 +316,25 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
     sensed = loop.sensed_environment
     routh = [routh_min_stiffness(loop.arm, sensed, b) for b in dampings] if plain else None
     tables = [_boundary(model, (t,), t, dampings, routh) for t in delays]
-    margins = None
+    every: list[DesignMargins] = []
     if point is not None:
-        margins = design_margins(model.with_delays((delays[0],)), point,
-                                 tables[0][1][dampings.index(point.damping)], options, delays[0])
+        at = dampings.index(point.damping)
+        dm = None
+        for t, (_, slices) in zip(delays, tables, strict=True):
+            every.append(design_margins(model.with_delays((t,)), point, slices[at], options, t,
+                                        dm, several=len(delays) > 1))
+            dm = DelayMargin(every[0].delay_margin, every[0].delay_margin_frequency,
+                             every[0].delay_margin_exact)
     sweep = None
     if options.sweep is not None:
-        sweep = _sweep(loop, options.sweep, point, dampings, options.jobs, progress)
+        # A sweep of another parameter runs at the delay given (the first, where several are).
+        swept = loop
+        sweep_delay: float | None = None
+        if options.sweep.parameter != "delay":
+            sweep_delay = delays[0]
+            swept = with_parameter(loop, "delay", sweep_delay)
+        sweep = _sweep(swept, options.sweep, point, dampings, options.jobs, progress,
+                       sweep_delay)
     figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point)
               if options.figure else None)
     entry = AxisStability(
@@ -309,14 +342,17 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
         zero_delay_unconditionally_stable=(routh_unconditionally_stable(loop.arm, sensed)
                                            if plain else None),
         neutral_stiffness_bound=neutral_bound(model),
-        design=margins, sweep=sweep, figure=figure)
+        design=every[0] if every else None,
+        design_at_each_delay=tuple(every) if len(every) > 1 else None,
+        sweep=sweep, figure=figure)
     inputs = AxisLoopInputs(loop.arm, loop.environment, loop.end_effector.series_stiffness,
                             loop.end_effector.added_inertia, tuple(delays), point)
     return inputs, entry
 
 
 def _sweep(loop: ContactLoop, request: SweepSpec, design: PlanePoint | None,
-           dampings: list[float], jobs: int | None, progress: Progress | None) -> SweepResult:
+           dampings: list[float], jobs: int | None, progress: Progress | None,
+           delay: float | None) -> SweepResult:
     values = request.values()
     if design is not None:
         sweep_dampings = [design.damping]
@@ -326,8 +362,7 @@ def _sweep(loop: ContactLoop, request: SweepSpec, design: PlanePoint | None,
         sweep_dampings = [dampings[0], dampings[len(dampings) // 2], dampings[-1]]
     rows = sweep_min_stiffness(loop, request.parameter, values, sweep_dampings, jobs, progress)
     return SweepResult(request.parameter, SWEEP_PARAMETERS[request.parameter].description,
-                       tuple(values),
-                       tuple(sweep_dampings), tuple(tuple(r) for r in rows))
+                       tuple(values), tuple(sweep_dampings), tuple(tuple(r) for r in rows), delay)
 
 
 def dual_delays(t1: float, t2: float, t: float) -> tuple[float, float]:
@@ -347,14 +382,20 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
     delay_sets = [dual_delays(loop.arm1.delay, loop.arm2.delay, t) for t in delays]
     boundaries = tuple(_boundary(model, ds, t, dampings, None)[0]
                        for ds, t in zip(delay_sets, delays, strict=True))
-    margins = None
+    every: list[DesignMargins] = []
     if point is not None:
-        design_model = model.with_delays(delay_sets[0])
-        at_design = damping_slices(design_model, [point.damping])[0]
-        margins = design_margins(design_model, point, at_design, options, delays[0])
+        dm = None
+        for ds, t in zip(delay_sets, delays, strict=True):
+            design_model = model.with_delays(ds)
+            at_design = damping_slices(design_model, [point.damping])[0]
+            every.append(design_margins(design_model, point, at_design, options, t, dm,
+                                        several=len(delays) > 1))
+            dm = DelayMargin(every[0].delay_margin, every[0].delay_margin_frequency,
+                             every[0].delay_margin_exact)
     figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point)
               if options.figure else None)
-    return DualArmAxis(boundaries, margins, figure)
+    return DualArmAxis(boundaries, every[0] if every else None,
+                       tuple(every) if len(every) > 1 else None, figure)
 
 
 def dual_arm_mode(loops: dict[Axis, DualArmLoop]) -> str:

@@ -152,3 +152,35 @@ def test_axis_missing_from_environment(cli):
     assert run.exit_code == 2
     assert "testbed_spring.yaml:" in run.stderr
     assert "axis 'y' has no manipulator model" in run.stderr
+
+
+def test_every_delay_given_is_judged(cli):
+    # The testbed design (B = K = 525 SI) is stable at 0.1 s and unstable at 0.2 s (its own
+    # table: K_min = 1014 N/m there): the run must fail, and say at which delay.
+    run = cli("stability", SPECS / "testbed_spring.yaml", "--delay", "0.1,0.2", "--json", "-")
+    assert run.exit_code == 1
+    report = run.json()
+    entry = report["results"]["axes"]["x"]
+    each = entry["design_at_each_delay"]
+    assert [d["delay"] for d in each] == [0.1, 0.2]
+    assert [d["pass"] for d in each] == [True, False]
+    second = entry["boundaries"][1]
+    at = second["damping"].index(each[1]["damping"])
+    assert each[1]["stiffness_min"] == second["stiffness_min"][at]
+    assert report["pass"] is False
+    assert any("at T = 0.2 s" in n for n in report["notes"])
+
+
+def test_a_sweep_runs_at_the_delay_given(cli):
+    # At T = 0 K_min is the Routh closed form (eq. 5-11), an independent reference.
+    from impedtool.records import ArmDynamics, Environment
+    from impedtool.stability.models import routh_min_stiffness
+
+    run = cli("stability", "--delay", "0", "--damping", "20",
+              "--sweep", "environment_stiffness=1000:2000:2", "--json", "-")
+    sweep = run.json()["results"]["axes"]["z"]["sweep"]
+    assert sweep["delay"] == 0.0
+    arm = ArmDynamics(10.0, 600.0, 8000.0, 0.0)
+    for ke, row in zip(sweep["values"], sweep["stiffness_min"], strict=True):
+        assert row[0] == pytest.approx(routh_min_stiffness(arm, Environment(stiffness=ke), 20.0),
+                                       rel=1e-6, abs=1e-9)
