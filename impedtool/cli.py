@@ -96,16 +96,18 @@ def _guarded(work: Callable[[], int], debug: bool) -> NoReturn:
 def _drive(run: Callable[[], Any], json_target: str | None, debug: bool,
            render: Callable[[Sequence[Any], Any], None] | None = None,
            after: Callable[[Sequence[Any]], None] | None = None,
-           table_stream: TextIO | None = None) -> NoReturn:
+           table_stream: TextIO | None = None,
+           inputs: Sequence[Path | None] = ()) -> NoReturn:
     """Run a command, render its results, write its files and report; exit with the verdict.
 
-    With ``--json -`` the JSON report alone goes to stdout and no table is printed.
+    With ``--json -`` the JSON report alone goes to stdout and no table is printed. ``inputs``:
+    the files the command reads, which no output may replace.
     """
 
     def work() -> int:
         from impedtool.commands.options import output_path
 
-        output_path(json_target, "--json")
+        output_path(json_target, "--json", inputs=inputs)
         outcome = run()
         results: list[CommandResult[Any, Any]] = (
             list(outcome) if isinstance(outcome, (list, tuple)) else [outcome])
@@ -153,7 +155,7 @@ def derive(
     from impedtool.commands import derive as command
 
     _drive(lambda: command.run(command.DeriveRequest(tuple(specs))), json_target, debug,
-           command.render)
+           command.render, inputs=specs)
 
 
 @app.command()
@@ -192,7 +194,7 @@ def stability(
             command.draw(result, request.plot)
         return result
 
-    _drive(run, json_target, debug, command.render)
+    _drive(run, json_target, debug, command.render, inputs=[spec])
 
 
 @app.command()
@@ -232,7 +234,7 @@ def verify(
             command.draw(result, request.plot)
         return result
 
-    _drive(run, json_target, debug, command.render)
+    _drive(run, json_target, debug, command.render, inputs=[*(measurements or []), spec])
 
 
 @app.command()
@@ -301,6 +303,11 @@ def export(
     request: list[Any] = []
 
     def run() -> Any:
+        from impedtool.errors import UsageError
+
+        if json_target == "-" and output is None:
+            raise UsageError("--json", "with '--json -' the report takes stdout; write the "
+                                       "parameters with --output PATH")
         request.append(command.ExportRequest.from_options(spec, to, tolerance, min_mass, output,
                                                                   rate))
         return command.run(request[0])
@@ -318,7 +325,7 @@ def export(
 
     # The parameters go to stdout unless --output: the table then goes to stderr.
     _drive(run, json_target, debug, command.render, after=write,
-           table_stream=sys.stderr if output is None else None)
+           table_stream=sys.stderr if output is None else None, inputs=[spec])
 
 
 @app.command()
@@ -350,7 +357,7 @@ def simulate(
         command.write_files(result, request)
         return result
 
-    _drive(run, json_target, debug, command.render)
+    _drive(run, json_target, debug, command.render, inputs=[spec])
 
 
 @app.command()
@@ -374,7 +381,8 @@ def rank(
     from impedtool.commands import rank as command
 
     request = command.RankRequest(tuple(trials), spec, insertion_axis, target, tolerance)
-    _drive(lambda: command.run(request), json_target, debug, command.render)
+    _drive(lambda: command.run(request), json_target, debug, command.render,
+           inputs=[*trials, spec])
 
 
 @app.command()

@@ -27,14 +27,20 @@ class CheckProblem:
 def format_text(problems: Sequence[CheckProblem], files: int) -> str:
     shown = [p for p in problems if p.suppressed is None]
     lines = [f"{p.file}:{p.line}:{p.column}: {p.severity} {p.rule} {p.message}" for p in shown]
+    return "\n".join([*lines, summary(problems, files)]) + "\n"
+
+
+def summary(problems: Sequence[CheckProblem], files: int) -> str:
+    """'N files checked: E errors, W warnings[, S suppressed]', counted from ``problems``."""
+    shown = [p for p in problems if p.suppressed is None]
     errors = sum(p.severity == "error" for p in shown)
     warnings = len(shown) - errors
     suppressed = len(problems) - len(shown)
-    summary = f"{files} file{'s' if files != 1 else ''} checked: {errors} error" \
+    text = f"{files} file{'s' if files != 1 else ''} checked: {errors} error" \
               f"{'s' if errors != 1 else ''}, {warnings} warning{'s' if warnings != 1 else ''}"
     if suppressed:
-        summary += f", {suppressed} suppressed"
-    return "\n".join([*lines, summary]) + "\n"
+        text += f", {suppressed} suppressed"
+    return text
 
 
 def format_json(problems: Sequence[CheckProblem], files: Sequence[str], passed: bool) -> str:

@@ -13,7 +13,13 @@ from pathlib import Path
 from typing import Any
 
 from impedtool.check.engine import CheckReport, check_paths
-from impedtool.check.formats import format_github, format_json, format_sarif, format_text
+from impedtool.check.formats import (
+    format_github,
+    format_json,
+    format_sarif,
+    format_text,
+    summary,
+)
 from impedtool.check.rules import RULES
 from impedtool.errors import UsageError
 
@@ -92,7 +98,7 @@ def render(report: CheckReport, request: CheckRequest) -> str:
         return format_json(report.problems, report.files,
                            report.exit_code(request.strict) == 0)
     if fmt == "github":
-        return format_github(report.problems) + format_text([], len(report.files))
+        return format_github(report.problems) + summary(report.problems, len(report.files)) + "\n"
     if fmt == "sarif":
         return format_sarif(report.problems, {r.id: (r.severity, r.doc) for r in RULES.values()})
     return format_text(report.problems, len(report.files))

@@ -137,7 +137,8 @@ def _render_one(result: DeriveResult, console: Console) -> None:
     console.print(table(
         "Force-limit bounds (eqs. 4-3 to 4-6)",
         ["axis", "F_M [N]", "dx [m]", "dv [m/s]", "da [m/s^2]", "K_max [N/m]", "B_max [N*s/m]",
-         "J_max [kg]", "K", "B", "J", "peak [N]", "margin [N]", "ok"], rows, console))
+         "J_max [kg]", "K [N/m]", "B [N*s/m]", "J [kg]", "peak [N]", "margin [N]", "ok"],
+        rows, console))
     if any(a.rotational for a in report.axes):
         console.print(f"  {ROTATIONAL_UNITS_NOTE}")
     if report.insertion is not None:

@@ -86,10 +86,7 @@ class ExportRequest:
                              "(e.g. --rate 500): the controller integrates the admittance with "
                              "one explicit step per update, which diverges when the step is too "
                              "long for the mass it is given")
-        output_path = opt.output_path(output, "--output")
-        if output_path is not None and output_path.resolve() == spec.resolve():
-            raise UsageError("--output", f"'{output}' is the spec being exported; refusing to "
-                             "write over an input")
+        output_path = opt.output_path(output, "--output", inputs=[spec])
         return cls(spec, target, tolerance, min_mass, output_path, rate)
 
 

@@ -4,6 +4,7 @@ before any work, each failure a :class:`UsageError` naming the option."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 from impedtool.errors import UsageError
@@ -73,12 +74,18 @@ def sweep(text: str, kinds: dict[str, str], option: str = "--sweep") -> tuple[st
     return name, lo, hi, n
 
 
-def output_path(text: str | None, option: str, suffixes: tuple[str, ...] | None = None
-                ) -> Path | None:
-    """A file the command will write: its directory must exist (checked before any work)."""
+def output_path(text: str | None, option: str, suffixes: tuple[str, ...] | None = None,
+                inputs: Sequence[Path | str | None] = ()) -> Path | None:
+    """A file the command will write: its directory must exist, and it must not be one of the
+    command's inputs (checked before any work)."""
     if text is None or text == "-":
         return None
     path = Path(text)
+    for given in inputs:
+        if given is not None and Path(given).exists() and path.exists() and \
+                path.resolve() == Path(given).resolve():
+            raise UsageError(option, f"'{text}' is an input of this command; refusing to write "
+                                     "over it")
     if suffixes is not None and path.suffix.lower() not in suffixes:
         raise UsageError(option, f"expected a {', '.join(suffixes[:-1])} or {suffixes[-1]} file "
                                  f"name, got '{text}'")

@@ -130,8 +130,9 @@ class SimulateRequest:
         if sweep is not None:
             name, lo, hi, n = opt.sweep(sweep, SWEEP_KINDS)
             request = (name, [float(v) for v in np.linspace(lo, hi, n)])
-        return cls(spec, duration, request, opt.jobs(jobs), opt.output_path(csv, "--csv"),
-                   opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES))
+        return cls(spec, duration, request, opt.jobs(jobs),
+                   opt.output_path(csv, "--csv", inputs=[spec]),
+                   opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec]))
 
 
 def build_case(loaded: LoadedSpec) -> Case:

@@ -82,7 +82,7 @@ class StabilityRequest:
             if name == "delay" and delay is not None:
                 raise UsageError("--sweep", "a delay sweep and --delay exclude each other")
             sweep_spec = SweepSpec(name, lo, hi, n)
-        plot_path = opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES)
+        plot_path = opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec])
         options = StabilityOptions(delays=delays, dampings=dampings, sweep=sweep_spec,
                                    jobs=opt.jobs(jobs), figure=plot_path is not None)
         return cls(spec, opt.axis(axis), options, plot_path)

@@ -51,7 +51,8 @@ class VerifyRequest:
         options = VerifyOptions(axis=opt.axis(axis), excitation=excitation or "force",
                                 band=parse_band(band) if band else None, fit_inertia=fit_inertia)
         return cls(tuple(measurements or ()), spec, options, excitation is not None,
-                   parse_mapping(column or []), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES))
+                   parse_mapping(column or []), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES,
+                                   inputs=[*(measurements or ()), spec]))
 
 
 def parse_band(text: str) -> tuple[float, float]:

@@ -106,15 +106,33 @@ def write_json(document: dict[str, Any], target: str) -> None:
     write_atomic(Path(target), text, option="--json")
 
 
+def _ordinary_mode(path: Path) -> int:
+    """The permissions ``open(path, "w")`` would leave: an existing file's own, else 0666 less
+    the umask."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 def write_atomic(path: Path, text: str | bytes, option: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file renamed over it: a reader sees the old
+    file or the whole new one. A symbolic link is written through (its target is replaced), and
+    the file gets the permissions an ordinary write would give it."""
+    if path.is_symlink():
+        path = path.resolve()
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise UsageError(option, f"directory '{directory}' does not exist")
+    mode = _ordinary_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(text.encode("utf-8") if isinstance(text, str) else text)
             handle.flush()
+            os.fchmod(handle.fileno(), mode)
             os.fsync(handle.fileno())
         os.replace(tmp, path)
     except OSError as exc:

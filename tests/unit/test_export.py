@@ -63,7 +63,8 @@ def test_ros2_admittance_round_trip(cli, tmp_path):
 def test_ros2_refuses_damping_without_stiffness(cli, tmp_path):
     spec = tmp_path / "s.yaml"
     spec.write_text("name: damper\nimpedance:\n  x: {stiffness: 0 N/m, damping: 100 N*s/m}\n")
-    run = cli("export", spec, "--to", "ros2-admittance", "--rate", "500", "--json", "-")
+    run = cli("export", spec, "--to", "ros2-admittance", "--rate", "500", "--json", "-",
+              "--output", tmp_path / "a.yaml")
     assert run.exit_code == 1
     assert "no damping at all" in run.json()["results"]["refused"]
 

@@ -1,0 +1,73 @@
+"""Files and streams: permissions of what the tool writes, links, inputs never overwritten,
+`--json -` alone on stdout, the GitHub summary counting what it found, units in headers."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+
+import pytest
+
+from tests.support import CORPUS, SPECS, run_process
+
+
+@pytest.fixture
+def umask_022():
+    old = os.umask(0o022)
+    yield
+    os.umask(old)
+
+
+def test_reports_get_the_permissions_an_ordinary_file_gets(cli, tmp_path, umask_022):
+    target = tmp_path / "report.json"
+    assert cli("derive", SPECS / "planar_insertion.yaml", "--json", target).exit_code == 0
+    assert stat.S_IMODE(target.stat().st_mode) == 0o644  # 0666 less the umask, not mkstemp's 0600
+    target.chmod(0o640)
+    cli("derive", SPECS / "planar_insertion.yaml", "--json", target)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o640  # an existing file keeps its mode
+
+
+def test_a_linked_report_is_written_through_the_link(cli, tmp_path):
+    real, link = tmp_path / "real.json", tmp_path / "link.json"
+    real.write_text("{}")
+    link.symlink_to(real)
+    assert cli("derive", SPECS / "planar_insertion.yaml", "--json", link).exit_code == 0
+    assert link.is_symlink()
+    assert json.loads(real.read_text())["command"] == "derive"
+
+
+def test_no_output_replaces_an_input(cli, tmp_path):
+    spec = tmp_path / "spec.yaml"
+    text = (SPECS / "truss_connector_y.yaml").read_text()
+    spec.write_text(text)
+    run = cli("derive", spec, "--json", spec)
+    assert run.exit_code == 2 and "refusing to write over it" in run.stderr
+    run = cli("export", spec, "--to", "franka", "--output", spec)
+    assert run.exit_code == 2
+    assert spec.read_text() == text
+
+
+def test_json_to_stdout_is_only_json(tmp_path):
+    # The iiwa export writes Java to stdout without --output: with --json - that is refused.
+    mixed = run_process("export", str(SPECS / "testbed_spring.yaml"), "--to", "iiwa",
+                        "--json", "-")
+    assert mixed.returncode == 2 and "--output" in mixed.stderr and mixed.stdout == ""
+    clean = run_process("export", str(SPECS / "testbed_spring.yaml"), "--to", "iiwa",
+                        "--output", str(tmp_path / "Mode.java"), "--json", "-")
+    assert json.loads(clean.stdout)["command"] == "export"
+
+
+def test_github_summary_counts_what_it_found(cli):
+    run = cli("check", CORPUS / "force_limit.yaml", "--format", "github")
+    lines = run.stdout.splitlines()
+    assert lines[0].startswith("::error ")
+    assert lines[-1] == "1 file checked: 1 error, 0 warnings"
+
+
+def test_units_in_brackets_are_shown(cli):
+    run = cli("stability", SPECS / "testbed_spring.yaml")
+    assert "rightmost root [rad/s]" in run.stdout
+    assert "delay margin [s]" in run.stdout
+    derive = cli("derive", SPECS / "planar_insertion.yaml")
+    assert "dx [m]" in derive.stdout and "K [N/m]" in derive.stdout
