@@ -271,6 +271,12 @@ def check(
                                                     ignore, jobs)
         report = command.run(request)
         sys.stdout.write(command.render(report, request))
+        if debug and report.exit_code(request.strict) == EXIT_INTERNAL:
+            # --debug: the traceback of the first file that failed, rerun in this process.
+            from impedtool.check.engine import INTERNAL, _check_file
+
+            broken = next(p for p in report.problems if p.rule == INTERNAL)
+            _check_file(Path(broken.file), request.selected)
         return report.exit_code(request.strict)
 
     _guarded(work, debug)

@@ -10,6 +10,7 @@ force, length, mass and time dimensions only ("N*m/rad" is a torque per angle).
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -79,17 +80,66 @@ def registry() -> Any:
     return ureg
 
 
+_ANGLES = {"radian": 1.0, "degree": 1.0, "arcminute": 1.0, "arcsecond": 1.0, "turn": 1.0,
+           "revolution": 1.0, "gradian": 1.0}
+
+
 @lru_cache(maxsize=4096)
-def _parse(text: str) -> tuple[float, Any]:
+def _parse(text: str) -> tuple[float, Any, float, bool]:
+    """SI magnitude, dimensionality, the power of angle units, and whether it has no unit."""
     ureg = registry()
     quantity = ureg.Quantity(text)
     base = quantity.to_base_units()
-    return float(base.magnitude), quantity.dimensionality
+    units = dict(quantity.unit_items())
+    angle = sum(power for name, power in units.items() if name in _ANGLES)
+    return float(base.magnitude), quantity.dimensionality, angle, not units
+
+
+@lru_cache(maxsize=64)
+def _angle_power(unit: str) -> float:
+    if unit == "1":
+        return 0.0
+    return _parse(f"1 {unit}")[2]
 
 
 @lru_cache(maxsize=64)
 def _dimensionality(unit: str) -> Any:
     return registry().Quantity(1.0, unit).dimensionality
+
+
+MAX_EXPONENT = 12
+"""Unit expressions may raise to powers up to this; pint evaluates '10**10**10' exactly, for
+minutes, so anything beyond is refused before pint sees it."""
+_POWER = re.compile(r"(\*\*|\^)\s*\(?\s*([-+]?[\d.]+)")
+_TOWER = re.compile(r"(\*\*|\^)\s*\(?\s*[-+]?[\d.]+\s*\)?\s*(\*\*|\^)")
+_HYPHENATED = re.compile(r"(?<=[A-Za-z])-(?=[A-Za-z])")
+"""'Nt-sec' as the report writes units: a product."""
+_LEADING_ZERO = re.compile(r"^[-+]?0\d")
+_NUMBER_START = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)")
+
+
+def _refuse_text(text: str, kind: Kind, value: object) -> None:
+    """Forms that pint would read as something other than the user meant, or slowly."""
+    shown = _excerpt(value)
+    if "\u2212" in text:
+        raise QuantityError(f"expected {kind.describe()}, got {shown} (it has a Unicode minus "
+                            "sign U+2212; write '-')")
+    if "," in text:
+        raise QuantityError(f"expected {kind.describe()}, got {shown} (a comma is not a decimal "
+                            "point or a thousands separator here; write 1.5, not 1,5)")
+    if _LEADING_ZERO.match(text):
+        raise QuantityError(f"expected {kind.describe()}, got {shown} (a leading zero: YAML 1.1 "
+                            "reads it as octal; write the number without it)")
+    powers = _POWER.findall(text)
+    if any(abs(float(p)) > MAX_EXPONENT for _, p in powers if p.replace(".", "", 1).lstrip(
+            "+-").isdigit()) or _TOWER.search(text):
+        raise QuantityError(f"expected {kind.describe()}, got {shown} (powers above "
+                            f"{MAX_EXPONENT}, or powers of powers, are refused)")
+
+
+def _excerpt(value: object, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 4] + "...'"
 
 
 def to_si(value: object, kind: Kind) -> float:
@@ -116,19 +166,40 @@ def to_si(value: object, kind: Kind) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise QuantityError(f"expected {kind.describe()}, got {_show(value)}")
     if isinstance(value, (int, float)):
-        magnitude = float(value)
+        try:
+            magnitude = float(value)
+        except OverflowError:
+            raise QuantityError(f"expected {kind.describe()}, got an integer of "
+                                f"{len(str(abs(value)))} digits (too large for a float)") from None
     else:
         text = value.strip()
         if not text:
             raise QuantityError(f"expected {kind.describe()}, got an empty string")
+        if len(text) > 200:
+            raise QuantityError(f"expected {kind.describe()}, got a string of {len(text)} "
+                                "characters")
+        _refuse_text(text, kind, value)
+        text = _HYPHENATED.sub("*", text)
         try:
-            magnitude, dims = _parse(text)
+            magnitude, dims, angle_power, unitless = _parse(text)
         except Exception as exc:  # noqa: BLE001 - pint raises many unrelated types on bad text
             raise QuantityError(
-                f"expected {kind.describe()}, got {value!r} ({_pint_reason(exc)})"
+                f"expected {kind.describe()}, got {_excerpt(value)} ({_pint_reason(exc)})"
             ) from None
         if dims != _dimensionality(kind.si_unit):
-            raise QuantityError(f"expected {kind.describe()}, got {value!r}")
+            raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)}")
+        if kind.si_unit == "1" and not unitless:
+            raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)} (a plain "
+                                "number takes no unit)")
+        # pint takes angles as dimensionless: check them apart.
+        if angle_power != _angle_power(kind.si_unit):
+            raise QuantityError(f"expected {kind.describe()} ({kind.si_unit}), got "
+                                f"{_excerpt(value)} (its angle units do not match)")
+        number = _NUMBER_START.match(text)
+        if magnitude == 0 and number and float(number.group(1)) == 0 and any(
+                c in "123456789" for c in number.group(1).split("e")[0].split("E")[0]):
+            raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)} (it is "
+                                "smaller than the smallest float and would read as 0)")
     if not math.isfinite(magnitude):
         raise QuantityError(f"expected {kind.describe()}, got {_show(value)} (not finite)")
     return magnitude

@@ -12,7 +12,7 @@ from impedtool.check.context import RuleContext
 from impedtool.check.formats import CheckProblem
 from impedtool.check.rules import ERROR, RULES
 from impedtool.check.suppress import parse_suppressions
-from impedtool.errors import SpecError
+from impedtool.errors import SpecError, UsageError
 from impedtool.parallel import parallel_map
 
 UNREADABLE = {"read": "unreadable", "parse": "yaml-syntax"}
@@ -33,6 +33,8 @@ class CheckReport:
         return [p for p in self.problems if p.suppressed is None]
 
     def exit_code(self, strict: bool) -> int:
+        if any(p.rule == INTERNAL for p in self.problems):
+            return 3
         if self.unreadable:
             return 2
         failing = [p for p in self.active() if p.severity == ERROR or strict]
@@ -56,8 +58,22 @@ def discover(paths: Sequence[str]) -> tuple[list[Path], list[CheckProblem]]:
     return list(dict.fromkeys(files)), missing
 
 
+INTERNAL = "internal-error"
+"""A bug of impedtool's own while checking a file: reported at the file, and exit 3."""
+
+
 def check_file(path: Path, selected: frozenset[str]) -> list[CheckProblem]:
-    """All problems of one file, suppressions applied."""
+    """All problems of one file, suppressions applied; a bug of the tool's own on this file is
+    an internal-error problem at the file, so that the other files are still reported."""
+    try:
+        return _check_file(path, selected)
+    except Exception as exc:  # noqa: BLE001 - one file's bug must not lose the whole report
+        return [CheckProblem(str(path), 1, 1, ERROR, INTERNAL,
+                             f"impedtool failed on this file ({type(exc).__name__}: "
+                             f"{str(exc)[:200]}); please report it, with --debug for a traceback")]
+
+
+def _check_file(path: Path, selected: frozenset[str]) -> list[CheckProblem]:
     from impedtool.spec import load_spec
 
     file = str(path)
@@ -112,6 +128,9 @@ def check_paths(paths: Sequence[str], selected: frozenset[str],
                 jobs: int | None = None) -> CheckReport:
     """Check every spec under ``paths``; problems of all files are collected."""
     files, missing = discover(paths)
+    if not files and not missing:
+        raise UsageError("PATH", f"no spec files (*.yaml, *.yml) under {', '.join(paths)}: "
+                                 "nothing was checked")
     if len(files) >= PARALLEL_THRESHOLD:
         # Warm the shared state (pint registry, pydantic models, numpy/scipy) before forking,
         # so that every worker starts with it.

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impedtool.errors import DataError
+from impedtool.errors import DataError, SpecError
+from impedtool.spec.yamlpos import load_yaml, parse_yaml
 from impedtool.units import KINDS, QuantityError, to_si
 
 POSITION_COLUMNS = ("x", "y", "z", "rx", "ry", "rz")
@@ -83,8 +84,7 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
     """
     file = str(path)
     p = Path(path)
-    if not p.is_file():
-        raise DataError(file, "file not found")
+    _require_regular(file, p)
     mapping = dict(mapping or {})
     if p.suffix.lower() == ".npz":
         names, data = _read_npz(file, p)
@@ -160,11 +160,32 @@ def _read_npz(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
 _ROW_COL = re.compile(r"at row (\d+), column (\d+)")
 
 
+def _excerpt(text: str, limit: int = 24) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _require_regular(file: str, p: Path) -> None:
+    """A data file must be a regular file: a FIFO would block and a device never end."""
+    import stat
+
+    try:
+        mode = p.stat().st_mode
+    except FileNotFoundError:
+        raise DataError(file, "file not found") from None
+    except OSError as exc:
+        raise DataError(file, f"cannot read: {exc.strerror}") from None
+    if stat.S_ISDIR(mode):
+        raise DataError(file, "is a directory, expected a data file")
+    if not stat.S_ISREG(mode):
+        raise DataError(file, "is not a regular file (a pipe, device or socket); refused")
+
+
 def _read_csv(file: str, p: Path, comments: list[str] | None = None
               ) -> tuple[list[str], NDArray[Any]]:
     """Header names and data; leading '#' lines are skipped (and collected into ``comments``)."""
     skipped = 0
-    with p.open("r", encoding="utf-8", errors="replace") as handle:
+    # utf-8-sig: the byte-order mark that spreadsheet programs write is not part of the header.
+    with p.open("r", encoding="utf-8-sig", errors="replace") as handle:
         header = handle.readline()
         while header.startswith("#"):
             if comments is not None:
@@ -184,7 +205,8 @@ def _read_csv(file: str, p: Path, comments: list[str] | None = None
                 row, col = int(m.group(1)), int(m.group(2))
                 column = names[col - 1] if 0 < col <= len(names) else str(col)
                 found = re.search(r"could not convert string '([^']*)'", text)
-                what = f"'{found.group(1)}'" if found else "text"
+                # A short excerpt only: the file may not be a measurement at all.
+                what = f"'{_excerpt(found.group(1))}'" if found else "text"
                 # numpy counts data rows from 0 after the header: file line = row + 2.
                 raise DataError(file, f"expected a number, got {what}", column=column,
                                 row=row + 2 + skipped) from None
@@ -219,28 +241,27 @@ def _trial_kind(name: str) -> str | None:
 
 def load_trial(path: str | Path) -> Trial:
     """Read a trial CSV (as `impedtool simulate --csv` writes, or from hardware)."""
-    import yaml
-
     file = str(path)
     p = Path(path)
-    if not p.is_file():
-        raise DataError(file, "file not found")
+    _require_regular(file, p)
     comments: list[str] = []
     names, data = _read_csv(file, p, comments)
     meta: dict[str, Any] = {}
     for line in comments:
         key, sep, value = line.partition(":")
         if sep and key.strip() in ("impedance", "target"):
+            # The spec loader's protections (size, alias budget, depth) for every YAML read.
             try:
-                meta[key.strip()] = yaml.safe_load(value)
-            except yaml.YAMLError as exc:
-                raise DataError(file, f"header '{key.strip()}:' is not a YAML mapping: {exc}") from None
+                meta[key.strip()] = parse_yaml(value, file).data
+            except SpecError as exc:
+                raise DataError(file, f"header '{key.strip()}:' is not a YAML mapping: "
+                                f"{exc.problems[0].problem}") from None
     sidecar = p.with_suffix(".yaml")
     if sidecar.is_file():
         try:
-            extra = yaml.safe_load(sidecar.read_text(encoding="utf-8")) or {}
-        except yaml.YAMLError as exc:
-            raise DataError(str(sidecar), f"not YAML: {exc}") from None
+            extra = load_yaml(sidecar).data or {}
+        except SpecError as exc:
+            raise DataError(str(sidecar), exc.problems[0].problem) from None
         if not isinstance(extra, dict):
             raise DataError(str(sidecar), "expected a mapping with 'impedance' and 'target'")
         meta.update({k: v for k, v in extra.items() if k in ("impedance", "target")})
@@ -270,4 +291,10 @@ def load_trial(path: str | Path) -> Trial:
     target = meta.get("target") or {}
     if not isinstance(impedance, dict) or not isinstance(target, dict):
         raise DataError(file, "expected 'impedance' and 'target' to be mappings")
-    return Trial(file, columns, impedance, {k: float(v) for k, v in target.items()})
+    depths = {}
+    for k, v in target.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise DataError(file, f"expected '# target:' depths in m as numbers, got {k}: "
+                            f"{_excerpt(repr(v))}")
+        depths[str(k)] = float(v)
+    return Trial(file, columns, impedance, depths)

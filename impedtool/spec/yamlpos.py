@@ -9,6 +9,9 @@ above a size limit are refused before parsing.
 
 from __future__ import annotations
 
+import math
+import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,8 +27,54 @@ MAX_NODES = 100_000
 
 KeyPath = tuple[str | int, ...]
 
+MAX_DEPTH = 64
+"""How deeply mappings and lists may nest (deeper is refused, not a RecursionError)."""
+
 # libyaml's parser is several times faster and keeps marks just the same.
-_Loader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_Base: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _Loader(_Base):  # type: ignore[valid-type,misc]
+    """Safe loading with YAML 1.2's core schema for numbers and booleans: ``1e5`` is a number,
+    ``017`` and ``1:30`` stay strings (YAML 1.1 reads them as octal 15 and sexagesimal 90; the
+    quantity reader then refuses them with their value), ``yes``/``on`` stay strings."""
+
+
+_CORE = {
+    "tag:yaml.org,2002:bool": r"^(?:true|True|TRUE|false|False|FALSE)$",
+    "tag:yaml.org,2002:int": r"^(?:[-+]?[1-9][0-9]*|[-+]?0|0o[0-7]+|0x[0-9a-fA-F]+)$",
+    "tag:yaml.org,2002:float": (r"^(?:[-+]?(?:\.[0-9]+|(?:0|[1-9][0-9]*)(?:\.[0-9]*)?)"
+                                r"(?:[eE][-+]?[0-9]+)?"
+                                r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+}
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers
+            if tag not in _CORE]
+    for first, resolvers in _Base.yaml_implicit_resolvers.items()}
+for _tag, _pattern in _CORE.items():
+    _Loader.add_implicit_resolver(_tag, re.compile(_pattern), list("-+0123456789.tTfFo"))
+
+
+def _construct_core_int(loader: Any, node: yaml.ScalarNode) -> int:
+    text = str(node.value)
+    if text.startswith("0o"):
+        return int(text[2:], 8)
+    if text.startswith("0x"):
+        return int(text[2:], 16)
+    return int(text)
+
+
+def _construct_core_float(loader: Any, node: yaml.ScalarNode) -> float:
+    text = str(node.value).lower()
+    if text.endswith(".inf"):
+        return -math.inf if text.startswith("-") else math.inf
+    if text.endswith(".nan"):
+        return math.nan
+    return float(text)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_core_int)
+_Loader.add_constructor("tag:yaml.org,2002:float", _construct_core_float)
 
 
 @dataclass(frozen=True)
@@ -90,16 +139,32 @@ class _Builder:
         self.positions = Positions()
         self.budget = MAX_NODES
 
-    def build(self, node: yaml.Node, path: KeyPath) -> Any:
+    def build(self, node: yaml.Node, path: KeyPath, depth: int = 0) -> Any:
         self.budget -= 1
         if self.budget < 0:
             raise _problem(self.file, _mark(node), "",
                            f"document expands to more than {MAX_NODES} nodes "
                            "(aliases nested too deeply?); refused")
+        if depth > MAX_DEPTH:
+            raise _problem(self.file, _mark(node), dotted(path),
+                           f"nested more than {MAX_DEPTH} levels deep; refused")
         self.positions.values.setdefault(path, _mark(node))
         if isinstance(node, yaml.MappingNode):
             result: dict[str, Any] = {}
+            merged: dict[str, Any] = {}
             for key_node, value_node in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    # '<<: *defaults' (or a list of them): keys the mapping does not set itself.
+                    sources = (value_node.value if isinstance(value_node, yaml.SequenceNode)
+                               else [value_node])
+                    for source in sources:
+                        if not isinstance(source, yaml.MappingNode):
+                            raise _problem(self.file, _mark(source), dotted(path),
+                                           "expected a mapping (or a list of them) to merge "
+                                           "with '<<'")
+                        for k, v in self.build(source, path, depth + 1).items():
+                            merged.setdefault(k, v)
+                    continue
                 if not isinstance(key_node, yaml.ScalarNode):
                     raise _problem(self.file, _mark(key_node), dotted(path),
                                    "expected a plain key, got a mapping or list as key")
@@ -110,10 +175,11 @@ class _Builder:
                     raise _problem(self.file, _mark(key_node), dotted((*path, key)),
                                    f"duplicate key '{key}'")
                 self.positions.keys[(*path, key)] = _mark(key_node)
-                result[key] = self.build(value_node, (*path, key))
-            return result
+                self.positions.values[(*path, key)] = _mark(value_node)
+                result[key] = self.build(value_node, (*path, key), depth + 1)
+            return {**{k: v for k, v in merged.items() if k not in result}, **result}
         if isinstance(node, yaml.SequenceNode):
-            return [self.build(item, (*path, i)) for i, item in enumerate(node.value)]
+            return [self.build(item, (*path, i), depth + 1) for i, item in enumerate(node.value)]
         return self.loader.construct_object(node)
 
 
@@ -127,25 +193,51 @@ def load_yaml(path: str | Path) -> LoadedYaml:
         file with more than one document.
     """
     file = str(path)
-    p = Path(path)
     try:
-        size = p.stat().st_size
-    except FileNotFoundError:
-        raise _problem(file, Mark(1, 1), "", "file not found", rule="read") from None
-    except OSError as exc:
-        raise _problem(file, Mark(1, 1), "", f"cannot read: {exc.strerror}", rule="read") from None
-    if p.is_dir():
-        raise _problem(file, Mark(1, 1), "", "is a directory, expected a YAML file", rule="read")
-    if size > MAX_FILE_BYTES:
-        raise _problem(file, Mark(1, 1), "",
-                       f"file is {size} bytes; spec files above {MAX_FILE_BYTES} are refused", rule="read")
+        raw = read_regular_file(Path(path), MAX_FILE_BYTES)
+    except FileReadError as exc:
+        raise _problem(file, Mark(1, 1), "", exc.problem, rule="read") from None
     try:
-        text = p.read_text(encoding="utf-8")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise _problem(file, Mark(1, 1), "", f"not UTF-8 text ({exc.reason})", rule="read") from None
-    except OSError as exc:
-        raise _problem(file, Mark(1, 1), "", f"cannot read: {exc.strerror}", rule="read") from None
     return parse_yaml(text, file)
+
+
+class FileReadError(Exception):
+    """A file that is not there, not a regular file, too large or unreadable."""
+
+    def __init__(self, problem: str) -> None:
+        super().__init__(problem)
+        self.problem = problem
+
+
+def read_regular_file(path: Path, limit: int) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
+
+    A FIFO, a device (``/dev/zero``), a socket or a directory is refused before it is opened
+    for reading, and at most ``limit + 1`` bytes are read, whatever ``st_size`` says.
+    """
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise FileReadError("file not found") from None
+    except OSError as exc:
+        raise FileReadError(f"cannot read: {exc.strerror}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise FileReadError("is a directory, expected a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise FileReadError("is not a regular file (a pipe, device or socket); refused")
+    if st.st_size > limit:
+        raise FileReadError(f"file is {st.st_size} bytes; files above {limit} are refused")
+    try:
+        with path.open("rb") as handle:
+            data = handle.read(limit + 1)
+    except OSError as exc:
+        raise FileReadError(f"cannot read: {exc.strerror}") from None
+    if len(data) > limit:
+        raise FileReadError(f"file is over {limit} bytes; refused")
+    return data
 
 
 def parse_yaml(text: str, file: str = "<string>") -> LoadedYaml:

@@ -61,9 +61,14 @@ def test_check_internal_error_exits_3_not_1(cli, monkeypatch):
     rules = dict(engine.RULES)
     rules["force-limit"] = replace(rules["force-limit"], check=broken)
     monkeypatch.setattr(engine, "RULES", rules)
-    run = cli("check", str(SPECS / "truss_connector_y.yaml"))
+    run = cli("check", str(SPECS / "truss_connector_y.yaml"), str(SPECS / "testbed_spring.yaml"),
+              "--format", "json")
     assert run.exit_code == 3
-    assert "internal error: RuntimeError: a bug in a rule" in run.stderr
+    report = run.json()  # every file still reported, the broken one as an internal error
+    assert report["files"] == [str(SPECS / "truss_connector_y.yaml"),
+                               str(SPECS / "testbed_spring.yaml")]
+    internal = [p for p in report["problems"] if p["rule"] == "internal-error"]
+    assert len(internal) == 2 and "RuntimeError: a bug in a rule" in internal[0]["message"]
     assert "Traceback" not in run.stderr + run.stdout
 
 

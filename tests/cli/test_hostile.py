@@ -1,0 +1,139 @@
+"""Hostile and nearly valid input: each case exits 2 with the file's position and names the
+value, or is read as the user meant; none hangs, none crashes, none changes a value silently."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from tests.support import SPECS
+
+TASK = """\
+name: hostile
+task:
+  force_limit: 10 N
+  axes: {{z: {{max_position_error: 1 cm}}}}
+impedance:
+  z: {{stiffness: {value}}}
+"""
+
+
+@pytest.mark.parametrize(("value", "says"), [
+    ("'\u22120.5 N/cm'", "Unicode minus"),
+    ("'1,5 N/m'", "comma"),
+    ("'10**10**10 N/m'", "powers"),
+    ("'1e-400 N/m'", "smallest float"),
+    ("'100 N/m/rad'", "angle units"),
+    ("1" + "0" * 400, "401 digits"),
+    ("017", "leading zero"),
+    ("'2 N/m^13'", "powers"),
+])
+def test_values_that_would_change_silently_are_errors_at_their_position(cli, tmp_path, value,
+                                                                        says):
+    spec = tmp_path / "s.yaml"
+    spec.write_text(TASK.format(value=value))
+    started = time.monotonic()
+    run = cli("derive", spec)
+    assert time.monotonic() - started < 5
+    assert run.exit_code == 2
+    assert f"{spec}:6:" in run.stderr and "impedance.z.stiffness" in run.stderr
+    assert says in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def test_friction_is_a_plain_number_not_an_angle(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    text = (SPECS / "planar_insertion.yaml").read_text().replace("friction: 0.3",
+                                                                 "friction: 30 deg")
+    assert "30 deg" in text
+    spec.write_text(text)
+    run = cli("derive", spec)
+    assert run.exit_code == 2 and "task.insertion.friction" in run.stderr
+    assert "takes no unit" in run.stderr
+
+
+def test_yaml_1_1_sexagesimal_is_not_read_as_90(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: t\nmanipulator:\n  delay: 1:30\n")
+    run = cli("derive", spec)
+    assert run.exit_code == 2 and f"{spec}:3:10: manipulator.delay" in run.stderr
+    assert "'1:30'" in run.stderr
+
+
+def test_report_unit_spellings_are_read_as_meant(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: t\nimpedance:\n  z: {stiffness: 3 lbf/in, damping: 1.26 Nt-sec/cm}\n")
+    run = cli("derive", spec, "--json", "-")
+    assert run.exit_code == 0
+    z = run.json()["inputs"]["impedance"]["z"]
+    assert z["damping"] == pytest.approx(126.0)
+    assert z["stiffness"] == pytest.approx(3 * 4.4482216152605 / 0.0254)
+
+
+def test_merge_keys_are_supported_with_positions(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: t\nx-defaults: &arm {stiffness: 3 kg}\nimpedance:\n"
+                    "  z:\n    <<: *arm\n    damping: 1 N*s/m\n")
+    run = cli("derive", spec)
+    # The merged value is wrong, and is reported where it was written (line 2), under its path.
+    assert run.exit_code == 2
+    assert "impedance.z.stiffness" in run.stderr and f"{spec}:2:" in run.stderr
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="POSIX FIFOs")
+def test_a_fifo_or_device_is_refused_without_reading(cli, tmp_path):
+    fifo = tmp_path / "f.yaml"
+    os.mkfifo(fifo)
+    started = time.monotonic()
+    run = cli("derive", fifo)
+    assert run.exit_code == 2 and "not a regular file" in run.stderr
+    run = cli("derive", "/dev/zero")
+    assert run.exit_code == 2 and "not a regular file" in run.stderr
+    run = cli("verify", "/dev/zero")
+    assert run.exit_code == 2 and "not a regular file" in run.stderr
+    assert time.monotonic() - started < 5
+
+
+def test_deep_nesting_is_refused_not_a_recursion_error(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: t\ndescription: " + "[" * 800 + "]" * 800 + "\n")
+    run = cli("derive", spec)
+    assert run.exit_code == 2 and "nested more than" in run.stderr
+
+
+def test_check_of_an_empty_directory_checks_nothing_and_says_so(cli, tmp_path):
+    run = cli("check", tmp_path)
+    assert run.exit_code == 2 and "nothing was checked" in run.stderr
+
+
+def test_a_csv_with_a_byte_order_mark_reads(cli, tmp_path):
+    source = (SPECS / "measurements" / "testbed_x_force.csv").read_text()
+    csv = tmp_path / "bom.csv"
+    csv.write_text("\ufeff" + source, encoding="utf-8")
+    plain = cli("verify", SPECS / "measurements" / "testbed_x_force.csv", "--json", "-").json()
+    with_bom = cli("verify", csv, "--json", "-").json()
+    assert with_bom["results"]["axes"]["x"]["fit"] == plain["results"]["axes"]["x"]["fit"]
+
+
+def test_trial_metadata_gets_the_spec_loaders_protections(cli, tmp_path):
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
+        for p, c in zip("abcdefgh", "bcdefghi", strict=True))
+    trial = tmp_path / "t.csv"
+    trial.write_text("t,y,fy\n" + "".join(f"{i * 0.01},{i * 0.001},0.1\n" for i in range(300)))
+    (tmp_path / "t.yaml").write_text(bomb + "target: {y: 0.1}\n")
+    started = time.monotonic()
+    run = cli("rank", trial)
+    assert time.monotonic() - started < 5
+    assert run.exit_code == 2 and "refused" in run.stderr
+
+
+def test_a_message_quotes_only_an_excerpt_of_a_cell(cli, tmp_path):
+    csv = tmp_path / "m.csv"
+    secret = "API_TOKEN=" + "s3cr3t" * 20
+    csv.write_text("t,x,fx\n0,0,0\n0.1," + secret + ",1\n")
+    run = cli("verify", csv)
+    assert run.exit_code == 2
+    assert secret not in run.stderr and "s3cr3t" * 4 not in run.stderr
