@@ -121,7 +121,7 @@ def _drive(run: Callable[[], Any], json_target: str | None, debug: bool,
             from impedtool.report.json_report import envelope, write_json
 
             write_json(envelope(results), json_target)
-        return 0 if all(r.passed for r in results) else 1
+        return 1 if any(r.passed is False for r in results) else 0
 
     _guarded(work, debug)
 

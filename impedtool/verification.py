@@ -88,7 +88,8 @@ class AxisVerification:
     runs: tuple[str, ...]
     coherent_band: tuple[float, float] | None
     coherence_threshold: float
-    passed: bool = renamed("pass")
+    passed: bool | None = renamed("pass")
+    """None: identified only, with no design to compare with."""
     fit: FittedParameters | None = omitted_when_none()
     fit_ci: FitIntervals | None = omitted_when_none()
     inertia_fitted: bool | None = omitted_when_none()
@@ -121,8 +122,13 @@ class VerifyReport:
     matrix: ImpedanceMatrix | None
 
     @property
-    def passed(self) -> bool:
-        return all(e.passed for e in self.axes.values())
+    def passed(self) -> bool | None:
+        """False when an axis failed (or could not be identified against a design); None when
+        nothing was compared with a design."""
+        verdicts = [e.passed for e in self.axes.values()]
+        if any(v is False for v in verdicts):
+            return False
+        return True if any(v is True for v in verdicts) else None
 
 
 def summarise(measurements: Sequence[Measurement], excitation: str,
@@ -175,7 +181,9 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
     band = options.band or coherent_band(response, threshold)
     files = tuple(m.file for m in runs)
     if band is None:
-        return (AxisVerification(files, None, threshold, passed=False),
+        # Nothing identified is a failure only where there was a design to verify.
+        judged = compare and design is not None and design.stiffness is not None
+        return (AxisVerification(files, None, threshold, passed=False if judged else None),
                 [f"{axis}: no band with coherence >= {threshold:g}; nothing identified"])
     # J and the delay are nearly interchangeable over a low band (exp(j w T) ~ 1 + j w T
     # - w^2 T^2/2 trades against B and J), so J is fitted only when the design has one or
@@ -186,7 +194,7 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
     mean_db = mean_magnitude_db(response, band)
     notes: list[str] = []
     comparison = spec = None
-    passed = True
+    passed: bool | None = None
     if design is not None and design.stiffness is not None:
         comparison = compare_with_spec(response, band, fit, design.k, design.b, design.j,
                                        tolerances.magnitude_db, tolerances.phase_deg,

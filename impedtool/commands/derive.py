@@ -81,7 +81,11 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
             checks.append(False)
         elif not report.recommended:
             notes.append("no axis has both a force limit and a position error: nothing to derive")
-    return CommandResult("derive", loaded.file, inputs, report, all(checks), tuple(notes))
+    if not checks:
+        notes.append("nothing judged: the spec gives no force limit with an error bound, and "
+                     "no insertion with a design on both of its axes")
+    return CommandResult("derive", loaded.file, inputs, report, all(checks) if checks else None,
+                         tuple(notes))
 
 
 def render(results: Sequence[DeriveResult], console: Console) -> None:

@@ -25,9 +25,17 @@ class CommandResult(Generic[InputsT, ResultsT]):
     spec: str | None
     inputs: InputsT
     results: ResultsT
-    passed: bool
+    passed: bool | None
+    """True: every requirement judged is met; False: one is not; None: nothing was judged."""
     notes: tuple[str, ...] = ()
 
     @property
     def exit_code(self) -> int:
-        return EXIT_OK if self.passed else EXIT_REQUIREMENT_FAILED
+        return EXIT_REQUIREMENT_FAILED if self.passed is False else EXIT_OK
+
+
+def overall(verdicts: list[bool | None]) -> bool | None:
+    """The verdict over several: False if any failed, None if nothing was judged, else True."""
+    if any(v is False for v in verdicts):
+        return False
+    return True if any(v is True for v in verdicts) else None

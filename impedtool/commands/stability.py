@@ -129,6 +129,9 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
     if report.dual_arm is not None:
         notes += [f"dual arm {a}: {p}" for a, e in report.dual_arm.axes.items()
                   for d in judged(e) for p in d.problems]
+    if report.passed is None:
+        notes.append("nothing judged: no axis has a design (impedance stiffness and damping) "
+                     "to judge against these boundaries")
     return CommandResult("stability", loaded.file if loaded else None, inputs, report,
                          report.passed, tuple(notes))
 

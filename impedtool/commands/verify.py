@@ -112,6 +112,10 @@ def verify_records(records: Sequence[Measurement], loaded: LoadedSpec | None,
     designs = resolve.designs(loaded) if loaded is not None else {}
     report, notes = verify(records, designs, resolve.tolerances(loaded), options,
                            compare=loaded is not None)
+    if report.passed is None:
+        notes.append("nothing judged: identified only" + (
+            "; give --spec with an impedance to compare with" if loaded is None else
+            "; the spec has no impedance stiffness on the measured axes"))
     return CommandResult("verify", loaded.file if loaded else None,
                          summarise(records, options.excitation, options.band), report,
                          report.passed, tuple(notes))

@@ -66,6 +66,8 @@ def pairs_table(title: str, pairs: Iterable[tuple[str, Any]], console: Console) 
 
 
 def verdict(result: AnyResult) -> str:
+    if result.passed is None:
+        return "NOTHING JUDGED"
     return "PASS" if result.passed else "FAIL"
 
 
@@ -76,7 +78,7 @@ def print_header(result: AnyResult, console: Console) -> None:
 def print_notes(result: AnyResult, console: Console) -> None:
     for note in result.notes:
         console.print(f"note: {note}", markup=False)
-    style = "green" if result.passed else "red"
+    style = {True: "green", False: "red", None: "yellow"}[result.passed]
     console.print(f"[bold {style}]{verdict(result)}[/bold {style}]")
 
 
@@ -87,8 +89,10 @@ def render_summary(results: Sequence[AnyResult], console: Console,
     console.print(table(f"impedtool {results[0].command}: {len(results)} specs",
                         ["spec", *(name for name, _ in columns), "verdict"], rows, console))
     for r in results:
-        if not r.passed:
+        if r.passed is False:
             for note in r.notes:
                 console.print(f"{r.spec}: note: {note}", markup=False)
-    failed = sum(not r.passed for r in results)
-    console.print(f"{len(results) - failed} passed, {failed} failed")
+    failed = sum(r.passed is False for r in results)
+    unjudged = sum(r.passed is None for r in results)
+    line = f"{len(results) - failed - unjudged} passed, {failed} failed"
+    console.print(line + (f", {unjudged} with nothing judged" if unjudged else ""))

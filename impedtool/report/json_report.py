@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from impedtool import __version__
-from impedtool.commands.result import CommandResult
+from impedtool.commands.result import CommandResult, overall
 from impedtool.errors import UsageError
 from impedtool.jsonfields import FLATTEN, OMIT_NONE, SKIP
 
@@ -91,7 +91,7 @@ def envelope(results: Sequence[CommandResult[Any, Any]]) -> dict[str, Any]:
         "version": __version__,
         "command": results[0].command if results else None,
         "reports": [_one(r) for r in results],
-        "pass": all(r.passed for r in results),
+        "pass": overall([r.passed for r in results]),
     }
 
 

@@ -193,12 +193,14 @@ class StabilityReport:
     dual_arm: DualArmStability | None = omitted_when_none()
 
     @property
-    def passed(self) -> bool:
-        """Every design judged passes, at every delay given."""
+    def passed(self) -> bool | None:
+        """Every design judged passes, at every delay given; None when no design was judged
+        (boundaries alone are information, not a verdict)."""
         entries: list[AxisStability | DualArmAxis] = list(self.axes.values())
         if self.dual_arm is not None:
             entries += list(self.dual_arm.axes.values())
-        return all(d.passed for e in entries for d in judged(e))
+        verdicts = [d.passed for e in entries for d in judged(e)]
+        return all(verdicts) if verdicts else None
 
 
 def judged(entry: AxisStability | DualArmAxis) -> tuple[DesignMargins, ...]:

@@ -71,3 +71,18 @@ def test_units_in_brackets_are_shown(cli):
     assert "delay margin [s]" in run.stdout
     derive = cli("derive", SPECS / "planar_insertion.yaml")
     assert "dx [m]" in derive.stdout and "K [N/m]" in derive.stdout
+
+
+def test_nothing_judged_is_not_a_pass(cli, tmp_path):
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("name: only-a-name\n")
+    for args in (["derive", bare], ["derive", SPECS / "testbed_spring.yaml"], ["stability"],
+                 ["verify", SPECS / "measurements" / "testbed_x_force.csv"]):
+        run = cli(*args, "--json", "-")
+        assert run.exit_code == 0, args
+        assert run.json()["pass"] is None, args
+        assert any(n.startswith("nothing judged") for n in run.json()["notes"]), args
+        assert "NOTHING JUDGED" in cli(*args).stdout
+    several = cli("derive", bare, SPECS / "planar_insertion.yaml", "--json", "-").json()
+    assert several["pass"] is True
+    assert [r["pass"] for r in several["reports"]] == [None, True]

@@ -42,7 +42,7 @@ def check(ctx: RuleContext) -> Iterator[Finding]:
         yield Finding(("verification", "measurements"), f"cannot verify: {exc.message()}")
         return
     for axis, entry in result.results.axes.items():
-        if not entry.passed:
+        if entry.passed is False:
             index = next((i for i, p in enumerate(paths) if str(p) in entry.runs), 0)
             failures = (entry.comparison.failures if entry.comparison else None) or [
                 "no coherent band to identify from"]
