@@ -123,6 +123,10 @@ class DesignMargins:
     required_stiffness_margin: float | None
     required_delay_margin: float | None
     passed: bool = renamed("pass")
+    delay_margin_by_arm: tuple[float, ...] | None = omitted_when_none()
+    """Dual arm: each arm's delay (s) at the margin, the delays growing in proportion."""
+    delay_margin_excess_by_arm: tuple[float, ...] | None = omitted_when_none()
+    """Dual arm: each arm's delay beyond its own; ``delay_margin_excess`` is the smallest."""
     problems: tuple[str, ...] = figure_data(())
     """What failed, for the notes."""
 
@@ -261,6 +265,14 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
     if dm is None:
         dm = delay_margin(model, b, k)
     excess = dm.delay - nominal_delay
+    by_arm = excess_by_arm = None
+    if len(model.delays) > 1 and len(dm.delays) == len(model.delays):
+        # Each arm's own excess; the requirement must hold for the arm with the least (arm 2's
+        # delay may be the larger, so arm 1's alone would overstate it).
+        by_arm = dm.delays
+        excess_by_arm = tuple(at - own for at, own in zip(dm.delays, model.delays, strict=True))
+        positive = [e for e, own in zip(excess_by_arm, model.delays, strict=True) if own > 0]
+        excess = min(positive) if positive else excess
     problems = []
     stable = count.unstable == 0
     if not stable:
@@ -281,7 +293,9 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         stiffness_margin=margin, stable_interval=containing, delay=nominal_delay,
         delay_margin=dm.delay, delay_margin_excess=excess, delay_margin_frequency=dm.frequency,
         delay_margin_exact=dm.exact, required_stiffness_margin=required_k,
-        required_delay_margin=required_t, passed=not problems, problems=tuple(problems))
+        required_delay_margin=required_t, passed=not problems,
+        delay_margin_by_arm=by_arm, delay_margin_excess_by_arm=excess_by_arm,
+        problems=tuple(problems))
 
 
 def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]],
@@ -392,8 +406,9 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
             at_design = damping_slices(design_model, [point.damping])[0]
             every.append(design_margins(design_model, point, at_design, options, t, dm,
                                         several=len(delays) > 1))
-            dm = DelayMargin(every[0].delay_margin, every[0].delay_margin_frequency,
-                             every[0].delay_margin_exact)
+            first = every[0]
+            dm = DelayMargin(first.delay_margin, first.delay_margin_frequency,
+                             first.delay_margin_exact, first.delay_margin_by_arm or ())
     figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point)
               if options.figure else None)
     return DualArmAxis(boundaries, every[0] if every else None,

@@ -386,11 +386,41 @@ def boundary_curves(model: LoopModel, omega: FloatArray | None = None
 @dataclass(frozen=True)
 class DelayMargin:
     delay: float
-    """The smallest delay (s) at which the design is unstable; inf if none."""
+    """The smallest delay (s) of the first arm at which the design is unstable, the delays
+    growing in proportion from 0; inf if none."""
     frequency: float | None
     """The crossing frequency (rad/s) at that delay."""
     exact: bool
     """True for the z-polynomial method; False for a scan (incommensurate delays)."""
+    delays: tuple[float, ...] = ()
+    """Every arm's delay (s) at that point (the dual arm: arm 1, arm 2)."""
+
+
+MAX_COMMENSURATE = 12
+"""Delays in a ratio n_1 : n_2 with n_i up to this are exact (a polynomial in
+z = exp(-s tau) of degree up to a few times this); others are scanned."""
+
+
+def commensurate(delays: Sequence[float]) -> tuple[tuple[int, ...], float] | None:
+    """Integers n_i and tau with delays[i] = n_i tau (zero delays get n_i = 0), or None when
+    the nonzero delays are not in a ratio of small integers."""
+    from fractions import Fraction
+
+    nonzero = [d for d in delays if d > 0]
+    if not nonzero:
+        return tuple(0 for _ in delays), 0.0
+    base = min(nonzero)
+    fractions = []
+    for d in delays:
+        f = Fraction(d / base).limit_denominator(MAX_COMMENSURATE)
+        if abs(float(f) - d / base) > 1e-9 * (d / base):
+            return None
+        fractions.append(f)
+    q = math.lcm(*(f.denominator for f in fractions))
+    ns = tuple(int(f * q) for f in fractions)
+    if max(ns) > MAX_COMMENSURATE:
+        return None
+    return ns, base / q
 
 
 def delay_margin(model: LoopModel, damping: float, stiffness: float,
@@ -404,19 +434,22 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
     nvars = len(model.delays)
     zero = root_count(model, damping, stiffness, delays=(0.0,) * nvars)
     if zero.unstable:
-        return DelayMargin(0.0, None, True)
-    nonzero = {d for d in model.delays if d > 0}
-    if len(nonzero) > 1:
+        return DelayMargin(0.0, None, True, (0.0,) * nvars)
+    ratio = commensurate(model.delays)
+    if ratio is None:
         return _scanned_delay_margin(model, damping, stiffness, max_delay)
+    multiples, _ = ratio
+    if all(n == 0 for n in multiples):  # no delay at all: scale them as equal
+        multiples = (1,) * nvars
     f = compose(model.coefficients, damping, stiffness)
-    # Polynomial in z: group by total delay exponent sum(n_i).
+    # Delays n_i tau: a polynomial in z = exp(-s tau), grouped by the exponent sum(k_i n_i).
     by_power: dict[int, np.ndarray] = {}
     for key, c in f.terms.items():
-        power = int(sum(key))
+        power = int(sum(k * n for k, n in zip(key, multiples, strict=True)))
         by_power[power] = P.polyadd(by_power[power], c) if power in by_power else c
     degree = max(by_power)
     if degree == 0:
-        return DelayMargin(math.inf, None, True)
+        return DelayMargin(math.inf, None, True, (math.inf,) * nvars)
     w0 = model.frequency_scale
     omega = np.geomspace(1e-5 * w0, 1e5 * w0, 40000)
     s = 1j * omega
@@ -437,20 +470,24 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
                 t = 2 * math.pi / w
             if t < best[0]:
                 best = (t, w)
-    return DelayMargin(best[0], best[1], True)
+    tau = best[0]
+    at = tuple(n * tau if n else 0.0 for n in multiples)
+    return DelayMargin(at[0], best[1], True, at)
 
 
 def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
                           max_delay: float) -> DelayMargin:
     """Delays kept in proportion and scaled until unstable (incommensurate delays): a scan in
-    steps of 1 % of the largest delay up to ``max_delay``, then bisection."""
+    steps of 1 % of the largest delay (or max_delay / 400 if larger) up to ``max_delay``, then
+    bisection."""
     base = np.asarray(model.delays, dtype=float)
     top = float(base.max())
 
     def unstable(t: float) -> bool:
         return root_count(model, damping, stiffness, delays=tuple(base * t / top)).unstable > 0
 
-    step = 0.01 * top
+    # At most 400 root counts before the bisection: the scan is bounded whatever the delays.
+    step = max(0.01 * top, max_delay / 400.0)
     t = step
     while t <= max_delay:
         if unstable(t):
@@ -458,9 +495,10 @@ def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
             for _ in range(40):
                 mid = 0.5 * (lo + hi)
                 lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
-            return DelayMargin(hi, None, False)
+            at = tuple(float(d) for d in base * hi / top)
+            return DelayMargin(at[0], None, False, at)
         t += step
-    return DelayMargin(math.inf, None, False)
+    return DelayMargin(math.inf, None, False, (math.inf,) * len(base))
 
 
 def _z_roots(coeffs: list[ComplexArray]) -> ComplexArray:

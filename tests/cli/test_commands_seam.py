@@ -83,3 +83,35 @@ def test_simulate_refuses_an_unknown_sweep_before_simulating(cli, monkeypatch):
     run = cli("simulate", str(SPECS / "planar_insertion.yaml"), "--sweep", "mass=1:2:3")
     assert run.exit_code == 2
     assert "--sweep" in run.stderr and "stiffness_ratio" in run.stderr
+
+
+DUAL_DESIGN = DUAL_UNEQUAL.replace(
+    "name: dual-unequal\n",
+    "name: dual-unequal\nimpedance: {x: {stiffness: 1500 N/m, damping: 200 N*s/m}}\n"
+    "stability: {required_delay_margin: 0.05 s}\n")
+
+
+def test_dual_arm_unequal_delays_get_an_exact_margin_and_each_arms_excess(cli, tmp_path):
+    from impedtool.records import ArmDynamics, DualArmLoop, Environment
+    from impedtool.stability.boundary import root_count
+
+    spec = tmp_path / "dual.yaml"
+    spec.write_text(DUAL_DESIGN)
+    run = cli("stability", spec, "--json", "-")
+    design = run.json()["results"]["dual_arm"]["axes"]["x"]["design"]
+    t1, t2 = design["delay_margin_by_arm"]
+    assert design["delay_margin_exact"] is True
+    assert t2 == pytest.approx(2 * t1, rel=1e-12)  # the delays grow in their 1:2 ratio
+    # Independent reference: spectral root counts of the coupled delay equation just below and
+    # just above the margin.
+    model = dual_arm_model(DualArmLoop(ArmDynamics(10, 600, 8000, 0.05),
+                                       ArmDynamics(10, 600, 8000, 0.10),
+                                       Environment(0, 0, 3222), None))
+    assert root_count(model, 200, 1500, delays=(0.995 * t1, 0.995 * t2)).unstable == 0
+    assert root_count(model, 200, 1500, delays=(1.005 * t1, 1.005 * t2)).unstable > 0
+    # Arm 1 tolerates t1 - 0.05 more, arm 2 t2 - 0.10: the requirement is checked on the smaller,
+    # not on arm 2's margin less arm 1's delay (t2 - 0.05, which overstated it).
+    assert design["delay_margin_excess_by_arm"] == pytest.approx([t1 - 0.05, t2 - 0.10])
+    assert design["delay_margin_excess"] == pytest.approx(t1 - 0.05)
+    assert t1 - 0.05 < 0.05 < t2 - 0.05
+    assert run.exit_code == 1 and design["pass"] is False
