@@ -221,7 +221,9 @@ def _render_design_and_sweep(design: Any, sweep: Any, console: Console) -> None:
             ("rightmost root [rad/s]", f"{fmt(design.rightmost_root[0])} "
                                        f"{design.rightmost_root[1]:+.4g}j"),
             ("K_min at this B", fmt(design.stiffness_min)),
-            ("stiffness margin K/K_min", fmt(design.stiffness_margin)),
+            ("stiffness margin, nearer edge", fmt(design.stiffness_margin)),
+            ("K/K_lo, K_hi/K", f"{fmt(design.stiffness_margin_below)}, "
+                               f"{fmt(design.stiffness_margin_above)}"),
             ("delay margin [s]", fmt(design.delay_margin)
              + ("" if design.delay_margin_exact else " (scan)")),
             ("delay beyond nominal [s]", fmt(design.delay_margin_excess)),

@@ -137,6 +137,11 @@ def contact_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, ContactLo
     arms = manipulator_axes(loaded)
     envs = environment_axes(loaded)
     ends = end_effector_axes(loaded)
+    if spec.dual_arm is not None:
+        # The dual arm's coupling is the single arm's environment unless the spec names one.
+        coupling = Environment(0.0, spec.dual_arm.coupling.damping,
+                               spec.dual_arm.coupling.stiffness)
+        envs = {a: envs.get(a, coupling) for a in arms}
     if only is not None:
         for section, table in (("manipulator", arms), ("environment", envs)):
             if only not in table:

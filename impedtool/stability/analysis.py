@@ -112,7 +112,8 @@ class DesignMargins:
     """(Re, Im) of the rightmost root, rad/s."""
     stiffness_min: float | None
     stiffness_margin: float | None
-    """K / K_min at the design's B; inf when every K > 0 above K_min is stable there."""
+    """The nearer of K / K_lo and K_hi / K, (K_lo, K_hi) the stable interval the design is in
+    at its B: how far K can be scaled either way before it is unstable; None when unstable."""
     stable_interval: tuple[float, float] | None
     delay: float
     delay_margin: float
@@ -123,6 +124,10 @@ class DesignMargins:
     required_stiffness_margin: float | None
     required_delay_margin: float | None
     passed: bool = renamed("pass")
+    stiffness_margin_below: float | None = None
+    """K / K_lo (inf when K_lo = 0)."""
+    stiffness_margin_above: float | None = None
+    """K_hi / K (inf when the interval is unbounded above)."""
     delay_margin_by_arm: tuple[float, ...] | None = omitted_when_none()
     """Dual arm: each arm's delay (s) at the margin, the delays growing in proportion."""
     delay_margin_excess_by_arm: tuple[float, ...] | None = omitted_when_none()
@@ -261,7 +266,15 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
     required_k, required_t = options.required_stiffness_margin, options.required_delay_margin
     count = root_count(model, b, k)
     k_min = at_design.stiffness_min
-    margin = math.inf if k_min == 0 else (None if k_min is None else k / k_min)
+    containing = next(((lo, hi) for lo, hi in at_design.stable_intervals if lo <= k <= hi), None)
+    # Two-sided: the distance to the nearer edge of the stable interval the design is in, so
+    # that a design just below an upper edge has a small margin, not an infinite one.
+    below = above = None
+    if containing is not None:
+        lo, hi = containing
+        below = math.inf if lo == 0 else k / lo
+        above = math.inf if math.isinf(hi) else hi / k
+    margin = None if below is None or above is None else min(below, above)
     if dm is None:
         dm = delay_margin(model, b, k)
     excess = dm.delay - nominal_delay
@@ -280,13 +293,16 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
                         f"({count.unstable} roots with Re s > 0, rightmost "
                         f"{count.rightmost.real:.4g}{count.rightmost.imag:+.4g}j rad/s)")
     if required_k is not None and stable and (margin is None or margin < required_k):
-        problems.append(f"stiffness margin {margin:.4g} below the required {required_k:g}")
+        side = ("the upper edge of its stable interval" if above is not None and below is not None
+                and above < below else "K_min")
+        shown = "none" if margin is None else f"{margin:.4g}"
+        problems.append(f"stiffness margin {shown} (to {side}) below the required "
+                        f"{required_k:g}")
     if required_t is not None and stable and excess < required_t:
         problems.append(f"delay margin {dm.delay:.4g} s leaves {excess:.4g} s beyond the "
                         f"{nominal_delay:g} s delay; required {required_t:g} s")
     if several:
         problems = [f"at T = {nominal_delay:g} s: {p}" for p in problems]
-    containing = next(((lo, hi) for lo, hi in at_design.stable_intervals if lo <= k <= hi), None)
     return DesignMargins(
         damping=b, stiffness=k, stable=stable, unstable_roots=count.unstable,
         rightmost_root=(count.rightmost.real, count.rightmost.imag), stiffness_min=k_min,
@@ -295,7 +311,7 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         delay_margin_exact=dm.exact, required_stiffness_margin=required_k,
         required_delay_margin=required_t, passed=not problems,
         delay_margin_by_arm=by_arm, delay_margin_excess_by_arm=excess_by_arm,
-        problems=tuple(problems))
+        stiffness_margin_below=below, stiffness_margin_above=above, problems=tuple(problems))
 
 
 def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]],

@@ -115,3 +115,19 @@ def test_dual_arm_unequal_delays_get_an_exact_margin_and_each_arms_excess(cli, t
     assert design["delay_margin_excess"] == pytest.approx(t1 - 0.05)
     assert t1 - 0.05 < 0.05 < t2 - 0.05
     assert run.exit_code == 1 and design["pass"] is False
+
+
+def test_a_dual_arm_spec_needs_no_separate_environment(cli, tmp_path):
+    # The coupling is the single arm's environment unless the spec names one: the shipped spec
+    # without its repeated `environment` section gives the same single-arm boundary.
+    from tests.support import SPECS
+
+    text = (SPECS / "dual_arm_spring.yaml").read_text()
+    start = text.index("environment:")
+    end = text.index("dual_arm:")
+    spec = tmp_path / "dual.yaml"
+    spec.write_text(text[:start] + text[end:])
+    without = cli("stability", spec, "--json", "-")
+    shipped = cli("stability", SPECS / "dual_arm_spring.yaml", "--json", "-")
+    assert without.exit_code == shipped.exit_code == 0
+    assert without.json()["results"] == shipped.json()["results"]

@@ -297,3 +297,20 @@ def test_multiple_stable_intervals_are_reported():
             assert root_count(model, s.damping, mid).unstable == 0
         for (_lo1, hi1), (lo2, _) in zip(s.stable_intervals, s.stable_intervals[1:], strict=False):
             assert root_count(model, s.damping, math.sqrt(hi1 * lo2)).unstable > 0
+
+
+def test_stiffness_margin_is_two_sided():
+    # A design 10 % below the upper edge of its stable interval [100, 1000) N/m: the margin is
+    # K_hi/K = 1.11 (closed form), not K/K_lo = 9 or "inf", and a required 1.5 fails.
+    from impedtool.stability.analysis import PlanePoint, StabilityOptions, design_margins
+    from impedtool.stability.boundary import DampingSlice
+
+    model = single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.0), SPRING)
+    at_design = DampingSlice(300.0, (), ((100.0, 1000.0),), (1, 0, 1))
+    margins = design_margins(model, PlanePoint(300.0, 900.0), at_design,
+                             StabilityOptions(required_stiffness_margin=1.5), 0.0)
+    assert margins.stiffness_margin_below == pytest.approx(9.0)
+    assert margins.stiffness_margin_above == pytest.approx(1000.0 / 900.0)
+    assert margins.stiffness_margin == pytest.approx(1000.0 / 900.0)
+    assert not margins.passed
+    assert "upper edge" in margins.problems[0]

@@ -1,4 +1,5 @@
-"""The stable design clears the boundary by `stability.required_stiffness_margin` (K/K_min).
+"""The stable design clears the boundary by `stability.required_stiffness_margin` on both sides:
+K/K_lo and K_hi/K, (K_lo, K_hi) the stable interval the design is in at its damping.
 
 Passes::
 
@@ -25,5 +26,6 @@ def check(ctx: RuleContext) -> Iterator[Finding]:
         need, margin = design.required_stiffness_margin, design.stiffness_margin
         if design.stable and need is not None and (margin is None or margin < need):
             yield Finding(ctx.impedance_path(axis, "stiffness"),
-                          f"axis {axis}: stiffness margin K/K_min = {show(margin)} below "
-                          f"the required {need:g}")
+                          f"axis {axis}: stiffness margin = {show(margin)} below the "
+                          f"required {need:g} (K/K_lo = {show(design.stiffness_margin_below)}, "
+                          f"K_hi/K = {show(design.stiffness_margin_above)})")
