@@ -43,8 +43,10 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
         if bounds.within_force_limit is not None:
             checks.append(bounds.within_force_limit)
             if not bounds.within_force_limit:
-                notes.append(f"{axis}: peak force {bounds.peak_force:.4g} exceeds the limit "
-                             f"{task.force_limit:.4g} (J da + B dv + K dx <= F, eq. 4-6)")
+                u = axis.units
+                notes.append(f"{axis}: peak {u.force_name} {bounds.peak_force:.4g} {u.force} "
+                             f"exceeds the limit {task.force_limit:.4g} {u.force} "
+                             "(J da + B dv + K dx <= F, eq. 4-6)")
         elif axis in inputs.impedance:
             unjudged.append(axis)
     if unjudged:

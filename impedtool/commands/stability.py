@@ -144,41 +144,45 @@ def render(results: Sequence[StabilityResult], console: Console) -> None:
         for axis, entry in result.results.axes.items():
             model = result.inputs.axes[axis]
             arm, env = model.manipulator, model.environment
-            title = (f"axis {axis}: arm Jm={fmt(arm.inertia)} kg, Bm={fmt(arm.damping)}, "
-                     f"Km={fmt(arm.stiffness)} N/m; environment Je={fmt(env.inertia)}, "
-                     f"Be={fmt(env.damping)}, Ke={fmt(env.stiffness)}")
+            u = axis.units
+            title = (f"axis {axis}: arm Jm={fmt(arm.inertia)} {u.inertia}, Bm={fmt(arm.damping)} "
+                     f"{u.damping}, Km={fmt(arm.stiffness)} {u.stiffness}; environment "
+                     f"Je={fmt(env.inertia)} {u.inertia}, Be={fmt(env.damping)} {u.damping}, "
+                     f"Ke={fmt(env.stiffness)} {u.stiffness}")
             if model.series_stiffness:
-                title += f"; series Ks={fmt(model.series_stiffness)}"
+                title += f"; series Ks={fmt(model.series_stiffness)} {u.stiffness}"
             if model.added_inertia:
-                title += f"; added inertia {fmt(model.added_inertia)} kg"
-            _render_axis(title, entry.boundaries, console,
+                title += f"; added inertia {fmt(model.added_inertia)} {u.inertia}"
+            _render_axis(title, entry.boundaries, console, axis,
                          unconditional=entry.zero_delay_unconditionally_stable,
                          neutral=entry.neutral_stiffness_bound)
-            _render_design_and_sweep(entry.design, entry.sweep, console)
-            _render_each_delay(entry.design_at_each_delay, console)
+            _render_design_and_sweep(entry.design, entry.sweep, console, axis)
+            _render_each_delay(entry.design_at_each_delay, console, axis)
         dual = result.results.dual_arm
         if dual:
             c = dual.coupling
             for axis, dual_entry in dual.axes.items():
+                u = axis.units
                 _render_axis(f"dual arm, axis {axis}: {dual.mode}, coupling "
-                             f"Kc={fmt(c.stiffness)} N/m, Bc={fmt(c.damping)}",
-                             dual_entry.boundaries, console)
-                _render_design_and_sweep(dual_entry.design, None, console)
-                _render_each_delay(dual_entry.design_at_each_delay, console)
+                             f"Kc={fmt(c.stiffness)} {u.stiffness}, Bc={fmt(c.damping)} "
+                             f"{u.damping}", dual_entry.boundaries, console, axis)
+                _render_design_and_sweep(dual_entry.design, None, console, axis)
+                _render_each_delay(dual_entry.design_at_each_delay, console, axis)
         print_notes(result, console)
 
 
-def _render_axis(title: str, boundaries: Sequence[Any], console: Console,
+def _render_axis(title: str, boundaries: Sequence[Any], console: Console, axis: Axis,
                  unconditional: bool | None = None, neutral: float | None = None) -> None:
     from impedtool.report.console import fmt, table
 
     first = boundaries[0]
     closed = first.stiffness_min_zero_delay_closed_form
-    columns = ["B [N*s/m]"]
+    u = axis.units
+    columns = [f"B [{u.damping}]"]
     if closed is not None:
-        columns.append("K_min T=0, eq. 5-11")
-    columns += [f"K_min T={fmt(b.delay)} s" for b in boundaries]
-    columns.append(f"stable K at T={fmt(first.delay)} s")
+        columns.append(f"K_min [{u.stiffness}] T=0, eq. 5-11")
+    columns += [f"K_min [{u.stiffness}] T={fmt(b.delay)} s" for b in boundaries]
+    columns.append(f"stable K [{u.stiffness}] at T={fmt(first.delay)} s")
     rows = []
     for i, damping in enumerate(first.damping):
         row = [fmt(damping)]
@@ -194,33 +198,35 @@ def _render_axis(title: str, boundaries: Sequence[Any], console: Console,
         console.print("  every B, K > 0 stable at T = 0 (eq. 5-12 for all B): "
                       + fmt(unconditional))
     if neutral:
-        console.print(f"  B -> 0 edge: K below {fmt(neutral)} N/m is "
+        console.print(f"  B -> 0 edge: K below {fmt(neutral)} {u.stiffness} is "
                       "unstable for small enough B (neutral limit Km Je / Jeq)")
 
 
-def _render_each_delay(designs: Sequence[Any] | None, console: Console) -> None:
+def _render_each_delay(designs: Sequence[Any] | None, console: Console, axis: Axis) -> None:
     from impedtool.report.console import fmt, table
 
     if not designs:
         return
     console.print(table("  design at each delay given (each one judged)",
-                        ["delay T [s]", "stable", "K_min [N/m]", "K/K_min",
+                        ["delay T [s]", "stable", f"K_min [{axis.units.stiffness}]",
+                         "stiffness margin",
                          "delay beyond T [s]", "ok"],
                         ([fmt(d.delay), fmt(d.stable), fmt(d.stiffness_min),
                           fmt(d.stiffness_margin), fmt(d.delay_margin_excess), fmt(d.passed)]
                          for d in designs), console))
 
 
-def _render_design_and_sweep(design: Any, sweep: Any, console: Console) -> None:
+def _render_design_and_sweep(design: Any, sweep: Any, console: Console, axis: Axis) -> None:
     from impedtool.report.console import fmt, table
 
     if design:
         pairs = [
-            ("B, K", f"{fmt(design.damping)} N*s/m, {fmt(design.stiffness)} N/m"),
+            ("B, K", f"{fmt(design.damping)} {axis.units.damping}, {fmt(design.stiffness)} "
+                     f"{axis.units.stiffness}"),
             ("stable at T = " + fmt(design.delay) + " s", fmt(design.stable)),
             ("rightmost root [rad/s]", f"{fmt(design.rightmost_root[0])} "
                                        f"{design.rightmost_root[1]:+.4g}j"),
-            ("K_min at this B", fmt(design.stiffness_min)),
+            (f"K_min at this B [{axis.units.stiffness}]", fmt(design.stiffness_min)),
             ("stiffness margin, nearer edge", fmt(design.stiffness_margin)),
             ("K/K_lo, K_hi/K", f"{fmt(design.stiffness_margin_below)}, "
                                f"{fmt(design.stiffness_margin_above)}"),
@@ -234,7 +240,8 @@ def _render_design_and_sweep(design: Any, sweep: Any, console: Console) -> None:
         console.print(table("  design", ["quantity", "value"], ([k, v] for k, v in pairs),
                             console))
     if sweep:
-        cols = [sweep.parameter, *(f"K_min at B={fmt(b)}" for b in sweep.damping)]
+        cols = [sweep.parameter, *(f"K_min [{axis.units.stiffness}] at B={fmt(b)} "
+                                   f"{axis.units.damping}" for b in sweep.damping)]
         rows = [[fmt(v), *(fmt(k) if k is not None else "none" for k in row)]
                 for v, row in zip(sweep.values, sweep.stiffness_min, strict=True)]
         at = f" at T = {fmt(sweep.delay)} s" if sweep.delay is not None else ""

@@ -86,3 +86,20 @@ def test_nothing_judged_is_not_a_pass(cli, tmp_path):
     several = cli("derive", bare, SPECS / "planar_insertion.yaml", "--json", "-").json()
     assert several["pass"] is True
     assert [r["pass"] for r in several["reports"]] == [None, True]
+
+
+def test_rotational_axes_speak_of_torque_and_rotational_units(cli, tmp_path):
+    spec = tmp_path / "rot.yaml"
+    spec.write_text(
+        "name: rot\ntask:\n  torque_limit: 1.5 N*m\n  axes: {rz: {max_position_error: 0.1 rad}}\n"
+        "impedance: {rz: {stiffness: 20 N*m/rad, damping: 2 N*m*s/rad}}\n"
+        "manipulator:\n  delay: 0.01 s\n"
+        "  axes: {rz: {inertia: 0.05 kg*m^2, damping: 2 N*m*s/rad, stiffness: 300 N*m/rad}}\n"
+        "environment: {axes: {rz: {stiffness: 50 N*m/rad}}}\n")
+    derive = cli("derive", spec, "--json", "-")
+    assert any("peak torque 2 N*m exceeds the limit 1.5 N*m" in n for n in derive.json()["notes"])
+    check = cli("check", spec, "--select", "force-limit")
+    assert "peak torque 2 N*m exceeds the torque limit 1.5 N*m on axis rz" in check.stdout
+    stability = cli("stability", spec).stdout
+    assert "Km=300 N*m/rad" in stability and "Jm=0.05 kg*m^2" in stability
+    assert "B [N*m*s/rad]" in stability and "N*s/m" not in stability

@@ -29,6 +29,8 @@ def check(ctx: RuleContext) -> Iterator[Finding]:
     for axis, bounds in ctx.requirements.axes.items():
         limit = tasks[axis].force_limit
         if bounds.within_force_limit is False and limit is not None:
+            u = axis.units
             yield Finding(ctx.impedance_path(axis, "stiffness"),
-                          f"peak force {bounds.peak_force:.4g} exceeds the force limit "
-                          f"{limit:.4g} on axis {axis} (J da + B dv + K dx <= F, eq. 4-6)")
+                          f"peak {u.force_name} {bounds.peak_force:.4g} {u.force} exceeds the "
+                          f"{u.force_name} limit {limit:.4g} {u.force} on axis {axis} "
+                          "(J da + B dv + K dx <= F, eq. 4-6)")
