@@ -377,7 +377,9 @@ def rank(
     ] = None,
     target: Annotated[Optional[float], typer.Option(  # noqa: UP045
         help="Depth (m) at which the insertion counts as complete.")] = None,
-    tolerance: Annotated[float, typer.Option(help="Completion tolerance (m).")] = 0.001,
+    tolerance: Annotated[Optional[float], typer.Option(  # noqa: UP045
+        help="Completion tolerance (m); default the trial's own (simulate writes it), else "
+             "1 mm.")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:

@@ -435,8 +435,13 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
     return _outcome(task, traj), traj
 
 
+def completion_tolerance(task: PegTask) -> float:
+    """How close to the slot end (m) counts as inserted: a quarter of the clearance + 0.1 mm."""
+    return 0.25 * task.clearance + 1e-4
+
+
 def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
-    tol = 0.25 * task.clearance + 1e-4
+    tol = completion_tolerance(task)
     reached = np.nonzero(traj.depth >= task.geometry.slot_end_depth - tol)[0]
     success = bool(reached.size)
     final = float(traj.depth[-1])

@@ -55,6 +55,31 @@ class RankReport:
 
 
 RankResult = CommandResult[RankInputs, RankReport]
+DEFAULT_TOLERANCE = 0.001
+"""Completion tolerance (m) where neither the option nor the trial gives one."""
+
+
+def impedance_text(impedance: dict[str, Any] | None) -> str:
+    """'y: K 62 N/m, B 150 N*s/m; z: ...' from a trial's impedance header, for people."""
+    from impedtool.records import Axis
+    from impedtool.report.console import fmt
+
+    if not impedance:
+        return "-"
+    parts = []
+    for axis, values in impedance.items():
+        known = Axis.parse(str(axis))
+        units = known.units if known is not None else None
+        if not isinstance(values, dict):
+            parts.append(f"{axis}: {values}")
+            continue
+        terms = []
+        for name, symbol in (("stiffness", "K"), ("damping", "B"), ("inertia", "J")):
+            if name in values:
+                unit = getattr(units, name) if units is not None else ""
+                terms.append(f"{symbol} {fmt(values[name])} {unit}".rstrip())
+        parts.append(f"{axis}: {', '.join(terms)}")
+    return "; ".join(parts)
 
 
 @dataclass(frozen=True)
@@ -63,7 +88,8 @@ class RankRequest:
     spec: Path | None = None
     insertion_axis: str | None = None
     target: float | None = None
-    tolerance: float = 0.001
+    tolerance: float | None = None
+    """None: the trial's own (simulate writes it), else 1 mm."""
 
 
 def load_trials(paths: Sequence[Path]) -> list[Trial]:
@@ -88,9 +114,12 @@ def run(request: RankRequest) -> RankResult:
             raise UsageError("--target", f"{trial.file}: no target depth; give --target, a "
                              "'# target:' header, or --spec with task.insertion")
         forces = [v for k, v in trial.columns.items() if k.startswith("f")]
+        tolerance = (request.tolerance if request.tolerance is not None
+                     else trial.completion_tolerance if trial.completion_tolerance is not None
+                     else DEFAULT_TOLERANCE)
         metrics.append(trial_metrics(trial.file, trial.columns["t"], trial.columns[axis],
                                      trial.columns.get(f"{axis}_ref"), forces, depth_target,
-                                     request.tolerance))
+                                     tolerance))
         inputs.append(TrialInputs(trial.file, axis, depth_target, trial.impedance))
     ordered = rank(metrics)
     by_file = {t.file: t for t in trials}
@@ -113,14 +142,14 @@ def render(results: Sequence[RankResult], console: Console) -> None:
             m = ranked.metrics
             rows.append([str(i), m.name, fmt(m.completed), fmt(m.peak_force), fmt(m.rms_force),
                          fmt(m.stall_time), fmt(m.force_oscillation), fmt(m.rms_jerk),
-                         str(ranked.impedance or "-")])
+                         impedance_text(ranked.impedance)])
         console.print(table("Trials ranked: completion, then peak force, then smoothness",
                             ["#", "trial", "completed", "peak F [N]", "RMS F [N]", "stall [s]",
                              "oscillation [N]", "RMS jerk [m/s^3]", "impedance"], rows, console))
         rec = result.results.recommended
         if rec:
-            console.print(f"recommended: {rec.file} ({rec.impedance or 'impedance not given'})",
-                          markup=False)
+            shown = impedance_text(rec.impedance) if rec.impedance else "impedance not given"
+            console.print(f"recommended: {rec.file} ({shown})", markup=False)
             for reason in rec.reasons:
                 console.print(f"  - {reason}", markup=False)
         print_notes(result, console)

@@ -18,7 +18,13 @@ import numpy as np
 from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult
 from impedtool.errors import SpecError, UsageError
-from impedtool.insertion import InsertionOutcome, PegTask, Trajectory, simulate
+from impedtool.insertion import (
+    InsertionOutcome,
+    PegTask,
+    Trajectory,
+    completion_tolerance,
+    simulate,
+)
 from impedtool.jsonfields import figure_data, flattened, omitted_when_none
 from impedtool.parallel import Progress, parallel_map
 from impedtool.records import ArmDynamics, Impedance, InsertionAxes, InsertionGeometry
@@ -81,7 +87,10 @@ class AnalyticCheck:
 @dataclass(frozen=True)
 class RatioBoundary:
     empirical_min_stiffness_ratio: float | None
+    """The smallest swept ratio from which every larger one inserted."""
     analytic_min_stiffness_ratio: float | None
+    empirical_min_stiffness_ratio_bracket: tuple[float | None, float | None] = (None, None)
+    """(the largest ratio that failed below it, that ratio): the boundary lies in between."""
 
 
 @dataclass(frozen=True)
@@ -215,13 +224,14 @@ def _sweep(case: Case, parameter: str, values: list[float], duration: float | No
     ratio_boundary = friction_boundary = None
     if parameter == "stiffness_ratio":
         # The empirical boundary: the smallest ratio from which every larger one succeeds.
-        boundary = None
+        boundary = below = None
         for v, ok in zip(reversed(values), reversed(success), strict=True):
             if not ok:
+                below = v
                 break
             boundary = v
         analytic = insertion_analysis(geometry, None, None).required_stiffness_ratio
-        ratio_boundary = RatioBoundary(boundary, analytic)
+        ratio_boundary = RatioBoundary(boundary, analytic, (below, boundary))
     if parameter == "friction":
         limit = None
         for v, ok in zip(values, success, strict=True):
@@ -244,6 +254,7 @@ def trajectory_csv(case: Case, trajectory: Trajectory) -> str:
         f"{case.lateral.damping!r}}}, {ins}: {{stiffness: {case.insertion.stiffness!r}, "
         f"damping: {case.insertion.damping!r}}}}}",
         f"# target: {{{ins}: {case.task.geometry.slot_end_depth!r}}}",
+        f"# completion_tolerance: {completion_tolerance(case.task)!r}",
     ]
     names = ["t", lat, f"{lat}_ref", ins, f"{ins}_ref", rot, f"f{lat}", f"f{ins}"]
     columns = [trajectory.t, trajectory.lateral, trajectory.ref_lateral, trajectory.depth,
@@ -281,11 +292,18 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
             console.print(table(f"sweep over {sweep.parameter}",
                                 [sweep.parameter, "success", "jam", "final depth [m]",
                                  "peak force"], rows, console))
-            for boundary in (sweep.ratio_boundary, sweep.friction_boundary):
-                if boundary is None:
-                    continue
-                for name, value in vars(boundary).items():
-                    console.print(f"  {name.replace('_', ' ')}: {fmt(value)}")
+            rb, fb = sweep.ratio_boundary, sweep.friction_boundary
+            if rb is not None:
+                lo, hi = rb.empirical_min_stiffness_ratio_bracket
+                where = ("every swept ratio failed" if hi is None else
+                         f"({fmt(lo)}, {fmt(hi)}]" if lo is not None else
+                         f"at or below {fmt(hi)} (every swept ratio inserted)")
+                console.print(f"  empirical min stiffness ratio: {where}", markup=False)
+                console.print(f"  analytic min stiffness ratio (derive): "
+                              f"{fmt(rb.analytic_min_stiffness_ratio)}")
+            if fb is not None:
+                console.print(f"  empirical max friction: {fmt(fb.empirical_max_friction)}")
+                console.print(f"  analytic max friction (derive): {fmt(fb.analytic_max_friction)}")
         print_notes(result, console)
 
 

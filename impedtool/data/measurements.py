@@ -228,6 +228,8 @@ class Trial:
     columns: dict[str, NDArray[Any]]
     impedance: dict[str, dict[str, float]]
     target: dict[str, float]
+    completion_tolerance: float | None = None
+    """How close to the target (m) counts as complete, where the trial says (simulate does)."""
 
 
 def _trial_kind(name: str) -> str | None:
@@ -249,7 +251,7 @@ def load_trial(path: str | Path) -> Trial:
     meta: dict[str, Any] = {}
     for line in comments:
         key, sep, value = line.partition(":")
-        if sep and key.strip() in ("impedance", "target"):
+        if sep and key.strip() in ("impedance", "target", "completion_tolerance"):
             # The spec loader's protections (size, alias budget, depth) for every YAML read.
             try:
                 meta[key.strip()] = parse_yaml(value, file).data
@@ -297,4 +299,10 @@ def load_trial(path: str | Path) -> Trial:
             raise DataError(file, f"expected '# target:' depths in m as numbers, got {k}: "
                             f"{_excerpt(repr(v))}")
         depths[str(k)] = float(v)
-    return Trial(file, columns, impedance, depths)
+    tolerance = meta.get("completion_tolerance")
+    if tolerance is not None and (isinstance(tolerance, bool) or not isinstance(
+            tolerance, (int, float)) or not tolerance >= 0):
+        raise DataError(file, f"expected '# completion_tolerance:' in m, got "
+                        f"{_excerpt(repr(tolerance))}")
+    return Trial(file, columns, impedance, depths,
+                 None if tolerance is None else float(tolerance))

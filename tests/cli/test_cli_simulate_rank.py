@@ -120,3 +120,26 @@ def test_simulate_errors(cli, tmp_path):
     run = cli("simulate", spec, "--sweep", "mass=1:2:3")
     assert run.exit_code == 2
     assert "--sweep" in run.stderr
+
+
+@pytest.mark.slow
+def test_rank_and_simulate_report_the_same_completion_time(cli, tmp_path):
+    trial = tmp_path / "t.csv"
+    sim = cli("simulate", SPECS / "planar_insertion_exp2.yaml", "--csv", trial, "--json", "-")
+    ranked = cli("rank", trial, "--json", "-")
+    assert ranked.json()["results"]["ranking"][0]["completion_time"] == \
+        sim.json()["results"]["time_to_insert"]
+    table = cli("rank", trial).stdout
+    assert "y: K 62 N/m, B 150 N*s/m" in table and "3.5000000000000004" not in table
+
+
+def test_a_ratio_sweep_reports_the_bracket(cli):
+    run = cli("simulate", SPECS / "planar_insertion.yaml", "--duration", "15",
+              "--sweep", "stiffness_ratio=1:20:3", "--jobs", "1", "--json", "-")
+    sweep = run.json()["results"]["sweep"]
+    lo, hi = sweep["empirical_min_stiffness_ratio_bracket"]
+    assert hi == sweep["empirical_min_stiffness_ratio"]
+    values, success = sweep["values"], sweep["success"]
+    if hi is not None and lo is not None:
+        assert success[values.index(hi)] and not success[values.index(lo)]
+        assert values.index(lo) == values.index(hi) - 1
