@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 from impedtool import __version__
 
@@ -69,20 +71,53 @@ def format_github(problems: Sequence[CheckProblem]) -> str:
     return "\n".join(out) + ("\n" if out else "")
 
 
-def format_sarif(problems: Sequence[CheckProblem], rules: dict[str, tuple[str, str]]) -> str:
-    """SARIF 2.1.0 for code-scanning uploads; ``rules`` maps id -> (severity, documentation)."""
+def first_sentence(doc: str) -> str:
+    """The documentation's first sentence, whole (its lines joined)."""
+    paragraph = " ".join(doc.strip().split("\n\n")[0].split())
+    end = paragraph.find(". ")
+    return paragraph if end < 0 else paragraph[: end + 1]
+
+
+def _root_relative(file: str, root: Path) -> tuple[str, bool]:
+    """``file`` as a URI relative to ``root`` (POSIX separators), and whether it is inside it."""
+    path = Path(file).resolve()
+    try:
+        return path.relative_to(root).as_posix(), True
+    except ValueError:
+        return path.as_uri(), False
+
+
+def _fingerprint(p: CheckProblem, uri: str) -> str:
+    """Stable across commits that move the line: the rule, the file and the message."""
+    return hashlib.sha256(f"{p.rule}\0{uri}\0{p.message}".encode()).hexdigest()[:32]
+
+
+def format_sarif(problems: Sequence[CheckProblem], rules: dict[str, tuple[str, str]],
+                 root: Path | None = None) -> str:
+    """SARIF 2.1.0 for code-scanning uploads; ``rules`` maps id -> (severity, documentation).
+
+    Artifact URIs are relative to ``root`` (the repository: the directory of the nearest
+    pyproject.toml or .git, default the current directory) under ``uriBaseId`` %SRCROOT%,
+    whatever directory the check ran in.
+    """
     def level(severity: str) -> str:
         return "error" if severity == "error" else "warning"
 
+    base = (root or Path.cwd()).resolve()
     results = []
     for p in problems:
+        uri, inside = _root_relative(p.file, base)
+        artifact: dict[str, str] = {"uri": uri}
+        if inside:
+            artifact["uriBaseId"] = "%SRCROOT%"
         result = {
             "ruleId": p.rule,
             "level": level(p.severity),
             "message": {"text": p.message},
             "locations": [{"physicalLocation": {
-                "artifactLocation": {"uri": p.file},
+                "artifactLocation": artifact,
                 "region": {"startLine": p.line, "startColumn": p.column}}}],
+            "partialFingerprints": {"impedtoolFinding/v1": _fingerprint(p, uri)},
         }
         if p.suppressed is not None:
             result["suppressions"] = [{"kind": "inSource", "justification": p.suppressed}]
@@ -91,10 +126,13 @@ def format_sarif(problems: Sequence[CheckProblem], rules: dict[str, tuple[str, s
         "name": "impedtool",
         "version": __version__,
         "rules": [{"id": rule_id,
-                   "shortDescription": {"text": doc.strip().splitlines()[0] if doc else rule_id},
+                   "shortDescription": {"text": first_sentence(doc) if doc else rule_id},
                    "fullDescription": {"text": doc.strip()},
+                   "help": {"text": doc.strip(), "markdown": doc.strip()},
                    "defaultConfiguration": {"level": level(severity)}}
                   for rule_id, (severity, doc) in rules.items()],
     }
-    return json.dumps({"version": "2.1.0", "$schema": SARIF_SCHEMA,
-                       "runs": [{"tool": {"driver": driver}, "results": results}]}, indent=2) + "\n"
+    run = {"tool": {"driver": driver}, "results": results,
+           "originalUriBaseIds": {"%SRCROOT%": {"uri": base.as_uri() + "/"}}}
+    return json.dumps({"version": "2.1.0", "$schema": SARIF_SCHEMA, "runs": [run]},
+                      indent=2) + "\n"

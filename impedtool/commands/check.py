@@ -77,6 +77,22 @@ def load_config(start: Path | None = None) -> dict[str, Any]:
     return {}
 
 
+def _start_of(paths: Sequence[str]) -> Path:
+    """Where the repository is looked for: the first path checked (its directory for a file)."""
+    first = Path(paths[0]).resolve() if paths else Path.cwd()
+    return first if first.is_dir() else first.parent
+
+
+def project_root(start: Path | None = None) -> Path:
+    """The repository a check runs in: the nearest directory at or above ``start`` (default the
+    current directory) with a pyproject.toml or a .git, else ``start`` itself."""
+    here = (start or Path.cwd()).resolve()
+    for directory in (here, *here.parents):
+        if (directory / "pyproject.toml").is_file() or (directory / ".git").exists():
+            return directory
+    return here
+
+
 def rule_ids(text: str | Sequence[str] | None, option: str) -> frozenset[str] | None:
     if text is None:
         return None
@@ -100,7 +116,8 @@ def render(report: CheckReport, request: CheckRequest) -> str:
     if fmt == "github":
         return format_github(report.problems) + summary(report.problems, len(report.files)) + "\n"
     if fmt == "sarif":
-        return format_sarif(report.problems, {r.id: (r.severity, r.doc) for r in RULES.values()})
+        return format_sarif(report.problems, {r.id: (r.severity, r.doc) for r in RULES.values()},
+                            project_root(_start_of(request.paths)))
     return format_text(report.problems, len(report.files))
 
 

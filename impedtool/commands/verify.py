@@ -159,8 +159,9 @@ def render(results: Sequence[VerifyResult], console: Console) -> None:
              "worst deviation from spec", "ok"], rows, console))
         for axis, e in result.results.axes.items():
             if e.mean_magnitude_db is not None:
+                unit = axis.units.stiffness
                 console.print(f"  {axis}: mean |Z| over the band {e.mean_magnitude_db:.2f} dB "
-                              f"re 1 SI unit = {fmt(e.mean_magnitude)} (the analyser reading "
+                              f"re 1 {unit} = {fmt(e.mean_magnitude)} {unit} (the analyser reading "
                               "of report section 6.3)")
         matrix = result.results.matrix
         if matrix:
@@ -216,7 +217,7 @@ def draw(result: VerifyResult, path: Path) -> None:
         ax_coh.semilogx(f, r.coherence, lw=1, color="g")
         ax_coh.set_ylim(0, 1.05)
         ax_mag.set_title(f"axis {axis}: impedance F/X (coherent band shaded)")
-        ax_mag.set_ylabel("|Z| [dB re 1 SI]")
+        ax_mag.set_ylabel(f"|Z| [dB re 1 {axis.units.stiffness}]")
         ax_ph.set_ylabel("phase [deg]")
         ax_coh.set_ylabel("coherence")
         ax_coh.set_xlabel("frequency [Hz]")

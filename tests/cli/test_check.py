@@ -136,3 +136,25 @@ def test_check_runs_in_parallel_with_the_same_result(in_root, tmp_path):
 
 def test_shipped_specs_directory_exists():
     assert (SPECS / "planar_insertion.yaml").is_file()
+
+
+def test_sarif_is_relative_to_the_repository_whatever_the_directory(tmp_path):
+    from tests.support import run_process
+
+    inside = json.loads(run_process("check", "tests/corpus", "--format", "sarif").stdout)
+    elsewhere = json.loads(run_process("check", str(CORPUS), "--format", "sarif",
+                                       cwd=tmp_path).stdout)
+    for report in (inside, elsewhere):
+        run0 = report["runs"][0]
+        assert run0["originalUriBaseIds"]["%SRCROOT%"]["uri"] == ROOT.as_uri() + "/"
+        first = run0["results"][0]
+        location = first["locations"][0]["physicalLocation"]["artifactLocation"]
+        assert location["uriBaseId"] == "%SRCROOT%"
+        assert location["uri"].startswith("tests/corpus/")
+        assert len(first["partialFingerprints"]["impedtoolFinding/v1"]) == 32
+        for rule in run0["tool"]["driver"]["rules"]:
+            short = rule["shortDescription"]["text"]
+            assert short.endswith("."), short  # whole sentences, not cut at a line end
+            assert rule["help"]["text"]
+    assert [r["partialFingerprints"] for r in inside["runs"][0]["results"]] == \
+        [r["partialFingerprints"] for r in elsewhere["runs"][0]["results"]]
