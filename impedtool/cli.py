@@ -176,6 +176,8 @@ def stability(
              "environment_inertia, environment_damping, series_stiffness or added_inertia.")] = None,
     jobs: JobsOption = None,
     plot: PlotOption = None,
+    full: Annotated[bool, typer.Option("--full", help="Print every row of long tables at a "
+                                       "terminal (the JSON has them all).")] = False,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:
@@ -194,7 +196,7 @@ def stability(
             command.draw(result, request.plot)
         return result
 
-    _drive(run, json_target, debug, command.render, inputs=[spec])
+    _drive(run, json_target, debug, lambda r, c: command.render(r, c, full=full), inputs=[spec])
 
 
 @app.command()

@@ -136,7 +136,7 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
                          report.passed, tuple(notes))
 
 
-def render(results: Sequence[StabilityResult], console: Console) -> None:
+def render(results: Sequence[StabilityResult], console: Console, full: bool = False) -> None:
     from impedtool.report.console import fmt, print_header, print_notes
 
     for result in results:
@@ -155,7 +155,7 @@ def render(results: Sequence[StabilityResult], console: Console) -> None:
                 title += f"; added inertia {fmt(model.added_inertia)} {u.inertia}"
             _render_axis(title, entry.boundaries, console, axis,
                          unconditional=entry.zero_delay_unconditionally_stable,
-                         neutral=entry.neutral_stiffness_bound)
+                         neutral=entry.neutral_stiffness_bound, full=full)
             _render_design_and_sweep(entry.design, entry.sweep, console, axis)
             _render_each_delay(entry.design_at_each_delay, console, axis)
         dual = result.results.dual_arm
@@ -165,14 +165,29 @@ def render(results: Sequence[StabilityResult], console: Console) -> None:
                 u = axis.units
                 _render_axis(f"dual arm, axis {axis}: {dual.mode}, coupling "
                              f"Kc={fmt(c.stiffness)} {u.stiffness}, Bc={fmt(c.damping)} "
-                             f"{u.damping}", dual_entry.boundaries, console, axis)
+                             f"{u.damping}", dual_entry.boundaries, console, axis, full=full)
                 _render_design_and_sweep(dual_entry.design, None, console, axis)
                 _render_each_delay(dual_entry.design_at_each_delay, console, axis)
         print_notes(result, console)
 
 
+LONG_TABLE = 40
+"""At a terminal, a table of more rows shows its first and last rows only (the JSON, or
+--full, has every one)."""
+
+
+def elided(rows: list[list[str]], console: Console, full: bool) -> list[list[str]]:
+    if full or not console.is_terminal or len(rows) <= LONG_TABLE:
+        return rows
+    half = LONG_TABLE // 2
+    gap = [f"... {len(rows) - 2 * half} rows: --full, or the JSON report"] + [""] * (
+        len(rows[0]) - 1)
+    return [*rows[:half], gap, *rows[-half:]]
+
+
 def _render_axis(title: str, boundaries: Sequence[Any], console: Console, axis: Axis,
-                 unconditional: bool | None = None, neutral: float | None = None) -> None:
+                 unconditional: bool | None = None, neutral: float | None = None,
+                 full: bool = False) -> None:
     from impedtool.report.console import fmt, table
 
     first = boundaries[0]
@@ -193,13 +208,21 @@ def _render_axis(title: str, boundaries: Sequence[Any], console: Console, axis: 
         intervals = first.stable_intervals[i]
         row.append(" U ".join(f"[{fmt(lo)}, {fmt(hi)})" for lo, hi in intervals) or "none")
         rows.append(row)
-    console.print(table(title, columns, rows, console))
+    console.print(table(title, columns, elided(rows, console, full), console))
     if unconditional is not None:
         console.print("  every B, K > 0 stable at T = 0 (eq. 5-12 for all B): "
                       + fmt(unconditional))
     if neutral:
-        console.print(f"  B -> 0 edge: K below {fmt(neutral)} {u.stiffness} is "
-                      "unstable for small enough B (neutral limit Km Je / Jeq)")
+        smallest = first.stiffness_min[0] if first.stiffness_min else None
+        if smallest is not None and smallest < neutral * (1 - 1e-6):
+            # The bound holds only in the limit; saying "unstable" here would contradict the table.
+            console.print(f"  B -> 0 edge: the neutral limit Km Je / Jeq = {fmt(neutral)} "
+                          f"{u.stiffness} is approached only as B -> 0; at the table's smallest "
+                          f"B = {fmt(first.damping[0])} {u.damping}, K_min is {fmt(smallest)} "
+                          f"{u.stiffness}")
+        else:
+            console.print(f"  B -> 0 edge: K below {fmt(neutral)} {u.stiffness} is "
+                          "unstable for small enough B (neutral limit Km Je / Jeq)")
 
 
 def _render_each_delay(designs: Sequence[Any] | None, console: Console, axis: Axis) -> None:

@@ -184,3 +184,41 @@ def test_a_sweep_runs_at_the_delay_given(cli):
     for ke, row in zip(sweep["values"], sweep["stiffness_min"], strict=True):
         assert row[0] == pytest.approx(routh_min_stiffness(arm, Environment(stiffness=ke), 20.0),
                                        rel=1e-6, abs=1e-9)
+
+
+def test_long_tables_at_a_terminal_show_their_ends_and_where_the_rest_is():
+    import io
+
+    from rich.console import Console
+
+    from impedtool.commands.stability import LONG_TABLE, StabilityRequest, render, run
+
+    result = run(StabilityRequest.from_options(None, damping_range="10:1000:100", delay="0"))
+    assert len(result.results.axes["z"].boundaries[0].damping) == 100  # every point kept
+
+    def shown(full: bool) -> str:
+        buffer = io.StringIO()
+        render([result], Console(file=buffer, force_terminal=True, width=200), full=full)
+        return buffer.getvalue()
+
+    short, everything = shown(False), shown(True)
+    assert "60 rows: --full, or the JSON report" in short
+    assert len(everything.splitlines()) - len(short.splitlines()) >= 100 - LONG_TABLE - 1
+
+
+def test_the_b_to_0_note_never_contradicts_the_table(cli, tmp_path):
+    spec = tmp_path / "neutral.yaml"
+    spec.write_text("name: neutral\nmanipulator:\n  delay: 0 s\n"
+                    "  axes: {z: {inertia: 3 kg, damping: 20 N*s/m, stiffness: 2000 N/m}}\n"
+                    "environment: {axes: {z: {inertia: 6 kg, stiffness: 5e4 N/m}}}\n")
+    run = cli("stability", spec, "--damping", "0.01,0.1", "--json", "-")
+    entry = run.json()["results"]["axes"]["z"]
+    bound = entry["neutral_stiffness_bound"]
+    assert bound == pytest.approx(2000 * 6 / 9, rel=1e-6)  # Km Je / Jeq, the report's form
+    k_min = entry["boundaries"][0]["stiffness_min"][0]
+    text = cli("stability", spec, "--damping", "0.01,0.1").stdout
+    if k_min < bound:
+        assert "is unstable for small enough B" not in text
+        assert "approached only as B -> 0" in text
+    else:
+        assert "is unstable for small enough B" in text
