@@ -186,15 +186,16 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
     u = _track(_solve_u(_u_coefficients(model, omega)))
     zero_k = _zero_frequency_crossings(model)
     # For every (branch, B): grid intervals where Im u - B w changes sign.
-    lo_list, hi_list, b_idx, g_list, rl, rh = [], [], [], [], [], []
+    lo_list, hi_list, b_idx, g_list, rl, rh, flags = [], [], [], [], [], [], []
     for br in range(u.shape[0]):
         ub = u[br]
         valid = np.isfinite(ub)
         g = ub.imag[None, :] - b[:, None] * omega[None, :]
         change = (np.sign(g[:, :-1]) * np.sign(g[:, 1:]) < 0) & valid[None, :-1] & valid[None, 1:]
-        # Reject jumps across a branch cut: the two ends must be close in u.
+        # u changes by more than its size over the interval: a pole, a branch cut, or u passing
+        # through 0 (an undamped zero of the environment, where the crossings of small B lie).
+        # Such brackets are kept, and after bisection accepted only where the equation holds.
         jump = np.abs(ub[1:] - ub[:-1]) > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) + 1e-300
-        change &= ~jump[None, :]
         bi, wi = np.nonzero(change)
         lo_list.append(omega[wi])
         hi_list.append(omega[wi + 1])
@@ -202,15 +203,18 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
         g_list.append(g[bi, wi])
         rl.append(ub[wi])
         rh.append(ub[wi + 1])
+        flags.append(jump[wi])
     lo = np.concatenate(lo_list)
     bi = np.concatenate(b_idx)
+    flagged = np.concatenate(flags)
     crossings_by_b: list[list[Crossing]] = [[] for _ in b]
     if lo.size:
         w_star, u_star = _bisect_crossings(model, lo, np.concatenate(hi_list), b[bi],
                                            np.concatenate(g_list),
                                            np.concatenate(rl), np.concatenate(rh))
-        for w, uu, i in zip(w_star, u_star, bi, strict=True):
-            if uu.real > 0:
+        genuine = _genuine(model, w_star, u_star, b[bi]) | ~flagged
+        for w, uu, i, keep in zip(w_star, u_star, bi, genuine, strict=True):
+            if keep and uu.real > 0:
                 direction = _crossing_direction(model, float(w), float(b[i]), complex(uu))
                 crossings_by_b[i].append(Crossing(float(w), float(uu.real), direction))
     for cross in crossings_by_b:
@@ -220,6 +224,21 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
     if progress is not None:
         progress(len(b), len(b))
     return slices
+
+
+def _genuine(model: LoopModel, omega: FloatArray, u: ComplexArray,
+             damping: FloatArray) -> NDArray[Any]:
+    """Whether each bisected point solves the crossing equation: Im u(w) = B w with u finite
+    (a bracket around a pole or a branch cut converges to a point where it does not)."""
+    if omega.size == 0:
+        return np.zeros(0, dtype=bool)
+    u_all = _solve_u(_u_coefficients(model, omega))
+    pick = np.argmin(np.abs(u_all - u[None, :]), axis=0)
+    fresh = u_all[pick, np.arange(omega.size)]
+    residual = np.abs(fresh.imag - damping * omega)
+    scale = np.maximum(np.abs(fresh), damping * omega)
+    return np.isfinite(fresh) & (residual <= 1e-6 * scale + 1e-12) & (
+        np.abs(fresh - u) <= 1e-6 * scale + 1e-12)
 
 
 def _gap_samples(model: LoopModel, crossings: list[Crossing]) -> tuple[list[float], list[float]]:

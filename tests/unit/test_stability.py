@@ -314,3 +314,28 @@ def test_stiffness_margin_is_two_sided():
     assert margins.stiffness_margin == pytest.approx(1000.0 / 900.0)
     assert not margins.passed
     assert "upper edge" in margins.problems[0]
+
+
+light_arms = st.builds(ArmDynamics, inertia=st.floats(1.0, 20.0), damping=st.floats(1.0, 100.0),
+                       stiffness=st.floats(500.0, 2e4), delay=st.just(0.0))
+massive_springs = st.builds(Environment, inertia=st.floats(1.0, 20.0), damping=st.just(0.0),
+                            stiffness=st.floats(1e4, 1e5))
+
+
+@SLOW
+@given(light_arms, massive_springs, st.floats(0.001, 1.0))
+def test_small_damping_against_an_undamped_environment_is_the_routh_closed_form(arm, env, b):
+    # Near-neutral loops: for small B the crossings lie next to the environment's undamped zero,
+    # where u passes through 0 within one grid step. The crossing search used to drop them and
+    # call K in (0, K_min) stable (B = 0.01: K_min 0 against Routh's 11.4 N/m). Reference: the
+    # Routh closed form (eq. 5-11), and the polynomial's own roots just below K_min.
+    exact = routh_min_stiffness(arm, env, b)
+    found = damping_slices(single_arm(arm, env), [b])[0].stiffness_min
+    assert found == pytest.approx(exact, rel=1e-6, abs=1e-6)
+    if exact > 0:
+        jeq, beq, keq = arm.inertia + env.inertia, arm.damping + env.damping, \
+            arm.stiffness + env.stiffness
+        below = 0.9 * exact
+        poly = np.polyadd(np.polymul([jeq, beq, keq], [b, below]),
+                          np.polymul([arm.stiffness], [env.inertia, env.damping, env.stiffness]))
+        assert max(np.roots(poly).real) > 0
