@@ -146,6 +146,8 @@ def _environment(task: PegTask) -> tuple[list[tuple[float, float, float, float, 
 
     def seg(a: tuple[float, float], b: tuple[float, float], n: tuple[float, float]) -> None:
         norm = math.hypot(*n)
+        if norm == 0 or a == b:
+            return  # a face of zero length (no chamfer, or a slot that ends where it begins)
         segs.append((a[0], a[1], b[0], b[1], n[0] / norm, n[1] / norm))
 
     for side in (1.0, -1.0):

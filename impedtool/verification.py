@@ -190,7 +190,14 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
     # the user asks: the report sets J = 0 in most experiments.
     fit_j = (options.fit_inertia if options.fit_inertia is not None
              else bool(design and design.inertia))
-    fit = fit_impedance(response, band, fit_inertia=fit_j)
+    try:
+        fit = fit_impedance(response, band, fit_inertia=fit_j)
+    except ValueError as exc:
+        if options.band is None:
+            raise
+        raise UsageError("--band", f"{band[0]:g}:{band[1]:g} Hz: {exc} (the record's "
+                         f"frequencies run to {fs / 2:g} Hz, in steps of "
+                         f"{float(response.frequency[1] - response.frequency[0]):.3g} Hz)") from None
     mean_db = mean_magnitude_db(response, band)
     notes: list[str] = []
     comparison = spec = None

@@ -37,6 +37,11 @@ if TYPE_CHECKING:
 
 STIFF_ROTATION = Impedance(1000.0, 50.0, 0.0)
 """Rotation held 'very stiff' where the spec gives none, as in the report's experiments."""
+STEP = 1e-3
+"""The simulation's step (s), as insertion.simulate takes it."""
+MAX_STEPS = 1e7
+"""At most this many steps a trial (10^4 s at 1 ms): a limit checked before any work."""
+MAX_SWEEP = 2000
 SWEEP_KINDS = dict.fromkeys(("stiffness_ratio", "friction", "lateral_misalignment",
                              "insertion_speed", "angular_misalignment"), "dimensionless")
 """The parameters `simulate --sweep` takes (values in SI)."""
@@ -135,9 +140,18 @@ class SimulateRequest:
                      plot: str | None = None) -> SimulateRequest:
         if duration is not None and not duration > 0:
             raise UsageError("--duration", f"expected a positive time, got {duration}")
+        if duration is not None and duration / STEP > MAX_STEPS:
+            raise UsageError("--duration", f"{duration:g} s is {duration / STEP:.3g} steps of "
+                             f"{STEP * 1000:g} ms; at most {MAX_STEPS:g} are simulated")
         request = None
         if sweep is not None:
             name, lo, hi, n = opt.sweep(sweep, SWEEP_KINDS)
+            positive = name in ("stiffness_ratio", "insertion_speed")
+            if (positive and lo <= 0) or (name in ("friction", "lateral_misalignment") and lo < 0):
+                raise UsageError("--sweep", f"expected {name} values {'> 0' if positive else '>= 0'}"
+                                            f", got {lo:g}")
+            if n > MAX_SWEEP:
+                raise UsageError("--sweep", f"expected at most {MAX_SWEEP} trials, got {n}")
             request = (name, [float(v) for v in np.linspace(lo, hi, n)])
         return cls(spec, duration, request, opt.jobs(jobs),
                    opt.output_path(csv, "--csv", inputs=[spec]),
@@ -195,6 +209,11 @@ def _outcome_only(args: tuple[Case, float | None]) -> InsertionOutcome:
 def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateResult:
     loaded = load_spec(request.spec)
     case = build_case(loaded)
+    if request.duration is None and case.task.duration / STEP > MAX_STEPS:
+        raise SpecError([loaded.problem(("simulation",), (
+            f"the reference and hold last {case.task.duration:.4g} s, {case.task.duration / STEP:.3g}"
+            f" steps of {STEP * 1000:g} ms; at most {MAX_STEPS:g} are simulated (check "
+            "insertion_speed and hold_time, or give --duration)"))])
     outcome, trajectory = _run(case, request.duration)
     geometry = case.task.geometry
     a = insertion_analysis(geometry, case.insertion.k, case.lateral.k)

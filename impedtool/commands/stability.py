@@ -43,6 +43,10 @@ DEFAULT_LOOP = ContactLoop(ArmDynamics(inertia=10.0, damping=600.0, stiffness=80
 DEFAULT_AXIS = Axis.Z
 
 StabilityResult = CommandResult[StabilityInputs, StabilityReport]
+MAX_DAMPINGS = 25_000
+"""Rows of a boundary table (a damping range): bounded before any work."""
+MAX_SWEEP = 5_000
+"""Points of a sweep."""
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,9 @@ class StabilityRequest:
             lo, hi, n = opt.value_range(damping_range, "damping", "--damping-range")
             if lo <= 0:
                 raise UsageError("--damping-range", "expected LO > 0 (B = 0 is the neutral edge)")
+            if n > MAX_DAMPINGS:
+                raise UsageError("--damping-range", f"expected at most {MAX_DAMPINGS} dampings, "
+                                                    f"got {n}")
             dampings = tuple(float(v) for v in np.geomspace(lo, hi, n))
         if dampings is not None and any(b <= 0 for b in dampings):
             raise UsageError("--damping", "expected dampings > 0 (B = 0 is the neutral edge)")
@@ -81,6 +88,8 @@ class StabilityRequest:
                                             f"{'> 0' if name == 'series_stiffness' else '>= 0'}")
             if name == "delay" and delay is not None:
                 raise UsageError("--sweep", "a delay sweep and --delay exclude each other")
+            if n > MAX_SWEEP:
+                raise UsageError("--sweep", f"expected at most {MAX_SWEEP} points, got {n}")
             sweep_spec = SweepSpec(name, lo, hi, n)
         plot_path = opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec])
         options = StabilityOptions(delays=delays, dampings=dampings, sweep=sweep_spec,

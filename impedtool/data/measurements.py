@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +31,8 @@ KIND_OF = {"t": "time", **dict.fromkeys(("x", "y", "z"), "position"),
            **dict.fromkeys(("fx", "fy", "fz"), "force"),
            **dict.fromkeys(("tx", "ty", "tz"), "torque")}
 MIN_SAMPLES = 256
+MIN_TRIAL_SAMPLES = 10
+"""A trial's rate, stalls and smoothness need a few samples at least."""
 UNIFORM_TOLERANCE = 1e-3
 """Largest relative deviation of a time step from the median step for 'uniform' sampling."""
 
@@ -146,11 +149,13 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
 
 def _read_npz(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
     try:
-        with np.load(p, allow_pickle=False) as archive:
+        # Our own handle, so that it is closed even when numpy refuses the archive.
+        with p.open("rb") as handle, np.load(handle, allow_pickle=False) as archive:
             names = list(archive.files)
             arrays = [np.asarray(archive[n], dtype=float).ravel() for n in names]
-    except (OSError, ValueError) as exc:
-        raise DataError(file, f"cannot read as NPZ: {exc}") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise DataError(file, f"cannot read as NPZ (truncated or not an NPZ archive): "
+                        f"{_excerpt(str(exc), 60)}") from None
     lengths = {a.size for a in arrays}
     if len(lengths) != 1:
         raise DataError(file, f"arrays differ in length: {sorted(lengths)}")
@@ -286,6 +291,9 @@ def load_trial(path: str | Path) -> Trial:
         columns[base] = col * scale
     if "t" not in columns:
         raise DataError(file, "expected a time column 't'")
+    if columns["t"].size < MIN_TRIAL_SAMPLES:
+        raise DataError(file, f"expected at least {MIN_TRIAL_SAMPLES} samples in a trial, got "
+                        f"{columns['t'].size}")
     if np.any(np.diff(columns["t"]) <= 0):
         row = int(np.flatnonzero(np.diff(columns["t"]) <= 0)[0]) + 3 + len(comments)
         raise DataError(file, "expected increasing time", column="t", row=row)

@@ -120,6 +120,12 @@ def stability_design(loaded: LoadedSpec, axis: Axis) -> Impedance | None:
     design = designs(loaded).get(axis)
     if design is None or design.damping is None or design.stiffness is None:
         return None
+    if not design.damping > 0:
+        where = ("impedance", *loaded.spec.impedance.source(axis, "damping")) \
+            if loaded.spec.impedance else ("impedance",)
+        raise SpecError([loaded.problem(where, "expected a positive damping B for `stability`: "
+                                               "B = 0 is the neutral edge of the loop, where the "
+                                               "analysis does not apply")])
     if design.inertia:
         raise SpecError([loaded.problem(("impedance", axis.value, "inertia"),
                          "expected no impedance inertia for `stability`: the report's position-"

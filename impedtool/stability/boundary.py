@@ -132,6 +132,15 @@ def _bisect_crossings(model: LoopModel, lo: FloatArray, hi: FloatArray, damping:
     """Vectorised bisection of Im u_b(w) - B w = 0 on brackets [lo, hi]."""
     lo, hi, g_lo = lo.copy(), hi.copy(), g_lo.copy()
     ref_lo, ref_hi = ref_lo.copy(), ref_hi.copy()
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        # A bracket around an undamped pole meets u = inf: it ends on a non-finite point,
+        # which _genuine rejects.
+        return _bisect(model, lo, hi, damping, g_lo, ref_lo, ref_hi, iterations)
+
+
+def _bisect(model: LoopModel, lo: FloatArray, hi: FloatArray, damping: FloatArray,
+            g_lo: FloatArray, ref_lo: ComplexArray, ref_hi: ComplexArray,
+            iterations: int) -> tuple[FloatArray, ComplexArray]:
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         u_all = _solve_u(_u_coefficients(model, mid))
@@ -232,13 +241,14 @@ def _genuine(model: LoopModel, omega: FloatArray, u: ComplexArray,
     (a bracket around a pole or a branch cut converges to a point where it does not)."""
     if omega.size == 0:
         return np.zeros(0, dtype=bool)
-    u_all = _solve_u(_u_coefficients(model, omega))
-    pick = np.argmin(np.abs(u_all - u[None, :]), axis=0)
-    fresh = u_all[pick, np.arange(omega.size)]
-    residual = np.abs(fresh.imag - damping * omega)
-    scale = np.maximum(np.abs(fresh), damping * omega)
-    return np.isfinite(fresh) & (residual <= 1e-6 * scale + 1e-12) & (
-        np.abs(fresh - u) <= 1e-6 * scale + 1e-12)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        u_all = _solve_u(_u_coefficients(model, omega))
+        pick = np.argmin(np.nan_to_num(np.abs(u_all - u[None, :]), nan=np.inf), axis=0)
+        fresh = u_all[pick, np.arange(omega.size)]
+        residual = np.abs(fresh.imag - damping * omega)
+        scale = np.maximum(np.abs(fresh), damping * omega)
+        return (np.isfinite(fresh) & np.isfinite(u) & (residual <= 1e-6 * scale + 1e-12)
+                & (np.abs(fresh - u) <= 1e-6 * scale + 1e-12))
 
 
 def _gap_samples(model: LoopModel, crossings: list[Crossing]) -> tuple[list[float], list[float]]:

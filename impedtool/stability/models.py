@@ -153,6 +153,9 @@ def routh_min_stiffness(arm: ArmDynamics, env: Environment, damping: float) -> f
     qc = (beq * b + je * km) * (keq * b + be * km) - jeq * b * km * ke
     if qc >= 0 and qb >= 0:
         return 0.0
+    if qa == 0:
+        # No damping in the loop (Bm = Be = 0): the condition is linear, qb K + qc > 0.
+        return max(-qc / qb, 0.0) if qb > 0 else math.inf
     disc = qb * qb - 4.0 * qa * qc
     if disc < 0:
         return 0.0

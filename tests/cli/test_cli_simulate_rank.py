@@ -104,7 +104,7 @@ def test_rank_errors(cli, tmp_path):
     assert run.exit_code == 2
     assert "column 'y', row 3" in run.stderr
     good = tmp_path / "g.csv"
-    good.write_text("t,y,fy\n0,0,1\n0.1,0.01,1\n0.2,0.02,1\n")
+    good.write_text("t,y,fy\n" + "".join(f"{i / 10},{i / 100},1\n" for i in range(12)))
     run = cli("rank", good)
     assert run.exit_code == 2
     assert "insertion axis" in run.stderr

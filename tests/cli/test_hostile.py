@@ -137,3 +137,63 @@ def test_a_message_quotes_only_an_excerpt_of_a_cell(cli, tmp_path):
     run = cli("verify", csv)
     assert run.exit_code == 2
     assert secret not in run.stderr and "s3cr3t" * 4 not in run.stderr
+
+
+PLANAR = (SPECS / "planar_insertion.yaml").read_text()
+ARM = ("manipulator:\n  delay: 0.05 s\n  axes: {z: {inertia: 10 kg, stiffness: 8000 N/m}}\n"
+       "environment: {axes: {z: {stiffness: 5000 N/m}}}\n")
+
+
+@pytest.mark.parametrize(("name", "text", "args", "codes", "says"), [
+    ("no manipulator damping", "name: bm0\nimpedance: {z: {stiffness: 500 N/m, damping: 100 N*s/m}}\n"
+     + ARM, ["stability"], (0, 1), "design"),
+    ("K = B = 0", "name: kb0\nimpedance: {z: {stiffness: 0 N/m, damping: 0 N*s/m}}\n" + ARM,
+     ["stability"], (2,), "impedance.z.damping: expected a positive damping"),
+    ("slot ends where the chamfer does", PLANAR.replace("slot_end_depth: 5.0 cm",
+                                                         "slot_end_depth: 3.25 cm"),
+     ["simulate", "--duration", "5"], (0, 1), "Insertion outcome"),
+    ("no chamfer", PLANAR.replace("chamfer_end_depth: 3.25 cm", "chamfer_end_depth: 0 cm"),
+     ["simulate", "--duration", "5"], (0, 1, 2), ""),
+    ("speed 0 in a sweep", PLANAR, ["simulate", "--sweep", "insertion_speed=0:0.01:3"], (2,),
+     "expected insertion_speed values > 0"),
+    ("a duration of 1e12 s", PLANAR, ["simulate", "--duration", "1e12"], (2,), "at most 1e+07"),
+    ("a hold of 1e6 s", PLANAR.replace("name:", "simulation: {hold_time: 1e6 s}\nname:"),
+     ["simulate"], (2,), "at most 1e+07"),
+])
+def test_nearly_valid_specs_get_an_answer_or_a_clear_error(cli, tmp_path, name, text, args,
+                                                           codes, says):
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text)
+    run = cli(args[0], spec, *args[1:])
+    assert run.exit_code in codes, (name, run.stderr)
+    assert says in run.stdout + run.stderr, name
+    assert "internal error" not in run.stderr and "Traceback" not in run.stderr
+
+
+def test_bad_data_files_and_options_are_errors_not_crashes(cli, tmp_path):
+    import numpy as np
+
+    npz = tmp_path / "r.npz"
+    np.savez(npz, t=np.arange(1000) * 1e-3, x=np.ones(1000), fx=np.ones(1000))
+    truncated = tmp_path / "cut.npz"
+    truncated.write_bytes(npz.read_bytes()[:500])
+    one = tmp_path / "one.csv"
+    one.write_text("# target: {y: 0.05}\nt,y,fy\n0,0,0\n")
+    cases = [
+        (["verify", truncated], "truncated or not an NPZ"),
+        (["rank", one], "at least 10 samples"),
+        (["verify", SPECS / "measurements" / "testbed_x_force.csv", "--band", "100:200"],
+         "frequencies run to 16.5 Hz"),
+        (["stability", "--sweep", "delay=0:0.3:10000000"], "at most 5000 points"),
+        (["stability", "--damping-range", "1:1e12:100000"], "at most 25000 dampings"),
+        (["export", SPECS / "truss_connector_y.yaml", "--to", "franka", "--tolerance", "nan"],
+         "--tolerance"),
+        (["export", SPECS / "truss_connector_y.yaml", "--to", "ros2-admittance", "--rate", "0"],
+         "--rate"),
+    ]
+    for args, says in cases:
+        started = time.monotonic()
+        run = cli(*args)
+        assert run.exit_code == 2, (args, run.stderr)
+        assert says in run.stderr, (args, run.stderr)
+        assert time.monotonic() - started < 10, args
