@@ -220,6 +220,9 @@ def verify(
         help="Fit the inertia J too (default: only where the spec's design has one; J and the "
              "delay are hard to separate over a low band).")] = None,
     plot: PlotOption = None,
+    allow_path: Annotated[Optional[list[Path]], typer.Option(  # noqa: UP045
+        "--allow-path", help="A directory outside the spec's project whose files the spec may "
+                             "name (repeatable).")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:
@@ -230,7 +233,7 @@ def verify(
 
     def run() -> Any:
         request = command.VerifyRequest.from_options(measurements, spec, axis, excitation, band,
-                                                     column, fit_inertia, plot)
+                                                     column, fit_inertia, plot, allow_path or [])
         result = command.run(request)
         if request.plot is not None:
             command.draw(result, request.plot)
@@ -255,6 +258,9 @@ def check(
                                              "documentation and exit.")] = False,
     jobs: Annotated[Optional[int], typer.Option(help="Worker processes (default: all "  # noqa: UP045
                                                      "cores, for 32 files or more).")] = None,
+    allow_path: Annotated[Optional[list[Path]], typer.Option(  # noqa: UP045
+        "--allow-path", help="A directory outside a spec's project whose files specs may name "
+                             "(repeatable).")] = None,
     debug: DebugOption = False,
 ) -> None:
     """The CI gate: check spec files against force limits, jamming, stability margins and
@@ -270,7 +276,7 @@ def check(
             typer.echo(command.rule_documentation(), nl=False)
             return 0
         request = command.CheckRequest.from_options(paths, output_format, strict, select,
-                                                    ignore, jobs)
+                                                    ignore, jobs, allow_path or [])
         report = command.run(request)
         sys.stdout.write(command.render(report, request))
         if debug and report.exit_code(request.strict) == EXIT_INTERNAL:
@@ -278,7 +284,7 @@ def check(
             from impedtool.check.engine import INTERNAL, _check_file
 
             broken = next(p for p in report.problems if p.rule == INTERNAL)
-            _check_file(Path(broken.file), request.selected)
+            _check_file(Path(broken.file), request.selected, request.allowed_paths)
         return report.exit_code(request.strict)
 
     _guarded(work, debug)

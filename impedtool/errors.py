@@ -89,7 +89,10 @@ class DataError(ImpedtoolError):
     def message(self) -> str:
         where = self.file
         if self.column is not None:
-            where += f": column '{self.column}'"
+            # A short excerpt: the file may not be a measurement at all (a spec may name any
+            # path), and its first line must not end up whole in a CI log.
+            column = self.column if len(self.column) <= 24 else self.column[:21] + "..."
+            where += f": column '{column}'"
         if self.row is not None:
             where += f", row {self.row}"
         return f"{where}: {self.problem}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 from impedtool.errors import SpecError
 from impedtool.records import TaskDesign
@@ -26,6 +27,8 @@ class Finding:
 @dataclass
 class RuleContext:
     loaded: LoadedSpec
+    allowed_paths: tuple[Path, ...] = ()
+    """Directories outside the project that specs may name files in (`--allow-path`)."""
 
     @property
     def spec(self) -> Spec:

@@ -62,18 +62,20 @@ INTERNAL = "internal-error"
 """A bug of impedtool's own while checking a file: reported at the file, and exit 3."""
 
 
-def check_file(path: Path, selected: frozenset[str]) -> list[CheckProblem]:
+def check_file(path: Path, selected: frozenset[str],
+               allowed: tuple[Path, ...] = ()) -> list[CheckProblem]:
     """All problems of one file, suppressions applied; a bug of the tool's own on this file is
     an internal-error problem at the file, so that the other files are still reported."""
     try:
-        return _check_file(path, selected)
+        return _check_file(path, selected, allowed)
     except Exception as exc:  # noqa: BLE001 - one file's bug must not lose the whole report
         return [CheckProblem(str(path), 1, 1, ERROR, INTERNAL,
                              f"impedtool failed on this file ({type(exc).__name__}: "
                              f"{str(exc)[:200]}); please report it, with --debug for a traceback")]
 
 
-def _check_file(path: Path, selected: frozenset[str]) -> list[CheckProblem]:
+def _check_file(path: Path, selected: frozenset[str],
+                allowed: tuple[Path, ...] = ()) -> list[CheckProblem]:
     from impedtool.spec import load_spec
 
     file = str(path)
@@ -86,7 +88,7 @@ def _check_file(path: Path, selected: frozenset[str]) -> list[CheckProblem]:
             message = f"{p.path}: {p.problem}" if p.path else p.problem
             problems.append(CheckProblem(file, p.line, p.column, ERROR, rule_id, message))
         return _suppress(path, problems, selected)
-    ctx = RuleContext(loaded)
+    ctx = RuleContext(loaded, allowed)
     for rule in RULES.values():
         if rule.check is None or rule.id not in selected:
             continue
@@ -119,13 +121,14 @@ def _suppress(path: Path, problems: list[CheckProblem], selected: frozenset[str]
     return sorted(out, key=lambda p: (p.line, p.column, p.rule))
 
 
-def _check_chunk(args: tuple[list[Path], frozenset[str]]) -> list[list[CheckProblem]]:
-    files, selected = args
-    return [check_file(f, selected) for f in files]
+def _check_chunk(args: tuple[list[Path], frozenset[str], tuple[Path, ...]]
+                 ) -> list[list[CheckProblem]]:
+    files, selected, allowed = args
+    return [check_file(f, selected, allowed) for f in files]
 
 
-def check_paths(paths: Sequence[str], selected: frozenset[str],
-                jobs: int | None = None) -> CheckReport:
+def check_paths(paths: Sequence[str], selected: frozenset[str], jobs: int | None = None,
+                allowed: tuple[Path, ...] = ()) -> CheckReport:
     """Check every spec under ``paths``; problems of all files are collected."""
     files, missing = discover(paths)
     if not files and not missing:
@@ -138,7 +141,7 @@ def check_paths(paths: Sequence[str], selected: frozenset[str],
         from impedtool.units import registry
 
         registry()
-    chunks = [(files[i: i + CHUNK], selected) for i in range(0, len(files), CHUNK)]
+    chunks = [(files[i: i + CHUNK], selected, allowed) for i in range(0, len(files), CHUNK)]
     parts = parallel_map(_check_chunk, chunks, jobs if len(files) >= PARALLEL_THRESHOLD else 1,
                          threshold=1, chunksize=1)
     problems = [*missing, *(p for part in parts for r in part for p in r)]

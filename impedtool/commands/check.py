@@ -34,6 +34,7 @@ class CheckRequest:
     strict: bool = False
     jobs: int | None = None
     output_format: str = "text"
+    allowed_paths: tuple[Path, ...] = ()
 
     @property
     def selected(self) -> frozenset[str]:
@@ -42,7 +43,7 @@ class CheckRequest:
     @classmethod
     def from_options(cls, paths: Sequence[str] | None, output_format: str | None,
                      strict: bool | None, select: str | None, ignore: str | None,
-                     jobs: int | None) -> CheckRequest:
+                     jobs: int | None, allow_path: Sequence[Path] = ()) -> CheckRequest:
         config = load_config()
         fmt = output_format or ("github" if os.environ.get("GITHUB_ACTIONS") == "true" else "text")
         if fmt not in FORMATS:
@@ -55,7 +56,7 @@ class CheckRequest:
             ignore=rule_ids(ignore if ignore is not None else config.get("ignore"), "--ignore")
             or frozenset(),
             strict=bool(strict if strict is not None else config.get("strict", False)),
-            jobs=jobs, output_format=fmt)
+            jobs=jobs, output_format=fmt, allowed_paths=tuple(allow_path))
 
 
 def load_config(start: Path | None = None) -> dict[str, Any]:
@@ -104,7 +105,7 @@ def rule_ids(text: str | Sequence[str] | None, option: str) -> frozenset[str] | 
 
 
 def run(request: CheckRequest) -> CheckReport:
-    return check_paths(request.paths, request.selected, request.jobs)
+    return check_paths(request.paths, request.selected, request.jobs, request.allowed_paths)
 
 
 def render(report: CheckReport, request: CheckRequest) -> str:

@@ -37,12 +37,14 @@ class VerifyRequest:
     excitation_given: bool
     column_mapping: dict[str, str]
     plot: Path | None = None
+    allowed_paths: tuple[Path, ...] = ()
 
     @classmethod
     def from_options(cls, measurements: Sequence[Path] | None, spec: Path | None,
                      axis: str | None = None, excitation: str | None = None,
                      band: str | None = None, column: Sequence[str] | None = None,
-                     fit_inertia: bool | None = None, plot: str | None = None) -> VerifyRequest:
+                     fit_inertia: bool | None = None, plot: str | None = None,
+                     allow_path: Sequence[Path] = ()) -> VerifyRequest:
         if excitation is not None and excitation not in ("force", "position"):
             raise UsageError("--excitation", f"expected 'force' or 'position', got '{excitation}'")
         if not measurements and spec is None:
@@ -52,7 +54,7 @@ class VerifyRequest:
                                 band=parse_band(band) if band else None, fit_inertia=fit_inertia)
         return cls(tuple(measurements or ()), spec, options, excitation is not None,
                    parse_mapping(column or []), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES,
-                                   inputs=[*(measurements or ()), spec]))
+                                   inputs=[*(measurements or ()), spec]), tuple(allow_path))
 
 
 def parse_band(text: str) -> tuple[float, float]:
@@ -83,8 +85,8 @@ def load_measurements(paths: Sequence[str | Path], mapping: dict[str, str]) -> l
     return load_each(paths, lambda p: load_measurement(p, mapping))
 
 
-def require_spec_measurements(loaded: LoadedSpec) -> list[Path]:
-    paths = resolve.measurement_paths(loaded)
+def require_spec_measurements(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[Path]:
+    paths = resolve.measurement_paths(loaded, allowed)
     if not paths:
         raise SpecError([loaded.problem(("verification",), "expected measurement files: give "
                                         "them on the command line or in "
@@ -96,7 +98,7 @@ def run(request: VerifyRequest) -> VerifyResult:
     loaded = load_spec(request.spec) if request.spec is not None else None
     paths: list[Path] = list(request.measurements)
     if not paths and loaded is not None:
-        paths = require_spec_measurements(loaded)
+        paths = require_spec_measurements(loaded, request.allowed_paths)
     records = load_measurements(paths, request.column_mapping)
     return verify_records(records, loaded, request.options, request.excitation_given)
 

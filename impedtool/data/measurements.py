@@ -104,7 +104,8 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
         columns[name] = col * scale if scale != 1.0 else col
         raw_names[name] = raw
     if "t" not in columns:
-        raise DataError(file, f"expected a time column 't'; header has {', '.join(names)}")
+        shown = ", ".join(_excerpt(n) for n in names[:8]) + (", ..." if len(names) > 8 else "")
+        raise DataError(file, f"expected a time column 't'; header has {shown}")
     for name, col in columns.items():
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:

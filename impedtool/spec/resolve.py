@@ -5,6 +5,7 @@ and what each analysis needs checked, with the spec position of what is missing.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 from impedtool.errors import SpecError
@@ -199,13 +200,42 @@ def dual_arm_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, DualArmL
     return out
 
 
-def measurement_paths(loaded: LoadedSpec) -> list[Path]:
-    """The spec's `verification.measurements`, relative to the spec file."""
+def project_root(start: Path) -> Path:
+    """The directory of the nearest pyproject.toml at or above ``start``, else ``start``."""
+    here = start.resolve()
+    for directory in (here, *here.parents):
+        if (directory / "pyproject.toml").is_file():
+            return directory
+    return here
+
+
+def measurement_paths(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[Path]:
+    """The spec's `verification.measurements`, relative to the spec file's directory.
+
+    A spec may name files only inside its project (the directory of the nearest
+    pyproject.toml above the spec, or the spec's own directory tree): no absolute path, no
+    '..' and no link that leaves them, unless a directory of ``allowed`` (`--allow-path`)
+    holds the file. Otherwise a spec in a pull request could make the CI gate read, and
+    quote, any file of the machine.
+    """
     v = loaded.spec.verification
     if v is None or not v.measurements:
         return []
     base = Path(loaded.file).parent
-    return [base / m for m in v.measurements]
+    roots = [base.resolve(), project_root(base), *(Path(a).resolve() for a in allowed)]
+    out, problems = [], []
+    for i, name in enumerate(v.measurements):
+        path = base / name
+        target = path.resolve()
+        if not any(target == r or r in target.parents for r in roots):
+            problems.append(loaded.problem(
+                ("verification", "measurements", i),
+                f"'{name[:60]}' leaves the project ({roots[1]}); a spec names files inside its "
+                "project only (give --allow-path DIR to allow another directory)"))
+        out.append(path)
+    if problems:
+        raise SpecError(problems)
+    return out
 
 
 def tolerances(loaded: LoadedSpec | None) -> Tolerances:

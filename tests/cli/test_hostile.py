@@ -197,3 +197,31 @@ def test_bad_data_files_and_options_are_errors_not_crashes(cli, tmp_path):
         assert run.exit_code == 2, (args, run.stderr)
         assert says in run.stderr, (args, run.stderr)
         assert time.monotonic() - started < 10, args
+
+
+@pytest.mark.parametrize("target", ["/etc/passwd", "../../outside/.env", "link.csv"])
+def test_a_spec_cannot_make_check_read_files_outside_its_project(cli, tmp_path, target):
+    project = tmp_path / "project"
+    (project / "specs").mkdir(parents=True)
+    (project / "pyproject.toml").write_text("[tool.impedtool]\npaths = ['specs']\n")
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    secret = outside / ".env"
+    secret.write_text("API_TOKEN=" + "s3cr3t" * 8 + "\n")
+    (project / "specs" / "link.csv").symlink_to(secret)
+    spec = project / "specs" / "s.yaml"
+    spec.write_text(f"name: leak\nimpedance: {{x: {{stiffness: 1 N/m}}}}\n"
+                    f"verification: {{measurements: ['{target}']}}\n")
+    for fmt in ("text", "sarif"):
+        run = cli("check", spec, "--format", fmt)
+        assert run.exit_code == 1
+        assert "leaves the project" in run.stdout
+        assert "s3cr3t" not in run.stdout + run.stderr and "root:x" not in run.stdout
+    verify = cli("verify", "--spec", spec)
+    assert verify.exit_code == 2 and "leaves the project" in verify.stderr
+    # Allowed on the command line, the file is read (and, not being a measurement, refused
+    # with at most a short excerpt).
+    if target != "/etc/passwd":
+        allowed = cli("check", spec, "--allow-path", outside)
+        assert "leaves the project" not in allowed.stdout
+        assert "s3cr3t" * 4 not in allowed.stdout

@@ -7,7 +7,10 @@ Passes::
 
     verification: {measurements: [measurements/testbed_x_force.csv]}
 
-Fails (a file that is missing, unreadable, or measures another impedance)::
+A measurement must lie inside the spec's project (the directory of the nearest pyproject.toml,
+or the spec's own directory tree) unless `--allow-path DIR` allows its directory.
+
+Fails (a file that is missing, unreadable, outside the project, or measures another impedance)::
 
     verification: {measurements: [measurements/other_arm.csv]}
 """
@@ -17,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from impedtool.check.context import Finding, RuleContext
-from impedtool.errors import ImpedtoolError
+from impedtool.errors import ImpedtoolError, SpecError
 from impedtool.spec import resolve
 
 ID = "measured-evidence"
@@ -28,7 +31,13 @@ def check(ctx: RuleContext) -> Iterator[Finding]:
     from impedtool.commands.verify import load_measurements, verify_records
     from impedtool.verification import VerifyOptions
 
-    paths = resolve.measurement_paths(ctx.loaded)
+    try:
+        paths = resolve.measurement_paths(ctx.loaded, ctx.allowed_paths)
+    except SpecError as exc:
+        for problem in exc.problems:
+            index = int(problem.path.rsplit("[", 1)[1].rstrip("]")) if "[" in problem.path else 0
+            yield Finding(("verification", "measurements", index), problem.problem)
+        return
     if not paths:
         return
     for i, p in enumerate(paths):
