@@ -12,7 +12,7 @@ Targets:
   0..5000 N/m and 0..300 N*m/rad and a damping ratio (Lehr) in 0.1..1.0, relative to the
   robot's own effective mass; written as the Java calls of a Sunrise application.
 * ``franka``: franka_ros ``cartesian_impedance_example_controller``: one translational
-  (0..400 N/m) and one rotational (0..100 N*m/rad) stiffness, damping fixed at 2 sqrt(K)
+  (0..400 N/m) and one rotational (0..30 N*m/rad) stiffness, damping fixed at 2 sqrt(K)
   (critical for a unit mass); written as its dynamic_reconfigure parameters.
 
 Each export reports, per axis, how far the exported K and B depart from the spec.
@@ -297,8 +297,12 @@ def iiwa(designs: dict[Axis, AxisDesign], source: str) -> Export:
     return Export("iiwa", params, tuple(departures), "\n".join(lines) + "\n", tuple(warnings))
 
 
-# franka_ros franka_example_controllers/cfg/compliance_param.cfg: 0..400 N/m, 0..100 N*m/rad.
-FRANKA_LIMITS = {"translational": 400.0, "rotational": 100.0}
+# franka_ros (ROS 1), commit c11f000c2737acc22ed8dfeff40555b2644a4294 (2024-03-28),
+# franka_example_controllers/cfg/compliance_param.cfg: translational_stiffness 0..400 N/m,
+# rotational_stiffness 0..30 N*m/rad; dynamic_reconfigure clamps a value beyond its range, so a
+# larger one would run as the bound. cartesian_impedance_example_controller.cpp sets the damping
+# to 2 sqrt(K) on both groups ("damping ratio = 1", for a unit mass).
+FRANKA_LIMITS = {"translational": 400.0, "rotational": 30.0}
 
 
 def _shared_value(values: list[float], top: float) -> float:
@@ -326,7 +330,8 @@ def franka(designs: dict[Axis, AxisDesign], source: str) -> Export:
             warnings.append(f"{group} stiffnesses differ ({', '.join(f'{v:g}' for v in present)}); "
                             f"the controller has one: {value:.4g}")
         if max(present) > FRANKA_LIMITS[group]:
-            warnings.append(f"{group} stiffness above the controller's {FRANKA_LIMITS[group]:g}")
+            warnings.append(f"{group} stiffness above the controller's range 0..{FRANKA_LIMITS[group]:g}; "
+                            f"written as {min(value, FRANKA_LIMITS[group]):.4g}, which is what it will run")
         chosen[group] = round(value, 4)
         for a in axes:
             if a in designs:

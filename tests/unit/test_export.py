@@ -184,3 +184,14 @@ def test_ros2_export_needs_the_rate(cli):
     run = cli("export", SPECS / "truss_connector_y.yaml", "--to", "ros2-admittance")
     assert run.exit_code == 2
     assert "--rate" in run.stderr and "diverges" in run.stderr
+
+
+def test_franka_rotational_stiffness_stays_in_its_upstream_range():
+    # franka_ros compliance_param.cfg (commit c11f000): rotational_stiffness 0..30 N*m/rad;
+    # the damping the controller runs is 2 sqrt(K).
+    export = franka({"rx": AxisDesign.of(100.0, 5.0), "ry": AxisDesign.of(100.0, 5.0)}, "s.yaml")
+    assert export.parameters["rotational_stiffness"] == 30.0
+    rx = next(d for d in export.departures if d.axis == "rx")
+    assert rx.stiffness_exported == 30.0
+    assert rx.damping_exported == pytest.approx(2 * math.sqrt(30.0))
+    assert any("0..30" in w for w in export.warnings)
