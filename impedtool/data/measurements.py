@@ -164,6 +164,24 @@ def _read_npz(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
 
 
 _ROW_COL = re.compile(r"at row (\d+), column (\d+)")
+_COLUMNS_CHANGED = re.compile(r"number of columns changed from (\d+) to (\d+) at row (\d+)")
+
+
+def _file_line(p: Path, skipped: int, data_row: int) -> int:
+    """The file's line number (1-based, as an editor shows it) of the ``data_row``-th data line
+    (0-based) after the header: comment and blank lines are counted as the file has them."""
+    with p.open("r", encoding="utf-8-sig", errors="replace") as handle:
+        seen = -1
+        for number, line in enumerate(handle, start=1):
+            if number <= skipped + 1:
+                continue
+            stripped = line.strip()
+            if not stripped or stripped.startswith("#"):
+                continue
+            seen += 1
+            if seen == data_row:
+                return number
+    return skipped + 2 + data_row
 
 
 def _excerpt(text: str, limit: int = 24) -> str:
@@ -213,9 +231,16 @@ def _read_csv(file: str, p: Path, comments: list[str] | None = None
                 found = re.search(r"could not convert string '([^']*)'", text)
                 # A short excerpt only: the file may not be a measurement at all.
                 what = f"'{_excerpt(found.group(1))}'" if found else "text"
-                # numpy counts data rows from 0 after the header: file line = row + 2.
+                # numpy counts the data rows from 0, leaving out comment and blank lines.
                 raise DataError(file, f"expected a number, got {what}", column=column,
-                                row=row + 2 + skipped) from None
+                                row=_file_line(p, skipped, row)) from None
+            short = _COLUMNS_CHANGED.search(text)
+            if short:
+                # Here numpy counts the data rows from 1.
+                raise DataError(file, f"expected {len(names)} cells as the header names, got "
+                                f"{short.group(2)}", row=_file_line(p, skipped,
+                                                                     int(short.group(3)) - 1)
+                                ) from None
             raise DataError(file, f"cannot read the rows: {text.splitlines()[0]}") from None
     if data.size == 0:
         raise DataError(file, "no data rows after the header")

@@ -117,6 +117,24 @@ def _ordinary_mode(path: Path) -> int:
         return 0o666 & ~umask
 
 
+STALE_AFTER = 600.0
+"""A temporary of ours older than this (s) was left by a run that was killed: removed. A
+younger one may belong to a run writing now, and is left alone."""
+
+
+def _remove_stale_temporaries(directory: Path, name: str) -> None:
+    import time
+
+    now = time.time()
+    for candidate in directory.glob(f".{name}.*.tmp"):
+        try:
+            if candidate.is_file() and not candidate.is_symlink() and \
+                    now - candidate.stat().st_mtime > STALE_AFTER:
+                candidate.unlink()
+        except OSError:
+            continue
+
+
 def write_atomic(path: Path, text: str | bytes, option: str) -> None:
     """Write ``text`` to ``path`` through a temporary file renamed over it: a reader sees the old
     file or the whole new one. A symbolic link is written through (its target is replaced), and
@@ -127,6 +145,7 @@ def write_atomic(path: Path, text: str | bytes, option: str) -> None:
     if not directory.is_dir():
         raise UsageError(option, f"directory '{directory}' does not exist")
     mode = _ordinary_mode(path)
+    _remove_stale_temporaries(directory, path.name)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as handle:

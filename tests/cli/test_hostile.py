@@ -225,3 +225,15 @@ def test_a_spec_cannot_make_check_read_files_outside_its_project(cli, tmp_path, 
         allowed = cli("check", spec, "--allow-path", outside)
         assert "leaves the project" not in allowed.stdout
         assert "s3cr3t" * 4 not in allowed.stdout
+
+
+@pytest.mark.parametrize(("body", "line", "says"), [
+    ("0,0,1\n# a note\n\n0.1,abc,1\n", 6, "got 'abc'"),     # a comment and a blank line before
+    ("0,0,1\n0.1,0.2\n0.2,0,1\n", 4, "expected 3 cells"),   # a short row
+])
+def test_csv_errors_name_the_line_an_editor_shows(cli, tmp_path, body, line, says):
+    csv = tmp_path / "m.csv"
+    csv.write_text("# recorded 2026-12-13\nt,x,fx\n" + body)
+    run = cli("verify", csv)
+    assert run.exit_code == 2
+    assert f"row {line}" in run.stderr and says in run.stderr

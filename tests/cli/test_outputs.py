@@ -103,3 +103,15 @@ def test_rotational_axes_speak_of_torque_and_rotational_units(cli, tmp_path):
     stability = cli("stability", spec).stdout
     assert "Km=300 N*m/rad" in stability and "Jm=0.05 kg*m^2" in stability
     assert "B [N*m*s/rad]" in stability and "N*s/m" not in stability
+
+
+def test_a_killed_writers_temporary_is_cleaned_up_and_a_live_ones_is_not(cli, tmp_path):
+    target = tmp_path / "report.json"
+    stale, live = tmp_path / ".report.json.abc123.tmp", tmp_path / ".report.json.def456.tmp"
+    stale.write_text("{")
+    live.write_text("{")
+    old = 1_000_000_000
+    os.utime(stale, (old, old))
+    assert cli("derive", SPECS / "planar_insertion.yaml", "--json", target).exit_code == 0
+    assert not stale.exists() and live.exists()
+    assert json.loads(target.read_text())["command"] == "derive"
