@@ -75,6 +75,18 @@ class SpecError(ImpedtoolError):
         return "\n".join(p.format() for p in self.problems)
 
 
+class BoundError(ImpedtoolError):
+    """A question the analysis cannot answer in bounded time or memory; says the bound."""
+
+    def __init__(self, what: str, problem: str) -> None:
+        super().__init__(what, problem)
+        self.what = what
+        self.problem = problem
+
+    def message(self) -> str:
+        return f"{self.what}: {self.problem}"
+
+
 class DataError(ImpedtoolError):
     """A data file (CSV) holds something impedtool cannot use; names column and row."""
 

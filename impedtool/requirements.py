@@ -124,7 +124,8 @@ def min_stiffness_ratio(geometry: InsertionGeometry, friction: float | None = No
     mu = geometry.friction if friction is None else friction
     t = geometry.chamfer_angle
     tangential = math.cos(t) - mu * math.sin(t)
-    if tangential <= 0:
+    # mu = cot t to rounding (friction 1.0 at 45 deg leaves 1e-16): that is the limit itself.
+    if tangential <= 1e-12 * (math.cos(t) + mu * math.sin(t)):
         return None
     return geometry.geometry_factor * (math.sin(t) + mu * math.cos(t)) / tangential
 

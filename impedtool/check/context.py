@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from impedtool.errors import SpecError
+from impedtool.errors import BoundError, SpecError
 from impedtool.records import TaskDesign
 from impedtool.requirements import RequirementsReport, analyse
 from impedtool.spec import LoadedSpec, resolve
@@ -44,7 +44,7 @@ class RuleContext:
         return analyse(self.task_design)
 
     @cached_property
-    def stability(self) -> StabilityReport | SpecError | None:
+    def stability(self) -> StabilityReport | SpecError | BoundError | None:
         """The stability analysis at the spec's own delay and the design's dampings; None when
         the spec has no manipulator and design to analyse, the SpecError when its models are
         incomplete."""
@@ -60,7 +60,7 @@ class RuleContext:
             return None
         try:
             return spec_analysis(self.loaded, None, StabilityOptions(dampings=tuple(dampings)))[1]
-        except SpecError as exc:
+        except (SpecError, BoundError) as exc:
             return exc
 
     def impedance_path(self, axis: str, name: str) -> KeyPath:

@@ -97,6 +97,13 @@ def load_trials(paths: Sequence[Path]) -> list[Trial]:
 
 
 def run(request: RankRequest) -> RankResult:
+    import math
+
+    if request.tolerance is not None and not (math.isfinite(request.tolerance)
+                                               and request.tolerance >= 0):
+        raise UsageError("--tolerance", f"expected a depth >= 0 m, got {request.tolerance}")
+    if request.target is not None and not math.isfinite(request.target):
+        raise UsageError("--target", f"expected a finite depth in m, got {request.target}")
     loaded = load_spec(request.spec) if request.spec is not None else None
     found = resolve.insertion(loaded) if loaded is not None else None
     trials = load_trials(request.trials)

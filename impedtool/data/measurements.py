@@ -31,6 +31,9 @@ KIND_OF = {"t": "time", **dict.fromkeys(("x", "y", "z"), "position"),
            **dict.fromkeys(("fx", "fy", "fz"), "force"),
            **dict.fromkeys(("tx", "ty", "tz"), "torque")}
 MIN_SAMPLES = 256
+MAX_RESAMPLE_FACTOR = 4
+"""Resampling to a uniform rate may add at most this factor of samples: a gap that would need
+more is refused (a timestamp typo would otherwise ask for terabytes)."""
 MIN_TRIAL_SAMPLES = 10
 """A trial's rate, stalls and smoothness need a few samples at least."""
 UNIFORM_TOLERANCE = 1e-3
@@ -124,6 +127,14 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
     notes = []
     deviation = float(np.max(np.abs(dt - step)) / step)
     if deviation > UNIFORM_TOLERANCE:
+        length = (t[-1] - t[0]) / step + 1
+        if length > MAX_RESAMPLE_FACTOR * n:
+            jump = int(np.argmax(dt))
+            raise DataError(file, f"a time step of {dt[jump]:g} s against the median {step:g} s "
+                            f"would resample the record to {length:.3g} samples (a typo in t?); "
+                            f"at most {MAX_RESAMPLE_FACTOR} times its {n} are made",
+                            column=raw_names["t"],
+                            row=None if p.suffix.lower() == ".npz" else _file_line(p, 0, jump + 1))
         uniform = t[0] + step * np.arange(math.floor((t[-1] - t[0]) / step) + 1)
         for name in list(columns):
             if name != "t":
@@ -314,6 +325,9 @@ def load_trial(path: str | Path) -> Trial:
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
             raise DataError(file, "expected a number, got NaN", column=raw, row=int(bad[0]) + 2)
+        if base in columns:
+            raise DataError(file, f"column '{base}' appears twice (as '{_excerpt(raw)}' too)",
+                            column=raw)
         columns[base] = col * scale
     if "t" not in columns:
         raise DataError(file, "expected a time column 't'")

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from impedtool.errors import BoundError
 from impedtool.jsonfields import figure_data, omitted_when_none, renamed
 from impedtool.parallel import Progress
 from impedtool.records import ArmDynamics, Axis, ContactLoop, DualArmLoop, Environment, Impedance
@@ -336,6 +337,23 @@ def _point(design: Impedance | None) -> PlanePoint | None:
     return PlanePoint(design.damping, design.stiffness)
 
 
+MAX_DELAY_PHASE = 40.0
+"""The largest delay, times the loop's frequency scale, that is analysed: the work grows with
+about the cube of it (the testbed loop, w0 = 60 rad/s: 0.7 s of computing at 0.3 s of delay,
+3.6 s at 0.6 s, 18 s at 1 s), so larger delays are refused with the bound rather than run for
+minutes. At that bound the delay is already 6 periods of the loop's own frequency."""
+
+
+def _require_bounded(axis: Axis, model: LoopModel, delays: Sequence[float]) -> None:
+    worst = max((*delays, *model.delays), default=0.0)
+    if worst * model.frequency_scale > MAX_DELAY_PHASE:
+        raise BoundError(f"axis {axis}", (
+            f"a delay of {worst:g} s is {worst * model.frequency_scale:.3g} times the loop's time "
+            f"scale 1/{model.frequency_scale:.3g} s; the analysis is bounded to "
+            f"{MAX_DELAY_PHASE:g} (here {MAX_DELAY_PHASE / model.frequency_scale:.3g} s), beyond "
+            "which it would run for minutes"))
+
+
 def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
                     options: StabilityOptions, progress: Progress | None = None
                     ) -> tuple[AxisLoopInputs, AxisStability]:
@@ -343,6 +361,9 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
     model = contact_model(loop)
     point = _point(design)
     delays = options.delays if options.delays is not None else (loop.arm.delay,)
+    _require_bounded(axis, model, delays)
+    if options.sweep is not None and options.sweep.parameter == "delay":
+        _require_bounded(axis, model, (options.sweep.high,))
     dampings = _table_dampings(options, point)
     plain = loop.end_effector.series_stiffness is None
     sensed = loop.sensed_environment
@@ -412,6 +433,7 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
     delays = options.delays if options.delays is not None else (loop.arm1.delay,)
     dampings = _table_dampings(options, point, use_spec=False)
     delay_sets = [dual_delays(loop.arm1.delay, loop.arm2.delay, t) for t in delays]
+    _require_bounded(axis, model, [d for ds in delay_sets for d in ds])
     boundaries = tuple(_boundary(model, ds, t, dampings, None)[0]
                        for ds, t in zip(delay_sets, delays, strict=True))
     every: list[DesignMargins] = []

@@ -3,6 +3,7 @@ value, or is read as the user meant; none hangs, none crashes, none changes a va
 
 from __future__ import annotations
 
+import math
 import os
 import time
 
@@ -237,3 +238,45 @@ def test_csv_errors_name_the_line_an_editor_shows(cli, tmp_path, body, line, say
     run = cli("verify", csv)
     assert run.exit_code == 2
     assert f"row {line}" in run.stderr and says in run.stderr
+
+
+def test_a_delay_beyond_the_bound_is_refused_at_once_not_run_for_minutes(cli, tmp_path):
+    started = time.monotonic()
+    run = cli("stability", "--delay", "3")
+    assert run.exit_code == 2 and "the analysis is bounded to 40" in run.stderr
+    spec = tmp_path / "slow.yaml"
+    spec.write_text((SPECS / "testbed_spring.yaml").read_text().replace("delay: 0.09 s",
+                                                                       "delay: 1e6 s"))
+    check = cli("check", spec)
+    assert check.exit_code == 1  # a finding at manipulator.delay, not an internal error
+    assert "not analysed" in check.stdout and f"{spec}:9:" in check.stdout
+    assert time.monotonic() - started < 10
+
+
+def test_a_timestamp_typo_is_refused_before_resampling(cli, tmp_path):
+    rows = [f"{i * 1e-3:.6f},{math.sin(i / 10):.6f},{math.cos(i / 10):.6f}" for i in range(400)]
+    rows[-1] = "1e12," + rows[-1].split(",", 1)[1]  # the last step: times still increase
+    csv = tmp_path / "typo.csv"
+    csv.write_text("t,x,fx\n" + "\n".join(rows) + "\n")
+    started = time.monotonic()
+    run = cli("verify", csv)
+    assert run.exit_code == 2, run.stderr
+    assert "would resample the record" in run.stderr and "row 401" in run.stderr
+    assert time.monotonic() - started < 5
+
+
+def test_one_quantity_in_two_columns_is_refused(cli, tmp_path):
+    trial = tmp_path / "t.csv"
+    trial.write_text("# target: {y: 0.05}\nt,y,y[mm],fy\n" + "".join(
+        f"{i / 10},{i / 100},{i * 10},1\n" for i in range(12)))
+    run = cli("rank", trial)
+    assert run.exit_code == 2 and "appears twice" in run.stderr
+
+
+def test_friction_at_the_chamfer_limit_jams_every_design(cli, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text(PLANAR.replace("friction: 0.3", "friction: 1.0"))
+    run = cli("derive", spec, "--json", "-")
+    insertion = run.json()["results"]["insertion"]
+    assert insertion["min_stiffness_ratio"] is None  # not 8.7e15
+    assert any("every design jams" in n for n in run.json()["notes"])

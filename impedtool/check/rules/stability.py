@@ -21,7 +21,7 @@ from collections.abc import Iterator
 
 from impedtool.check.context import Finding, RuleContext
 from impedtool.check.rules.shared import designs_judged, show
-from impedtool.errors import SpecError
+from impedtool.errors import BoundError, SpecError
 
 ID = "stability"
 SEVERITY = "error"
@@ -29,6 +29,9 @@ SEVERITY = "error"
 
 def check(ctx: RuleContext) -> Iterator[Finding]:
     result = ctx.stability
+    if isinstance(result, BoundError):
+        yield Finding(("manipulator", "delay"), f"not analysed: {result.message()}")
+        return
     if isinstance(result, SpecError):
         for p in result.problems:
             yield Finding(tuple(p.path.split(".")) if p.path else (), p.problem)
