@@ -261,6 +261,9 @@ def check(
     allow_path: Annotated[Optional[list[Path]], typer.Option(  # noqa: UP045
         "--allow-path", help="A directory outside a spec's project whose files specs may name "
                              "(repeatable).")] = None,
+    file_budget: Annotated[float, typer.Option(
+        "--file-budget", help="Seconds one file's analyses may take; a file over budget is an "
+                              "error, not checked.")] = 60.0,
     debug: DebugOption = False,
 ) -> None:
     """The CI gate: check spec files against force limits, jamming, stability margins and
@@ -276,7 +279,7 @@ def check(
             typer.echo(command.rule_documentation(), nl=False)
             return 0
         request = command.CheckRequest.from_options(paths, output_format, strict, select,
-                                                    ignore, jobs, allow_path or [])
+                                                    ignore, jobs, allow_path or [], file_budget)
         report = command.run(request)
         sys.stdout.write(command.render(report, request))
         if debug and report.exit_code(request.strict) == EXIT_INTERNAL:

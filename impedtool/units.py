@@ -107,6 +107,9 @@ def _dimensionality(unit: str) -> Any:
     return registry().Quantity(1.0, unit).dimensionality
 
 
+MAX_MAGNITUDE = 1e15
+"""The largest |value| in SI units a quantity may have: the analyses raise values to the sixth
+power and beyond, which overflows floats near 1e300; no manipulator quantity comes near 1e15."""
 MAX_EXPONENT = 12
 """Unit expressions may raise to powers up to this; pint evaluates '10**10**10' exactly, for
 minutes, so anything beyond is refused before pint sees it."""
@@ -202,6 +205,10 @@ def to_si(value: object, kind: Kind) -> float:
                                 "smaller than the smallest float and would read as 0)")
     if not math.isfinite(magnitude):
         raise QuantityError(f"expected {kind.describe()}, got {_show(value)} (not finite)")
+    if abs(magnitude) > MAX_MAGNITUDE:
+        raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)} ({magnitude:.3g} "
+                            f"{kind.si_unit}: beyond the {MAX_MAGNITUDE:g} in SI units that the "
+                            "analyses compute with)")
     return magnitude
 
 

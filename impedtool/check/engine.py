@@ -4,7 +4,10 @@ place each finding at its YAML position, apply suppressions, and collect every f
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import signal
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,14 +63,48 @@ def discover(paths: Sequence[str]) -> tuple[list[Path], list[CheckProblem]]:
 
 INTERNAL = "internal-error"
 """A bug of impedtool's own while checking a file: reported at the file, and exit 3."""
+BUDGET = "time-budget"
+FILE_BUDGET = 60.0
+"""Seconds one file may take (every analysis of it): a file over budget is an error at the
+file, 'not checked', so that one spec cannot stall the gate."""
+
+
+class _OverBudgetError(Exception):
+    pass
+
+
+@contextmanager
+def _budget(seconds: float) -> Iterator[None]:
+    """Raise _OverBudgetError in this thread after ``seconds`` (POSIX main thread; else no limit)."""
+    usable = (seconds > 0 and hasattr(signal, "setitimer")
+              and threading.current_thread() is threading.main_thread())
+    if not usable:
+        yield
+        return
+
+    def expire(signum: int, frame: object) -> None:
+        raise _OverBudgetError
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def check_file(path: Path, selected: frozenset[str],
-               allowed: tuple[Path, ...] = ()) -> list[CheckProblem]:
+               allowed: tuple[Path, ...] = (), budget: float = FILE_BUDGET) -> list[CheckProblem]:
     """All problems of one file, suppressions applied; a bug of the tool's own on this file is
     an internal-error problem at the file, so that the other files are still reported."""
     try:
-        return _check_file(path, selected, allowed)
+        with _budget(budget):
+            return _check_file(path, selected, allowed)
+    except _OverBudgetError:
+        return [CheckProblem(str(path), 1, 1, ERROR, BUDGET,
+                             f"not checked: its analyses took more than {budget:g} s "
+                             "(--file-budget); nothing about this file is judged")]
     except Exception as exc:  # noqa: BLE001 - one file's bug must not lose the whole report
         return [CheckProblem(str(path), 1, 1, ERROR, INTERNAL,
                              f"impedtool failed on this file ({type(exc).__name__}: "
@@ -121,14 +158,14 @@ def _suppress(path: Path, problems: list[CheckProblem], selected: frozenset[str]
     return sorted(out, key=lambda p: (p.line, p.column, p.rule))
 
 
-def _check_chunk(args: tuple[list[Path], frozenset[str], tuple[Path, ...]]
+def _check_chunk(args: tuple[list[Path], frozenset[str], tuple[Path, ...], float]
                  ) -> list[list[CheckProblem]]:
-    files, selected, allowed = args
-    return [check_file(f, selected, allowed) for f in files]
+    files, selected, allowed, budget = args
+    return [check_file(f, selected, allowed, budget) for f in files]
 
 
 def check_paths(paths: Sequence[str], selected: frozenset[str], jobs: int | None = None,
-                allowed: tuple[Path, ...] = ()) -> CheckReport:
+                allowed: tuple[Path, ...] = (), budget: float = FILE_BUDGET) -> CheckReport:
     """Check every spec under ``paths``; problems of all files are collected."""
     files, missing = discover(paths)
     if not files and not missing:
@@ -141,7 +178,8 @@ def check_paths(paths: Sequence[str], selected: frozenset[str], jobs: int | None
         from impedtool.units import registry
 
         registry()
-    chunks = [(files[i: i + CHUNK], selected, allowed) for i in range(0, len(files), CHUNK)]
+    chunks = [(files[i: i + CHUNK], selected, allowed, budget)
+              for i in range(0, len(files), CHUNK)]
     parts = parallel_map(_check_chunk, chunks, jobs if len(files) >= PARALLEL_THRESHOLD else 1,
                          threshold=1, chunksize=1)
     problems = [*missing, *(p for part in parts for r in part for p in r)]

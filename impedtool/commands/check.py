@@ -6,13 +6,14 @@ work), run (:func:`impedtool.check.engine.check_paths`), and the rendering in th
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from impedtool.check.engine import CheckReport, check_paths
+from impedtool.check.engine import FILE_BUDGET, CheckReport, check_paths
 from impedtool.check.formats import (
     format_github,
     format_json,
@@ -35,6 +36,7 @@ class CheckRequest:
     jobs: int | None = None
     output_format: str = "text"
     allowed_paths: tuple[Path, ...] = ()
+    file_budget: float = FILE_BUDGET
 
     @property
     def selected(self) -> frozenset[str]:
@@ -43,11 +45,14 @@ class CheckRequest:
     @classmethod
     def from_options(cls, paths: Sequence[str] | None, output_format: str | None,
                      strict: bool | None, select: str | None, ignore: str | None,
-                     jobs: int | None, allow_path: Sequence[Path] = ()) -> CheckRequest:
+                     jobs: int | None, allow_path: Sequence[Path] = (),
+                     file_budget: float = FILE_BUDGET) -> CheckRequest:
         config = load_config()
         fmt = output_format or ("github" if os.environ.get("GITHUB_ACTIONS") == "true" else "text")
         if fmt not in FORMATS:
             raise UsageError("--format", f"expected text, json, github or sarif, got '{fmt}'")
+        if not (math.isfinite(file_budget) and file_budget > 0):
+            raise UsageError("--file-budget", f"expected seconds > 0, got {file_budget}")
         if jobs is not None and jobs < 1:
             raise UsageError("--jobs", f"expected at least 1 worker, got {jobs}")
         return cls(
@@ -56,7 +61,8 @@ class CheckRequest:
             ignore=rule_ids(ignore if ignore is not None else config.get("ignore"), "--ignore")
             or frozenset(),
             strict=bool(strict if strict is not None else config.get("strict", False)),
-            jobs=jobs, output_format=fmt, allowed_paths=tuple(allow_path))
+            jobs=jobs, output_format=fmt, allowed_paths=tuple(allow_path),
+            file_budget=file_budget)
 
 
 def load_config(start: Path | None = None) -> dict[str, Any]:
@@ -105,7 +111,8 @@ def rule_ids(text: str | Sequence[str] | None, option: str) -> frozenset[str] | 
 
 
 def run(request: CheckRequest) -> CheckReport:
-    return check_paths(request.paths, request.selected, request.jobs, request.allowed_paths)
+    return check_paths(request.paths, request.selected, request.jobs, request.allowed_paths,
+                       request.file_budget)
 
 
 def render(report: CheckReport, request: CheckRequest) -> str:

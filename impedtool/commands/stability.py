@@ -43,7 +43,7 @@ DEFAULT_LOOP = ContactLoop(ArmDynamics(inertia=10.0, damping=600.0, stiffness=80
 DEFAULT_AXIS = Axis.Z
 
 StabilityResult = CommandResult[StabilityInputs, StabilityReport]
-MAX_DAMPINGS = 25_000
+MAX_DAMPINGS = 5_000
 """Rows of a boundary table (a damping range): bounded before any work."""
 MAX_SWEEP = 5_000
 """Points of a sweep."""

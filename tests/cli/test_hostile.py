@@ -186,7 +186,7 @@ def test_bad_data_files_and_options_are_errors_not_crashes(cli, tmp_path):
         (["verify", SPECS / "measurements" / "testbed_x_force.csv", "--band", "100:200"],
          "frequencies run to 16.5 Hz"),
         (["stability", "--sweep", "delay=0:0.3:10000000"], "at most 5000 points"),
-        (["stability", "--damping-range", "1:1e12:100000"], "at most 25000 dampings"),
+        (["stability", "--damping-range", "1:1e12:100000"], "at most 5000 dampings"),
         (["export", SPECS / "truss_connector_y.yaml", "--to", "franka", "--tolerance", "nan"],
          "--tolerance"),
         (["export", SPECS / "truss_connector_y.yaml", "--to", "ros2-admittance", "--rate", "0"],
@@ -280,3 +280,37 @@ def test_friction_at_the_chamfer_limit_jams_every_design(cli, tmp_path):
     insertion = run.json()["results"]["insertion"]
     assert insertion["min_stiffness_ratio"] is None  # not 8.7e15
     assert any("every design jams" in n for n in run.json()["notes"])
+
+
+def test_check_has_a_time_budget_per_file(cli, tmp_path):
+    run = cli("check", SPECS / "testbed_spring.yaml", SPECS / "truss_connector_y.yaml",
+              "--file-budget", "0.000001", "--format", "json")
+    report = run.json()
+    assert run.exit_code == 1
+    assert {p["rule"] for p in report["problems"]} == {"time-budget"}
+    assert len(report["problems"]) == 2 and "not checked" in report["problems"][0]["message"]
+    assert cli("check", SPECS / "truss_connector_y.yaml", "--file-budget", "nan").exit_code == 2
+
+
+def test_more_nearly_valid_cases(cli, tmp_path):
+    big = tmp_path / "big.yaml"
+    big.write_text((SPECS / "testbed_spring.yaml").read_text().replace(
+        "inertia: 10 kg, damping: 600 N*s/m", "inertia: 1e300, damping: 600 N*s/m"))
+    run = cli("stability", big)
+    assert run.exit_code == 2 and f"{big}:11:" in run.stderr
+    assert "manipulator.axes.x.inertia" in run.stderr and "1e+300" in run.stderr
+    empty_env = tmp_path / "dual.yaml"
+    empty_env.write_text("name: h\nimpedance: {x: {stiffness: 40 N/cm, damping: 10 N*s/cm}}\n"
+                         "manipulator:\n  delay: 0.09 s\n  axes: {x: {inertia: 10 kg, "
+                         "damping: 600 N*s/m, stiffness: 8000 N/m}}\n"
+                         "environment: {axes: {x: {}}}\ndual_arm:\n  coupling: {stiffness: 3222 N/m}\n")
+    assert cli("stability", empty_env).exit_code in (0, 1)
+    tower = tmp_path / "tower.csv"
+    tower.write_text("t,x[10**10**10 m],fx\n0,0,0\n")
+    run = cli("verify", tower)
+    assert run.exit_code == 2 and "powers of powers" in run.stderr
+    null_target = tmp_path / "t.csv"
+    null_target.write_text("# target: {y: null}\nt,y,fy\n" + "".join(
+        f"{i / 10},{i / 100},1\n" for i in range(12)))
+    run = cli("rank", null_target)
+    assert run.exit_code == 2 and "as numbers, got y: None" in run.stderr
