@@ -262,7 +262,9 @@ def _render_design_and_sweep(design: Any, sweep: Any, console: Console, axis: Ax
             ("stiffness margin, nearer edge", fmt(design.stiffness_margin)),
             ("K/K_lo, K_hi/K", f"{fmt(design.stiffness_margin_below)}, "
                                f"{fmt(design.stiffness_margin_above)}"),
-            ("delay margin [s]", fmt(design.delay_margin)
+            ("delay margin [s]", (f"not determined beyond {fmt(design.delay_margin_searched_to)}"
+                                  " (a bounded scan)")
+             if design.delay_margin_searched_to is not None else fmt(design.delay_margin)
              + ("" if design.delay_margin_exact else " (scan)")),
             ("delay beyond nominal [s]", fmt(design.delay_margin_excess)),
             ("required margins (K, delay)", f"{fmt(design.required_stiffness_margin)}, "

@@ -133,6 +133,9 @@ class DesignMargins:
     """Dual arm: each arm's delay (s) at the margin, the delays growing in proportion."""
     delay_margin_excess_by_arm: tuple[float, ...] | None = omitted_when_none()
     """Dual arm: each arm's delay beyond its own; ``delay_margin_excess`` is the smallest."""
+    delay_margin_searched_to: float | None = omitted_when_none()
+    """A bounded scan found no instability up to this delay (s, the largest arm's): the margin
+    is at least that, not known to be infinite; the excess is the lower bound it gives."""
     problems: tuple[str, ...] = figure_data(())
     """What failed, for the notes."""
 
@@ -280,7 +283,7 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         dm = delay_margin(model, b, k)
     excess = dm.delay - nominal_delay
     by_arm = excess_by_arm = None
-    if len(model.delays) > 1 and len(dm.delays) == len(model.delays):
+    if len(model.delays) > 1 and len(dm.delays) == len(model.delays) and dm.searched_to is None:
         # Each arm's own excess; the requirement must hold for the arm with the least (arm 2's
         # delay may be the larger, so arm 1's alone would overstate it).
         by_arm = dm.delays
@@ -299,7 +302,18 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         shown = "none" if margin is None else f"{margin:.4g}"
         problems.append(f"stiffness margin {shown} (to {side}) below the required "
                         f"{required_k:g}")
-    if required_t is not None and stable and excess < required_t:
+    undetermined = None
+    if dm.searched_to is not None and len(model.delays) > 0:
+        # Known stable only up to where the scan reached: the excess is at least that much.
+        scale = dm.searched_to / max(model.delays) if max(model.delays) > 0 else 0.0
+        known = [d * scale - d for d in model.delays if d > 0]
+        undetermined = min(known) if known else 0.0
+        excess = undetermined
+    if required_t is not None and stable and undetermined is not None and excess < required_t:
+        problems.append(f"delay margin not determined beyond {dm.searched_to:.4g} s (a bounded "
+                        f"scan of incommensurate delays), {excess:.4g} s beyond the nominal; "
+                        f"required {required_t:g} s: not judged as met")
+    elif required_t is not None and stable and excess < required_t:
         problems.append(f"delay margin {dm.delay:.4g} s leaves {excess:.4g} s beyond the "
                         f"{nominal_delay:g} s delay; required {required_t:g} s")
     if several:
@@ -312,7 +326,8 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         delay_margin_exact=dm.exact, required_stiffness_margin=required_k,
         required_delay_margin=required_t, passed=not problems,
         delay_margin_by_arm=by_arm, delay_margin_excess_by_arm=excess_by_arm,
-        stiffness_margin_below=below, stiffness_margin_above=above, problems=tuple(problems))
+        stiffness_margin_below=below, stiffness_margin_above=above,
+        delay_margin_searched_to=dm.searched_to, problems=tuple(problems))
 
 
 def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]],
@@ -377,7 +392,8 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
             every.append(design_margins(model.with_delays((t,)), point, slices[at], options, t,
                                         dm, several=len(delays) > 1))
             dm = DelayMargin(every[0].delay_margin, every[0].delay_margin_frequency,
-                             every[0].delay_margin_exact)
+                             every[0].delay_margin_exact,
+                             searched_to=every[0].delay_margin_searched_to)
     sweep = None
     if options.sweep is not None:
         # A sweep of another parameter runs at the delay given (the first, where several are).
@@ -446,7 +462,8 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
                                         several=len(delays) > 1))
             first = every[0]
             dm = DelayMargin(first.delay_margin, first.delay_margin_frequency,
-                             first.delay_margin_exact, first.delay_margin_by_arm or ())
+                             first.delay_margin_exact, first.delay_margin_by_arm or (),
+                             first.delay_margin_searched_to)
     figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point)
               if options.figure else None)
     return DualArmAxis(boundaries, every[0] if every else None,

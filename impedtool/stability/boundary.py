@@ -423,6 +423,9 @@ class DelayMargin:
     """True for the z-polynomial method; False for a scan (incommensurate delays)."""
     delays: tuple[float, ...] = ()
     """Every arm's delay (s) at that point (the dual arm: arm 1, arm 2)."""
+    searched_to: float | None = None
+    """A scan that found no instability: the largest delay (of the largest-delay arm) it
+    reached; the design is known stable only up to there. None: exact, or found."""
 
 
 MAX_COMMENSURATE = 12
@@ -504,30 +507,50 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
     return DelayMargin(at[0], best[1], True, at)
 
 
+SCAN_STEPS = 60
+"""Root counts of the proportional scan before its bisection (incommensurate delays only)."""
+SCAN_SECONDS = 20.0
+"""The scan's time limit: beyond it the margin is reported as not determined past the last
+delay reached, never as infinite."""
+SCAN_PHASE = 40.0
+"""The scan goes up to the largest delay times the loop's frequency scale equal to this (the
+analysis bound of `impedtool.stability.analysis.MAX_DELAY_PHASE`)."""
+
+
 def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
                           max_delay: float) -> DelayMargin:
-    """Delays kept in proportion and scaled until unstable (incommensurate delays): a scan in
-    steps of 1 % of the largest delay (or max_delay / 400 if larger) up to ``max_delay``, then
-    bisection."""
+    """Delays kept in proportion and scaled until unstable (incommensurate delays): a scan of
+    SCAN_STEPS root counts from the delays as given up to the largest delay at SCAN_PHASE /
+    frequency scale (or ``max_delay``), then bisection; bounded by SCAN_SECONDS. Where no
+    instability is found the margin is not determined (nan), never infinite, and
+    ``searched_to`` says how far the design is known to be stable."""
+    import time
+
     base = np.asarray(model.delays, dtype=float)
     top = float(base.max())
+    deadline = time.monotonic() + SCAN_SECONDS
 
     def unstable(t: float) -> bool:
         return root_count(model, damping, stiffness, delays=tuple(base * t / top)).unstable > 0
 
-    # At most 400 root counts before the bisection: the scan is bounded whatever the delays.
-    step = max(0.01 * top, max_delay / 400.0)
+    reach = min(max_delay, SCAN_PHASE / model.frequency_scale)
+    if reach <= 0:
+        return DelayMargin(math.nan, None, False, (math.nan,) * len(base), searched_to=0.0)
+    step = reach / SCAN_STEPS
     t = step
-    while t <= max_delay:
+    while t <= reach + 1e-12:
+        if time.monotonic() > deadline:
+            return DelayMargin(math.nan, None, False, (math.nan,) * len(base),
+                               searched_to=t - step)
         if unstable(t):
             lo, hi = t - step, t
-            for _ in range(40):
+            for _ in range(30):
                 mid = 0.5 * (lo + hi)
                 lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
             at = tuple(float(d) for d in base * hi / top)
             return DelayMargin(at[0], None, False, at)
         t += step
-    return DelayMargin(math.inf, None, False, (math.inf,) * len(base))
+    return DelayMargin(math.nan, None, False, (math.nan,) * len(base), searched_to=reach)
 
 
 def _z_roots(coeffs: list[ComplexArray]) -> ComplexArray:

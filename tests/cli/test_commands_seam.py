@@ -131,3 +131,37 @@ def test_a_dual_arm_spec_needs_no_separate_environment(cli, tmp_path):
     shipped = cli("stability", SPECS / "dual_arm_spring.yaml", "--json", "-")
     assert without.exit_code == shipped.exit_code == 0
     assert without.json()["results"] == shipped.json()["results"]
+
+
+@pytest.mark.slow
+def test_incommensurate_dual_arm_delays_finish_and_never_claim_an_infinite_margin(cli, tmp_path):
+    import time
+
+    from tests.support import SPECS
+
+    text = (SPECS / "dual_arm_spring.yaml").read_text().replace(
+        "  coupling: {stiffness: 18.4 lbf/in, damping: 0 N*s/m}\n",
+        "  coupling: {stiffness: 18.4 lbf/in, damping: 0 N*s/m}\n  second_arm:\n"
+        "    manipulator: {delay: 0.5 s, axes: {x: {inertia: 10 kg, damping: 600 N*s/m, "
+        "stiffness: 8000 N/m}}}\n") + "  required_delay_margin: 0.5 s\n"
+    spec = tmp_path / "dual.yaml"
+    spec.write_text(text)
+    started = time.monotonic()
+    run = cli("stability", spec, "--json", "-")
+    assert time.monotonic() - started < 60  # 0.09 : 0.5 s is not a small-integer ratio
+    design = run.json()["results"]["dual_arm"]["axes"]["x"]["design"]
+    assert design["delay_margin"] != "inf" and design["delay_margin_exact"] is False
+    searched = design["delay_margin_searched_to"]
+    assert searched > 0.5
+    # What it did search is stable: a spectral count at the delays it reached (independent).
+    from impedtool.records import ArmDynamics, DualArmLoop, Environment
+    from impedtool.stability.boundary import root_count
+
+    model = dual_arm_model(DualArmLoop(ArmDynamics(10, 600, 8000, 0.09),
+                                       ArmDynamics(10, 600, 8000, 0.5),
+                                       Environment(0, 0, 18.4 * 175.126835), None))
+    scale = searched / 0.5
+    assert root_count(model, 1000.0, 4000.0, delays=(0.09 * scale, 0.5 * scale)).unstable == 0
+    # A required margin beyond what was searched is not judged as met.
+    assert design["pass"] is False and run.exit_code == 1
+    assert any("not determined" in n for n in run.json()["notes"])
