@@ -18,6 +18,12 @@ EXIT_BAD_INPUT = 2
 """Bad input or usage: nothing was analysed."""
 
 
+def excerpt(text: str, limit: int = 24) -> str:
+    """At most ``limit`` characters of ``text``: what a message may quote of a value or of a
+    file (a spec may name any file, whose first line must not end up whole in a CI log)."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 class ImpedtoolError(Exception):
     """Base class of every error impedtool reports to its user."""
 
@@ -101,10 +107,7 @@ class DataError(ImpedtoolError):
     def message(self) -> str:
         where = self.file
         if self.column is not None:
-            # A short excerpt: the file may not be a measurement at all (a spec may name any
-            # path), and its first line must not end up whole in a CI log.
-            column = self.column if len(self.column) <= 24 else self.column[:21] + "..."
-            where += f": column '{column}'"
+            where += f": column '{excerpt(self.column)}'"
         if self.row is not None:
             where += f", row {self.row}"
         return f"{where}: {self.problem}"

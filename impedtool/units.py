@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
+from impedtool.errors import excerpt
+
 
 @dataclass(frozen=True)
 class Kind:
@@ -140,9 +142,8 @@ def _refuse_text(text: str, kind: Kind, value: object) -> None:
                             f"{MAX_EXPONENT}, or powers of powers, are refused)")
 
 
-def _excerpt(value: object, limit: int = 40) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 4] + "...'"
+def _excerpt(value: object) -> str:
+    return excerpt(repr(value), 40)
 
 
 def to_si(value: object, kind: Kind) -> float:

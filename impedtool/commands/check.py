@@ -93,11 +93,9 @@ def _start_of(paths: Sequence[str]) -> Path:
 def project_root(start: Path | None = None) -> Path:
     """The repository a check runs in: the nearest directory at or above ``start`` (default the
     current directory) with a pyproject.toml or a .git, else ``start`` itself."""
-    here = (start or Path.cwd()).resolve()
-    for directory in (here, *here.parents):
-        if (directory / "pyproject.toml").is_file() or (directory / ".git").exists():
-            return directory
-    return here
+    from impedtool.spec.resolve import project_root as nearest
+
+    return nearest(start or Path.cwd(), ("pyproject.toml", ".git"))
 
 
 def rule_ids(text: str | Sequence[str] | None, option: str) -> frozenset[str] | None:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from impedtool.errors import DataError, SpecError
+from impedtool.errors import DataError, SpecError, excerpt
 from impedtool.spec.yamlpos import load_yaml, parse_yaml
 from impedtool.units import KINDS, QuantityError, to_si
 
@@ -107,7 +107,7 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
         columns[name] = col * scale if scale != 1.0 else col
         raw_names[name] = raw
     if "t" not in columns:
-        shown = ", ".join(_excerpt(n) for n in names[:8]) + (", ..." if len(names) > 8 else "")
+        shown = ", ".join(excerpt(n) for n in names[:8]) + (", ..." if len(names) > 8 else "")
         raise DataError(file, f"expected a time column 't'; header has {shown}")
     for name, col in columns.items():
         bad = np.flatnonzero(~np.isfinite(col))
@@ -167,7 +167,7 @@ def _read_npz(file: str, p: Path) -> tuple[list[str], NDArray[Any]]:
             arrays = [np.asarray(archive[n], dtype=float).ravel() for n in names]
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise DataError(file, f"cannot read as NPZ (truncated or not an NPZ archive): "
-                        f"{_excerpt(str(exc), 60)}") from None
+                        f"{excerpt(str(exc), 60)}") from None
     lengths = {a.size for a in arrays}
     if len(lengths) != 1:
         raise DataError(file, f"arrays differ in length: {sorted(lengths)}")
@@ -193,10 +193,6 @@ def _file_line(p: Path, skipped: int, data_row: int) -> int:
             if seen == data_row:
                 return number
     return skipped + 2 + data_row
-
-
-def _excerpt(text: str, limit: int = 24) -> str:
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _require_regular(file: str, p: Path) -> None:
@@ -241,7 +237,7 @@ def _read_csv(file: str, p: Path, comments: list[str] | None = None
                 column = names[col - 1] if 0 < col <= len(names) else str(col)
                 found = re.search(r"could not convert string '([^']*)'", text)
                 # A short excerpt only: the file may not be a measurement at all.
-                what = f"'{_excerpt(found.group(1))}'" if found else "text"
+                what = f"'{excerpt(found.group(1))}'" if found else "text"
                 # numpy counts the data rows from 0, leaving out comment and blank lines.
                 raise DataError(file, f"expected a number, got {what}", column=column,
                                 row=_file_line(p, skipped, row)) from None
@@ -326,7 +322,7 @@ def load_trial(path: str | Path) -> Trial:
         if bad.size:
             raise DataError(file, "expected a number, got NaN", column=raw, row=int(bad[0]) + 2)
         if base in columns:
-            raise DataError(file, f"column '{base}' appears twice (as '{_excerpt(raw)}' too)",
+            raise DataError(file, f"column '{base}' appears twice (as '{excerpt(raw)}' too)",
                             column=raw)
         columns[base] = col * scale
     if "t" not in columns:
@@ -345,12 +341,12 @@ def load_trial(path: str | Path) -> Trial:
     for k, v in target.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise DataError(file, f"expected '# target:' depths in m as numbers, got {k}: "
-                            f"{_excerpt(repr(v))}")
+                            f"{excerpt(repr(v))}")
         depths[str(k)] = float(v)
     tolerance = meta.get("completion_tolerance")
     if tolerance is not None and (isinstance(tolerance, bool) or not isinstance(
             tolerance, (int, float)) or not tolerance >= 0):
         raise DataError(file, f"expected '# completion_tolerance:' in m, got "
-                        f"{_excerpt(repr(tolerance))}")
+                        f"{excerpt(repr(tolerance))}")
     return Trial(file, columns, impedance, depths,
                  None if tolerance is None else float(tolerance))

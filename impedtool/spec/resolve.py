@@ -200,11 +200,11 @@ def dual_arm_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, DualArmL
     return out
 
 
-def project_root(start: Path) -> Path:
-    """The directory of the nearest pyproject.toml at or above ``start``, else ``start``."""
+def project_root(start: Path, markers: Sequence[str] = ("pyproject.toml",)) -> Path:
+    """The nearest directory at or above ``start`` holding one of ``markers``, else ``start``."""
     here = start.resolve()
     for directory in (here, *here.parents):
-        if (directory / "pyproject.toml").is_file():
+        if any((directory / marker).exists() for marker in markers):
             return directory
     return here
 
