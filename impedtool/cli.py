@@ -174,6 +174,13 @@ def stability(
     sweep: Annotated[Optional[str], typer.Option(  # noqa: UP045
         help="Trade-off sweep PARAM=LO:HI:N; PARAM is delay, environment_stiffness, "
              "environment_inertia, environment_damping, series_stiffness or added_inertia.")] = None,
+    sample_period: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--sample-period", help="A digital controller's period (s, or with units, e.g. 30ms): "
+                                "the sampled-data loop; overrides the spec's "
+                                "controller.sample_period.")] = None,
+    filter_name: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--filter", help="Discretisation of the impedance filter of a sampled position-based "
+                         "loop: backward-euler or tustin; overrides controller.filter.")] = None,
     jobs: JobsOption = None,
     plot: PlotOption = None,
     full: Annotated[bool, typer.Option("--full", help="Print every row of long tables at a "
@@ -187,7 +194,8 @@ def stability(
 
     def run() -> Any:
         request = command.StabilityRequest.from_options(spec, axis, delay, damping,
-                                                        damping_range, sweep, jobs, plot)
+                                                        damping_range, sweep, jobs, plot,
+                                                        sample_period, filter_name)
         sweep_spec = request.options.sweep
         total = sweep_spec.count if sweep_spec is not None else 0
         with _progress_bar(f"sweep {sweep_spec.parameter if sweep_spec else ''}", total) as bar:
@@ -297,7 +305,8 @@ def check(
 def export(
     spec: Annotated[Path, typer.Argument(help="Spec with the design to export.",
                                          metavar="SPEC.yaml")],
-    to: Annotated[str, typer.Option("--to", help="ros2-admittance, iiwa or franka.")],
+    to: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--to", help="ros2-admittance, iiwa or franka; default the spec's export.target.")] = None,
     output: Annotated[Optional[str], typer.Option(  # noqa: UP045
         help="Write the parameters to PATH (atomically); default stdout.", metavar="PATH")] = None,
     tolerance: Annotated[float, typer.Option(
@@ -306,15 +315,24 @@ def export(
     min_mass: Annotated[float, typer.Option(
         help="ros2-admittance: the smallest mass (kg) written where the spec's J is 0.")] = 0.1,
     rate: Annotated[Optional[float], typer.Option(  # noqa: UP045
-        help="The controller's update rate in Hz (ros2-admittance: required; its integration "
-             "step is checked there).")] = None,
+        help="The controller's update rate in Hz; default the spec's export.rate, else "
+             "1/controller.sample_period (franka: 1000). ros2-admittance needs one: its "
+             "integration step is checked there.")] = None,
+    base: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        help="ros2-admittance: your controller's parameter file; the admittance block is merged "
+             "into it, everything else kept.", metavar="FILE")] = None,
+    controller_name: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--controller-name", help="ros2-admittance: the controller's node name (default "
+                                  "admittance_controller, or the --base file's).")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:
     """Turn a design into the parameters of a real controller (ros2_controllers'
     admittance_controller, KUKA Sunrise CartesianImpedanceControlMode, franka_ros' Cartesian
     impedance example), saying what the target cannot represent. Exit 1 when the exported
-    behaviour departs from the spec by more than --tolerance, or the target cannot represent it."""
+    behaviour departs from the spec by more than --tolerance, the target's update is not stable
+    at its rate, the target cannot represent it, or the spec's design fails derive or stability
+    (the file is still written, with the failure in its header)."""
     from impedtool.commands import export as command
 
     request: list[Any] = []
@@ -326,7 +344,7 @@ def export(
             raise UsageError("--json", "with '--json -' the report takes stdout; write the "
                                        "parameters with --output PATH")
         request.append(command.ExportRequest.from_options(spec, to, tolerance, min_mass, output,
-                                                                  rate))
+                                                          rate, base, controller_name))
         return command.run(request[0])
 
     def write(results: Sequence[Any]) -> None:

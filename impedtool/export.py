@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from impedtool.jsonfields import figure_data, flattened
-from impedtool.records import AXES, AXIS_GROUPS, Axis, Impedance
+from impedtool.jsonfields import figure_data, flattened, renamed
+from impedtool.records import AXES, AXIS_GROUPS, Axis, ContactLoop, Impedance
 
 KUKA_DOF = {Axis.X: "X", Axis.Y: "Y", Axis.Z: "Z", Axis.RZ: "A", Axis.RY: "B", Axis.RX: "C"}
 """Sunrise's A, B, C are rotations about Z, Y and X."""
@@ -117,6 +117,57 @@ def _list(values: list[float]) -> str:
 # D = 2 damping_ratio sqrt(M K); admittance_controller_parameters.yaml bounds mass to
 # [1e-4, 1e6] and defaults joint_damping to 5.
 ROS2_MASS_BOUNDS = (1e-4, 1e6)
+ROS2_STIFFNESS_BOUNDS = (0.0, 1e8)
+# ros2_controllers, commit 94e74de35f9d04f313aca8f29df66c3a76004aa7,
+# admittance_controller/src/admittance_controller_parameters.yaml: the parameters without a
+# default value, which the controller refuses to configure without (besides the admittance
+# block this export writes).
+ROS2_REQUIRED = (
+    "joints", "command_interfaces", "state_interfaces", "kinematics.plugin_name",
+    "kinematics.plugin_package", "kinematics.base", "kinematics.tip", "ft_sensor.name",
+    "ft_sensor.frame.id", "control.frame.id", "fixed_world_frame.frame.id",
+    "gravity_compensation.frame.id", "gravity_compensation.CoG.pos")
+
+
+def merge_into_base(base: object, params: dict[str, object], controller: str | None
+                    ) -> tuple[dict[str, object], str, tuple[str, ...]]:
+    """The user's parameter file ``base`` (parsed YAML) with the admittance block replaced by
+    ``params``; everything else kept. Returns the merged document, the controller's name (the
+    one given, else the base's only top-level entry with ``ros__parameters``) and the required
+    parameters (:data:`ROS2_REQUIRED`) the merged file still lacks.
+
+    Raises ExportRefusedError when the base is not a parameter file or names no single
+    controller."""
+    if not isinstance(base, dict):
+        raise ExportRefusedError("the base file is not a ROS 2 parameter file (a mapping of "
+                                 "node names to ros__parameters)")
+    names = [k for k, v in base.items() if isinstance(v, dict) and "ros__parameters" in v]
+    if controller is None:
+        if len(names) != 1:
+            raise ExportRefusedError(
+                "the base file has " + (f"{len(names)} nodes with ros__parameters "
+                                        f"({', '.join(map(str, names))})" if names else
+                                        "no node with ros__parameters")
+                + "; name the controller with --controller-name")
+        controller = str(names[0])
+    merged = dict(base.items())
+    node = dict(merged.get(controller) or {})
+    if not isinstance(node, dict):
+        raise ExportRefusedError(f"the base file's '{controller}' is not a mapping")
+    ros = dict(node.get("ros__parameters") or {})
+    admittance = dict(ros.get("admittance") or {})
+    admittance.update(params)
+    ros["admittance"] = admittance
+    node["ros__parameters"] = ros
+    merged[controller] = node
+    missing = []
+    for dotted in ROS2_REQUIRED:
+        here: object = ros
+        for part in dotted.split("."):
+            here = here.get(part) if isinstance(here, dict) else None
+        if here is None:
+            missing.append(dotted)
+    return merged, controller, tuple(missing)
 RATE_MARGIN = 2.0
 """The exported update must stay stable at 1/RATE_MARGIN of the rate: an overrun that doubles
 one step's dt, or a controller configured at half the rate, must not make it diverge."""
@@ -194,6 +245,10 @@ def ros2_admittance(designs: dict[Axis, AxisDesign], source: str, rate: float,
                 f"axis {axis}: K = 0 gives admittance_controller no damping at all "
                 "(D = 2 damping_ratio sqrt(M K)); give the design a stiffness, or use another "
                 "controller")
+        if d.stiffness > ROS2_STIFFNESS_BOUNDS[1]:
+            raise ExportRefusedError(
+                f"axis {axis}: K = {d.stiffness:g} is beyond the controller's stiffness bound "
+                f"{ROS2_STIFFNESS_BOUNDS[1]:g}")
         m = d.inertia
         floor = min_rotational_mass if axis.rotational else min_mass
         # 1 % above the boundary, so that the update is strictly stable at the margin too.
@@ -351,3 +406,70 @@ def franka(designs: dict[Axis, AxisDesign], source: str) -> Export:
         lines.append(f"rotational_stiffness: {ros_float(chosen['rotational'])}")
         params["rotational_stiffness"] = chosen["rotational"]
     return Export("franka", params, tuple(departures), "\n".join(lines) + "\n", tuple(warnings))
+
+
+FRANKA_RATE = 1000.0
+"""Hz: the Franka Control Interface's real-time loop, in which franka_ros' Cartesian impedance
+example computes its torques (libfranka's documentation: "send real-time control values at
+1 kHz"; also docs.rs/franka-rs: "the 1 kHz realtime protocol")."""
+FRANKA_ROS2_NOTE = (
+    "franka_ros2 (frankaemika/franka_ros2, commit 40cf08b6f0c2d66fa568b2a3336f1ac7971995ed) has "
+    "no Cartesian impedance controller with a parameter file (its joint_impedance_example_"
+    "controller takes joint-space k_gains and d_gains; its Cartesian examples command poses and "
+    "velocities), and libfranka's examples/cartesian_impedance_control.cpp (frankaemika/"
+    "libfranka, commit 155ddac80565975b58f53eb2feeb85b07a6b9e13) sets its gains as constants in "
+    "code: this file is for franka_ros (ROS 1) only")
+
+
+@dataclass(frozen=True)
+class TorqueLoopCheck:
+    """The exported gains on the spec's torque-based loop, sampled at the target's rate, against
+    the spec's environment and delay."""
+
+    axis: Axis
+    stiffness: float
+    damping: float
+    rate: float
+    """Hz."""
+    delay: float
+    """s."""
+    stable: bool
+    stable_interval: tuple[float, float] | None
+    """The stable K interval at the exported damping that holds the exported K."""
+    stiffness_margin: float | None
+    """The nearer of K / K_lo and K_hi / K."""
+    required_stiffness_margin: float | None
+    passed: bool = renamed("pass")
+
+
+def torque_loop_checks(loops: dict[Axis, ContactLoop], gains: dict[Axis, tuple[float, float]],
+                       rate: float, required_margin: float | None = None
+                       ) -> tuple[TorqueLoopCheck, ...]:
+    """Each axis's exported (K, D) on its torque-based loop at ``rate`` (Hz): stable, and with
+    the required stiffness margin where one is given."""
+    from dataclasses import replace
+
+    from impedtool.stability.loops import contact_root_count, contact_slices
+
+    out = []
+    for axis, loop in loops.items():
+        if axis not in gains:
+            continue
+        k, d = gains[axis]
+        sampled = replace(loop, controller=replace(loop.controller, sample_period=1.0 / rate))
+        delay = loop.arm.delay
+        stable = contact_root_count(sampled, delay, d, k).unstable == 0 if d > 0 else False
+        interval = margin = None
+        if d > 0:
+            (slice_,) = contact_slices(sampled, delay, [d])
+            interval = next(((lo, hi) for lo, hi in slice_.stable_intervals if lo <= k <= hi),
+                            None)
+            if interval is not None and stable:
+                lo, hi = interval
+                margin = min(math.inf if lo == 0 else k / lo, math.inf if math.isinf(hi)
+                             else hi / k)
+        ok = stable and (required_margin is None or (margin is not None
+                                                     and margin >= required_margin))
+        out.append(TorqueLoopCheck(axis, k, d, rate, delay, stable, interval, margin,
+                                   required_margin, ok))
+    return tuple(out)

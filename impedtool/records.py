@@ -186,13 +186,41 @@ class TaskDesign:
     insertion_axes: InsertionAxes | None = figure_data()
 
 
+FILTERS: tuple[str, ...] = ("backward-euler", "tustin")
+"""How a digital controller discretises the impedance filter 1/(B s + K)."""
+ARCHITECTURES: tuple[str, ...] = ("position-based", "torque-based")
+"""position-based: the report's loop (a force-driven impedance filter commanding a position
+servo); torque-based: a commanded wrench K (x_ref - x) - D v on the arm's Cartesian inertia
+(franka, KUKA iiwa)."""
+
+
+@dataclass(frozen=True)
+class Controller:
+    """The impedance controller as it runs: its architecture, and for a digital controller its
+    sample period (s) and filter discretisation; ``sample_period`` None is continuous time."""
+
+    architecture: str = "position-based"
+    sample_period: float | None = None
+    filter: str = "backward-euler"
+
+    @property
+    def sampled(self) -> bool:
+        return self.sample_period is not None
+
+    @property
+    def torque_based(self) -> bool:
+        return self.architecture == "torque-based"
+
+
 @dataclass(frozen=True)
 class ContactLoop:
-    """One arm on one axis in contact with its environment: the single-arm loop of figure 5-4."""
+    """One arm on one axis in contact with its environment: the single-arm loop of figure 5-4
+    (position-based), or a torque-controlled arm's Cartesian impedance loop (torque-based)."""
 
     arm: ArmDynamics
     environment: Environment
     end_effector: EndEffectorOptions = EndEffectorOptions()
+    controller: Controller = Controller()
 
     @property
     def sensed_environment(self) -> Environment:

@@ -46,6 +46,7 @@ KINDS: dict[str, Kind] = {
     "angular_velocity": Kind("an angular velocity (angle/time)", "rad/s"),
     "angular_acceleration": Kind("an angular acceleration (angle/time^2)", "rad/s^2"),
     "time": Kind("a time", "s"),
+    "frequency": Kind("a frequency (rate)", "Hz"),
     "length": Kind("a length", "m"),
     "mass": Kind("a mass", "kg"),
     "dimensionless": Kind("a plain number", "1"),

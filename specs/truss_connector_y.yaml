@@ -15,3 +15,6 @@ impedance:
   x: {stiffness: 1.8 N/cm}
   y: {stiffness: 1.8 N/cm}
   z: {stiffness: 1.8 N/cm}
+# Exported to ros2_controllers' admittance_controller running at 500 Hz: `impedtool check`
+# judges the exported update at that rate.
+export: {target: ros2-admittance, rate: 500 Hz}

@@ -18,7 +18,7 @@ from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult
 from impedtool.errors import UsageError
 from impedtool.parallel import Progress
-from impedtool.records import ArmDynamics, Axis, ContactLoop, Environment
+from impedtool.records import FILTERS, ArmDynamics, Axis, ContactLoop, Controller, Environment
 from impedtool.spec import LoadedSpec, load_spec, resolve
 from impedtool.stability.analysis import (
     Coupling,
@@ -55,13 +55,28 @@ class StabilityRequest:
     axis: Axis | None
     options: StabilityOptions
     plot: Path | None = None
+    sample_period: float | None = None
+    """Overrides the spec's controller.sample_period (s)."""
+    filter: str | None = None
+    """Overrides the spec's controller.filter."""
 
     @classmethod
     def from_options(cls, spec: Path | None, axis: str | None = None, delay: str | None = None,
                      damping: str | None = None, damping_range: str | None = None,
                      sweep: str | None = None, jobs: int | None = None,
-                     plot: str | None = None) -> StabilityRequest:
+                     plot: str | None = None, sample_period: str | None = None,
+                     filter_name: str | None = None) -> StabilityRequest:
         delays = dampings = None
+        period = None
+        if sample_period is not None:
+            values = opt.quantities(sample_period, "time", "--sample-period")
+            if len(values) != 1 or not values[0] > 0:
+                raise UsageError("--sample-period", f"expected one period > 0, got "
+                                                    f"'{sample_period}'")
+            period = values[0]
+        if filter_name is not None and filter_name not in FILTERS:
+            raise UsageError("--filter", f"expected one of {', '.join(FILTERS)}, got "
+                                         f"'{filter_name}'")
         if delay is not None:
             delays = tuple(opt.quantities(delay, "time", "--delay"))
             if any(t < 0 for t in delays):
@@ -94,13 +109,16 @@ class StabilityRequest:
         plot_path = opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec])
         options = StabilityOptions(delays=delays, dampings=dampings, sweep=sweep_spec,
                                    jobs=opt.jobs(jobs), figure=plot_path is not None)
-        return cls(spec, opt.axis(axis), options, plot_path)
+        return cls(spec, opt.axis(axis), options, plot_path, period, filter_name)
 
 
 def spec_analysis(loaded: LoadedSpec, axis: Axis | None, options: StabilityOptions,
-                  progress: Progress | None = None) -> tuple[StabilityInputs, StabilityReport]:
-    """The stability analysis of a spec's loops with its own requirements (also `check`'s)."""
-    loops = resolve.contact_loops(loaded, axis)
+                  progress: Progress | None = None, control: Controller | None = None
+                  ) -> tuple[StabilityInputs, StabilityReport]:
+    """The stability analysis of a spec's loops with its own requirements (also `check`'s),
+    under ``control`` (default: the spec's controller section)."""
+    control = resolve.controller(loaded) if control is None else control
+    loops = resolve.contact_loops(loaded, axis, control)
     designs = {a: resolve.stability_design(loaded, a) for a in loops}
     st = loaded.spec.stability
     if st is not None:
@@ -112,19 +130,38 @@ def spec_analysis(loaded: LoadedSpec, axis: Axis | None, options: StabilityOptio
         dual_loops = resolve.dual_arm_loops(loaded, axis)
         coupling = loaded.spec.dual_arm.coupling
         dual = DualArmSetup(Coupling(coupling.stiffness, coupling.damping), dual_loops,
-                            {a: resolve.stability_design(loaded, a) for a in dual_loops})
+                            {a: resolve.stability_design(loaded, a) for a in dual_loops},
+                            unjudged=_dual_arm_unjudged(control))
     return analyse(loops, designs, options, dual, progress)
+
+
+def _dual_arm_unjudged(control: Controller) -> str | None:
+    if control.sampled:
+        return ("the dual-arm loop is analysed in continuous time only; its sampled-data "
+                "stability at the controller's period is not computed, so it is not judged as met")
+    if control.torque_based:
+        return ("the dual-arm loop is the report's position-based one; with a torque-based "
+                "controller it is not judged as met")
+    return None
 
 
 def run(request: StabilityRequest, progress: Progress | None = None) -> StabilityResult:
     """Boundaries, design margins, sweeps and the dual-arm analysis for one spec (or the default)."""
     if request.spec is None:
         loaded = None
-        inputs, report = analyse({request.axis or DEFAULT_AXIS: DEFAULT_LOOP}, {},
+        if request.filter is not None and request.sample_period is None:
+            raise UsageError("--filter", "a filter discretisation needs --sample-period")
+        default = replace(DEFAULT_LOOP, controller=Controller(
+            sample_period=request.sample_period, filter=request.filter or "backward-euler"))
+        inputs, report = analyse({request.axis or DEFAULT_AXIS: default}, {},
                                  request.options, None, progress)
     else:
         loaded = load_spec(request.spec)
-        inputs, report = spec_analysis(loaded, request.axis, request.options, progress)
+        control = resolve.controller(loaded, request.sample_period, request.filter)
+        if request.filter is not None and control.sample_period is None:
+            raise UsageError("--filter", "a filter discretisation needs a sample period "
+                                         "(--sample-period or controller.sample_period)")
+        inputs, report = spec_analysis(loaded, request.axis, request.options, progress, control)
     notes = []
     for axis, entry in report.axes.items():
         if inputs.axes[axis].series_stiffness is not None:
@@ -154,14 +191,22 @@ def render(results: Sequence[StabilityResult], console: Console, full: bool = Fa
             model = result.inputs.axes[axis]
             arm, env = model.manipulator, model.environment
             u = axis.units
-            title = (f"axis {axis}: arm Jm={fmt(arm.inertia)} {u.inertia}, Bm={fmt(arm.damping)} "
-                     f"{u.damping}, Km={fmt(arm.stiffness)} {u.stiffness}; environment "
+            control = model.controller
+            body = (f"torque-based arm, Cartesian inertia {fmt(arm.inertia)} {u.inertia}, "
+                    f"Bm={fmt(arm.damping)} {u.damping}" if control.torque_based else
+                    f"arm Jm={fmt(arm.inertia)} {u.inertia}, Bm={fmt(arm.damping)} "
+                    f"{u.damping}, Km={fmt(arm.stiffness)} {u.stiffness}")
+            title = (f"axis {axis}: {body}; environment "
                      f"Je={fmt(env.inertia)} {u.inertia}, Be={fmt(env.damping)} {u.damping}, "
                      f"Ke={fmt(env.stiffness)} {u.stiffness}")
             if model.series_stiffness:
                 title += f"; series Ks={fmt(model.series_stiffness)} {u.stiffness}"
             if model.added_inertia:
                 title += f"; added inertia {fmt(model.added_inertia)} {u.inertia}"
+            if control.sample_period is not None:
+                title += (f"; sampled every {fmt(control.sample_period)} s (zero-order hold"
+                          + ("" if control.torque_based else f", {control.filter} filter")
+                          + ")")
             _render_axis(title, entry.boundaries, console, axis,
                          unconditional=entry.zero_delay_unconditionally_stable,
                          neutral=entry.neutral_stiffness_bound, full=full)
@@ -205,7 +250,11 @@ def _render_axis(title: str, boundaries: Sequence[Any], console: Console, axis: 
     columns = [f"B [{u.damping}]"]
     if closed is not None:
         columns.append(f"K_min [{u.stiffness}] T=0, eq. 5-11")
-    columns += [f"K_min [{u.stiffness}] T={fmt(b.delay)} s" for b in boundaries]
+    sampled = first.sample_period is not None
+    columns += [f"K_min [{u.stiffness}] T={fmt(b.delay)} s" + (" sampled" if sampled else "")
+                for b in boundaries]
+    if sampled:
+        columns.append(f"K_min [{u.stiffness}] T={fmt(first.delay)} s continuous")
     columns.append(f"stable K [{u.stiffness}] at T={fmt(first.delay)} s")
     rows = []
     for i, damping in enumerate(first.damping):
@@ -214,8 +263,15 @@ def _render_axis(title: str, boundaries: Sequence[Any], console: Console, axis: 
             row.append(fmt(closed[i]))
         row += [fmt(b.stiffness_min[i]) if b.stiffness_min[i] is not None else "none"
                 for b in boundaries]
+        if sampled:
+            beside = first.continuous_stiffness_min[i]
+            row.append(fmt(beside) if beside is not None else "none")
         intervals = first.stable_intervals[i]
-        row.append(" U ".join(f"[{fmt(lo)}, {fmt(hi)})" for lo, hi in intervals) or "none")
+        searched = (first.stiffness_searched_to[i] if first.stiffness_searched_to is not None
+                    else None)
+        row.append(" U ".join(f"[{fmt(lo)}, {fmt(hi)}" + (
+            "] (searched to here)" if searched is not None and hi >= searched else ")")
+            for lo, hi in intervals) or "none")
         rows.append(row)
     console.print(table(title, columns, elided(rows, console, full), console))
     if unconditional is not None:
@@ -303,6 +359,7 @@ def draw(result: StabilityResult, path: Path) -> None:
         grid = np.asarray(panel.grid)
         lo, hi = float(grid[0]), float(grid[-1])
         top = 0.0
+        uppers: list[tuple[np.ndarray, str]] = []
         for i, delay in enumerate(panel.delays):
             kmin = np.asarray(panel.stiffness_min[i])
             colour = colours[i % len(colours)]
@@ -314,17 +371,31 @@ def draw(result: StabilityResult, path: Path) -> None:
                         color=colour, lw=0.6, ls=":")
             if np.any(np.isfinite(kmin)):
                 top = max(top, float(np.nanmax(kmin)))
+            kmax = np.asarray(panel.stiffness_max[i]) if panel.stiffness_max else None
+            if kmax is not None and np.any(np.isfinite(kmax)):
+                ax.plot(grid, kmax, color=colour, lw=2, ls="--",
+                        label=f"K_max, T = {delay:g} s (unstable above)")
+                uppers.append((kmax, colour))
+                top = max(top, float(np.nanmax(kmax)))
         if panel.design is not None:
             ax.plot([panel.design.damping], [panel.design.stiffness], marker="*", ms=14,
                     color="k", ls="none", label="design")
             top = max(top, panel.design.stiffness)
         ax.set_xlim(lo, hi)
         ax.set_ylim(0, top * 1.3 if top > 0 else 1.0)
+        for kmax, colour in uppers:
+            ax.fill_between(grid, kmax, top * 1.3, color=colour, alpha=0.18, lw=0)
+        if uppers:
+            # An upper edge spans decades over the damping range: a log axis shows the design.
+            low = min([float(np.nanmin(k)) for k, _ in uppers]
+                      + ([panel.design.stiffness] if panel.design is not None else []))
+            ax.set_yscale("log")
+            ax.set_ylim(low / 10.0, top * 1.3)
         if hi / lo > 20:
             ax.set_xscale("log")
         ax.set_xlabel("impedance damping B [N*s/m]")
         ax.set_ylabel("impedance stiffness K [N/m]")
-        ax.set_title(f"{panel.title}: unstable below the curves (shaded)")
+        ax.set_title(f"{panel.title}: unstable in the shaded regions")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
         if sweeps:

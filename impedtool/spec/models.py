@@ -77,6 +77,8 @@ Length = Annotated[float, _convert("length", "nonneg"), _doc("length")]
 PositiveLength = Annotated[float, _convert("length", "pos"), _doc("length")]
 Mass = Annotated[float, _convert("mass", "pos"), _doc("mass")]
 Time = Annotated[float, _convert("time", "nonneg"), _doc("time")]
+PositiveTime = Annotated[float, _convert("time", "pos"), _doc("time")]
+PositiveFrequency = Annotated[float, _convert("frequency", "pos"), _doc("frequency")]
 Number = Annotated[float, _convert("dimensionless", "nonneg"), _doc("dimensionless")]
 PositiveNumber = Annotated[float, _convert("dimensionless", "pos"), _doc("dimensionless")]
 
@@ -273,6 +275,27 @@ class DualArm(StrictModel):
     second_arm: SecondArm = Field(default_factory=SecondArm)
 
 
+class Controller(StrictModel):
+    """The impedance controller as it runs. ``architecture``: position-based (the report's
+    loop: the sensed force drives the impedance filter 1/(B s + K), whose output offsets a
+    position servo) or torque-based (franka, KUKA iiwa: a commanded wrench K (x_ref - x) - D v
+    on the arm's Cartesian inertia, ``manipulator.axes.<axis>.inertia``). ``sample_period``:
+    the digital controller's period (absent: continuous time). ``filter``: how the
+    position-based filter is discretised, backward-euler (default) or tustin."""
+
+    architecture: Literal["position-based", "torque-based"] = "position-based"
+    sample_period: PositiveTime | None = None
+    filter: Literal["backward-euler", "tustin"] | None = None
+
+
+class ExportTarget(StrictModel):
+    """The controller the design is exported to, and its update rate: `check` judges the
+    exported parameters at that rate."""
+
+    target: Literal["ros2-admittance", "iiwa", "franka"]
+    rate: PositiveFrequency | None = None
+
+
 class Verification(StrictModel):
     """How closely a measured impedance must match the spec's (`verify`, `check`)."""
 
@@ -327,6 +350,8 @@ class Spec(StrictModel):
     environment: Environment | None = None
     end_effector: EndEffector | None = None
     stability: StabilityRequirements | None = None
+    controller: Controller | None = None
+    export: ExportTarget | None = None
     dual_arm: DualArm | None = None
     verification: Verification | None = None
     simulation: Simulation | None = None

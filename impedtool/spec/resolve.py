@@ -8,13 +8,14 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from impedtool.errors import SpecError
+from impedtool.errors import SpecError, UsageError
 from impedtool.records import (
     AXES,
     ArmDynamics,
     Axis,
     AxisTask,
     ContactLoop,
+    Controller,
     DualArmLoop,
     EndEffectorOptions,
     Environment,
@@ -135,9 +136,32 @@ def stability_design(loaded: LoadedSpec, axis: Axis) -> Impedance | None:
     return design
 
 
-def contact_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, ContactLoop]:
-    """The single-arm loops to analyse: one per axis with both manipulator and environment."""
+def controller(loaded: LoadedSpec | None, sample_period: float | None = None,
+               filter_name: str | None = None) -> Controller:
+    """The spec's controller section (continuous position-based when absent), with a command
+    line's sample period and filter overriding it."""
+    section = loaded.spec.controller if loaded is not None else None
+    architecture = section.architecture if section is not None else "position-based"
+    period = sample_period if sample_period is not None else (
+        section.sample_period if section is not None else None)
+    spec_filter = section.filter if section is not None else None
+    chosen = filter_name or spec_filter
+    if architecture == "torque-based" and chosen is not None:
+        text = ("expected no filter with a torque-based controller: it has no impedance filter "
+                "(the wrench K (x_ref - x) - D v is computed from the sampled position and "
+                "velocity)")
+        if filter_name is not None or loaded is None:
+            raise UsageError("--filter", text)
+        raise SpecError([loaded.problem(("controller", "filter"), text)])
+    return Controller(architecture, period, chosen or "backward-euler")
+
+
+def contact_loops(loaded: LoadedSpec, only: Axis | None,
+                  control: Controller | None = None) -> dict[Axis, ContactLoop]:
+    """The single-arm loops to analyse: one per axis with both manipulator and environment,
+    under ``control`` (the spec's controller section when None)."""
     spec = loaded.spec
+    control = controller(loaded) if control is None else control
     if spec.manipulator is None or spec.manipulator.axes is None:
         raise SpecError([loaded.problem(("manipulator",),
                          "expected a 'manipulator' section with 'axes' for `stability`")])
@@ -163,9 +187,17 @@ def contact_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, ContactLo
                              "expected at least one axis present in both manipulator.axes and "
                              f"environment.axes; manipulator has {sorted(arms) or 'none'}, "
                              f"environment has {sorted(envs) or 'none'}")])
+    if control.torque_based:
+        for name in names:
+            if arms[name].stiffness:
+                where = ("manipulator", "axes", *spec.manipulator.axes.source(name, "stiffness"))
+                raise SpecError([loaded.problem(where, (
+                    "expected no manipulator stiffness Km with a torque-based controller: the "
+                    "arm has no position servo; its dynamics are its Cartesian inertia and "
+                    f"damping (got Km = {arms[name].stiffness:g} on axis {name})"))])
     return {name: ContactLoop(arm(loaded, name, arms[name], spec.manipulator.delay,
                                   ("manipulator", "axes")),
-                              envs[name], ends.get(name, EndEffectorOptions()))
+                              envs[name], ends.get(name, EndEffectorOptions()), control)
             for name in names}
 
 

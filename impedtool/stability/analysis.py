@@ -9,14 +9,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from impedtool.errors import BoundError
 from impedtool.jsonfields import figure_data, omitted_when_none, renamed
 from impedtool.parallel import Progress
-from impedtool.records import ArmDynamics, Axis, ContactLoop, DualArmLoop, Environment, Impedance
+from impedtool.records import (
+    ArmDynamics,
+    Axis,
+    ContactLoop,
+    Controller,
+    DualArmLoop,
+    Environment,
+    Impedance,
+)
+from impedtool.stability import sampled
 from impedtool.stability.boundary import (
     DampingSlice,
     DelayMargin,
@@ -25,6 +34,7 @@ from impedtool.stability.boundary import (
     delay_margin,
     root_count,
 )
+from impedtool.stability.loops import contact_delay_margin, contact_root_count, contact_slices
 from impedtool.stability.models import (
     LoopModel,
     contact_model,
@@ -32,6 +42,7 @@ from impedtool.stability.models import (
     routh_min_stiffness,
     routh_unconditionally_stable,
 )
+from impedtool.stability.spectral import RootCount
 from impedtool.stability.sweep import SWEEP_PARAMETERS, sweep_min_stiffness, with_parameter
 
 
@@ -81,6 +92,7 @@ class AxisLoopInputs:
     added_inertia: float
     delays: tuple[float, ...]
     impedance: PlanePoint | None
+    controller: Controller = field(default_factory=Controller)
 
 
 @dataclass(frozen=True)
@@ -99,6 +111,15 @@ class Boundary:
     stable_intervals: tuple[tuple[tuple[float, float], ...], ...]
     stiffness_min_zero_delay_closed_form: tuple[float, ...] | None
     """Eq. 5-11 at each damping (single arm without series compliance only)."""
+    sample_period: float | None = omitted_when_none()
+    """A digital controller's period (s): ``stiffness_min`` is then the sampled loop's."""
+    filter: str | None = omitted_when_none()
+    """How the impedance filter is discretised (position-based, sampled)."""
+    continuous_stiffness_min: tuple[float | None, ...] | None = omitted_when_none()
+    """Sampled loops: the continuous-time K_min at the same delay, beside the sampled one."""
+    stiffness_searched_to: tuple[float, ...] | None = omitted_when_none()
+    """Torque-based loops: the largest K analysed at each damping; an interval that ends there
+    is known stable up to there, not beyond."""
 
 
 @dataclass(frozen=True)
@@ -164,6 +185,9 @@ class BoundaryFigure:
     """K_min per delay over ``grid`` (nan where no K is stable)."""
     crossing_curves: tuple[tuple[tuple[np.ndarray, np.ndarray], ...], ...]
     design: PlanePoint | None
+    stiffness_max: tuple[tuple[float, ...], ...] = ()
+    """The upper edge of the lowest stable interval per delay over ``grid`` (nan where it is
+    unbounded or nothing is stable): the torque-based loop is unstable above it."""
 
 
 @dataclass(frozen=True)
@@ -239,15 +263,29 @@ def _table_dampings(options: StabilityOptions, design: PlanePoint | None,
 
 
 def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
-              dampings: Sequence[float], routh: list[float] | None
-              ) -> tuple[Boundary, list[DampingSlice]]:
-    slices = damping_slices(model.with_delays(delays), dampings)
+              dampings: Sequence[float], routh: list[float] | None,
+              loop: ContactLoop | None = None) -> tuple[Boundary, list[DampingSlice]]:
+    """The boundary of ``model`` at ``delays``; of the sampled loop when ``loop`` is sampled,
+    with the continuous one beside it."""
+    continuous = damping_slices(model.with_delays(delays), dampings)
+    if loop is None or not loop.controller.sampled:
+        slices, beside = continuous, None
+    else:
+        slices = contact_slices(loop, delay, dampings)
+        beside = tuple(s.stiffness_min for s in continuous)
+    controller = loop.controller if loop is not None else Controller()
     return Boundary(
         delay=delay,
         damping=tuple(s.damping for s in slices),
         stiffness_min=tuple(s.stiffness_min for s in slices),
         stable_intervals=tuple(tuple(s.stable_intervals) for s in slices),
         stiffness_min_zero_delay_closed_form=None if routh is None else tuple(routh),
+        sample_period=controller.sample_period,
+        filter=(controller.filter if controller.sampled and not controller.torque_based
+                else None),
+        continuous_stiffness_min=beside,
+        stiffness_searched_to=(None if model.stiffness_limit is None else
+                               tuple(float(model.limit_at(s.damping) or 0.0) for s in slices)),
     ), slices
 
 
@@ -262,13 +300,16 @@ def neutral_bound(model: LoopModel) -> float:
 
 def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice,
                    options: StabilityOptions, nominal_delay: float,
-                   dm: DelayMargin | None = None, several: bool = False) -> DesignMargins:
+                   dm: DelayMargin | None = None, several: bool = False,
+                   count: RootCount | sampled.SampledRootCount | None = None) -> DesignMargins:
     """Stability, K/K_min and the delay margin of the design at ``nominal_delay``, against the
     required margins. ``dm``: the delay margin if already known (it does not depend on the
-    nominal delay); ``several``: the problems name the delay (several delays are judged)."""
+    nominal delay); ``several``: the problems name the delay (several delays are judged);
+    ``count``: the design's unstable roots if already known (a sampled loop's)."""
     b, k = design.damping, design.stiffness
     required_k, required_t = options.required_stiffness_margin, options.required_delay_margin
-    count = root_count(model, b, k)
+    if count is None:
+        count = root_count(model, b, k)
     k_min = at_design.stiffness_min
     containing = next(((lo, hi) for lo, hi in at_design.stable_intervals if lo <= k <= hi), None)
     # Two-sided: the distance to the nearer edge of the stable interval the design is in, so
@@ -293,8 +334,9 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
     problems = []
     stable = count.unstable == 0
     if not stable:
+        region = "|z| >= 1" if isinstance(count, sampled.SampledRootCount) else "Re s > 0"
         problems.append(f"design B = {b:.4g}, K = {k:.4g} is unstable "
-                        f"({count.unstable} roots with Re s > 0, rightmost "
+                        f"({count.unstable} roots with {region}, rightmost "
                         f"{count.rightmost.real:.4g}{count.rightmost.imag:+.4g}j rad/s)")
     if required_k is not None and stable and (margin is None or margin < required_k):
         side = ("the upper edge of its stable interval" if above is not None and below is not None
@@ -332,18 +374,27 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
 
 def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]],
             delays: Sequence[float], dampings: Sequence[float],
-            design: PlanePoint | None) -> BoundaryFigure:
-    """The figure's curves, with exactly the delays the table used."""
+            design: PlanePoint | None, loop: ContactLoop | None = None) -> BoundaryFigure:
+    """The figure's curves, with exactly the delays the table used (of the sampled loop when
+    ``loop`` is sampled)."""
     lo, hi = min(dampings) / 2.0, max(dampings) * 2.0
     grid = np.geomspace(lo, hi, 160) if hi / lo > 20 else np.linspace(lo, hi, 160)
-    curves, kmins = [], []
+    curves, kmins, kmaxs = [], [], []
     for delay_set in delay_sets:
         m = model.with_delays(delay_set)
+        if loop is not None and loop.controller.sampled:
+            slices = contact_slices(loop, delay_set[0], grid)
+            curves.append(tuple(sampled.crossing_curves(sampled.polynomials(loop, delay_set[0]))))
+        else:
+            slices = damping_slices(m, grid)
+            curves.append(tuple(boundary_curves(m)))
         kmins.append(tuple(math.nan if s.stiffness_min is None else s.stiffness_min
-                           for s in damping_slices(m, grid)))
-        curves.append(tuple(boundary_curves(m)))
+                           for s in slices))
+        kmaxs.append(tuple(s.stable_intervals[0][1] if s.stable_intervals
+                           and math.isfinite(s.stable_intervals[0][1]) else math.nan
+                           for s in slices))
     return BoundaryFigure(title, tuple(float(g) for g in grid), tuple(delays), tuple(kmins),
-                          tuple(curves), design)
+                          tuple(curves), design, tuple(kmaxs))
 
 
 def _point(design: Impedance | None) -> PlanePoint | None:
@@ -359,8 +410,14 @@ about the cube of it (the testbed loop, w0 = 60 rad/s: 0.7 s of computing at 0.3
 minutes. At that bound the delay is already 6 periods of the loop's own frequency."""
 
 
-def _require_bounded(axis: Axis, model: LoopModel, delays: Sequence[float]) -> None:
+def _require_bounded(axis: Axis, model: LoopModel, delays: Sequence[float],
+                     sample_period: float | None = None) -> None:
     worst = max((*delays, *model.delays), default=0.0)
+    if sample_period is not None and worst / sample_period > sampled.MAX_DELAY_SAMPLES:
+        raise BoundError(f"axis {axis}", (
+            f"a delay of {worst:g} s is {worst / sample_period:.4g} sample periods of "
+            f"{sample_period:g} s; the sampled-data analysis is bounded to "
+            f"{sampled.MAX_DELAY_SAMPLES} samples (its polynomial's degree grows with the delay)"))
     if worst * model.frequency_scale > MAX_DELAY_PHASE:
         raise BoundError(f"axis {axis}", (
             f"a delay of {worst:g} s is {worst * model.frequency_scale:.3g} times the loop's time "
@@ -376,21 +433,28 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
     model = contact_model(loop)
     point = _point(design)
     delays = options.delays if options.delays is not None else (loop.arm.delay,)
-    _require_bounded(axis, model, delays)
+    period = loop.controller.sample_period
+    _require_bounded(axis, model, delays, period)
     if options.sweep is not None and options.sweep.parameter == "delay":
-        _require_bounded(axis, model, (options.sweep.high,))
+        _require_bounded(axis, model, (options.sweep.high,), period)
     dampings = _table_dampings(options, point)
-    plain = loop.end_effector.series_stiffness is None
+    # Eq. 5-11 is the continuous position-based loop's, without a series compliance.
+    plain = loop.end_effector.series_stiffness is None and not loop.controller.torque_based
     sensed = loop.sensed_environment
     routh = [routh_min_stiffness(loop.arm, sensed, b) for b in dampings] if plain else None
-    tables = [_boundary(model, (t,), t, dampings, routh) for t in delays]
+    tables = [_boundary(model, (t,), t, dampings, routh, loop) for t in delays]
     every: list[DesignMargins] = []
     if point is not None:
         at = dampings.index(point.damping)
         dm = None
+        if loop.controller.sampled:
+            dm = contact_delay_margin(loop, point.damping, point.stiffness,
+                                      MAX_DELAY_PHASE / model.frequency_scale)
         for t, (_, slices) in zip(delays, tables, strict=True):
+            count = (contact_root_count(loop, t, point.damping, point.stiffness)
+                     if loop.controller.sampled else None)
             every.append(design_margins(model.with_delays((t,)), point, slices[at], options, t,
-                                        dm, several=len(delays) > 1))
+                                        dm, several=len(delays) > 1, count=count))
             dm = DelayMargin(every[0].delay_margin, every[0].delay_margin_frequency,
                              every[0].delay_margin_exact,
                              searched_to=every[0].delay_margin_searched_to)
@@ -404,18 +468,19 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
             swept = with_parameter(loop, "delay", sweep_delay)
         sweep = _sweep(swept, options.sweep, point, dampings, options.jobs, progress,
                        sweep_delay)
-    figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point)
+    figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point, loop)
               if options.figure else None)
     entry = AxisStability(
         boundaries=tuple(b for b, _ in tables),
         zero_delay_unconditionally_stable=(routh_unconditionally_stable(loop.arm, sensed)
                                            if plain else None),
-        neutral_stiffness_bound=neutral_bound(model),
+        neutral_stiffness_bound=0.0 if loop.controller.torque_based else neutral_bound(model),
         design=every[0] if every else None,
         design_at_each_delay=tuple(every) if len(every) > 1 else None,
         sweep=sweep, figure=figure)
     inputs = AxisLoopInputs(loop.arm, loop.environment, loop.end_effector.series_stiffness,
-                            loop.end_effector.added_inertia, tuple(delays), point)
+                            loop.end_effector.added_inertia, tuple(delays), point,
+                            loop.controller)
     return inputs, entry
 
 
@@ -470,6 +535,20 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
                        tuple(every) if len(every) > 1 else None, figure)
 
 
+def _unjudged(entry: DualArmAxis, reason: str | None) -> DualArmAxis:
+    """The entry with every design failed for ``reason`` (a verdict that could not be earned)."""
+    if reason is None:
+        return entry
+
+    def fail(d: DesignMargins | None) -> DesignMargins | None:
+        return None if d is None else replace(d, passed=False, problems=(*d.problems, reason))
+
+    each = entry.design_at_each_delay
+    return replace(entry, design=fail(entry.design),
+                   design_at_each_delay=None if each is None else tuple(
+                       d for d in (fail(x) for x in each) if d is not None))
+
+
 def dual_arm_mode(loops: dict[Axis, DualArmLoop]) -> str:
     fixed = any(loop.second_impedance is not None for loop in loops.values())
     return "arm 2 impedance fixed" if fixed else "both arms at (B, K)"
@@ -482,6 +561,8 @@ class DualArmSetup:
     coupling: Coupling
     loops: dict[Axis, DualArmLoop]
     designs: dict[Axis, Impedance | None]
+    unjudged: str | None = None
+    """Why the dual-arm designs cannot be judged with this controller (None: they can)."""
 
 
 def analyse(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance | None],
@@ -496,6 +577,6 @@ def analyse(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance | None
     if dual is not None:
         dual_report = DualArmStability(
             dual.coupling, dual_arm_mode(dual.loops),
-            {a: analyse_dual_arm(a, loop, dual.designs.get(a), options)
+            {a: _unjudged(analyse_dual_arm(a, loop, dual.designs.get(a), options), dual.unjudged)
              for a, loop in dual.loops.items()})
     return StabilityInputs(inputs), StabilityReport(axes, dual_report)

@@ -80,16 +80,31 @@ def _track(branches: ComplexArray) -> ComplexArray:
 
 
 def frequency_grid(model: LoopModel, damping_min: float, log_points: int = 6000,
-                   phase_step: float = math.pi / 32.0) -> FloatArray:
+                   phase_step: float = math.pi / 32.0,
+                   damping_max: float | None = None) -> FloatArray:
     """Frequencies (rad/s) fine enough for every crossing with B >= damping_min.
 
     Log-spaced from 1e-4 to 1e3 times the loop's frequency scale, then, since a
     crossing needs |u(w)| >= B w, extended linearly up to sup|u| / B_min with a
-    step that resolves the delay's phase (pi/32 per tau_max).
+    step that resolves the delay's phase (pi/32 per tau_max). For a model with a stiffness
+    limit K_lim, only up to where |u(w)| <= 2 (K_lim + B_max w), since |u| = |K + j B w|
+    at a crossing.
     """
     w0 = model.frequency_scale
     low = np.geomspace(1e-4 * w0, 1e3 * w0, log_points)
     u = _solve_u(_u_coefficients(model, low))
+    if model.stiffness_limit is not None:
+        b_top = damping_max if damping_max is not None else damping_min
+        limit = model.limit_at(b_top)
+        assert limit is not None
+        reach = np.any(np.abs(u) <= 2.0 * (limit + b_top * low), axis=0)
+        top = float(low[np.nonzero(reach)[0].max()] * 1.1) if np.any(reach) else float(low[0])
+        if top <= low[-1]:
+            return low[low <= top]
+        tau = max(model.delays) if model.delays else 0.0
+        step = phase_step / tau if tau > 0 else low[-1] * 0.01
+        count = int(min((top - low[-1]) / step, MAX_GRID))
+        return np.concatenate([low, np.linspace(low[-1], top, max(count, 2))[1:]])
     finite = np.abs(u[np.isfinite(u)])
     u_sup = float(finite.max()) if finite.size else 0.0
     top = min(4.0 * u_sup / damping_min if damping_min > 0 else low[-1], 1e9 * w0)
@@ -191,7 +206,8 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
     b = np.asarray(dampings, dtype=float)
     if np.any(~(b > 0)):
         raise ValueError("damping values must be positive (B = 0 is the neutral edge)")
-    omega = frequency_grid(model, float(b.min())) if grid is None else grid
+    omega = frequency_grid(model, float(b.min()), damping_max=float(b.max())) \
+        if grid is None else grid
     u = _track(_solve_u(_u_coefficients(model, omega)))
     zero_k = _zero_frequency_crossings(model)
     # For every (branch, B): grid intervals where Im u - B w changes sign.
@@ -223,7 +239,8 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
                                            np.concatenate(rl), np.concatenate(rh))
         genuine = _genuine(model, w_star, u_star, b[bi]) | ~flagged
         for w, uu, i, keep in zip(w_star, u_star, bi, genuine, strict=True):
-            if keep and uu.real > 0:
+            limit = model.limit_at(float(b[i]))
+            if keep and uu.real > 0 and (limit is None or uu.real < limit):
                 direction = _crossing_direction(model, float(w), float(b[i]), complex(uu))
                 crossings_by_b[i].append(Crossing(float(w), float(uu.real), direction))
     for cross in crossings_by_b:
@@ -251,9 +268,13 @@ def _genuine(model: LoopModel, omega: FloatArray, u: ComplexArray,
                 & (np.abs(fresh - u) <= 1e-6 * scale + 1e-12))
 
 
-def _gap_samples(model: LoopModel, crossings: list[Crossing]) -> tuple[list[float], list[float]]:
+def _gap_samples(model: LoopModel, crossings: list[Crossing], damping: float
+                 ) -> tuple[list[float], list[float]]:
     """Edges of the gaps between crossings along K, and one stiffness inside each gap."""
-    edges = [0.0, *(c.stiffness for c in crossings), math.inf]
+    # A model analysed up to a stiffness limit ends there: what lies beyond was not searched.
+    limit = model.limit_at(damping)
+    top = math.inf if limit is None else limit
+    edges = [0.0, *(c.stiffness for c in crossings), top]
     samples = []
     for lo, hi in itertools.pairwise(edges):
         if math.isinf(hi):
@@ -361,13 +382,13 @@ def _root_radius_bound(model: LoopModel, damping: FloatArray, stiffness: FloatAr
 def _label_all(model: LoopModel, dampings: FloatArray,
                crossings: list[list[Crossing]]) -> list[DampingSlice]:
     """Count the unstable roots in every gap of every damping line, vectorised."""
-    gaps = [_gap_samples(model, c) for c in crossings]
+    gaps = [_gap_samples(model, c, float(d)) for c, d in zip(crossings, dampings, strict=True)]
     b_all = np.concatenate([[d] * len(g[1]) for d, g in zip(dampings, gaps, strict=True)])
     k_all = np.concatenate([g[1] for g in gaps])
     # The phase of f(j w) away from its zeros varies slowly: a coarser grid than the
     # crossing search's is enough, and any count that is not near an integer is redone.
     coarse = frequency_grid(model, float(np.min(dampings)), log_points=1500,
-                            phase_step=math.pi / 8.0)
+                            phase_step=math.pi / 8.0, damping_max=float(np.max(dampings)))
     # In chunks, so that memory stays bounded however many dampings are asked for.
     chunk = 64
     parts = [argument_counts(model, b_all[i: i + chunk], k_all[i: i + chunk], coarse)

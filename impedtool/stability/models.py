@@ -46,6 +46,14 @@ class LoopModel:
     frequency_scale: float
     """A typical frequency of the loop (rad/s), to place frequency grids."""
     description: str
+    stiffness_limit: tuple[float, float] | None = None
+    """(K_0, k_B): the largest K analysed at damping B is K_0 + k_B B, for loops with crossings
+    at every K however large (|u(j w)| grows without bound: the torque-based loop); None: every
+    K. Stable intervals that reach it are reported as reaching it, not beyond."""
+
+    def limit_at(self, damping: float) -> float | None:
+        """The largest K analysed at ``damping`` (None: no limit)."""
+        return limit_at(self.stiffness_limit, damping)
 
     @cached_property
     def numeric(self) -> tuple[NumericQuasiPolynomial, ...]:
@@ -53,7 +61,16 @@ class LoopModel:
         return tuple(c.at(self.delays) for c in self.coefficients)
 
     def with_delays(self, delays: tuple[float, ...]) -> LoopModel:
-        return LoopModel(self.coefficients, delays, self.frequency_scale, self.description)
+        return LoopModel(self.coefficients, delays, self.frequency_scale, self.description,
+                         self.stiffness_limit)
+
+
+def limit_at(limit: tuple[float, float] | None, damping: float) -> float | None:
+    """K_0 + k_B B of a stiffness limit (K_0, k_B); None for no limit."""
+    if limit is None:
+        return None
+    base, per_damping = limit
+    return base + per_damping * damping
 
 
 def _arm_poly(arm: ArmDynamics, nvars: int) -> QuasiPolynomial:
@@ -71,14 +88,7 @@ def single_arm(arm: ArmDynamics, env: Environment, series_stiffness: float | Non
     _require_arm(arm)
     nvars = 1
     pm = _arm_poly(arm, nvars)
-    ze = QuasiPolynomial.poly([env.stiffness, env.damping, env.inertia], nvars)
-    ja = QuasiPolynomial.poly([0.0, 0.0, added_inertia], nvars)
-    if series_stiffness is None:
-        n_load, d_load = ja + ze, QuasiPolynomial.poly([1.0], nvars)
-    else:
-        ks = QuasiPolynomial.poly([series_stiffness], nvars)
-        d_load = ks + ze
-        n_load = ja * d_load + ks * ze
+    n_load, d_load = _load(env, series_stiffness, added_inertia, nvars)
     delay = QuasiPolynomial.delay(0, nvars)
     c1 = pm * d_load + n_load
     c0 = n_load * delay * arm.stiffness
@@ -88,9 +98,73 @@ def single_arm(arm: ArmDynamics, env: Environment, series_stiffness: float | Non
 
 
 def contact_model(loop: ContactLoop) -> LoopModel:
-    """:func:`single_arm` of a contact loop record."""
-    return single_arm(loop.arm, loop.environment, loop.end_effector.series_stiffness,
-                      loop.end_effector.added_inertia)
+    """The continuous-time model of a contact loop record: :func:`single_arm` for the
+    position-based architecture, :func:`torque_based` for the torque-based one."""
+    build = torque_based if loop.controller.torque_based else single_arm
+    return build(loop.arm, loop.environment, loop.end_effector.series_stiffness,
+                 loop.end_effector.added_inertia)
+
+
+def _load(env: Environment, series_stiffness: float | None, added_inertia: float,
+          nvars: int) -> tuple[QuasiPolynomial, QuasiPolynomial]:
+    """The load impedance Z_L = n_load / d_load at the end-effector (section 5.1.1's options)."""
+    ze = QuasiPolynomial.poly([env.stiffness, env.damping, env.inertia], nvars)
+    ja = QuasiPolynomial.poly([0.0, 0.0, added_inertia], nvars)
+    if series_stiffness is None:
+        return ja + ze, QuasiPolynomial.poly([1.0], nvars)
+    ks = QuasiPolynomial.poly([series_stiffness], nvars)
+    d_load = ks + ze
+    return ja * d_load + ks * ze, d_load
+
+
+def torque_based(arm: ArmDynamics, env: Environment, series_stiffness: float | None = None,
+                 added_inertia: float = 0.0) -> LoopModel:
+    """A torque-controlled arm's Cartesian impedance loop (franka, KUKA iiwa).
+
+    The commanded wrench K (x_ref - x) - D v, delayed by T, acts on the arm's Cartesian inertia
+    Lambda (``arm.inertia``) with its own viscous friction Bm (``arm.damping``) against the load
+    Z_L; no force is fed back, and the position servo's Km does not enter:
+
+        (Lambda s^2 + Bm s + Z_L) + (D s + K) exp(-s T) = 0,
+
+    multiplied through by d_load; u = D s + K plays the part of B s + K, so the achieved
+    impedance without load and delay is Lambda s^2 + (D + Bm) s + K.
+    """
+    if not arm.inertia > 0:
+        raise ValueError("the arm's Cartesian inertia must be positive")
+    if arm.damping < 0 or arm.delay < 0:
+        raise ValueError("the arm's damping and delay must not be negative")
+    nvars = 1
+    n_load, d_load = _load(env, series_stiffness, added_inertia, nvars)
+    body = QuasiPolynomial.poly([0.0, arm.damping, arm.inertia], nvars)
+    c0 = body * d_load + n_load
+    c1 = d_load * QuasiPolynomial.delay(0, nvars)
+    scale, limit = _torque_scales(arm, env, added_inertia)
+    return LoopModel((c0, c1), (arm.delay,), scale, "torque-based arm", limit)
+
+
+def _torque_scales(arm: ArmDynamics, env: Environment, added_inertia: float
+                   ) -> tuple[float, tuple[float, float]]:
+    """The torque-based loop's frequency scale and stiffness limit (K_0, k_B).
+
+    |u(j w)| grows like Lambda w^2, so there are crossings at every K; the analysis covers K up
+    to 100 times the loop's own stiffness scales: the load's, Lambda w0^2, and (D + Bm) w0 (w0
+    the delay's or the loop's frequency): for a small delay the first crossing, the upper edge
+    of the stable interval, is near K = (D + Bm) / T.
+    """
+    mass = arm.inertia + env.inertia + added_inertia
+    scale = _scale(math.sqrt(max(env.stiffness, 1.0) / mass), arm.damping / mass,
+                   1.0 / arm.delay if arm.delay > 0 else math.nan)
+    base = 1e2 * max(env.stiffness, mass * scale**2, arm.damping * scale, 1.0)
+    return scale, (base, 1e2 * scale)
+
+
+def torque_stiffness_limit(loop: ContactLoop, delay: float) -> tuple[float, float] | None:
+    """The stiffness limit of ``loop`` at ``delay`` (None for the position-based loop)."""
+    if not loop.controller.torque_based:
+        return None
+    arm = ArmDynamics(loop.arm.inertia, loop.arm.damping, loop.arm.stiffness, delay)
+    return _torque_scales(arm, loop.environment, loop.end_effector.added_inertia)[1]
 
 
 def dual_arm_model(loop: DualArmLoop) -> LoopModel:

@@ -12,8 +12,7 @@ from dataclasses import dataclass, replace
 
 from impedtool.parallel import Progress, parallel_map
 from impedtool.records import ContactLoop
-from impedtool.stability.boundary import damping_slices
-from impedtool.stability.models import contact_model
+from impedtool.stability.loops import contact_slices
 
 
 @dataclass(frozen=True)
@@ -49,7 +48,7 @@ def with_parameter(loop: ContactLoop, name: str, value: float) -> ContactLoop:
 
 def _point(args: tuple[ContactLoop, Sequence[float]]) -> list[float | None]:
     loop, dampings = args
-    return [s.stiffness_min for s in damping_slices(contact_model(loop), dampings)]
+    return [s.stiffness_min for s in contact_slices(loop, loop.arm.delay, dampings)]
 
 
 def sweep_min_stiffness(loop: ContactLoop, parameter: str, values: Sequence[float],

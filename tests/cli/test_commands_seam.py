@@ -134,10 +134,15 @@ def test_a_dual_arm_spec_needs_no_separate_environment(cli, tmp_path):
 
 
 @pytest.mark.slow
-def test_incommensurate_dual_arm_delays_finish_and_never_claim_an_infinite_margin(cli, tmp_path):
+def test_incommensurate_dual_arm_delays_finish_and_never_claim_an_infinite_margin(
+        cli, tmp_path, monkeypatch):
     import time
 
+    from impedtool.stability import boundary
     from tests.support import SPECS
+
+    # The scan's time limit, shortened from 20 s: what is tested is that it stops and says so.
+    monkeypatch.setattr(boundary, "SCAN_SECONDS", 4.0)
 
     text = (SPECS / "dual_arm_spring.yaml").read_text().replace(
         "  coupling: {stiffness: 18.4 lbf/in, damping: 0 N*s/m}\n",

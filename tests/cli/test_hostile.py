@@ -245,11 +245,12 @@ def test_a_delay_beyond_the_bound_is_refused_at_once_not_run_for_minutes(cli, tm
     run = cli("stability", "--delay", "3")
     assert run.exit_code == 2 and "the analysis is bounded to 40" in run.stderr
     spec = tmp_path / "slow.yaml"
-    spec.write_text((SPECS / "testbed_spring.yaml").read_text().replace("delay: 0.09 s",
-                                                                       "delay: 1e6 s"))
+    text = (SPECS / "testbed_spring.yaml").read_text().replace("delay: 0.09 s", "delay: 1e6 s")
+    spec.write_text(text)
+    line = text.splitlines().index("  delay: 1e6 s") + 1
     check = cli("check", spec)
     assert check.exit_code == 1  # a finding at manipulator.delay, not an internal error
-    assert "not analysed" in check.stdout and f"{spec}:9:" in check.stdout
+    assert "not analysed" in check.stdout and f"{spec}:{line}:" in check.stdout
     assert time.monotonic() - started < 10
 
 
@@ -296,8 +297,10 @@ def test_more_nearly_valid_cases(cli, tmp_path):
     big = tmp_path / "big.yaml"
     big.write_text((SPECS / "testbed_spring.yaml").read_text().replace(
         "inertia: 10 kg, damping: 600 N*s/m", "inertia: 1e300, damping: 600 N*s/m"))
+    line = big.read_text().splitlines().index(
+        "    x: {inertia: 1e300, damping: 600 N*s/m, stiffness: 8000 N/m}") + 1
     run = cli("stability", big)
-    assert run.exit_code == 2 and f"{big}:11:" in run.stderr
+    assert run.exit_code == 2 and f"{big}:{line}:" in run.stderr
     assert "manipulator.axes.x.inertia" in run.stderr and "1e+300" in run.stderr
     empty_env = tmp_path / "dual.yaml"
     empty_env.write_text("name: h\nimpedance: {x: {stiffness: 40 N/cm, damping: 10 N*s/cm}}\n"

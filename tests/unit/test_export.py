@@ -181,7 +181,7 @@ def test_the_old_minimum_mass_diverges_at_500_hz():
 
 
 def test_ros2_export_needs_the_rate(cli):
-    run = cli("export", SPECS / "truss_connector_y.yaml", "--to", "ros2-admittance")
+    run = cli("export", SPECS / "truss_connector_x.yaml", "--to", "ros2-admittance")
     assert run.exit_code == 2
     assert "--rate" in run.stderr and "diverges" in run.stderr
 

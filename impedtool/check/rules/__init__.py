@@ -17,6 +17,7 @@ from impedtool.check.rules import (
     chamfer_geometry,
     chamfer_jam,
     delay_margin,
+    export_target,
     force_limit,
     insertion_axis_impedance,
     measured_evidence,
@@ -46,5 +47,5 @@ def _rule(module: ModuleType) -> Rule:
 
 RULES: dict[str, Rule] = {r.id: r for r in map(_rule, (
     schema, chamfer_geometry, force_limit, chamfer_jam, slot_jam, insertion_axis_impedance,
-    plausible_units, stability, stiffness_margin, delay_margin, measured_evidence,
-    suppression_reason))}
+    plausible_units, stability, stiffness_margin, delay_margin, export_target,
+    measured_evidence, suppression_reason))}

@@ -1,7 +1,9 @@
 """The design is stable against the spec's environment with the spec's delay (chapter 5).
 
 Needs `manipulator` and `environment` for the axis; reported at the design's damping (the
-boundary is steep in B, section 5.2).
+boundary is steep in B, section 5.2). With a `controller` section the loop is judged as it
+runs: sampled every `sample_period` (sampled-data, exact in z), and torque-based where
+`architecture` says so.
 
 Passes::
 
@@ -41,4 +43,12 @@ def check(ctx: RuleContext) -> Iterator[Finding]:
             yield Finding(ctx.impedance_path(axis, "damping"),
                           f"axis {axis}: design B = {design.damping:.4g}, K = "
                           f"{design.stiffness:.4g} is unstable at the {design.delay:g} s "
-                          f"delay (K_min = {show(design.stiffness_min)} at this B)")
+                          f"delay{_sampling(ctx)} (K_min = {show(design.stiffness_min)} at "
+                          "this B)")
+
+
+def _sampling(ctx: RuleContext) -> str:
+    control = ctx.spec.controller
+    if control is None or control.sample_period is None:
+        return ""
+    return f", sampled every {control.sample_period:g} s"
