@@ -98,6 +98,25 @@ def test_bad_controller_sections_name_their_position(cli, tmp_path, controller, 
     assert "Traceback" not in run.stderr
 
 
+@pytest.mark.parametrize("args, expected", [
+    (("--rate", "0"), "--rate"),
+    (("--rate", "-500"), "--rate"),
+    (("--controller-name", "9bad"), "--controller-name"),
+    (("--to", "kuka"), "--to"),
+])
+def test_bad_export_options_are_usage_errors(cli, tmp_path, args, expected):
+    run = cli("export", SPECS / "truss_connector_y.yaml", "--output", tmp_path / "a.yaml", *args)
+    assert run.exit_code == 2 and expected in run.stderr and "Traceback" not in run.stderr
+
+
+def test_an_export_rate_of_zero_in_the_spec_names_its_position(cli, tmp_path):
+    text = (SPECS / "truss_connector_y.yaml").read_text().replace("rate: 500 Hz", "rate: 0 Hz")
+    path = _spec(tmp_path, text)
+    run = cli("export", path, "--output", tmp_path / "a.yaml")
+    line = text.splitlines().index("export: {target: ros2-admittance, rate: 0 Hz}") + 1
+    assert run.exit_code == 2 and f"{path}:{line}:" in run.stderr and "export.rate" in run.stderr
+
+
 def test_torque_based_spec_needs_no_servo_stiffness(cli, tmp_path):
     path = _spec(tmp_path, BETWEEN.format(controller="controller: {architecture: torque-based}"))
     run = cli("stability", path)
