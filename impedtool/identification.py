@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from impedtool.jsonfields import renamed
+
 FloatArray = NDArray[Any]
 ComplexArray = NDArray[Any]
 
@@ -286,7 +288,6 @@ def model_impedance(frequency: FloatArray, stiffness: float, damping: float, ine
 
 @dataclass(frozen=True)
 class SpecComparison:
-    passed: bool
     worst_magnitude_db: float
     worst_magnitude_frequency: float
     worst_phase_deg: float
@@ -294,6 +295,7 @@ class SpecComparison:
     parameter_errors: dict[str, float | None]
     """Fitted minus specified, relative to the specified value (None where it is 0)."""
     failures: list[str]
+    passed: bool = renamed("pass")
 
 
 def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fit: ImpedanceFit,
@@ -324,8 +326,8 @@ def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fi
         if parameter_percent is not None and error is not None and abs(error) * 100 > parameter_percent:
             failures.append(f"{name} {fitted:.4g} differs from the spec {specified:.4g} by "
                             f"{error * 100:+.1f} % (tolerance {parameter_percent:g} %)")
-    return SpecComparison(not failures, float(mag[i_mag]), float(f[i_mag]),
-                          float(phase[i_phase]), float(f[i_phase]), errors, failures)
+    return SpecComparison(float(mag[i_mag]), float(f[i_mag]), float(phase[i_phase]),
+                          float(f[i_phase]), errors, failures, passed=not failures)
 
 
 def mean_magnitude_db(response: FrequencyResponse, band: tuple[float, float]) -> float:

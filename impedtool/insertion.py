@@ -34,14 +34,14 @@ Deterministic: no randomness, fixed step.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from impedtool.jsonfields import flattened, renamed
-from impedtool.records import ArmDynamics, Impedance, InsertionGeometry
+from impedtool.records import ArmDynamics, Axis, Impedance, InsertionGeometry
 
 FloatArray = NDArray[Any]
 
@@ -209,16 +209,29 @@ class InsertionOutcome:
     peak_contact_force: float
     rms_contact_force: float
     peak_force: dict[str, float]
+    """Per axis (or role), the peak interface force (N); a rotational axis's is in
+    ``peak_torque`` once :meth:`named`."""
     rms_force: dict[str, float]
     limit_cycle_amplitude: float
     """Peak-to-peak/2 of the insertion-axis interface force over the last quarter of the hold."""
     two_point_depth: float | None = renamed("two_point_contact_depth")
     """Depth into the slot (below Z_D) at which two-point contact first occurred, if it did."""
+    json_properties: ClassVar[tuple[tuple[str, str], ...]] = (("pass", "success"),)
+    peak_torque: dict[str, float] = field(default_factory=dict)
+    """Per rotational axis, the peak interface torque (N*m)."""
+    rms_torque: dict[str, float] = field(default_factory=dict)
 
     def named(self, names: dict[str, str]) -> InsertionOutcome:
-        """The same outcome with the per-axis forces keyed by ``names`` (role -> axis name)."""
-        return replace(self, peak_force={names[k]: v for k, v in self.peak_force.items()},
-                       rms_force={names[k]: v for k, v in self.rms_force.items()})
+        """The same outcome with the per-axis forces keyed by ``names`` (role -> axis name), a
+        rotational axis's moved to ``peak_torque`` and ``rms_torque``."""
+        def split(values: dict[str, float], rotational: bool) -> dict[str, float]:
+            return {names[k]: v for k, v in values.items()
+                    if Axis(names[k]).rotational == rotational}
+
+        return replace(self, peak_force=split(self.peak_force, False),
+                       rms_force=split(self.rms_force, False),
+                       peak_torque=split(self.peak_force, True),
+                       rms_torque=split(self.rms_force, True))
 
 
 def _solve3(a: list[list[float]], b: list[float]) -> list[float]:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from impedtool.jsonfields import flattened
 from impedtool.records import (
@@ -44,6 +45,12 @@ class AxisBounds:
     within_force_limit: bool | None
     force_margin: float | None
     """F_M minus the design's peak force (N); negative when the limit is exceeded."""
+    json_properties: ClassVar[tuple[tuple[str, str], ...]] = (("pass", "passed"),)
+
+    @property
+    def passed(self) -> bool | None:
+        """The verdict on this axis: within its force limit (None: not judged)."""
+        return self.within_force_limit
 
 
 def _ratio(force: float | None, error: float | None) -> float | None:
@@ -182,6 +189,17 @@ class InsertionResult:
     slot_ok: bool | None
     slot_margin: float | None
     """K_ins (Z_R - Z_E) - mu K_lat Y_mis (N)."""
+    json_properties: ClassVar[tuple[tuple[str, str], ...]] = (("pass", "passed"),)
+
+    @property
+    def passed(self) -> bool | None:
+        """The verdict on the insertion: no jamming on the chamfer or in the slot (None: not
+        judged, no design on both axes); False also when every design jams."""
+        if self.min_stiffness_ratio is None:
+            return False
+        if self.chamfer_ok is None or self.slot_ok is None:
+            return None
+        return self.chamfer_ok and self.slot_ok
 
 
 def insertion_analysis(geometry: InsertionGeometry, k_insertion: float | None,

@@ -45,10 +45,17 @@ def summary(problems: Sequence[CheckProblem], files: int) -> str:
     return text
 
 
-def format_json(problems: Sequence[CheckProblem], files: Sequence[str], passed: bool) -> str:
+def format_json(problems: Sequence[CheckProblem], files: Sequence[str], passed: bool,
+                strict: bool = False) -> str:
+    """The JSON report: every problem, and as in every command's report, ``pass`` and the
+    ``findings`` that decided it (the unsuppressed errors, and warnings under ``strict``)."""
+    failing = [p for p in problems if p.suppressed is None
+               and (p.severity == "error" or strict)]
+    findings = [{"where": f"{p.file}:{p.line}:{p.column}", "message": f"{p.rule}: {p.message}"}
+                for p in failing]
     return json.dumps({"tool": "impedtool", "version": __version__, "command": "check",
                        "files": list(files), "problems": [asdict(p) for p in problems],
-                       "pass": passed}, indent=2) + "\n"
+                       "pass": passed, "findings": findings}, indent=2) + "\n"
 
 
 def _escape_data(text: str) -> str:

@@ -118,7 +118,7 @@ def render(report: CheckReport, request: CheckRequest) -> str:
     fmt = request.output_format
     if fmt == "json":
         return format_json(report.problems, report.files,
-                           report.exit_code(request.strict) == 0)
+                           report.exit_code(request.strict) == 0, bool(request.strict))
     if fmt == "github":
         return format_github(report.problems) + summary(report.problems, len(report.files)) + "\n"
     if fmt == "sarif":

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from impedtool.commands.result import CommandResult
+from impedtool.commands.result import CommandResult, Finding
 from impedtool.records import TaskDesign
 from impedtool.requirements import RequirementsReport, analyse
 from impedtool.spec import LoadedSpec, load_specs, resolve
@@ -36,6 +36,7 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     inputs = resolve.task_design(loaded)
     report = analyse(inputs)
     notes: list[str] = []
+    findings: list[Finding] = []
     checks: list[bool] = []
     unjudged = []
     for axis, bounds in report.axes.items():
@@ -47,6 +48,7 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
                 notes.append(f"{axis}: peak {u.force_name} {bounds.peak_force:.4g} {u.force} "
                              f"exceeds the limit {task.force_limit:.4g} {u.force} "
                              "(J da + B dv + K dx <= F, eq. 4-6)")
+                findings.append(Finding(f"results.axes.{axis}", notes[-1]))
         elif axis in inputs.impedance:
             unjudged.append(axis)
     if unjudged:
@@ -60,6 +62,7 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
                 f"friction {inputs.insertion.friction:g} >= cot(chamfer angle) = "
                 f"{analysis.friction_limit:.4g}: every design jams on the chamfer")
             checks.append(False)
+            findings.append(Finding("results.insertion", notes[-1]))
         if analysis.chamfer_ok is not None and analysis.slot_ok is not None:
             checks.extend([analysis.chamfer_ok, analysis.slot_ok])
             mu = inputs.insertion.friction
@@ -69,12 +72,14 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
                     f"{analysis.max_friction:.4g}; K_{ins.insertion_axis}/K_{ins.lateral_axis} = "
                     f"{analysis.stiffness_ratio:.4g} needs to be at least "
                     f"{analysis.min_stiffness_ratio or math.inf:.4g} (eq. 4-16)")
+                findings.append(Finding("results.insertion", notes[-1]))
             if not analysis.slot_ok:
                 notes.append(
                     f"jams in the slot: friction {mu:g} above the design's maximum "
                     f"{analysis.slot_max_friction:.4g}; K_{ins.insertion_axis}/"
                     f"K_{ins.lateral_axis} needs to be at least "
                     f"{analysis.min_slot_stiffness_ratio:.4g}")
+                findings.append(Finding("results.insertion", notes[-1]))
         elif inputs.impedance:
             notes.append(f"the design needs stiffness on both {ins.insertion_axis} and "
                          f"{ins.lateral_axis} for the jamming checks")
@@ -86,8 +91,10 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     if not checks:
         notes.append("nothing judged: the spec gives no force limit with an error bound, and "
                      "no insertion with a design on both of its axes")
+    if checks and not all(checks) and not findings:
+        findings.append(Finding("results", "no design meets the jamming conditions"))
     return CommandResult("derive", loaded.file, inputs, report, all(checks) if checks else None,
-                         tuple(notes))
+                         tuple(notes), tuple(findings))
 
 
 def render(results: Sequence[DeriveResult], console: Console) -> None:
@@ -118,35 +125,38 @@ def render(results: Sequence[DeriveResult], console: Console) -> None:
 
 def _render_one(result: DeriveResult, console: Console) -> None:
     from impedtool.records import Impedance
-    from impedtool.report.console import (
-        ROTATIONAL_UNITS_NOTE,
-        fmt,
-        pairs_table,
-        print_header,
-        print_notes,
-        table,
-    )
+    from impedtool.report.console import fmt, pairs_table, print_header, print_notes, table
 
     print_header(result, console)
     inputs, report = result.inputs, result.results
-    rows = []
-    for axis, bounds in report.axes.items():
-        task = inputs.task[axis]
-        design = inputs.impedance.get(axis, Impedance())
-        rows.append([
-            axis, fmt(task.force_limit), fmt(task.max_position_error),
-            fmt(task.max_velocity_error), fmt(task.max_acceleration_error),
-            fmt(bounds.stiffness_max), fmt(bounds.damping_max), fmt(bounds.inertia_max),
-            fmt(design.stiffness), fmt(design.damping), fmt(design.inertia),
-            fmt(bounds.peak_force), fmt(bounds.force_margin), fmt(bounds.within_force_limit),
-        ])
-    console.print(table(
-        "Force-limit bounds (eqs. 4-3 to 4-6)",
-        ["axis", "F_M [N]", "dx [m]", "dv [m/s]", "da [m/s^2]", "K_max [N/m]", "B_max [N*s/m]",
-         "J_max [kg]", "K [N/m]", "B [N*s/m]", "J [kg]", "peak [N]", "margin [N]", "ok"],
-        rows, console))
-    if any(a.rotational for a in report.axes):
-        console.print(f"  {ROTATIONAL_UNITS_NOTE}")
+    # One table per kind of axis, so that every header carries its own units (torques on
+    # rotational axes).
+    for rotational in (False, True):
+        axes = [a for a in report.axes if a.rotational == rotational]
+        if not axes:
+            continue
+        u = axes[0].units
+        rows = []
+        for axis in axes:
+            bounds = report.axes[axis]
+            task = inputs.task[axis]
+            design = inputs.impedance.get(axis, Impedance())
+            rows.append([
+                axis, fmt(task.force_limit), fmt(task.max_position_error),
+                fmt(task.max_velocity_error), fmt(task.max_acceleration_error),
+                fmt(bounds.stiffness_max), fmt(bounds.damping_max), fmt(bounds.inertia_max),
+                fmt(design.stiffness), fmt(design.damping), fmt(design.inertia),
+                fmt(bounds.peak_force), fmt(bounds.force_margin),
+                fmt(bounds.within_force_limit)])
+        kind = "Torque" if rotational else "Force"
+        console.print(table(
+            f"{kind}-limit bounds (eqs. 4-3 to 4-6), {'rotational' if rotational else 'translational'} axes",
+            ["axis", f"{'T_M' if rotational else 'F_M'} [{u.force}]", f"dx [{u.position}]",
+             f"dv [{u.velocity}]", f"da [{u.acceleration}]", f"K_max [{u.stiffness}]",
+             f"B_max [{u.damping}]", f"J_max [{u.inertia}]", f"K [{u.stiffness}]",
+             f"B [{u.damping}]", f"J [{u.inertia}]", f"peak [{u.force}]",
+             f"margin [{u.force}]", "ok"],
+            rows, console))
     if report.insertion is not None:
         ins, a = report.insertion, report.insertion.analysis
         console.print(pairs_table("Chamfered insertion (section 4.1.2)", [
@@ -167,9 +177,12 @@ def _render_one(result: DeriveResult, console: Console) -> None:
     if rec:
         console.print(table(
             "Recommended design: stiffest within force limits and jamming ratio",
-            ["axis", "K", "B", "J", "peak [N]", "margin [N]", "limited by"],
-            ([a, fmt(r.stiffness), fmt(r.damping), fmt(r.inertia), fmt(r.peak_force),
-              fmt(r.force_margin), r.limited_by] for a, r in rec.items()), console))
+            ["axis", "K", "B", "J", "peak", "margin", "limited by"],
+            ([a, f"{fmt(r.stiffness)} {a.units.stiffness}", f"{fmt(r.damping)} {a.units.damping}",
+              f"{fmt(r.inertia)} {a.units.inertia}",
+              f"{fmt(r.peak_force)} {a.units.force}" if r.peak_force is not None else "-",
+              f"{fmt(r.force_margin)} {a.units.force}" if r.force_margin is not None else "-",
+              r.limited_by] for a, r in rec.items()), console))
     elif rec is None:
         console.print("Recommended design: none (no stiffness ratio avoids jamming)")
     print_notes(result, console)

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from impedtool.commands import options as opt
-from impedtool.commands.result import CommandResult, overall
+from impedtool.commands.result import CommandResult, Finding, overall
 from impedtool.errors import BoundError, SpecError, UsageError
 from impedtool.export import (
     FRANKA_RATE,
@@ -280,7 +280,8 @@ def export_spec(loaded: LoadedSpec, request: ExportRequest, judge_design: bool =
             export = franka(designs, loaded.file)
     except ExportRefusedError as exc:
         return CommandResult("export", loaded.file, ExportInputs(target),
-                             ExportRefusal(str(exc)), False, (f"refused: {exc}",))
+                             ExportRefusal(str(exc)), False, (f"refused: {exc}",),
+                             (Finding("results.refused", str(exc)),))
     verdicts = _design_verdicts(loaded) if judge_design else []
     torque: tuple[TorqueLoopCheck, ...] = ()
     if target in ("franka", "iiwa"):
@@ -319,13 +320,24 @@ def export_spec(loaded: LoadedSpec, request: ExportRequest, judge_design: bool =
     for u in diverging:
         notes.append(f"axis {u.axis}: the controller's update diverges at {u.rate / RATE_MARGIN:g} Hz "
                      f"(spectral radius {u.spectral_radius_at_margin:.4g} with mass {u.mass:.4g})")
+    findings = [Finding(f"results.departures[{export.departures.index(d)}]",
+                        f"axis {d.axis}: departs from the spec by {d.worst_relative:.1%}")
+                for d in failing]
+    findings += [Finding(f"results.update[{update.index(u)}]",
+                         f"axis {u.axis}: the update diverges at {u.rate / RATE_MARGIN:g} Hz")
+                 for u in diverging]
+    findings += [Finding(f"results.design[{i}]", f"{v.analysis}: {v.reason}")
+                 for i, v in enumerate(verdicts) if v.passed is False]
+    if missing:
+        findings.append(Finding("results.missing_parameters", "the merged file lacks "
+                                + ", ".join(missing)))
     faithful = not failing and not diverging and not missing
     passed = overall([faithful, *(v.passed for v in verdicts)])
     return CommandResult("export", loaded.file, inputs,
                          ExportResults(target, export.parameters, export.departures,
                                        request.tolerance, update, tuple(verdicts), torque,
                                        controller_name, missing, text),
-                         passed, tuple(notes))
+                         passed, tuple(notes), tuple(findings))
 
 
 def render(results: Sequence[ExportResult], console: Console) -> None:

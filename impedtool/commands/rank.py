@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from impedtool.commands.result import CommandResult
+from impedtool.commands.result import CommandResult, Finding
 from impedtool.data import load_each
 from impedtool.data.measurements import Trial, load_trial
 from impedtool.errors import UsageError
@@ -136,8 +136,9 @@ def run(request: RankRequest) -> RankResult:
                         recommended)
     passed = bool(ordered) and ordered[0].completed
     notes = () if passed else ("no trial completed the insertion",)
+    findings = () if passed else (Finding("results.ranking", "no trial completed the insertion"),)
     return CommandResult("rank", loaded.file if loaded else None, RankInputs(tuple(inputs)),
-                         report, passed, notes)
+                         report, passed, notes, findings)
 
 
 def render(results: Sequence[RankResult], console: Console) -> None:

@@ -12,6 +12,15 @@ ResultsT = TypeVar("ResultsT")
 
 
 @dataclass(frozen=True)
+class Finding:
+    """What failed, and where: ``where`` is the JSON path of the judged item in the report
+    (``results.axes.z.design``), or a spec position (``file:line:column``) for `check`."""
+
+    where: str
+    message: str
+
+
+@dataclass(frozen=True)
 class CommandResult(Generic[InputsT, ResultsT]):
     """One command's outcome on one spec (or on the built-in default, ``spec=None``).
 
@@ -28,6 +37,8 @@ class CommandResult(Generic[InputsT, ResultsT]):
     passed: bool | None
     """True: every requirement judged is met; False: one is not; None: nothing was judged."""
     notes: tuple[str, ...] = ()
+    findings: tuple[Finding, ...] = ()
+    """Every requirement judged and not met (empty when nothing failed)."""
 
     @property
     def exit_code(self) -> int:

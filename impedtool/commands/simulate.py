@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from impedtool.commands import options as opt
-from impedtool.commands.result import CommandResult
+from impedtool.commands.result import CommandResult, Finding
 from impedtool.errors import SpecError, UsageError
 from impedtool.insertion import (
     InsertionOutcome,
@@ -229,9 +229,10 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     if not outcome.success:
         notes.append(f"the peg jams ({outcome.jam_location}) at depth {outcome.final_depth:.4g} m "
                      f"(slot end {geometry.slot_end_depth:.4g} m)")
+    findings = () if outcome.success else (Finding("results", notes[-1]),)
     return CommandResult("simulate", loaded.file, case,
                          SimulationReport(outcome, analytic, sweep, trajectory),
-                         outcome.success, tuple(notes))
+                         outcome.success, tuple(notes), findings)
 
 
 def _sweep(case: Case, parameter: str, values: list[float], duration: float | None,
@@ -297,8 +298,10 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
                  ("time to insert [s]", o.time_to_insert),
                  ("peak / RMS contact force [N]", f"{fmt(o.peak_contact_force)} / "
                                                  f"{fmt(o.rms_contact_force)}"),
-                 *((f"peak / RMS interface force {a}", f"{fmt(v)} / {fmt(o.rms_force[a])}")
+                 *((f"peak / RMS interface force {a} [N]", f"{fmt(v)} / {fmt(o.rms_force[a])}")
                    for a, v in o.peak_force.items()),
+                 *((f"peak / RMS interface torque {a} [N*m]",
+                    f"{fmt(v)} / {fmt(o.rms_torque[a])}") for a, v in o.peak_torque.items()),
                  ("limit-cycle amplitude [N]", o.limit_cycle_amplitude),
                  ("quasi-static analysis (derive): passes",
                   analytic.chamfer_ok and analytic.slot_ok if analytic else None)]
@@ -310,7 +313,7 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
                     for v, s in zip(sweep.values, sweep.outcomes, strict=True)]
             console.print(table(f"sweep over {sweep.parameter}",
                                 [sweep.parameter, "success", "jam", "final depth [m]",
-                                 "peak force"], rows, console))
+                                 "peak force [N]"], rows, console))
             rb, fb = sweep.ratio_boundary, sweep.friction_boundary
             if rb is not None:
                 lo, hi = rb.empirical_min_stiffness_ratio_bracket

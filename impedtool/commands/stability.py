@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from impedtool.commands import options as opt
-from impedtool.commands.result import CommandResult
+from impedtool.commands.result import CommandResult, Finding
 from impedtool.errors import UsageError
 from impedtool.parallel import Progress
 from impedtool.records import FILTERS, ArmDynamics, Axis, ContactLoop, Controller, Environment
@@ -179,7 +179,22 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
         notes.append("nothing judged: no axis has a design (impedance stiffness and damping) "
                      "to judge against these boundaries")
     return CommandResult("stability", loaded.file if loaded else None, inputs, report,
-                         report.passed, tuple(notes))
+                         report.passed, tuple(notes), design_findings(report))
+
+
+def design_findings(report: StabilityReport) -> tuple[Finding, ...]:
+    """Every design that failed, at its place in the JSON report."""
+    out = []
+    sections: list[tuple[str, Any]] = [(f"results.axes.{a}", e) for a, e in report.axes.items()]
+    if report.dual_arm is not None:
+        sections += [(f"results.dual_arm.axes.{a}", e) for a, e in report.dual_arm.axes.items()]
+    for where, entry in sections:
+        each = entry.design_at_each_delay
+        designs = ([(f"{where}.design_at_each_delay[{i}]", d) for i, d in enumerate(each)]
+                   if each is not None else [(f"{where}.design", entry.design)])
+        out += [Finding(path, "; ".join(d.problems) or "the design fails")
+                for path, d in designs if d is not None and not d.passed]
+    return tuple(out)
 
 
 def render(results: Sequence[StabilityResult], console: Console, full: bool = False) -> None:

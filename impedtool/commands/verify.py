@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from impedtool.commands import options as opt
-from impedtool.commands.result import CommandResult
+from impedtool.commands.result import CommandResult, Finding
 from impedtool.data import load_each
 from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS, Measurement, load_measurement
 from impedtool.errors import SpecError, UsageError
@@ -118,9 +118,13 @@ def verify_records(records: Sequence[Measurement], loaded: LoadedSpec | None,
         notes.append("nothing judged: identified only" + (
             "; give --spec with an impedance to compare with" if loaded is None else
             "; the spec has no impedance stiffness on the measured axes"))
+    findings = tuple(Finding(f"results.axes.{axis}", "; ".join(entry.comparison.failures)
+                             if entry.comparison is not None and entry.comparison.failures
+                             else "nothing identified: no band with enough coherence")
+                     for axis, entry in report.axes.items() if entry.passed is False)
     return CommandResult("verify", loaded.file if loaded else None,
                          summarise(records, options.excitation, options.band), report,
-                         report.passed, tuple(notes))
+                         report.passed, tuple(notes), findings)
 
 
 def render(results: Sequence[VerifyResult], console: Console) -> None:

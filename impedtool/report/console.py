@@ -19,7 +19,6 @@ from rich.table import Table
 
 from impedtool.commands.result import CommandResult
 
-ROTATIONAL_UNITS_NOTE = "rotational axes (rx ry rz): N*m/rad, N*m*s/rad, kg*m^2, N*m, rad"
 AnyResult = CommandResult[Any, Any]
 
 
@@ -54,7 +53,8 @@ def table(title: str, columns: Sequence[str], rows: Iterable[Sequence[str]],
     t = Table(title=escape(title), box=box.SIMPLE_HEAD if console.is_terminal else box.ASCII2,
               title_justify="left", show_edge=False)
     for i, col in enumerate(columns):
-        t.add_column(escape(col), justify="left" if i == 0 else "right")
+        # Folded, never cut with an ellipsis: a header must keep its unit.
+        t.add_column(escape(col), justify="left" if i == 0 else "right", overflow="fold")
     for row in rows:
         t.add_row(*(escape(cell) for cell in row))
     return t

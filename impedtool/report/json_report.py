@@ -17,11 +17,12 @@ from impedtool import __version__
 from impedtool.commands.result import CommandResult, overall
 from impedtool.errors import UsageError
 from impedtool.jsonfields import FLATTEN, OMIT_NONE, SKIP
+from impedtool.records import Axis
 
 
-def _record(value: Any, properties: bool = True) -> dict[str, Any]:
-    """A record's JSON object; ``json_properties`` (a class attribute naming computed
-    properties) are added unless the record is flattened into another."""
+def _record(value: Any) -> dict[str, Any]:
+    """A record's JSON object with its ``json_properties`` (a class attribute naming computed
+    properties; a flattened record's land in the record it is flattened into)."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(value):
         how = f.metadata.get("json")
@@ -30,14 +31,15 @@ def _record(value: Any, properties: bool = True) -> dict[str, Any]:
         item = getattr(value, f.name)
         if how == FLATTEN:
             if item is not None:
-                out.update(_record(item, properties=False))
+                out.update(_record(item))
             continue
         if how == OMIT_NONE and item is None:
             continue
         out[f.metadata.get("json_name", f.name)] = jsonable(item)
-    if properties:
-        for name in getattr(value, "json_properties", ()):
-            out[name] = jsonable(getattr(value, name))
+    for name in getattr(value, "json_properties", ()):
+        # ("pass", "passed"): a property written under another key.
+        key, attr = name if isinstance(name, tuple) else (name, name)
+        out[key] = jsonable(getattr(value, attr))
     return out
 
 
@@ -52,8 +54,9 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, enum.Enum):
         return value.value
     if isinstance(value, Mapping):
-        return {(k.value if isinstance(k, enum.Enum) else str(k)): jsonable(v)
-                for k, v in value.items()}
+        return {(k.value if isinstance(k, enum.Enum) else str(k)):
+                _torque_names(jsonable(v)) if isinstance(k, Axis) and k.rotational
+                else jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [jsonable(v) for v in value]
     if hasattr(value, "tolist"):
@@ -69,6 +72,16 @@ def jsonable(value: Any) -> Any:
     return str(value)
 
 
+def _torque_names(value: Any) -> Any:
+    """Below a rotational axis, a force is a torque: ``force_limit`` is written ``torque_limit``,
+    ``peak_force`` ``peak_torque``, and so on (the analyses' records name them once)."""
+    if isinstance(value, dict):
+        return {k.replace("force", "torque"): _torque_names(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_torque_names(v) for v in value]
+    return value
+
+
 def _one(r: CommandResult[Any, Any]) -> dict[str, Any]:
     return {
         "tool": "impedtool",
@@ -79,6 +92,7 @@ def _one(r: CommandResult[Any, Any]) -> dict[str, Any]:
         "results": jsonable(r.results),
         "notes": list(r.notes),
         "pass": r.passed,
+        "findings": jsonable(r.findings),
     }
 
 
@@ -92,6 +106,7 @@ def envelope(results: Sequence[CommandResult[Any, Any]]) -> dict[str, Any]:
         "command": results[0].command if results else None,
         "reports": [_one(r) for r in results],
         "pass": overall([r.passed for r in results]),
+        "findings": [{"spec": r.spec, **f} for r in results for f in jsonable(r.findings)],
     }
 
 

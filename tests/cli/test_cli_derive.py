@@ -44,10 +44,13 @@ def test_shipped_experiments(cli, name, code, mu):
     assert ins["friction_limit"] == pytest.approx(1.0)
     for key in ("friction_limit", "min_stiffness_ratio", "max_friction", "chamfer_ok", "slot_ok"):
         assert key in ins
-    for axis in report["results"]["axes"].values():
-        for key in ("stiffness_max", "damping_max", "inertia_max", "peak_force",
-                    "within_force_limit"):
+    for name, axis in report["results"]["axes"].items():
+        # A rotational axis's force is a torque, and its keys say so.
+        quantity = "torque" if name.startswith("r") else "force"
+        for key in ("stiffness_max", "damping_max", "inertia_max", f"peak_{quantity}",
+                    f"within_{quantity}_limit", f"{quantity}_margin"):
             assert key in axis
+        assert not [k for k in axis if ("force" if quantity == "torque" else "torque") in k]
     assert report["results"]["recommended"]
 
 

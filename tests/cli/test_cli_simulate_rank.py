@@ -39,7 +39,7 @@ def test_simulate_report_json_csv_plot(cli, tmp_path):
     for key in ("success", "jammed", "jam_location", "final_depth", "peak_force"):
         assert key in r
     assert r["success"] is True
-    assert set(r["peak_force"]) == {"y", "z", "rx"}
+    assert set(r["peak_force"]) == {"y", "z"} and set(r["peak_torque"]) == {"rx"}
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert "# impedance:" in csv.read_text().splitlines()[1]
 

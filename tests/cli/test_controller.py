@@ -98,7 +98,7 @@ def test_bad_controller_sections_name_their_position(cli, tmp_path, controller, 
     assert "Traceback" not in run.stderr
 
 
-@pytest.mark.parametrize("args, expected", [
+@pytest.mark.parametrize(("args", "expected"), [
     (("--rate", "0"), "--rate"),
     (("--rate", "-500"), "--rate"),
     (("--controller-name", "9bad"), "--controller-name"),
