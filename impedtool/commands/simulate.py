@@ -330,27 +330,35 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
 
 
 def draw(result: SimulateResult, path: Path) -> None:
-    """Position and force time histories, reference dashed (report figures 4-4 to 4-7)."""
+    """Position, force, tilt and moment time histories, reference dashed (report figures 4-4 to
+    4-7); forces and moment are those the peg exerts on the manipulator's impedance."""
     from impedtool.report.figures import pyplot, save
 
     plt = pyplot()
     traj = result.results.trajectory
     assert traj is not None
     names = result.inputs.names
-    fig, ax = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    fig, ax = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True, layout="constrained")
     ax[0][0].plot(traj.t, traj.depth * 100, label="peg")
     ax[0][0].plot(traj.t, traj.ref_depth * 100, "k--", lw=1, label="reference")
     ax[0][0].set_ylabel(f"{names['insertion']} (insertion) [cm]")
     ax[0][1].plot(traj.t, traj.lateral * 100)
     ax[0][1].plot(traj.t, traj.ref_lateral * 100, "k--", lw=1)
     ax[0][1].set_ylabel(f"{names['lateral']} (lateral) [cm]")
+    # The sign convention, stated on the axes: the force the peg exerts on the manipulator's
+    # impedance, the negative of the impedance force on the peg (what the trial CSV writes).
     ax[1][0].plot(traj.t, -traj.interface_depth)
-    ax[1][0].set_ylabel(f"F{names['insertion']} [N]")
+    ax[1][0].set_ylabel(f"F{names['insertion']}, peg on impedance [N]")
     ax[1][1].plot(traj.t, -traj.interface_lateral)
-    ax[1][1].set_ylabel(f"F{names['lateral']} [N]")
+    ax[1][1].set_ylabel(f"F{names['lateral']}, peg on impedance [N]")
+    # Tilt and interface moment: what a wedged peg shows.
+    ax[2][0].plot(traj.t, np.degrees(traj.tilt))
+    ax[2][0].set_ylabel(f"tilt {names['rotation']} [deg]")
+    ax[2][1].plot(traj.t, -traj.interface_moment)
+    ax[2][1].set_ylabel(f"M{names['rotation']}, peg on impedance [N*m]")
     for a in ax.ravel():
         a.grid(True, alpha=0.3)
-    for a in ax[1]:
+    for a in ax[2]:
         a.set_xlabel("time [s]")
     ax[0][0].legend(fontsize=8)
     o = result.results.outcome

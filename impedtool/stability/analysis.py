@@ -43,7 +43,12 @@ from impedtool.stability.models import (
     routh_unconditionally_stable,
 )
 from impedtool.stability.spectral import RootCount
-from impedtool.stability.sweep import SWEEP_PARAMETERS, sweep_min_stiffness, with_parameter
+from impedtool.stability.sweep import (
+    SWEEP_PARAMETERS,
+    parameter_value,
+    sweep_min_stiffness,
+    with_parameter,
+)
 
 
 @dataclass(frozen=True)
@@ -171,6 +176,9 @@ class SweepResult:
     """Rows follow ``values``, columns ``damping``."""
     delay: float | None = None
     """The delay (s) every point was computed at; None for a delay sweep."""
+    nominal: float | None = None
+    """The loop's own value of the parameter (the design's place on the sweep)."""
+    design_stiffness: float | None = None
 
 
 @dataclass(frozen=True)
@@ -188,6 +196,14 @@ class BoundaryFigure:
     stiffness_max: tuple[tuple[float, ...], ...] = ()
     """The upper edge of the lowest stable interval per delay over ``grid`` (nan where it is
     unbounded or nothing is stable): the torque-based loop is unstable above it."""
+    axis: Axis | None = None
+    zero_delay: tuple[float, ...] | None = None
+    """Eq. 5-11's K_min at T = 0 over ``grid`` (where the table prints it)."""
+    family_parameter: str | None = None
+    """A sweep's parameter (its label with units), for the family of boundaries."""
+    family: tuple[tuple[float, tuple[float, ...]], ...] = ()
+    """(parameter value, K_min over ``grid``) for up to FAMILY_SIZE of the sweep's values,
+    as the report's figures 5-2 and 5-3 draw them."""
 
 
 @dataclass(frozen=True)
@@ -372,13 +388,36 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         delay_margin_searched_to=dm.searched_to, problems=tuple(problems))
 
 
+FAMILY_SIZE = 6
+"""The most boundaries a sweep's family panel draws (evenly chosen among the sweep's values)."""
+
+
 def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]],
             delays: Sequence[float], dampings: Sequence[float],
-            design: PlanePoint | None, loop: ContactLoop | None = None) -> BoundaryFigure:
+            design: PlanePoint | None, loop: ContactLoop | None = None,
+            axis: Axis | None = None, sweep: SweepSpec | None = None) -> BoundaryFigure:
     """The figure's curves, with exactly the delays the table used (of the sampled loop when
-    ``loop`` is sampled)."""
+    ``loop`` is sampled); with a sweep, the family of boundaries over its values."""
     lo, hi = min(dampings) / 2.0, max(dampings) * 2.0
     grid = np.geomspace(lo, hi, 160) if hi / lo > 20 else np.linspace(lo, hi, 160)
+    zero_delay = family_label = None
+    family: list[tuple[float, tuple[float, ...]]] = []
+    if loop is not None:
+        if loop.end_effector.series_stiffness is None and not loop.controller.torque_based:
+            zero_delay = tuple(routh_min_stiffness(loop.arm, loop.sensed_environment, float(b))
+                               for b in grid)
+        if sweep is not None and axis is not None:
+            family_label = SWEEP_PARAMETERS[sweep.parameter].label(axis)
+            values = sweep.values()
+            n = min(FAMILY_SIZE, len(values))
+            picks = sorted({round(i * (len(values) - 1) / max(n - 1, 1)) for i in range(n)})
+            base = loop if sweep.parameter == "delay" else with_parameter(loop, "delay",
+                                                                          delays[0])
+            for i in picks:
+                member = with_parameter(base, sweep.parameter, values[i])
+                family.append((values[i], tuple(
+                    math.nan if s.stiffness_min is None else s.stiffness_min
+                    for s in contact_slices(member, member.arm.delay, grid))))
     curves, kmins, kmaxs = [], [], []
     for delay_set in delay_sets:
         m = model.with_delays(delay_set)
@@ -394,7 +433,8 @@ def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]
                            and math.isfinite(s.stable_intervals[0][1]) else math.nan
                            for s in slices))
     return BoundaryFigure(title, tuple(float(g) for g in grid), tuple(delays), tuple(kmins),
-                          tuple(curves), design, tuple(kmaxs))
+                          tuple(curves), design, tuple(kmaxs), axis, zero_delay, family_label,
+                          tuple(family))
 
 
 def _point(design: Impedance | None) -> PlanePoint | None:
@@ -466,10 +506,10 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
         if options.sweep.parameter != "delay":
             sweep_delay = delays[0]
             swept = with_parameter(loop, "delay", sweep_delay)
-        sweep = _sweep(swept, options.sweep, point, dampings, options.jobs, progress,
-                       sweep_delay)
-    figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point, loop)
-              if options.figure else None)
+        sweep = _sweep(axis, swept, options.sweep, point, dampings, options.jobs, progress,
+                       sweep_delay, parameter_value(loop, options.sweep.parameter))
+    figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point, loop,
+                      axis, options.sweep) if options.figure else None)
     entry = AxisStability(
         boundaries=tuple(b for b, _ in tables),
         zero_delay_unconditionally_stable=(routh_unconditionally_stable(loop.arm, sensed)
@@ -484,9 +524,9 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
     return inputs, entry
 
 
-def _sweep(loop: ContactLoop, request: SweepSpec, design: PlanePoint | None,
+def _sweep(axis: Axis, loop: ContactLoop, request: SweepSpec, design: PlanePoint | None,
            dampings: list[float], jobs: int | None, progress: Progress | None,
-           delay: float | None) -> SweepResult:
+           delay: float | None, nominal: float | None) -> SweepResult:
     values = request.values()
     if design is not None:
         sweep_dampings = [design.damping]
@@ -495,8 +535,9 @@ def _sweep(loop: ContactLoop, request: SweepSpec, design: PlanePoint | None,
     else:
         sweep_dampings = [dampings[0], dampings[len(dampings) // 2], dampings[-1]]
     rows = sweep_min_stiffness(loop, request.parameter, values, sweep_dampings, jobs, progress)
-    return SweepResult(request.parameter, SWEEP_PARAMETERS[request.parameter].description,
-                       tuple(values), tuple(sweep_dampings), tuple(tuple(r) for r in rows), delay)
+    return SweepResult(request.parameter, SWEEP_PARAMETERS[request.parameter].label(axis),
+                       tuple(values), tuple(sweep_dampings), tuple(tuple(r) for r in rows), delay,
+                       nominal, design.stiffness if design is not None else None)
 
 
 def dual_delays(t1: float, t2: float, t: float) -> tuple[float, float]:
@@ -529,7 +570,7 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
             dm = DelayMargin(first.delay_margin, first.delay_margin_frequency,
                              first.delay_margin_exact, first.delay_margin_by_arm or (),
                              first.delay_margin_searched_to)
-    figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point)
+    figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point, axis=axis)
               if options.figure else None)
     return DualArmAxis(boundaries, every[0] if every else None,
                        tuple(every) if len(every) > 1 else None, figure)

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from impedtool.parallel import Progress, parallel_map
-from impedtool.records import ContactLoop
+from impedtool.records import Axis, ContactLoop
 from impedtool.stability.loops import contact_slices
 
 
@@ -21,15 +21,22 @@ class SweepParameter:
     """The kind of quantity (:data:`impedtool.units.KINDS`) its values are read as."""
     description: str
 
+    def label(self, axis: Axis) -> str:
+        """The description with the unit the values have on ``axis`` (rotational or not)."""
+        units = axis.units
+        unit = {"time": "s", "stiffness": units.stiffness, "inertia": units.inertia,
+                "damping": units.damping}[self.kind]
+        return f"{self.description} [{unit}]"
+
 
 SWEEP_PARAMETERS = {
-    "delay": SweepParameter("time", "computational delay T (s)"),
-    "environment_stiffness": SweepParameter("stiffness", "environment stiffness Ke (N/m)"),
-    "environment_inertia": SweepParameter("inertia", "environment inertia Je (kg)"),
-    "environment_damping": SweepParameter("damping", "environment damping Be (N*s/m)"),
+    "delay": SweepParameter("time", "computational delay T"),
+    "environment_stiffness": SweepParameter("stiffness", "environment stiffness Ke"),
+    "environment_inertia": SweepParameter("inertia", "environment inertia Je"),
+    "environment_damping": SweepParameter("damping", "environment damping Be"),
     "series_stiffness": SweepParameter(
-        "stiffness", "compliant element between sensor and environment Ks (N/m)"),
-    "added_inertia": SweepParameter("inertia", "inertia added outboard of the force sensor (kg)"),
+        "stiffness", "compliant element between sensor and environment Ks"),
+    "added_inertia": SweepParameter("inertia", "inertia added outboard of the force sensor"),
 }
 """The parameters `stability --sweep` takes: the one list of them."""
 
@@ -44,6 +51,16 @@ def with_parameter(loop: ContactLoop, name: str, value: float) -> ContactLoop:
     if name in ("series_stiffness", "added_inertia"):
         return replace(loop, end_effector=replace(loop.end_effector, **{name: value}))
     raise ValueError(f"unknown sweep parameter {name!r}")
+
+
+def parameter_value(loop: ContactLoop, name: str) -> float | None:
+    """The loop's own value of a sweep parameter (None: a series stiffness it does not have)."""
+    if name == "delay":
+        return loop.arm.delay
+    if name.startswith("environment_"):
+        return float(getattr(loop.environment, name.removeprefix("environment_")))
+    value: float | None = getattr(loop.end_effector, name)
+    return value
 
 
 def _point(args: tuple[ContactLoop, Sequence[float]]) -> list[float | None]:
