@@ -9,6 +9,7 @@ matplotlib) are imported inside the commands so that ``impedtool --help`` starts
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -25,6 +26,13 @@ if TYPE_CHECKING:
     from impedtool.parallel import Progress
 
 EXIT_INTERNAL = 3
+
+# The analyses' matrices are tiny (2 to 12 states): a BLAS thread pool only adds overhead, and
+# with one worker process per core it oversubscribes the machine (`check` over 400 specs took
+# 16 s on 2 cores with OpenBLAS's threads, 3.7 s without). Set before numpy is first imported,
+# and only where the user has not chosen.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 app = typer.Typer(
     name="impedtool",
@@ -174,6 +182,10 @@ def stability(
     sweep: Annotated[Optional[str], typer.Option(  # noqa: UP045
         help="Trade-off sweep PARAM=LO:HI:N; PARAM is delay, environment_stiffness, "
              "environment_inertia, environment_damping, series_stiffness or added_inertia.")] = None,
+    observed: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--observed", help="A CSV of measured points (columns damping, stiffness, stable, "
+                           "optionally axis; SI) compared with the boundary and drawn on the "
+                           "plot.", metavar="FILE")] = None,
     sample_period: Annotated[Optional[str], typer.Option(  # noqa: UP045
         "--sample-period", help="A digital controller's period (s, or with units, e.g. 30ms): "
                                 "the sampled-data loop; overrides the spec's "
@@ -195,7 +207,7 @@ def stability(
     def run() -> Any:
         request = command.StabilityRequest.from_options(spec, axis, delay, damping,
                                                         damping_range, sweep, jobs, plot,
-                                                        sample_period, filter_name)
+                                                        sample_period, filter_name, observed)
         sweep_spec = request.options.sweep
         total = sweep_spec.count if sweep_spec is not None else 0
         with _progress_bar(f"sweep {sweep_spec.parameter if sweep_spec else ''}", total) as bar:

@@ -55,6 +55,8 @@ class StabilityRequest:
     axis: Axis | None
     options: StabilityOptions
     plot: Path | None = None
+    observed: Path | None = None
+    """A CSV of measured (B, K, stable) points to compare with the boundary and draw."""
     sample_period: float | None = None
     """Overrides the spec's controller.sample_period (s)."""
     filter: str | None = None
@@ -65,7 +67,8 @@ class StabilityRequest:
                      damping: str | None = None, damping_range: str | None = None,
                      sweep: str | None = None, jobs: int | None = None,
                      plot: str | None = None, sample_period: str | None = None,
-                     filter_name: str | None = None) -> StabilityRequest:
+                     filter_name: str | None = None,
+                     observed: Path | None = None) -> StabilityRequest:
         delays = dampings = None
         period = None
         if sample_period is not None:
@@ -106,10 +109,10 @@ class StabilityRequest:
             if n > MAX_SWEEP:
                 raise UsageError("--sweep", f"expected at most {MAX_SWEEP} points, got {n}")
             sweep_spec = SweepSpec(name, lo, hi, n)
-        plot_path = opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec])
+        plot_path = opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec, observed])
         options = StabilityOptions(delays=delays, dampings=dampings, sweep=sweep_spec,
                                    jobs=opt.jobs(jobs), figure=plot_path is not None)
-        return cls(spec, opt.axis(axis), options, plot_path, period, filter_name)
+        return cls(spec, opt.axis(axis), options, plot_path, observed, period, filter_name)
 
 
 def spec_analysis(loaded: LoadedSpec, axis: Axis | None, options: StabilityOptions,
@@ -147,6 +150,11 @@ def _dual_arm_unjudged(control: Controller) -> str | None:
 
 def run(request: StabilityRequest, progress: Progress | None = None) -> StabilityResult:
     """Boundaries, design margins, sweeps and the dual-arm analysis for one spec (or the default)."""
+    if request.observed is not None:
+        from impedtool.data.observations import load_observations
+
+        request = replace(request, options=replace(
+            request.options, observations=load_observations(request.observed)))
     if request.spec is None:
         loaded = None
         if request.filter is not None and request.sample_period is None:
@@ -168,6 +176,17 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
             notes.append(f"{axis}: with a series compliance the Routh closed form (eq. 5-11) "
                          "does not apply; the zero-delay column is left empty")
         notes += [f"{axis}: {p}" for d in judged(entry) for p in d.problems]
+        disagree = [o for o in entry.observations if not o.agrees]
+        if entry.observations:
+            notes.append(f"{axis}: {len(entry.observations) - len(disagree)} of "
+                         f"{len(entry.observations)} observed points agree with the model at "
+                         f"T = {inputs.axes[axis].delays[0]:g} s" + (
+                             "; the model disagrees at " + ", ".join(
+                                 f"(B = {o.damping:.4g}, K = {o.stiffness:.4g}: seen "
+                                 f"{'stable' if o.observed_stable else 'unstable'})"
+                                 for o in disagree[:5])
+                             + ": the verdicts rest on a model these measurements contradict"
+                             if disagree else ""))
         if entry.sweep is not None and entry.sweep.delay is not None and len(
                 inputs.axes[axis].delays) > 1:
             notes.append(f"{axis}: the sweep is computed at the first delay given, "
@@ -430,6 +449,13 @@ def _draw_boundary(ax: Any, panel: Any, plt: Any) -> None:
         ax.plot([panel.design.damping], [panel.design.stiffness], marker="*", ms=14,
                 color="k", ls="none", label="design")
         top = max(top, panel.design.stiffness)
+    for stable, marker, colour, name in ((True, "o", "tab:green", "observed stable"),
+                                         (False, "x", "tab:red", "observed unstable")):
+        points = [p for p in panel.observed if p.observed_stable == stable]
+        if points:
+            ax.plot([p.damping for p in points], [p.stiffness for p in points], marker=marker,
+                    ls="none", color=colour, ms=6, mfc="none" if stable else colour, label=name)
+            top = max(top, max(p.stiffness for p in points))
     ax.set_xlim(lo, hi)
     ax.set_ylim(0, top * 1.3 if top > 0 else 1.0)
     for kmax, colour, hatch in uppers:

@@ -10,9 +10,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 
+from impedtool.data.observations import Observation
 from impedtool.errors import BoundError
 from impedtool.jsonfields import figure_data, omitted_when_none, renamed
 from impedtool.parallel import Progress
@@ -85,6 +87,8 @@ class StabilityOptions:
     required_delay_margin: float | None = None
     jobs: int | None = None
     figure: bool = False
+    observations: tuple[Observation, ...] = ()
+    """Measured (B, K, stable) points to compare with the boundary at the first delay."""
 
 
 @dataclass(frozen=True)
@@ -167,6 +171,23 @@ class DesignMargins:
 
 
 @dataclass(frozen=True)
+class ObservedPoint:
+    """A measured point against the model: seen stable or not, and what the model says at the
+    first delay given."""
+
+    damping: float
+    stiffness: float
+    observed_stable: bool
+    predicted_stable: bool
+
+    @property
+    def agrees(self) -> bool:
+        return self.observed_stable == self.predicted_stable
+
+    json_properties: ClassVar[tuple[str, ...]] = ("agrees",)
+
+
+@dataclass(frozen=True)
 class SweepResult:
     parameter: str
     description: str
@@ -204,6 +225,7 @@ class BoundaryFigure:
     family: tuple[tuple[float, tuple[float, ...]], ...] = ()
     """(parameter value, K_min over ``grid``) for up to FAMILY_SIZE of the sweep's values,
     as the report's figures 5-2 and 5-3 draw them."""
+    observed: tuple[ObservedPoint, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -217,6 +239,8 @@ class AxisStability:
     """The design at every delay given, when more than one: each one is judged."""
     sweep: SweepResult | None = omitted_when_none()
     figure: BoundaryFigure | None = figure_data()
+    observations: tuple[ObservedPoint, ...] = ()
+    """The measured points given for this axis, each against the model."""
 
 
 @dataclass(frozen=True)
@@ -508,8 +532,14 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
             swept = with_parameter(loop, "delay", sweep_delay)
         sweep = _sweep(axis, swept, options.sweep, point, dampings, options.jobs, progress,
                        sweep_delay, parameter_value(loop, options.sweep.parameter))
+    observed = tuple(
+        ObservedPoint(o.damping, o.stiffness, o.stable,
+                      contact_root_count(loop, delays[0], o.damping, o.stiffness).unstable == 0)
+        for o in options.observations if o.axis in (None, axis))
     figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point, loop,
                       axis, options.sweep) if options.figure else None)
+    if figure is not None and observed:
+        figure = replace(figure, observed=observed)
     entry = AxisStability(
         boundaries=tuple(b for b, _ in tables),
         zero_delay_unconditionally_stable=(routh_unconditionally_stable(loop.arm, sensed)
@@ -517,7 +547,7 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
         neutral_stiffness_bound=0.0 if loop.controller.torque_based else neutral_bound(model),
         design=every[0] if every else None,
         design_at_each_delay=tuple(every) if len(every) > 1 else None,
-        sweep=sweep, figure=figure)
+        sweep=sweep, figure=figure, observations=observed)
     inputs = AxisLoopInputs(loop.arm, loop.environment, loop.end_effector.series_stiffness,
                             loop.end_effector.added_inertia, tuple(delays), point,
                             loop.controller)

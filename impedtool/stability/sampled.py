@@ -185,6 +185,29 @@ def _state_space(den: FloatArray, nums: list[FloatArray]
     return A, b, outputs
 
 
+def _place(coefficients: FloatArray, size: int, shift: int = 0) -> FloatArray:
+    """``coefficients`` (highest power first) times z^shift, in an array of ``size``."""
+    out = np.zeros(size)
+    end = size - shift
+    out[end - coefficients.size:end] = coefficients
+    return out
+
+
+def _charpoly(matrix: FloatArray) -> FloatArray:
+    """det(zI - M), highest power first, by Faddeev-LeVerrier: exact arithmetic on the small
+    (2 to 4 state) matrices of a loop, and many times cheaper than numpy's eigenvalue route
+    over the thousands of evaluations of a delay scan."""
+    n = matrix.shape[0]
+    coefficients = np.empty(n + 1)
+    coefficients[0] = 1.0
+    work = np.zeros_like(matrix)
+    identity = np.eye(n)
+    for k in range(1, n + 1):
+        work = matrix @ work + coefficients[k - 1] * identity
+        coefficients[k] = -np.trace(matrix @ work) / k
+    return coefficients
+
+
 @lru_cache(maxsize=64)
 def _loop_state_space(loop: ContactLoop
                       ) -> tuple[FloatArray, FloatArray, list[tuple[FloatArray, float]]]:
@@ -222,31 +245,31 @@ def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
         phi = phi_a @ phi_b
     else:
         gamma0, gamma1, phi = gamma_a, np.zeros_like(gamma_a), phi_a
-    den = np.poly(phi)
-    shift = np.zeros(whole + 2)
-    shift[0] = 1.0
-    full_den = np.polymul(shift, den)  # z^(m+1) det(zI - Phi)
+    den = _charpoly(phi)
+    # Coefficient arrays highest power first, all of one length: z^(m+1) det(zI - Phi) has
+    # degree n + m + 1, and every polynomial below fits in n + m + 3 coefficients.
+    size = den.size + whole + 2
+    full_den = _place(den, size, shift=whole + 1)
     numerators = []
     for c, d in outputs:
         # c (zI - Phi)^-1 g = (det(zI - Phi) - det(zI - Phi - g c)) / det(zI - Phi).
-        n0 = den - np.poly(phi + np.outer(gamma0, c))
-        n1 = den - np.poly(phi + np.outer(gamma1, c))
-        numerators.append(np.polyadd(np.polyadd(np.polymul([1.0, 0.0], n0), n1), d * den))
+        n0 = den - _charpoly(phi + np.outer(gamma0, c))
+        n1 = den - _charpoly(phi + np.outer(gamma1, c))
+        numerators.append(_place(n0, size, 1) + _place(n1, size) + d * _place(den, size))
     if loop.controller.torque_based:
         nx, nv = numerators
         p0, pb, pk = full_den, nv, nx
     else:
         (nf,) = numerators
+        up = np.roll(full_den, -1)  # z times, exact: full_den's leading slot is free
         if loop.controller.filter == "tustin":
-            pb = 2.0 * np.polymul([1.0, -1.0], full_den)
-            pk = h * np.polymul([1.0, 1.0], full_den)
-            p0 = h * np.polymul([1.0, 1.0], nf)
+            pb = 2.0 * (up - full_den)
+            pk = h * (up + full_den)
+            p0 = h * (np.roll(nf, -1) + nf)
         else:
-            pb = np.polymul([1.0, -1.0], full_den)
-            pk = h * np.polymul([1.0, 0.0], full_den)
-            p0 = h * np.polymul([1.0, 0.0], nf)
-    size = max(p0.size, pb.size, pk.size)
-    p0, pb, pk = (np.concatenate([np.zeros(size - v.size), v]) for v in (p0, pb, pk))
+            pb = up - full_den
+            pk = h * up
+            p0 = h * np.roll(nf, -1)
     # The torque-based loop crosses at every K however large, like its continuous model; the
     # same limit applies.
     return SampledPolynomials(p0, pb, pk, h, torque_stiffness_limit(loop, delay))

@@ -222,3 +222,44 @@ def test_the_b_to_0_note_never_contradicts_the_table(cli, tmp_path):
         assert "approached only as B -> 0" in text
     else:
         assert "is unstable for small enough B" in text
+
+
+OBSERVED = """damping,stiffness,stable
+# The built-in testbed at T = 0.09 s: K_min is 3855 N/m at B = 20 and 2910 N/m at B = 150
+20,3000,no
+20,4500,yes
+150,2000,no
+150,3500,yes
+150,2500,{wrong}
+"""
+
+
+def test_observed_points_are_compared_with_the_model_and_drawn(cli, tmp_path):
+    agree = tmp_path / "agree.csv"
+    agree.write_text(OBSERVED.format(wrong="no"))
+    run = cli("stability", "--damping", "20,150", "--observed", agree, "--json", "-")
+    points = run.json()["results"]["axes"]["z"]["observations"]
+    assert [p["agrees"] for p in points] == [True] * 5
+    assert any("5 of 5 observed points agree" in n for n in run.json()["notes"])
+    contradicted = tmp_path / "wrong.csv"
+    contradicted.write_text(OBSERVED.format(wrong="yes"))
+    run = cli("stability", "--damping", "20,150", "--observed", contradicted, "--json", "-",
+              "--plot", tmp_path / "o.png")
+    assert [p["agrees"] for p in run.json()["results"]["axes"]["z"]["observations"]] == [
+        True, True, True, True, False]
+    assert any("contradict" in n and "B = 150, K = 2500" in n for n in run.json()["notes"])
+    assert (tmp_path / "o.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize(("text", "where"), [
+    ("damping,stiffness,stable\n20,abc,no\n", "column 'stiffness', row 2"),
+    ("damping,stiffness,stable\n20,3000,maybe\n", "column 'stable', row 2"),
+    ("damping,stiffness\n20,3000\n", "row 1"),
+    ("damping,stiffness,stable,axis\n# note\n20,3000,no,q\n", "column 'axis', row 3"),
+    ("damping,stiffness,stable\n-20,3000,no\n", "column 'damping', row 2"),
+])
+def test_bad_observations_name_column_and_row(cli, tmp_path, text, where):
+    path = tmp_path / "o.csv"
+    path.write_text(text)
+    run = cli("stability", "--observed", path)
+    assert run.exit_code == 2 and where in run.stderr and "Traceback" not in run.stderr
