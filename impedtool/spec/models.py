@@ -13,11 +13,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Annotated, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
 from pydantic_core import PydanticCustomError
 
 from impedtool.records import AXIS_GROUPS, Axis, AxisTask, Impedance
-from impedtool.units import KINDS, QuantityError, to_si
+from impedtool.units import KINDS, MAX_MAGNITUDE, QuantityError, to_si
 
 Sign = Literal["any", "nonneg", "pos"]
 
@@ -42,55 +42,116 @@ def _convert(kind_name: str, sign: Sign) -> BeforeValidator:
     return BeforeValidator(convert, json_schema_input_type=float | str)
 
 
-def _doc(kind_name: str) -> object:
+# No leading zero before a digit ('017' is refused: YAML 1.1 reads it as octal).
+_NUMBER = r"((0|[1-9]\d*)(\.\d*)?|\.\d+)([eE][+-]?\d+)?"
+_RATIO_KINDS = {"stiffness", "damping", "velocity", "acceleration", "rot_stiffness",
+                "rot_damping", "angular_velocity", "angular_acceleration"}
+
+
+def _quantity_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
+    """What JSON Schema can say of a quantity: a number within the tool's bounds (SI, the
+    sign the field allows), or a string of a number and a unit; for the kinds that are a
+    ratio of units (N/m, rad/s) the unit must be one. The unit's dimension itself is the
+    tool's to check (pint), not a pattern's."""
     kind = KINDS[kind_name]
-    return Field(description=f"{kind.describe()}: a number in {kind.si_unit} or a string "
-                             "with units")
+    number: dict[str, object] = {"type": "number", "maximum": MAX_MAGNITUDE,
+                                 "minimum": -MAX_MAGNITUDE}
+    if sign == "pos":
+        number = {"type": "number", "exclusiveMinimum": 0, "maximum": MAX_MAGNITUDE}
+    elif sign == "nonneg":
+        number = {"type": "number", "minimum": 0, "maximum": MAX_MAGNITUDE}
+    lead = r"^\s*" + ("[+-]?" if sign == "any" else r"\+?")
+    if sign == "pos":
+        # Not a zero, however written (0, 0.0, .0, 0e5).
+        lead += r"(?!0*\.?0*([eE][+-]?\d+)?(\s|$|[^\d.eE]))"
+    if kind_name == "dimensionless":
+        unit = r"(\s*(percent|%))?\s*$"
+    elif kind_name in _RATIO_KINDS:
+        unit = r"\s*[^\s/][^/]*(/|\*\*-|\^-).*$"
+    else:
+        unit = r"\s*[^\s\d.+-].*$"
+    text = {"type": "string", "pattern": lead + _NUMBER + unit,
+            "description": f"a number and a unit of {kind.describe()}, e.g. "
+                           f"'1 {kind.si_unit}'"}
+    return WithJsonSchema({"anyOf": [number, text], "x-unit": kind.si_unit,
+                           "description": f"{kind.describe()}: a number in {kind.si_unit} "
+                                          "or a string with units"})
 
 
 # One annotated type per kind of quantity and sign: the field's type says what it reads.
-Stiffness = Annotated[float, _convert("stiffness", "nonneg"), _doc("stiffness")]
-PositiveStiffness = Annotated[float, _convert("stiffness", "pos"), _doc("stiffness")]
-Damping = Annotated[float, _convert("damping", "nonneg"), _doc("damping")]
-PositiveDamping = Annotated[float, _convert("damping", "pos"), _doc("damping")]
-Inertia = Annotated[float, _convert("inertia", "nonneg"), _doc("inertia")]
-RotStiffness = Annotated[float, _convert("rot_stiffness", "nonneg"), _doc("rot_stiffness")]
-PositiveRotStiffness = Annotated[float, _convert("rot_stiffness", "pos"), _doc("rot_stiffness")]
-RotDamping = Annotated[float, _convert("rot_damping", "nonneg"), _doc("rot_damping")]
-RotInertia = Annotated[float, _convert("rot_inertia", "nonneg"), _doc("rot_inertia")]
-PositiveRotInertia = Annotated[float, _convert("rot_inertia", "pos"), _doc("rot_inertia")]
-PositiveForce = Annotated[float, _convert("force", "pos"), _doc("force")]
-PositiveTorque = Annotated[float, _convert("torque", "pos"), _doc("torque")]
-Position = Annotated[float, _convert("position", "nonneg"), _doc("position")]
-Velocity = Annotated[float, _convert("velocity", "nonneg"), _doc("velocity")]
-PositiveVelocity = Annotated[float, _convert("velocity", "pos"), _doc("velocity")]
-Acceleration = Annotated[float, _convert("acceleration", "nonneg"), _doc("acceleration")]
-AngleError = Annotated[float, _convert("angle", "nonneg"), _doc("angle")]
+Stiffness = Annotated[float, _convert("stiffness", "nonneg"),
+                      _quantity_schema("stiffness", "nonneg")]
+PositiveStiffness = Annotated[float, _convert("stiffness", "pos"),
+                              _quantity_schema("stiffness", "pos")]
+Damping = Annotated[float, _convert("damping", "nonneg"),
+                    _quantity_schema("damping", "nonneg")]
+PositiveDamping = Annotated[float, _convert("damping", "pos"),
+                            _quantity_schema("damping", "pos")]
+Inertia = Annotated[float, _convert("inertia", "nonneg"),
+                    _quantity_schema("inertia", "nonneg")]
+RotStiffness = Annotated[float, _convert("rot_stiffness", "nonneg"),
+                         _quantity_schema("rot_stiffness", "nonneg")]
+PositiveRotStiffness = Annotated[float, _convert("rot_stiffness", "pos"),
+                                 _quantity_schema("rot_stiffness", "pos")]
+RotDamping = Annotated[float, _convert("rot_damping", "nonneg"),
+                       _quantity_schema("rot_damping", "nonneg")]
+RotInertia = Annotated[float, _convert("rot_inertia", "nonneg"),
+                       _quantity_schema("rot_inertia", "nonneg")]
+PositiveRotInertia = Annotated[float, _convert("rot_inertia", "pos"),
+                               _quantity_schema("rot_inertia", "pos")]
+PositiveForce = Annotated[float, _convert("force", "pos"),
+                          _quantity_schema("force", "pos")]
+PositiveTorque = Annotated[float, _convert("torque", "pos"),
+                           _quantity_schema("torque", "pos")]
+Position = Annotated[float, _convert("position", "nonneg"),
+                     _quantity_schema("position", "nonneg")]
+Velocity = Annotated[float, _convert("velocity", "nonneg"),
+                     _quantity_schema("velocity", "nonneg")]
+PositiveVelocity = Annotated[float, _convert("velocity", "pos"),
+                             _quantity_schema("velocity", "pos")]
+Acceleration = Annotated[float, _convert("acceleration", "nonneg"),
+                         _quantity_schema("acceleration", "nonneg")]
+AngleError = Annotated[float, _convert("angle", "nonneg"),
+                       _quantity_schema("angle", "nonneg")]
 AngularVelocity = Annotated[float, _convert("angular_velocity", "nonneg"),
-                            _doc("angular_velocity")]
+                            _quantity_schema("angular_velocity", "nonneg")]
 AngularAcceleration = Annotated[float, _convert("angular_acceleration", "nonneg"),
-                                _doc("angular_acceleration")]
-Angle = Annotated[float, _convert("angle", "nonneg"), _doc("angle")]
-PositiveAngle = Annotated[float, _convert("angle", "pos"), _doc("angle")]
-SignedAngle = Annotated[float, _convert("angle", "any"), _doc("angle")]
-Length = Annotated[float, _convert("length", "nonneg"), _doc("length")]
-PositiveLength = Annotated[float, _convert("length", "pos"), _doc("length")]
-Mass = Annotated[float, _convert("mass", "pos"), _doc("mass")]
-Time = Annotated[float, _convert("time", "nonneg"), _doc("time")]
-PositiveTime = Annotated[float, _convert("time", "pos"), _doc("time")]
-PositiveFrequency = Annotated[float, _convert("frequency", "pos"), _doc("frequency")]
-Number = Annotated[float, _convert("dimensionless", "nonneg"), _doc("dimensionless")]
-PositiveNumber = Annotated[float, _convert("dimensionless", "pos"), _doc("dimensionless")]
+                                _quantity_schema("angular_acceleration", "nonneg")]
+Angle = Annotated[float, _convert("angle", "nonneg"),
+                  _quantity_schema("angle", "nonneg")]
+PositiveAngle = Annotated[float, _convert("angle", "pos"),
+                          _quantity_schema("angle", "pos")]
+SignedAngle = Annotated[float, _convert("angle", "any"),
+                        _quantity_schema("angle", "any")]
+Length = Annotated[float, _convert("length", "nonneg"),
+                   _quantity_schema("length", "nonneg")]
+PositiveLength = Annotated[float, _convert("length", "pos"),
+                           _quantity_schema("length", "pos")]
+Mass = Annotated[float, _convert("mass", "pos"),
+                 _quantity_schema("mass", "pos")]
+Time = Annotated[float, _convert("time", "nonneg"),
+                 _quantity_schema("time", "nonneg")]
+PositiveTime = Annotated[float, _convert("time", "pos"),
+                         _quantity_schema("time", "pos")]
+PositiveFrequency = Annotated[float, _convert("frequency", "pos"),
+                              _quantity_schema("frequency", "pos")]
+Number = Annotated[float, _convert("dimensionless", "nonneg"),
+                   _quantity_schema("dimensionless", "nonneg")]
+PositiveNumber = Annotated[float, _convert("dimensionless", "pos"),
+                           _quantity_schema("dimensionless", "pos")]
 
 
 class StrictModel(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # A field's docstring is its description in the JSON Schema (`impedtool schema`).
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
 
 # Per-axis models, each in a translational and a rotational variant (other units), each able
 # to say which record of the shared vocabulary it is.
 
 class TaskAxisTranslational(StrictModel):
+    """Task bounds on a translational axis: force limit and error bounds (eqs. 4-3 to 4-6)."""
+
     max_position_error: Position | None = None
     max_velocity_error: Velocity | None = None
     max_acceleration_error: Acceleration | None = None
@@ -102,6 +163,8 @@ class TaskAxisTranslational(StrictModel):
 
 
 class TaskAxisRotational(StrictModel):
+    """Task bounds on a rotational axis: torque limit and angular error bounds."""
+
     max_position_error: AngleError | None = None
     max_velocity_error: AngularVelocity | None = None
     max_acceleration_error: AngularAcceleration | None = None
@@ -124,6 +187,8 @@ class SecondOrderTranslational(StrictModel):
 
 
 class SecondOrderRotational(StrictModel):
+    """K, B, J of one rotational axis (N*m/rad, N*m*s/rad, kg*m^2)."""
+
     stiffness: RotStiffness | None = None
     damping: RotDamping | None = None
     inertia: RotInertia | None = None
@@ -133,11 +198,16 @@ class SecondOrderRotational(StrictModel):
 
 
 class EndEffectorAxisTranslational(StrictModel):
+    """Design options on a translational axis: a compliant element between force sensor and
+    environment, and inertia added outboard of the sensor."""
+
     series_stiffness: PositiveStiffness | None = None
     added_inertia: Inertia | None = None
 
 
 class EndEffectorAxisRotational(StrictModel):
+    """Design options on a rotational axis: series compliance and added inertia."""
+
     series_stiffness: PositiveRotStiffness | None = None
     added_inertia: RotInertia | None = None
 
@@ -189,6 +259,8 @@ class Axes(StrictModel, Generic[T, R]):
 
 
 class TaskAxes(Axes[TaskAxisTranslational, TaskAxisRotational]):
+    """Per-axis task bounds: force limit and the largest position, velocity and acceleration errors."""
+
     def tasks(self) -> dict[Axis, AxisTask]:
         return self.records(lambda v: v.record())
 
@@ -211,6 +283,8 @@ class EnvironmentAxes(SecondOrderAxes):
 
 
 class EndEffectorAxes(Axes[EndEffectorAxisTranslational, EndEffectorAxisRotational]):
+    """Design options at the end-effector, per axis."""
+
     pass
 
 
@@ -228,6 +302,8 @@ class Insertion(StrictModel):
 
 
 class Task(StrictModel):
+    """The task: force and torque limits, per-axis error bounds, and the insertion geometry."""
+
     force_limit: PositiveForce | None = None
     torque_limit: PositiveTorque | None = None
     axes: TaskAxes | None = None
@@ -255,22 +331,30 @@ class EndEffector(StrictModel):
 
 
 class StabilityRequirements(StrictModel):
+    """What `stability` and `check` require of the design: margins, and the dampings of the table."""
+
     required_stiffness_margin: PositiveNumber | None = None
     required_delay_margin: Time | None = None
     damping: list[PositiveDamping] | None = None
 
 
 class Coupling(StrictModel):
+    """The structure joining the two arms: its stiffness and damping (figure 5-7)."""
+
     stiffness: PositiveStiffness
     damping: Damping = 0.0
 
 
 class SecondArm(StrictModel):
+    """The dual arm's second arm: its manipulator model and, to fix it, its impedance."""
+
     manipulator: Manipulator | None = None
     impedance: ImpedanceAxes | None = None
 
 
 class DualArm(StrictModel):
+    """Two arms holding one object (section 5.1.2): the coupling and the second arm."""
+
     coupling: Coupling
     second_arm: SecondArm = Field(default_factory=SecondArm)
 
@@ -286,6 +370,8 @@ class Controller(StrictModel):
     architecture: Literal["position-based", "torque-based"] = "position-based"
     sample_period: PositiveTime | None = None
     filter: Literal["backward-euler", "tustin"] | None = None
+    """How the position-based impedance filter is discretised: backward-euler (the default) or
+    tustin."""
 
 
 class ExportTarget(StrictModel):
@@ -300,8 +386,10 @@ class Verification(StrictModel):
     """How closely a measured impedance must match the spec's (`verify`, `check`)."""
 
     magnitude_tolerance_db: float | None = Field(default=3.0, ge=0, allow_inf_nan=False)
+    """Largest |Z| departure from the spec over the coherent band (dB)."""
     phase_tolerance: Angle | None = None
     parameter_tolerance_percent: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    """Largest departure of each fitted parameter from the spec's (percent)."""
     coherence_threshold: float = Field(default=0.9, gt=0, lt=1, allow_inf_nan=False)
     excitation: Literal["force", "position"] = "force"
     measurements: list[str] | None = None
@@ -309,6 +397,8 @@ class Verification(StrictModel):
 
 
 class Peg(StrictModel):
+    """The simulated peg: width, length, mass and rotational inertia."""
+
     width: PositiveLength = 0.02
     length: PositiveLength = 0.08
     mass: Mass = 0.5
@@ -316,6 +406,8 @@ class Peg(StrictModel):
 
 
 class Contact(StrictModel):
+    """The contact model of the simulated peg and hole: normal stiffness and damping."""
+
     stiffness: PositiveStiffness = 1e5
     damping: Damping = 20.0
 
@@ -343,7 +435,9 @@ class Spec(StrictModel):
     """One spec file: a task, a proposed impedance design, and the models it is judged with."""
 
     name: str = Field(min_length=1)
+    """The spec's name, as reports show it."""
     description: str | None = None
+    """Free text for people."""
     task: Task | None = None
     impedance: ImpedanceAxes | None = None
     manipulator: Manipulator | None = None

@@ -158,3 +158,40 @@ def test_sarif_is_relative_to_the_repository_whatever_the_directory(tmp_path):
             assert rule["help"]["text"]
     assert [r["partialFingerprints"] for r in inside["runs"][0]["results"]] == \
         [r["partialFingerprints"] for r in elsewhere["runs"][0]["results"]]
+
+
+def _extras(model, path="sarif"):
+    """Every key of the document that the SARIF 2.1.0 object model does not define."""
+    from pydantic import BaseModel
+
+    found = [f"{path}.{k}" for k in (model.model_extra or {})]
+    for name in type(model).model_fields:
+        value = getattr(model, name)
+        items = value if isinstance(value, list) else list(value.values()) \
+            if isinstance(value, dict) else [value]
+        for i, item in enumerate(items):
+            if isinstance(item, BaseModel):
+                found += _extras(item, f"{path}.{name}[{i}]")
+    return found
+
+
+def test_sarif_validates_against_the_sarif_2_1_0_object_model(in_root):
+    # sarif-pydantic encodes the SARIF 2.1.0 schema's objects (types, required properties,
+    # enumerations) as pydantic models; the official JSON schema is not shipped with a Python
+    # package this project can depend on, so this is the second method.
+    from sarif_pydantic import Sarif
+
+    document = json.loads(run("tests/corpus", "--format", "sarif").stdout)
+    sarif = Sarif.model_validate(document)
+    assert sarif.version == "2.1.0"
+    # result.suppressions is SARIF 2.1.0's (oasis-tcs/sarif-spec issue 370 discusses it), but
+    # sarif-pydantic's Result does not model it: checked by hand against the spec's object.
+    extras = _extras(sarif)
+    assert [e for e in extras if not e.endswith(".suppressions")] == []
+    for result in document["runs"][0]["results"]:
+        for suppression in result.get("suppressions", []):
+            assert suppression["kind"] in ("inSource", "external")
+            assert set(suppression) <= {"kind", "status", "justification", "location", "guid",
+                                        "properties"}
+    rules = sarif.runs[0].tool.driver.rules
+    assert rules and all(r.help is not None and r.short_description is not None for r in rules)

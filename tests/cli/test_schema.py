@@ -1,0 +1,88 @@
+"""`impedtool schema` is as strict as the tool where JSON Schema can say it: every shipped spec
+validates, what the loader refuses for a reason a schema can express is refused by the schema
+too, and each property carries its documentation and unit (what an editor shows)."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import pytest
+import yaml
+from jsonschema import Draft202012Validator
+
+from tests.support import SPECS
+
+
+@pytest.fixture(scope="module")
+def validator(request) -> Draft202012Validator:
+    from impedtool.spec.schema import spec_json_schema
+
+    schema = spec_json_schema()
+    Draft202012Validator.check_schema(schema)
+    return Draft202012Validator(schema)
+
+
+@pytest.mark.parametrize("spec", sorted(p.name for p in SPECS.glob("*.yaml")))
+def test_every_shipped_spec_validates(validator, spec):
+    data = yaml.safe_load((SPECS / spec).read_text())
+    errors = [e.message for e in validator.iter_errors(data)]
+    assert errors == []
+
+
+BASE = "name: s\n"
+REFUSED = [
+    # (spec text, what the tool's message names) -- each a reason JSON Schema can express. Not
+    # expressible, and left to the tool: a unit of the wrong dimension within a ratio ('3 s/m'
+    # for a stiffness), and a string beyond the tool's 1e15 SI bound ('1e14 km').
+    (BASE + "impedance:\n  z: {stiffness: -5 N/m}\n", "must not be negative"),
+    (BASE + "impedance:\n  z: {stiffness: -5}\n", "must not be negative"),
+    (BASE + "impedance:\n  z: {stiffness: 3 kg}\n", "expected a stiffness"),
+    (BASE + "impedance:\n  z: {stiffness: soft}\n", "expected a stiffness"),
+    (BASE + "impedance:\n  q: {stiffness: 5}\n", "q"),
+    (BASE + "impedance:\n  z: {stifness: 5}\n", "stifness"),
+    (BASE + "controller: {sample_period: 0 ms}\n", "must be positive"),
+    (BASE + "controller: {filter: zoh}\n", "zoh"),
+    (BASE + "controller: {architecture: joint-based}\n", "joint-based"),
+    (BASE + "export: {target: kuka}\n", "kuka"),
+    (BASE + "export: {target: franka, rate: 0 Hz}\n", "must be positive"),
+    (BASE + "task: {force_limit: 0 N}\n", "must be positive"),
+    (BASE + "unknown_section: 1\n", "unknown_section"),
+    ("description: no name\n", "name"),
+]
+
+
+@pytest.mark.parametrize(("text", "named"), REFUSED)
+def test_what_the_tool_refuses_the_schema_refuses(cli, tmp_path, validator, text, named):
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text)
+    run = cli("derive", spec)
+    assert run.exit_code == 2 and named in run.stderr
+    assert list(validator.iter_errors(yaml.safe_load(text))), "the schema accepts it"
+
+
+def _properties(node: Any, path: str = "") -> list[tuple[str, dict[str, Any]]]:
+    out = []
+    if isinstance(node, dict):
+        for name, prop in (node.get("properties") or {}).items():
+            out.append((f"{path}.{name}", prop))
+        for key, value in node.items():
+            out += _properties(value, f"{path}.{key}" if key != "properties" else path)
+    elif isinstance(node, list):
+        for item in node:
+            out += _properties(item, path)
+    return out
+
+
+def test_each_property_has_its_description_and_quantities_their_unit(cli):
+    schema = json.loads(cli("schema").stdout)
+    props = _properties(schema)
+    assert len(props) > 80
+    for where, prop in props:
+        if set(prop) <= {"$ref"} or ("$ref" in prop and "description" not in prop):
+            continue  # a section: its model's own description applies
+        assert prop.get("description"), where
+        branches = prop.get("anyOf", [])
+        if any(b.get("type") == "string" and "pattern" in b for b in branches):
+            assert prop.get("x-unit"), where
+            assert prop["x-unit"] in prop["description"], where
