@@ -53,10 +53,28 @@ def test_stability_findings_point_at_the_failing_delay(cli):
     assert "T = 0.2 s" in finding["message"]
 
 
+@pytest.fixture(scope="module")
+def simulated() -> tuple[dict[str, Any], str]:
+    """One simulation of the report's experiment 2 (it takes seconds), as JSON and as text."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from impedtool.cli import app
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "r.json"
+        run = CliRunner().invoke(app, ["simulate", str(SPECS / "planar_insertion_exp2.yaml"),
+                                       "--json", str(out)])
+        assert run.exit_code == 0
+        return json.loads(out.read_text()), run.stdout
+
+
 @pytest.mark.parametrize("args", [
     ("derive", SPECS / "planar_insertion_exp2.yaml"),
     ("stability", SPECS / "testbed_spring.yaml"),
-    ("simulate", SPECS / "planar_insertion_exp2.yaml"),
     ("verify", "--spec", SPECS / "testbed_spring.yaml"),
 ])
 def test_a_passing_run_has_no_findings_and_passes_each_item(cli, args):
@@ -64,6 +82,11 @@ def test_a_passing_run_has_no_findings_and_passes_each_item(cli, args):
     assert run.exit_code == 0
     report = run.json()
     assert report["pass"] is True and report["findings"] == []
+
+
+def test_a_passing_simulation_has_no_findings(simulated):
+    report, _ = simulated
+    assert report["pass"] is True and report["findings"] == [] and report["results"]["pass"]
 
 
 def test_nothing_judged_is_null_with_no_findings(cli):
@@ -86,7 +109,7 @@ def test_check_findings_are_its_errors_with_their_positions(cli, tmp_path):
         f"{p['file']}:{p['line']}:{p['column']}" for p in errors]
 
 
-def test_rotational_axes_name_torques(cli):
+def test_rotational_axes_name_torques(cli, simulated):
     report = cli("derive", SPECS / "truss_connector_x.yaml", "--json", "-").json()
     assert report["inputs"]["task"]["rx"]["torque_limit"] == 5.0
     assert "force_limit" not in report["inputs"]["task"]["rx"]
@@ -94,15 +117,14 @@ def test_rotational_axes_name_torques(cli):
         report["results"]["axes"]["rx"])
     assert {"peak_force", "within_force_limit", "force_margin"} <= set(
         report["results"]["axes"]["x"])
-    simulated = cli("simulate", SPECS / "planar_insertion_exp2.yaml", "--json", "-").json()
-    assert set(simulated["results"]["peak_force"]) == {"y", "z"}
-    assert set(simulated["results"]["peak_torque"]) == {"rx"}
+    report, _ = simulated
+    assert set(report["results"]["peak_force"]) == {"y", "z"}
+    assert set(report["results"]["peak_torque"]) == {"rx"}
 
 
-def test_rotational_tables_carry_torque_units(cli):
+def test_rotational_tables_carry_torque_units(cli, simulated):
     out = cli("derive", SPECS / "truss_connector_x.yaml").stdout
     rotational = out[out.index("Torque-limit bounds"):out.index("Recommended")]
     assert "T_M [N*m]" in rotational and "[N*m/rad]" in rotational
     assert "[N/m]" not in rotational and "[N]" not in rotational
-    assert "peak / RMS interface torque rx [N*m]" in cli(
-        "simulate", SPECS / "planar_insertion_exp2.yaml").stdout
+    assert "peak / RMS interface torque rx [N*m]" in simulated[1]
