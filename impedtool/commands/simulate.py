@@ -25,9 +25,9 @@ from impedtool.insertion import (
     completion_tolerance,
     simulate,
 )
-from impedtool.jsonfields import figure_data, flattened, omitted_when_none
+from impedtool.jsonfields import figure_data, flattened, omitted_when_none, renamed
 from impedtool.parallel import Progress, parallel_map
-from impedtool.records import ArmDynamics, Impedance, InsertionAxes, InsertionGeometry
+from impedtool.records import ArmDynamics, Axis, Impedance, InsertionAxes, InsertionGeometry
 from impedtool.requirements import chamfer_max_friction, insertion_analysis
 from impedtool.spec import LoadedSpec, load_spec, resolve
 from impedtool.spec.models import Simulation
@@ -115,9 +115,21 @@ class SimulationSweep:
 
 
 @dataclass(frozen=True)
+class LimitCheck:
+    """A peak interface force (or torque, on a rotational axis) against the task's limit."""
+
+    axis: Axis
+    peak: float
+    limit: float
+    passed: bool = renamed("pass")
+
+
+@dataclass(frozen=True)
 class SimulationReport:
     outcome: InsertionOutcome = flattened()
     analytic: AnalyticCheck | None = None
+    limits: tuple[LimitCheck, ...] = ()
+    """The task's force and torque limits against the simulated peaks (each judged)."""
     sweep: SimulationSweep | None = omitted_when_none()
     trajectory: Trajectory | None = figure_data()
 
@@ -226,13 +238,37 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     sweep = None
     if request.sweep is not None:
         sweep = _sweep(case, *request.sweep, request.duration, request.jobs, progress, geometry)
+    findings = []
     if not outcome.success:
         notes.append(f"the peg jams ({outcome.jam_location}) at depth {outcome.final_depth:.4g} m "
                      f"(slot end {geometry.slot_end_depth:.4g} m)")
-    findings = () if outcome.success else (Finding("results", notes[-1]),)
+        findings.append(Finding("results", notes[-1]))
+    limits = _limit_checks(loaded, outcome)
+    for i, check in enumerate(limits):
+        if not check.passed:
+            u = check.axis.units
+            notes.append(f"{check.axis}: peak interface {u.force_name} {check.peak:.4g} {u.force} "
+                         f"exceeds the task's limit {check.limit:.4g} {u.force}")
+            findings.append(Finding(f"results.limits[{i}]", notes[-1]))
+    if not limits:
+        notes.append("no force or torque limit on the simulated axes: the peaks are not judged")
     return CommandResult("simulate", loaded.file, case,
-                         SimulationReport(outcome, analytic, sweep, trajectory),
-                         outcome.success, tuple(notes), findings)
+                         SimulationReport(outcome, analytic, limits, sweep, trajectory),
+                         outcome.success and all(c.passed for c in limits), tuple(notes),
+                         tuple(findings))
+
+
+def _limit_checks(loaded: LoadedSpec, outcome: InsertionOutcome) -> tuple[LimitCheck, ...]:
+    """Each simulated axis with a task limit: its peak interface force or torque against it."""
+    tasks = resolve.task_design(loaded).task
+    out = []
+    for peaks in (outcome.peak_force, outcome.peak_torque):
+        for name, peak in peaks.items():
+            axis = Axis(name)
+            limit = tasks[axis].force_limit if axis in tasks else None
+            if limit is not None:
+                out.append(LimitCheck(axis, peak, limit, peak <= limit))
+    return tuple(out)
 
 
 def _sweep(case: Case, parameter: str, values: list[float], duration: float | None,
@@ -302,6 +338,8 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
                    for a, v in o.peak_force.items()),
                  *((f"peak / RMS interface torque {a} [N*m]",
                     f"{fmt(v)} / {fmt(o.rms_torque[a])}") for a, v in o.peak_torque.items()),
+                 *((f"peak {c.axis.units.force_name} {c.axis} within the task's "
+                    f"{fmt(c.limit)} {c.axis.units.force}", c.passed) for c in r.limits),
                  ("limit-cycle amplitude [N]", o.limit_cycle_amplitude),
                  ("quasi-static analysis (derive): passes",
                   analytic.chamfer_ok and analytic.slot_ok if analytic else None)]

@@ -143,3 +143,24 @@ def test_a_ratio_sweep_reports_the_bracket(cli):
     if hi is not None and lo is not None:
         assert success[values.index(hi)] and not success[values.index(lo)]
         assert values.index(lo) == values.index(hi) - 1
+
+
+def test_simulate_judges_the_task_force_limits(cli, tmp_path):
+    # Issue 11's case: derive's stiffest design for specs/planar_insertion.yaml (K_y = 204.2,
+    # K_z = 160.7 N/m) inserts, but its lateral interface force peaks at 8.71 N against the
+    # task's 8 N limit on z: not a pass.
+    text = (SPECS / "planar_insertion.yaml").read_text()
+    text = text.replace("y: {stiffness: 0.62 N/cm,", "y: {stiffness: 204.2 N/m,").replace(
+        "z: {stiffness: 0.035 N/cm,", "z: {stiffness: 160.7 N/m,")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text)
+    run = cli("simulate", spec, "--json", "-")
+    assert run.exit_code == 1
+    report = run.json()
+    assert report["results"]["success"] is True
+    z = next(c for c in report["results"]["limits"] if c["axis"] == "z")
+    assert z["limit"] == 8.0 and z["peak"] == pytest.approx(8.71, abs=0.01) and not z["pass"]
+    assert report["findings"][0]["where"] == "results.limits[0]"
+    # The shipped design stays within both limits.
+    shipped = cli("simulate", SPECS / "planar_insertion.yaml", "--json", "-").json()
+    assert shipped["pass"] is True and all(c["pass"] for c in shipped["results"]["limits"])
