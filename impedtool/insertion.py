@@ -216,6 +216,10 @@ class InsertionOutcome:
     """Peak-to-peak/2 of the insertion-axis interface force over the last quarter of the hold."""
     two_point_depth: float | None = renamed("two_point_contact_depth")
     """Depth into the slot (below Z_D) at which two-point contact first occurred, if it did."""
+    undecided: bool = False
+    """Not inserted, but still moving at the end of the run: neither inserted nor jammed."""
+    decided_by: str = ""
+    """Why the outcome is what it says: reached the slot end, stopped, or still moving."""
     json_properties: ClassVar[tuple[tuple[str, str], ...]] = (("pass", "success"),)
     peak_torque: dict[str, float] = field(default_factory=dict)
     """Per rotational axis, the peak interface torque (N*m)."""
@@ -455,6 +459,20 @@ def completion_tolerance(task: PegTask) -> float:
     return 0.25 * task.clearance + 1e-4
 
 
+STALL_SPEED = 1e-5
+"""m/s: a peg slower than this over the stall window has stopped (0.01 mm/s would take 100 s
+for the last millimetre)."""
+STALL_WINDOW = 2.0
+"""s: the window at the end of the run over which the peg's speed is judged."""
+
+
+def _stall_speed(traj: Trajectory, window: float) -> float:
+    """The peg's mean insertion speed (m/s) over the last ``window`` seconds of the run."""
+    start = int(np.searchsorted(traj.t, traj.t[-1] - window))
+    span = float(traj.t[-1] - traj.t[start])
+    return float(traj.depth[-1] - traj.depth[start]) / span if span > 0 else 0.0
+
+
 def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     tol = completion_tolerance(task)
     reached = np.nonzero(traj.depth >= task.geometry.slot_end_depth - tol)[0]
@@ -466,8 +484,21 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     tail = traj.interface_depth[hold]
     amplitude = float((tail.max() - tail.min()) / 2) if tail.size else 0.0
     jam_location = None
-    if not success:
+    window = min(STALL_WINDOW, max(task.hold_time / 4, traj.t[-1] / 10))
+    speed = _stall_speed(traj, window)
+    undecided = not success and speed > STALL_SPEED
+    if success:
+        decided_by = (f"reached the slot end within {tol * 1e3:.3g} mm at "
+                      f"t = {t_insert:.4g} s")
+    elif undecided:
+        decided_by = (f"still moving in at {speed * 1e3:.3g} mm/s over the last {window:.3g} s of "
+                      f"the run (t = {traj.t[-1]:.4g} s, depth {final * 1e3:.4g} mm): neither "
+                      "inserted nor jammed; a longer run (--duration, simulation.hold_time) "
+                      "decides it")
+    else:
         jam_location = "chamfer" if final < task.geometry.chamfer_end_depth else "slot"
+        decided_by = (f"stopped: {abs(speed) * 1e3:.3g} mm/s over the last {window:.3g} s, "
+                      f"below {STALL_SPEED * 1e3:g} mm/s, with the reference still pushing")
     in_slot = traj.depth > task.geometry.chamfer_end_depth
     two = np.nonzero(in_slot & (traj.contacts >= 2) & (np.abs(traj.tilt) > 1e-4))[0]
     two_point = float(traj.depth[two[0]] - task.geometry.chamfer_end_depth) if two.size else None
@@ -477,7 +508,8 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     wedged = bool(not success and jam_location == "slot" and two_point is not None
                   and two_point < task.geometry.friction * task.peg_width)
     return InsertionOutcome(
-        success=success, jammed=not success, jam_location=jam_location, wedged=wedged,
+        success=success, jammed=not success and not undecided, jam_location=jam_location,
+        wedged=wedged,
         final_depth=final, time_to_insert=t_insert,
         peak_contact_force=float(contact.max()), rms_contact_force=float(np.sqrt(np.mean(contact**2))),
         peak_force={"lateral": float(np.max(np.abs(traj.interface_lateral))),
@@ -487,5 +519,5 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
                    "insertion": float(np.sqrt(np.mean(traj.interface_depth**2))),
                    "rotation": float(np.sqrt(np.mean(traj.interface_moment**2)))},
         limit_cycle_amplitude=amplitude,
-        two_point_depth=two_point,
+        two_point_depth=two_point, undecided=undecided, decided_by=decided_by,
     )

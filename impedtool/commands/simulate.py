@@ -208,10 +208,22 @@ def build_case(loaded: LoadedSpec) -> Case:
     return Case(task, axis("lateral"), axis("insertion"), rotation, loop, which)
 
 
+DECIDE_LIMIT = 300.0
+"""s: a run whose peg is still moving at the end of the reference and hold is run again, each
+time twice as long, until its outcome is decided or it reaches this much simulated time
+(then it is `undecided`). About 10 s of computing at the limit."""
+
+
 def _run(case: Case, duration: float | None = None) -> tuple[InsertionOutcome, Trajectory]:
-    outcome, trajectory = simulate(case.task, case.lateral, case.insertion, case.rotation,
-                                   case.loop, duration)
-    return outcome.named(case.names), trajectory
+    """One trial; without a ``duration``, run until decided (up to DECIDE_LIMIT)."""
+    length = duration
+    while True:
+        outcome, trajectory = simulate(case.task, case.lateral, case.insertion, case.rotation,
+                                       case.loop, length)
+        current = length if length is not None else case.task.duration
+        if duration is not None or not outcome.undecided or current >= DECIDE_LIMIT:
+            return outcome.named(case.names), trajectory
+        length = min(2.0 * current, DECIDE_LIMIT)
 
 
 def _outcome_only(args: tuple[Case, float | None]) -> InsertionOutcome:
@@ -239,9 +251,12 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     if request.sweep is not None:
         sweep = _sweep(case, *request.sweep, request.duration, request.jobs, progress, geometry)
     findings = []
-    if not outcome.success:
+    if outcome.undecided:
+        notes.append(f"undecided: {outcome.decided_by}")
+        findings.append(Finding("results", notes[-1]))
+    elif not outcome.success:
         notes.append(f"the peg jams ({outcome.jam_location}) at depth {outcome.final_depth:.4g} m "
-                     f"(slot end {geometry.slot_end_depth:.4g} m)")
+                     f"(slot end {geometry.slot_end_depth:.4g} m): {outcome.decided_by}")
         findings.append(Finding("results", notes[-1]))
     limits = _limit_checks(loaded, outcome)
     for i, check in enumerate(limits):
@@ -279,13 +294,19 @@ def _sweep(case: Case, parameter: str, values: list[float], duration: float | No
     success = [o.success for o in outcomes]
     ratio_boundary = friction_boundary = None
     if parameter == "stiffness_ratio":
-        # The empirical boundary: the smallest ratio from which every larger one succeeds.
+        # The empirical boundary: the smallest ratio from which every larger one succeeds; the
+        # bracket's lower end the largest ratio below it that was decided a jam (an undecided
+        # run between them widens the bracket rather than counting as a jam).
         boundary = below = None
-        for v, ok in zip(reversed(values), reversed(success), strict=True):
-            if not ok:
-                below = v
+        pairs = list(zip(values, outcomes, strict=True))
+        for v, o in reversed(pairs):
+            if not o.success:
                 break
             boundary = v
+        for v, o in reversed(pairs):
+            if (boundary is None or v < boundary) and o.jammed:
+                below = v
+                break
         analytic = insertion_analysis(geometry, None, None).required_stiffness_ratio
         ratio_boundary = RatioBoundary(boundary, analytic, (below, boundary))
     if parameter == "friction":
@@ -329,7 +350,11 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
         r = result.results
         o = r.outcome
         analytic = r.analytic
-        pairs = [("success", o.success), ("jam location", o.jam_location or "-"),
+        pairs = [("success", o.success),
+                 ("outcome", "undecided" if o.undecided else "inserted" if o.success
+                  else "jammed"),
+                 ("decided by", o.decided_by),
+                 ("jam location", o.jam_location or "-"),
                  ("wedged", o.wedged), ("final depth [m]", o.final_depth),
                  ("time to insert [s]", o.time_to_insert),
                  ("peak / RMS contact force [N]", f"{fmt(o.peak_contact_force)} / "
@@ -346,7 +371,8 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
         console.print(pairs_table("Insertion outcome", pairs, console))
         sweep = r.sweep
         if sweep:
-            rows = [[fmt(v), fmt(s.success), s.jam_location or "-", fmt(s.final_depth),
+            rows = [[fmt(v), fmt(s.success), "undecided" if s.undecided else
+                     s.jam_location or "-", fmt(s.final_depth),
                      fmt(max(s.peak_force.values()))]
                     for v, s in zip(sweep.values, sweep.outcomes, strict=True)]
             console.print(table(f"sweep over {sweep.parameter}",

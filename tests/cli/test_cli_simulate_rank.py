@@ -164,3 +164,26 @@ def test_simulate_judges_the_task_force_limits(cli, tmp_path):
     # The shipped design stays within both limits.
     shipped = cli("simulate", SPECS / "planar_insertion.yaml", "--json", "-").json()
     assert shipped["pass"] is True and all(c["pass"] for c in shipped["results"]["limits"])
+
+
+def test_a_peg_still_moving_is_undecided_never_jammed(cli, tmp_path):
+    # Issue 15's case: friction 0.2, K_y/K_z = 1.25 on the planar task. At the end of the
+    # 55 s reference and hold the peg is at 46.3 mm and still moving in at 0.86 mm/s; it used
+    # to be reported "jammed, slot".
+    text = (SPECS / "planar_insertion.yaml").read_text().replace(
+        "friction: 0.3", "friction: 0.2").replace("y: {stiffness: 0.62 N/cm,",
+                                                  "y: {stiffness: 4.375 N/m,")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text)
+    short = cli("simulate", spec, "--duration", "40", "--json", "-")
+    assert short.exit_code == 1
+    r = short.json()["results"]
+    assert r["undecided"] is True and r["jammed"] is False and r["jam_location"] is None
+    assert "still moving" in r["decided_by"]
+    assert short.json()["findings"][0]["message"].startswith("undecided")
+    # Without --duration the run goes on until decided: it inserts, at the time a 300 s run
+    # gives (59.51 s).
+    decided = cli("simulate", spec, "--json", "-")
+    assert decided.exit_code == 0
+    r = decided.json()["results"]
+    assert r["success"] is True and r["time_to_insert"] == pytest.approx(59.51, abs=0.01)
