@@ -26,7 +26,7 @@ Welch bins are correlated.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -181,6 +181,11 @@ class ImpedanceFit:
     points: int
     residual_rms: float
     """RMS of the weighted residual (about 1 when the model and noise estimate fit)."""
+    delay_limit: float = math.inf
+    """The delay search's bound (s): a delay at it was not found, only capped."""
+    correlations: dict[str, float] = field(default_factory=dict)
+    """Correlation coefficients of the estimates ("damping,delay", ...): near +-1 the band
+    cannot tell the two parameters apart."""
 
 
 def _design_matrix(w: FloatArray, weight: FloatArray, fit_inertia: bool
@@ -258,8 +263,16 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     for i, name in enumerate(names):
         half = Z95 * math.sqrt(max(cov[i, i], 0.0))
         ci[name] = (values[name] - half, values[name] + half)
+    correlations = {}
+    for a, b in (("stiffness", "damping"), ("damping", "delay"), ("inertia", "delay"),
+                 ("stiffness", "inertia"), ("stiffness", "delay")):
+        if a in names and b in names:
+            i, j = names.index(a), names.index(b)
+            scale = math.sqrt(max(cov[i, i], 0.0) * max(cov[j, j], 0.0))
+            if scale > 0:
+                correlations[f"{a},{b}"] = float(cov[i, j] / scale)
     return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
-                        int(f.size), residual_rms)
+                        int(f.size), residual_rms, limit, correlations)
 
 
 def _covariance(w: FloatArray, z: ComplexArray, weight: FloatArray, params: FloatArray,

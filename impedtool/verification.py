@@ -98,6 +98,10 @@ class AxisVerification:
     mean_magnitude: float | None = omitted_when_none()
     spec: Impedance | None = omitted_when_none()
     comparison: SpecComparison | None = omitted_when_none()
+    fit_findings: tuple[str, ...] = ()
+    """What makes the fit doubtful (a negative parameter, a capped delay, a thin band, a model
+    that does not fit, parameters the band cannot tell apart): a verdict needs none of them."""
+    correlations: dict[str, float] | None = omitted_when_none()
     response: FrequencyResponse | None = figure_data()
     model: ImpedanceFit | None = figure_data()
     magnitude_tolerance_db: float | None = figure_data()
@@ -136,6 +140,46 @@ def summarise(measurements: Sequence[Measurement], excitation: str,
     return VerifyInputs(tuple(MeasurementSummary(m.file, m.sample_rate, int(m.columns["t"].size),
                                                  tuple(sorted(m.columns)))
                               for m in measurements), excitation, band)
+
+
+MIN_BAND_BINS = 8
+"""Fewer frequencies than this in the band cannot pin three or four parameters."""
+MIN_BAND_RATIO = 3.0
+"""A band narrower than f_hi / f_lo = 3 cannot separate K (flat) from B (rising as f)."""
+MAX_RESIDUAL_RMS = 3.0
+"""The weighted residual's RMS is about 1 when the model and the estimator's variance agree;
+above 3 the model does not fit the data (a missing inertia, a resonance, drift)."""
+MAX_CORRELATION = 0.95
+"""Estimates more correlated than this are not separately identifiable over the band (B and T
+trade as B ~ -K T; J and T likewise)."""
+
+
+def fit_findings(fit: ImpedanceFit, band: tuple[float, float], fit_inertia: bool) -> list[str]:
+    """Every reason the fit is doubtful, each stated with its number and threshold."""
+    out = []
+    for name, value in (("stiffness", fit.stiffness), ("damping", fit.damping)) + (
+            (("inertia", fit.inertia),) if fit_inertia else ()):
+        if value < 0:
+            out.append(f"negative {name} {value:.4g} (not a passive impedance; the model or "
+                       "the band is wrong)")
+    if math.isfinite(fit.delay_limit) and abs(fit.delay) >= 0.98 * fit.delay_limit:
+        out.append(f"the delay {fit.delay:.4g} s is at the end of its search range "
+                   f"(+-{fit.delay_limit:.4g} s): capped, not found")
+    if fit.points < MIN_BAND_BINS:
+        out.append(f"only {fit.points} frequencies in the band (at least {MIN_BAND_BINS} needed)")
+    if band[0] > 0 and band[1] / band[0] < MIN_BAND_RATIO:
+        out.append(f"the band {band[0]:.4g}-{band[1]:.4g} Hz spans a ratio of "
+                   f"{band[1] / band[0]:.3g} (at least {MIN_BAND_RATIO:g} needed)")
+    if fit.residual_rms > MAX_RESIDUAL_RMS:
+        out.append(f"weighted residual RMS {fit.residual_rms:.3g} against the estimator's "
+                   f"variance (about 1 for a model that fits; above {MAX_RESIDUAL_RMS:g}: the "
+                   "model does not fit)")
+    for pair, r in fit.correlations.items():
+        if abs(r) > MAX_CORRELATION and "delay" in pair:
+            a, b = pair.split(",")
+            out.append(f"{a} and {b} are not separately identifiable over the band "
+                       f"(correlation {r:+.3f}, above {MAX_CORRELATION:g})")
+    return out
 
 
 def verify(measurements: Sequence[Measurement], designs: dict[Axis, Impedance],
@@ -202,13 +246,17 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
     notes: list[str] = []
     comparison = spec = None
     passed: bool | None = None
+    doubts = fit_findings(fit, band, fit_j)
     if design is not None and design.stiffness is not None:
         comparison = compare_with_spec(response, band, fit, design.k, design.b, design.j,
                                        tolerances.magnitude_db, tolerances.phase_deg,
                                        tolerances.parameter_percent)
         spec = design.filled()
-        passed = comparison.passed
+        # A fit that cannot be trusted earns no pass, however close its numbers.
+        passed = comparison.passed and not doubts
         notes.extend(f"{axis}: {f}" for f in comparison.failures)
+    if doubts:
+        notes.extend(f"{axis}: inconclusive fit: {d}" for d in doubts)
     elif compare:
         notes.append(f"{axis}: the spec has no impedance stiffness for this axis; identified "
                      "only")
@@ -222,6 +270,7 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
         fit_ci=FitIntervals(interval("stiffness"), interval("damping"), interval("inertia"),
                             interval("delay")),
         inertia_fitted=fit_j, fit_quality=FitQuality(fit.points, fit.residual_rms),
+        fit_findings=tuple(doubts), correlations=fit.correlations or None,
         mean_magnitude_db=mean_db, mean_magnitude=10 ** (mean_db / 20), spec=spec,
         comparison=comparison, response=response, model=fit,
         magnitude_tolerance_db=tolerances.magnitude_db), notes

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.support import SPECS
 from tests.synthetic import record, write_csv
 
 LBF_IN = 175.126835
@@ -186,3 +187,46 @@ def test_npz_input(cli, tmp_path):
     run = cli("verify", path, "--json", "-")
     assert run.exit_code == 0
     assert run.json()["results"]["axes"]["x"]["fit"]["stiffness"] == pytest.approx(K, rel=0.02)
+
+
+def test_a_passive_spring_with_a_b_t_tradeoff_is_inconclusive(cli, tmp_path):
+    # Issue 12's case: the shipped spring fixture identified from position excitation gives a
+    # negative B and a delay that trade exactly (B ~ -K T): named, and never a pass.
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: spring\nimpedance:\n  x: {stiffness: 50 lbf/in, damping: 0.1 N*s/m}\n")
+    run = cli("verify", SPECS / "measurements" / "spring_fixture_position.csv",
+              "--excitation", "position", "--spec", spec, "--json", "-")
+    report = run.json()
+    axis = report["results"]["axes"]["x"]
+    assert any("negative damping" in f for f in axis["fit_findings"])
+    assert any("damping and delay are not separately identifiable" in f
+               for f in axis["fit_findings"])
+    assert axis["correlations"]["damping,delay"] < -0.95
+    assert axis["pass"] is False and run.exit_code == 1
+    assert any("inconclusive fit" in n for n in report["notes"])
+
+
+def test_a_model_without_the_records_inertia_is_inconclusive(cli, tmp_path):
+    # J = 5 kg, K = 2000 N/m, B = 100 N*s/m, T = 5 ms (issue 12): fitted without inertia the
+    # weighted residual is far above the estimator's variance; with --fit-inertia it fits.
+    t, x, f = record(2000.0, 100.0, inertia=5.0, delay=0.005, fs=1000.0, duration=120.0,
+                     cutoff=40.0)
+    path = tmp_path / "j.csv"
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: j\nimpedance:\n  x: {stiffness: 2000 N/m, damping: 100 N*s/m}\n")
+    plain = cli("verify", path, "--spec", spec, "--json", "-").json()["results"]["axes"]["x"]
+    assert any("weighted residual RMS" in f for f in plain["fit_findings"])
+    assert plain["pass"] is False
+    fitted = cli("verify", path, "--spec", spec, "--fit-inertia", "--json", "-").json()
+    axis = fitted["results"]["axes"]["x"]
+    assert axis["fit_findings"] == []
+    assert axis["fit"]["stiffness"] == pytest.approx(2000.0, rel=0.01)
+    assert axis["fit"]["inertia"] == pytest.approx(5.0, rel=0.01)
+
+
+def test_the_shipped_record_fits_cleanly(cli):
+    run = cli("verify", "--spec", SPECS / "testbed_spring.yaml", "--json", "-")
+    axis = run.json()["results"]["axes"]["x"]
+    assert axis["fit_findings"] == [] and axis["pass"] is True
+    assert axis["fit_quality"]["weighted_residual_rms"] < 1.5
