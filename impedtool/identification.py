@@ -186,23 +186,37 @@ class ImpedanceFit:
     correlations: dict[str, float] = field(default_factory=dict)
     """Correlation coefficients of the estimates ("damping,delay", ...): near +-1 the band
     cannot tell the two parameters apart."""
+    residual: float = 0.0
+    """The weighted sum of squared residuals (for comparing nested models)."""
+    dof: int = 1
+    """Its degrees of freedom: twice the bins less the parameters fitted."""
 
 
-def _design_matrix(w: FloatArray, weight: FloatArray, fit_inertia: bool
+FREE = ("stiffness", "damping", "inertia")
+
+
+def _free(fit_inertia: bool, fit_damping: bool) -> tuple[str, ...]:
+    return tuple(n for n in FREE if (n != "inertia" or fit_inertia)
+                 and (n != "damping" or fit_damping))
+
+
+def _design_matrix(w: FloatArray, weight: FloatArray, free: tuple[str, ...]
                    ) -> tuple[FloatArray, FloatArray]:
+    """Real and imaginary rows of K + j w B - w^2 J for the free parameters, weighted."""
     zeros, ones = np.zeros_like(w), np.ones_like(w)
-    real_rows = [ones, zeros] + ([-w * w] if fit_inertia else [])
-    imag_rows = [zeros, w] + ([zeros] if fit_inertia else [])
-    rows = np.concatenate([np.column_stack(real_rows), np.column_stack(imag_rows)])
+    real = {"stiffness": ones, "damping": zeros, "inertia": -w * w}
+    imag = {"stiffness": zeros, "damping": w, "inertia": zeros}
+    rows = np.concatenate([np.column_stack([real[n] for n in free]),
+                           np.column_stack([imag[n] for n in free])])
     sw = np.sqrt(np.concatenate([weight, weight]))
     return rows * sw[:, None], sw
 
 
 def _scan_costs(w: FloatArray, z: ComplexArray, weight: FloatArray, delays: FloatArray,
-                fit_inertia: bool) -> FloatArray:
+                free: tuple[str, ...]) -> FloatArray:
     """The weighted residual of the linear fit at every delay at once (the design matrix does
     not depend on the delay, only the target does)."""
-    a, sw = _design_matrix(w, weight, fit_inertia)
+    a, sw = _design_matrix(w, weight, free)
     q, _ = np.linalg.qr(a)
     zc = z[:, None] * np.exp(-1j * np.outer(w, delays))
     target = np.concatenate([zc.real, zc.imag]) * sw[:, None]
@@ -211,19 +225,25 @@ def _scan_costs(w: FloatArray, z: ComplexArray, weight: FloatArray, delays: Floa
 
 
 def _linear_fit(w: FloatArray, z: ComplexArray, weight: FloatArray, delay: float,
-                fit_inertia: bool) -> tuple[FloatArray, float]:
-    """(K, B, J) minimising the weighted residual for a fixed delay, and that residual."""
+                free: tuple[str, ...]) -> tuple[FloatArray, float]:
+    """(K, B, J) minimising the weighted residual for a fixed delay (0 for a parameter that is
+    not free), and that residual."""
     zc = z * np.exp(-1j * w * delay)
-    a, sw = _design_matrix(w, weight, fit_inertia)
+    a, sw = _design_matrix(w, weight, free)
     target = np.concatenate([zc.real, zc.imag])
-    params, *_ = np.linalg.lstsq(a, target * sw, rcond=None)
-    residual = float(np.sum((a @ params - target * sw) ** 2))
-    return (params if fit_inertia else np.append(params, 0.0)), residual
+    solved, *_ = np.linalg.lstsq(a, target * sw, rcond=None)
+    residual = float(np.sum((a @ solved - target * sw) ** 2))
+    params = np.zeros(3)
+    for value, name in zip(solved, free, strict=True):
+        params[FREE.index(name)] = value
+    return params, residual
 
 
 def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
-                  fit_inertia: bool = True, max_delay: float | None = None) -> ImpedanceFit:
-    """Weighted least-squares fit of K, B, J and a pure delay T to Z over ``band`` (Hz)."""
+                  fit_inertia: bool = True, max_delay: float | None = None,
+                  fit_damping: bool = True) -> ImpedanceFit:
+    """Weighted least-squares fit of K, B, J and a pure delay T to Z over ``band`` (Hz);
+    ``fit_inertia`` / ``fit_damping`` False hold J / B at 0."""
     from scipy.optimize import minimize_scalar
 
     sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
@@ -239,25 +259,25 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     # that bins near the band edge weigh less and the intervals include it.
     rel_var = (1.0 - g) / (2.0 * response.averages * g) + (1.0 - g) ** 2
     weight = 1.0 / (np.abs(z) ** 2 * rel_var)
+    free = _free(fit_inertia, fit_damping)
 
     def cost(delay: float) -> float:
-        return _linear_fit(w, z, weight, delay, fit_inertia)[1]
+        return _linear_fit(w, z, weight, delay, free)[1]
 
     limit = max_delay if max_delay is not None else min(1.0, 0.5 / max(f[0], 1e-9), 4.0 / f[-1])
     grid = np.linspace(-limit, limit, 801)
-    costs = _scan_costs(w, z, weight, grid, fit_inertia)
+    costs = _scan_costs(w, z, weight, grid, free)
     best = int(np.argmin(costs))
     lo = grid[max(best - 1, 0)]
     hi = grid[min(best + 1, grid.size - 1)]
     delay = float(minimize_scalar(cost, bounds=(lo, hi), method="bounded",
                                   options={"xatol": 1e-9}).x)
-    params, residual = _linear_fit(w, z, weight, delay, fit_inertia)
-    dof = max(2 * f.size - (4 if fit_inertia else 3), 1)
+    params, residual = _linear_fit(w, z, weight, delay, free)
+    dof = max(2 * f.size - (len(free) + 1), 1)
     residual_rms = math.sqrt(residual / dof)
     # A residual larger than the noise model predicts widens the intervals accordingly.
-    cov = _covariance(w, z, weight, params, delay, fit_inertia) * max(1.0, residual_rms**2)
-    names = ["stiffness", "damping", "inertia", "delay"] if fit_inertia else [
-        "stiffness", "damping", "delay"]
+    cov = _covariance(w, z, weight, params, delay, free) * max(1.0, residual_rms**2)
+    names = [*free, "delay"]
     values = {"stiffness": params[0], "damping": params[1], "inertia": params[2], "delay": delay}
     ci = {}
     for i, name in enumerate(names):
@@ -272,19 +292,18 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
             if scale > 0:
                 correlations[f"{a},{b}"] = float(cov[i, j] / scale)
     return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
-                        int(f.size), residual_rms, limit, correlations)
+                        int(f.size), residual_rms, limit, correlations, residual, dof)
 
 
 def _covariance(w: FloatArray, z: ComplexArray, weight: FloatArray, params: FloatArray,
-                delay: float, fit_inertia: bool) -> FloatArray:
-    """(J^T W J)^-1 of the full model in (K, B, J, T), times the window's bins per independent
-    estimate."""
+                delay: float, free: tuple[str, ...]) -> FloatArray:
+    """(J^T W J)^-1 of the model in the free parameters and T, times the window's bins per
+    independent estimate."""
     k, b, j = params
     model = (k + 1j * w * b - w * w * j) * np.exp(1j * w * delay)
     rot = np.exp(1j * w * delay)
-    columns = [rot, 1j * w * rot]
-    if fit_inertia:
-        columns.append(-w * w * rot)
+    by_name = {"stiffness": rot, "damping": 1j * w * rot, "inertia": -w * w * rot}
+    columns = [by_name[n] for n in free]
     columns.append(1j * w * model)
     jac_c = np.column_stack(columns)
     jac = np.concatenate([jac_c.real, jac_c.imag])

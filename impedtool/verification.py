@@ -142,6 +142,28 @@ def summarise(measurements: Sequence[Measurement], excitation: str,
                               for m in measurements), excitation, band)
 
 
+PASSIVE_SIGNIFICANCE = 0.01
+"""A passive environment's damping is held at 0 unless a negative one fits better than this
+significance level (an F-test on the weighted residuals)."""
+
+
+def _passive(response: FrequencyResponse, band: tuple[float, float], fit: ImpedanceFit,
+             fit_inertia: bool) -> tuple[ImpedanceFit, str | None]:
+    """A passive environment (position excitation) fitted with B >= 0 unless the data demand a
+    negative B: the fit with B held at 0 against the free one by an F-test (one parameter)."""
+    from scipy.stats import f as f_distribution
+
+    held = fit_impedance(response, band, fit_inertia=fit_inertia, fit_damping=False)
+    extra = max(held.residual - fit.residual, 0.0)
+    statistic = extra / (fit.residual / fit.dof) if fit.residual > 0 else math.inf
+    p_value = float(f_distribution.sf(statistic, 1, fit.dof))
+    if p_value < PASSIVE_SIGNIFICANCE:
+        return fit, None
+    return held, (f"damping held at 0, as for a passive environment: the free fit's "
+                  f"B = {fit.damping:.4g} does not fit significantly better (F = "
+                  f"{statistic:.3g}, p = {p_value:.3g} >= {PASSIVE_SIGNIFICANCE:g})")
+
+
 MIN_BAND_BINS = 8
 """Fewer frequencies than this in the band cannot pin three or four parameters."""
 MIN_BAND_RATIO = 3.0
@@ -244,6 +266,10 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
                          f"{float(response.frequency[1] - response.frequency[0]):.3g} Hz)") from None
     mean_db = mean_magnitude_db(response, band)
     notes: list[str] = []
+    if options.excitation == "position" and fit.damping < 0:
+        fit, held = _passive(response, band, fit, fit_j)
+        if held is not None:
+            notes.append(f"{axis}: {held}")
     comparison = spec = None
     passed: bool | None = None
     doubts = fit_findings(fit, band, fit_j)

@@ -189,21 +189,43 @@ def test_npz_input(cli, tmp_path):
     assert run.json()["results"]["axes"]["x"]["fit"]["stiffness"] == pytest.approx(K, rel=0.02)
 
 
-def test_a_passive_spring_with_a_b_t_tradeoff_is_inconclusive(cli, tmp_path):
-    # Issue 12's case: the shipped spring fixture identified from position excitation gives a
-    # negative B and a delay that trade exactly (B ~ -K T): named, and never a pass.
+def test_a_passive_spring_is_fitted_without_negative_damping(cli, tmp_path):
+    # Issue 12's case: the shipped spring fixture (50 lbf/in = 8756.35 N/m, B = 0, T = 0)
+    # identified from position excitation. The free fit trades B against T (B = -11.4 N*s/m,
+    # correlation -1.000); the data do not demand a negative B (F-test), so B is held at 0 and
+    # K and T come out right.
     spec = tmp_path / "s.yaml"
-    spec.write_text("name: spring\nimpedance:\n  x: {stiffness: 50 lbf/in, damping: 0.1 N*s/m}\n")
+    spec.write_text("name: spring\nimpedance:\n  x: {stiffness: 50 lbf/in, damping: 0}\n"
+                    "verification: {excitation: position, parameter_tolerance_percent: 1}\n")
     run = cli("verify", SPECS / "measurements" / "spring_fixture_position.csv",
-              "--excitation", "position", "--spec", spec, "--json", "-")
+              "--spec", spec, "--json", "-")
     report = run.json()
     axis = report["results"]["axes"]["x"]
-    assert any("negative damping" in f for f in axis["fit_findings"])
-    assert any("damping and delay are not separately identifiable" in f
-               for f in axis["fit_findings"])
-    assert axis["correlations"]["damping,delay"] < -0.95
-    assert axis["pass"] is False and run.exit_code == 1
-    assert any("inconclusive fit" in n for n in report["notes"])
+    assert axis["fit"]["damping"] == 0.0 and axis["fit_findings"] == []
+    lo, hi = axis["fit_ci"]["stiffness"]
+    assert lo <= 8756.35 <= hi
+    t_lo, t_hi = axis["fit_ci"]["delay"]
+    assert t_lo <= 0.0 <= t_hi
+    assert any("damping held at 0" in n for n in report["notes"])
+    assert run.exit_code == 0 and axis["pass"] is True
+
+
+def test_the_b_t_tradeoff_of_a_free_fit_is_named():
+    # The same record, fitted with B free: the sanity checks name both problems.
+    from impedtool.data.measurements import load_measurement
+    from impedtool.identification import fit_impedance, impedance_response
+    from impedtool.verification import coherent_band, fit_findings
+
+    m = load_measurement(SPECS / "measurements" / "spring_fixture_position.csv")
+    response = impedance_response([m.columns["x"]], [m.columns["fx"]], m.sample_rate,
+                                  "position")
+    band = coherent_band(response, 0.9)
+    assert band is not None
+    free = fit_impedance(response, band, fit_inertia=False)
+    assert free.damping < 0 and free.correlations["damping,delay"] < -0.95
+    found = fit_findings(free, band, False)
+    assert any("negative damping" in f for f in found)
+    assert any("not separately identifiable" in f for f in found)
 
 
 def test_a_model_without_the_records_inertia_is_inconclusive(cli, tmp_path):
