@@ -125,6 +125,15 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
                               f"{t[bad[0]]:g} s", column=raw_names["t"], row=int(bad[0]) + 3)
     step = float(np.median(dt))
     notes = []
+    # Nothing read is dropped silently: a column impedtool does not use is named.
+    unused = [raw for (name, _), raw in zip(parsed, names, strict=True) if not name]
+    if unused:
+        notes.append(f"{file}: column{'s' if len(unused) > 1 else ''} "
+                     f"{', '.join(repr(excerpt(u)) for u in unused[:8])}"
+                     f"{', ...' if len(unused) > 8 else ''} read and not used (impedtool uses "
+                     "t, the positions x y z rx ry rz and the forces and torques fx fy fz tx "
+                     "ty tz; --column NAME=HEADER maps another header)")
+
     deviation = float(np.max(np.abs(dt - step)) / step)
     if deviation > UNIFORM_TOLERANCE:
         length = (t[-1] - t[0]) / step + 1

@@ -252,3 +252,12 @@ def test_the_shipped_record_fits_cleanly(cli):
     axis = run.json()["results"]["axes"]["x"]
     assert axis["fit_findings"] == [] and axis["pass"] is True
     assert axis["fit_quality"]["weighted_residual_rms"] < 1.5
+
+
+def test_a_column_read_and_not_used_is_named(cli, tmp_path):
+    # Issue 12: a reference column such as `x2` used to be dropped without a word.
+    t, x, f = record(2000.0, 100.0, fs=1000.0, duration=30.0, cutoff=20.0)
+    path = tmp_path / "r.csv"
+    write_csv(path, {"t": t, "x": x, "fx": f, "x2": 0.5 * x})
+    notes = cli("verify", path, "--json", "-").json()["notes"]
+    assert any("'x2' read and not used" in n for n in notes)
