@@ -248,6 +248,11 @@ class RecommendedAxis:
     peak_force: float | None
     force_margin: float | None
     limited_by: str
+    stable: bool | None = None
+    """Against the spec's manipulator and environment at its delay (None: no loop to judge
+    it with); a recommendation that is unstable is named as such, not recommended."""
+    stiffness_min: float | None = None
+    """The loop's K_min at this damping, where it was judged."""
     """What fixed the stiffness: 'force_limit' or 'stiffness_ratio'."""
 
 
@@ -286,6 +291,10 @@ def recommend(tasks: dict[Axis, AxisTask], designs: dict[Axis, Impedance],
 def _recommended(task: AxisTask, k: float, b: float, j: float, limited_by: str) -> RecommendedAxis:
     peak = peak_force(task, Impedance(k, b, j))
     margin = None if peak is None or task.force_limit is None else task.force_limit - peak
+    if margin is not None and task.force_limit is not None and abs(margin) <= 1e-12 * task.force_limit:
+        # The stiffness was solved to put the peak exactly at the limit: what is left is the
+        # rounding of that solve, not a margin of either sign.
+        margin = 0.0
     return RecommendedAxis(k, b, j, peak, margin, limited_by)
 
 

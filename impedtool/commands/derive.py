@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from impedtool.commands.result import CommandResult, Finding
-from impedtool.records import TaskDesign
-from impedtool.requirements import RequirementsReport, analyse
+from impedtool.records import Axis, TaskDesign
+from impedtool.requirements import RecommendedAxis, RequirementsReport, analyse
 from impedtool.spec import LoadedSpec, load_specs, resolve
 
 if TYPE_CHECKING:
@@ -91,10 +91,47 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     if not checks:
         notes.append("nothing judged: the spec gives no force limit with an error bound, and "
                      "no insertion with a design on both of its axes")
+    report, unstable = _judge_recommendation(loaded, report)
+    for axis, rec in unstable.items():
+        u = axis.units
+        notes.append(f"{axis}: the recommended K = {rec.stiffness:.4g} {u.stiffness}, B = "
+                     f"{rec.damping:.4g} {u.damping} is unstable with the spec's manipulator "
+                     f"and environment (K_min = {rec.stiffness_min or 0:.4g} {u.stiffness} at "
+                     "this B): not a usable recommendation; see `impedtool stability`")
     if checks and not all(checks) and not findings:
         findings.append(Finding("results", "no design meets the jamming conditions"))
     return CommandResult("derive", loaded.file, inputs, report, all(checks) if checks else None,
                          tuple(notes), tuple(findings))
+
+
+def _judge_recommendation(loaded: LoadedSpec, report: RequirementsReport
+                          ) -> tuple[RequirementsReport, dict[Axis, RecommendedAxis]]:
+    """The recommended design on each axis against the spec's own loop (where it has one):
+    the stiffest design within the force limits may be one the manipulator cannot hold."""
+    from dataclasses import replace
+
+    from impedtool.errors import SpecError
+    from impedtool.stability.loops import contact_root_count, contact_slices
+
+    if not report.recommended or loaded.spec.manipulator is None:
+        return report, {}
+    try:
+        loops = resolve.contact_loops(loaded, None)
+    except SpecError:
+        return report, {}
+    judged = dict(report.recommended)
+    unstable = {}
+    for axis, rec in report.recommended.items():
+        loop = loops.get(axis)
+        if loop is None or not rec.damping > 0:
+            continue
+        delay = loop.arm.delay
+        stable = contact_root_count(loop, delay, rec.damping, rec.stiffness).unstable == 0
+        (slice_,) = contact_slices(loop, delay, [rec.damping])
+        judged[axis] = replace(rec, stable=stable, stiffness_min=slice_.stiffness_min)
+        if not stable:
+            unstable[axis] = judged[axis]
+    return replace(report, recommended=judged), unstable
 
 
 def render(results: Sequence[DeriveResult], console: Console) -> None:
@@ -177,12 +214,12 @@ def _render_one(result: DeriveResult, console: Console) -> None:
     if rec:
         console.print(table(
             "Recommended design: stiffest within force limits and jamming ratio",
-            ["axis", "K", "B", "J", "peak", "margin", "limited by"],
+            ["axis", "K", "B", "J", "peak", "margin", "limited by", "stable with the loop"],
             ([a, f"{fmt(r.stiffness)} {a.units.stiffness}", f"{fmt(r.damping)} {a.units.damping}",
               f"{fmt(r.inertia)} {a.units.inertia}",
               f"{fmt(r.peak_force)} {a.units.force}" if r.peak_force is not None else "-",
               f"{fmt(r.force_margin)} {a.units.force}" if r.force_margin is not None else "-",
-              r.limited_by] for a, r in rec.items()), console))
+              r.limited_by, fmt(r.stable)] for a, r in rec.items()), console))
     elif rec is None:
         console.print("Recommended design: none (no stiffness ratio avoids jamming)")
     print_notes(result, console)

@@ -214,3 +214,38 @@ def test_schema_lists_sections(cli):
     assert run.exit_code == 0
     schema = json.loads(run.stdout)
     assert {"name", "task", "impedance", "manipulator", "environment"} <= set(schema["properties"])
+
+
+RECOMMENDED_UNSTABLE = """\
+name: recommended-but-unstable
+task:
+  axes:
+    x: {force_limit: 50 N, max_position_error: 1 cm, max_velocity_error: 1 cm/s}
+impedance:
+  x: {damping: 20 N*s/m}
+manipulator:
+  delay: 0.09 s
+  axes:
+    x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+environment:
+  axes:
+    x: {stiffness: 1e5 N/m}
+"""
+
+
+def test_a_recommendation_the_manipulator_cannot_hold_is_named(cli, tmp_path):
+    # Issue 11: derive's stiffest design within the force limit, K = (50 - 20 * 0.01) / 0.01
+    # = 4980 N/m, is below the loop's K_min = 13163 N/m at B = 20 N*s/m (the stability
+    # boundary at 0.09 s against the 1e5 N/m environment).
+    spec = tmp_path / "s.yaml"
+    spec.write_text(RECOMMENDED_UNSTABLE)
+    report = cli("derive", spec, "--json", "-").json()
+    rec = report["results"]["recommended"]["x"]
+    assert rec["stiffness"] == pytest.approx(4980.0)
+    assert rec["stable"] is False
+    stability = cli("stability", spec, "--damping", "20", "--json", "-").json()
+    k_min = stability["results"]["axes"]["x"]["boundaries"][0]["stiffness_min"][0]
+    assert rec["stiffness_min"] == pytest.approx(k_min, rel=1e-9)
+    assert any("not a usable recommendation" in n for n in report["notes"])
+    # Solved to put the peak at the limit: the margin is 0, not a rounding below it.
+    assert rec["force_margin"] == 0.0
