@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from _bisect import bisect_stiffness_min
 
 import numpy as np
 
@@ -54,14 +55,7 @@ def control_boundary(steps: int = 40) -> list[float]:
             poles = control.poles(control.feedback(control.tf([1.0], [1.0], PERIOD), loop))
             return bool(np.any(np.abs(poles) >= 1.0))
 
-        lo, hi = 0.0, 2e4
-        if not unstable(lo):
-            out.append(0.0)
-            continue
-        for _ in range(steps):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if unstable(mid) else (lo, mid)
-        out.append(hi)
+        out.append(bisect_stiffness_min(unstable, steps=steps))
     return out
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import statistics
 import time
 import tracemalloc
+from _bisect import bisect_stiffness_min
 
 import numpy as np
 from scipy.optimize import brentq
@@ -51,14 +52,8 @@ def pade_boundary(order: int, steps: int = 40) -> list[float]:
             loop = g * ze * delay * control.tf([1.0], [b, k])
             poles = control.poles(control.feedback(control.tf([1.0], [1.0]), loop))
             return bool(np.any(np.real(poles) > 0))
-        lo, hi = 0.0, 2e4
-        if not unstable(lo):
-            out.append(0.0)
-            continue
-        for _ in range(steps):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if unstable(mid) else (lo, mid)
-        out.append(hi)
+
+        out.append(bisect_stiffness_min(unstable, steps=steps))
     return out
 
 

@@ -40,3 +40,19 @@ def write_csv(path, columns: dict[str, np.ndarray]) -> None:
     names = list(columns)
     data = np.column_stack([columns[n] for n in names])
     np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+
+
+def two_axis_runs(directory, zmat: np.ndarray, fs: float, n: int, seed: int = 4) -> list:
+    """Two runs of a coupled x-y impedance ``zmat`` (N/m), each excited mostly along one axis
+    (band-limited forces to 4 Hz, a 5 % cross excitation), written as CSV files; their paths."""
+    y = np.linalg.inv(zmat)
+    rng = np.random.default_rng(seed)
+    paths = []
+    for run_index in range(2):
+        f = 0.05 * np.vstack([band_limited(n, fs, 4.0, rng), band_limited(n, fs, 4.0, rng)])
+        f[run_index] = band_limited(n, fs, 4.0, rng)
+        x = y @ f + 1e-6 * rng.standard_normal((2, n))
+        path = directory / f"run{run_index}.csv"
+        write_csv(path, {"t": np.arange(n) / fs, "x": x[0], "y": x[1], "fx": f[0], "fy": f[1]})
+        paths.append(path)
+    return paths

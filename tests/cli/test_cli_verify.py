@@ -84,20 +84,9 @@ def test_column_mapping(cli, tmp_path):
 
 
 def test_matrix_from_two_runs(cli, tmp_path):
-    fs, n = 100.0, 100 * 300
-    zmat = np.array([[800.0, 40.0], [40.0, 500.0]])
-    y = np.linalg.inv(zmat)
-    rng = np.random.default_rng(4)
-    from tests.synthetic import band_limited
+    from tests.synthetic import two_axis_runs
 
-    paths = []
-    for run_index in range(2):
-        f = 0.05 * np.vstack([band_limited(n, fs, 4.0, rng), band_limited(n, fs, 4.0, rng)])
-        f[run_index] = band_limited(n, fs, 4.0, rng)
-        x = y @ f + 1e-6 * rng.standard_normal((2, n))
-        path = tmp_path / f"run{run_index}.csv"
-        write_csv(path, {"t": np.arange(n) / fs, "x": x[0], "y": x[1], "fx": f[0], "fy": f[1]})
-        paths.append(path)
+    paths = two_axis_runs(tmp_path, np.array([[800.0, 40.0], [40.0, 500.0]]), 100.0, 100 * 300)
     run = cli("verify", *paths, "--json", "-")
     assert run.exit_code == 0
     matrix = run.json()["results"]["matrix"]

@@ -120,20 +120,9 @@ def test_the_checker_finds_overlaps_and_missing_units():
 def test_the_impedance_matrix_figure_reads_cleanly(cli, tmp_path, drawn):
     import numpy as np
 
-    from tests.cli.test_cli_verify import write_csv
-    from tests.synthetic import band_limited
+    from tests.synthetic import two_axis_runs
 
-    fs, n = 100.0, 100 * 120
-    y = np.linalg.inv(np.array([[800.0, 40.0], [40.0, 500.0]]))
-    rng = np.random.default_rng(4)
-    paths = []
-    for run_index in range(2):
-        f = 0.05 * np.vstack([band_limited(n, fs, 4.0, rng), band_limited(n, fs, 4.0, rng)])
-        f[run_index] = band_limited(n, fs, 4.0, rng)
-        x = y @ f + 1e-6 * rng.standard_normal((2, n))
-        path = tmp_path / f"run{run_index}.csv"
-        write_csv(path, {"t": np.arange(n) / fs, "x": x[0], "y": x[1], "fx": f[0], "fy": f[1]})
-        paths.append(path)
+    paths = two_axis_runs(tmp_path, np.array([[800.0, 40.0], [40.0, 500.0]]), 100.0, 100 * 120)
     run = cli("verify", *paths, "--plot", tmp_path / "m.png")
     assert run.exit_code == 0, run.stderr
     assert drawn and drawn[0] == [], drawn[0]
