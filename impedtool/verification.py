@@ -27,6 +27,7 @@ from impedtool.identification import (
     impedance_matrix,
     impedance_response,
     mean_magnitude_db,
+    segment_length,
 )
 from impedtool.jsonfields import figure_data, omitted_when_none, renamed
 from impedtool.records import Axis, Impedance, Tolerances
@@ -140,6 +141,49 @@ def summarise(measurements: Sequence[Measurement], excitation: str,
     return VerifyInputs(tuple(MeasurementSummary(m.file, m.sample_rate, int(m.columns["t"].size),
                                                  tuple(sorted(m.columns)))
                               for m in measurements), excitation, band)
+
+
+CORNER_BINS = 4
+"""Frequencies wanted in the band below the K/B corner, where K is read: with fewer, longer
+segments are taken (the record permitting), so that K is not read off B's slope."""
+MIN_SEGMENTS = 4
+"""The fewest segments a longer segment length may leave for averaging."""
+
+
+def _resolve_corner(runs: Sequence[Measurement], axis: Axis, fs: float,
+                    options: VerifyOptions, threshold: float, response: FrequencyResponse,
+                    band: tuple[float, float], fit: ImpedanceFit, fit_inertia: bool
+                    ) -> tuple[FrequencyResponse, tuple[float, float], ImpedanceFit, str] | None:
+    """Longer segments where the band holds fewer than CORNER_BINS frequencies below the
+    corner K / (2 pi B): each doubling halves the frequency step, down to MIN_SEGMENTS
+    segments of 50 % overlap. None when the first choice stands (enough frequencies, no
+    corner, or a record too short to do better)."""
+    if not (fit.stiffness > 0 and fit.damping > 0):
+        return None
+    corner = fit.stiffness / (2 * math.pi * fit.damping)
+    shortest = min(m.columns[axis].size for m in runs)
+
+    def below(r: FrequencyResponse, b: tuple[float, float]) -> int:
+        return int(np.sum((r.frequency >= b[0]) & (r.frequency <= corner)))
+
+    nperseg = segment_length(shortest, fs)
+    chosen = None
+    count = below(response, band)
+    # 1 + (n - L) / (L / 2) segments of length L with 50 % overlap.
+    while count < CORNER_BINS and 2 * nperseg <= 2 * shortest / (MIN_SEGMENTS + 1):
+        nperseg *= 2
+        response = impedance_response([m.columns[axis] for m in runs],
+                                      [m.columns[FORCE_OF[axis]] for m in runs], fs,
+                                      options.excitation, nperseg=nperseg)
+        found = coherent_band(response, threshold)
+        if found is None:
+            break
+        band = found
+        count = below(response, band)
+        chosen = (response, band, fit_impedance(response, band, fit_inertia=fit_inertia),
+                  f"segments of {nperseg / fs:.4g} s: {count} frequencies of the band below "
+                  f"the K/B corner at {corner:.3g} Hz (at least {CORNER_BINS} wanted)")
+    return chosen
 
 
 PASSIVE_SIGNIFICANCE = 0.01
@@ -264,8 +308,14 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
         raise UsageError("--band", f"{band[0]:g}:{band[1]:g} Hz: {exc} (the record's "
                          f"frequencies run to {fs / 2:g} Hz, in steps of "
                          f"{float(response.frequency[1] - response.frequency[0]):.3g} Hz)") from None
-    mean_db = mean_magnitude_db(response, band)
     notes: list[str] = []
+    if options.band is None:
+        refined = _resolve_corner(runs, axis, fs, options, threshold, response, band, fit,
+                                  fit_j)
+        if refined is not None:
+            response, band, fit, said = refined
+            notes.append(f"{axis}: {said}")
+    mean_db = mean_magnitude_db(response, band)
     if options.excitation == "position" and fit.damping < 0:
         fit, held = _passive(response, band, fit, fit_j)
         if held is not None:
@@ -281,11 +331,11 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
         # A fit that cannot be trusted earns no pass, however close its numbers.
         passed = comparison.passed and not doubts
         notes.extend(f"{axis}: {f}" for f in comparison.failures)
-    if doubts:
-        notes.extend(f"{axis}: inconclusive fit: {d}" for d in doubts)
     elif compare:
         notes.append(f"{axis}: the spec has no impedance stiffness for this axis; identified "
                      "only")
+    if doubts:
+        notes.extend(f"{axis}: inconclusive fit: {d}" for d in doubts)
 
     def interval(name: str) -> tuple[float, float] | None:
         return fit.ci.get(name)

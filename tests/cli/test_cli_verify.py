@@ -240,6 +240,7 @@ def test_the_shipped_record_fits_cleanly(cli):
     run = cli("verify", "--spec", SPECS / "testbed_spring.yaml", "--json", "-")
     axis = run.json()["results"]["axes"]["x"]
     assert axis["fit_findings"] == [] and axis["pass"] is True
+    assert not any("no impedance stiffness" in n for n in run.json()["notes"])
     assert axis["fit_quality"]["weighted_residual_rms"] < 1.5
 
 
@@ -250,3 +251,26 @@ def test_a_column_read_and_not_used_is_named(cli, tmp_path):
     write_csv(path, {"t": t, "x": x, "fx": f, "x2": 0.5 * x})
     notes = cli("verify", path, "--json", "-").json()["notes"]
     assert any("'x2' read and not used" in n for n in notes)
+
+
+def test_the_segments_are_long_enough_to_resolve_the_corner(cli, tmp_path):
+    # Issue 12: K/B = 2 rad/s (corner 0.32 Hz); the default 10.24 s segments leave 3
+    # frequencies of the band below the corner, where K is read. Longer segments (20.48 s)
+    # give 6, and the note says so; K comes out within its interval and closer.
+    from impedtool.identification import fit_impedance, impedance_response
+    from impedtool.verification import coherent_band
+
+    t, x, f = record(200.0, 100.0, fs=100.0, duration=100.0, cutoff=5.0, seed=3)
+    path = tmp_path / "c.csv"
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: c\nimpedance:\n  x: {stiffness: 200 N/m, damping: 100 N*s/m}\n")
+    report = cli("verify", path, "--spec", spec, "--json", "-").json()
+    axis = report["results"]["axes"]["x"]
+    assert any("segments of 20.48 s: 6 frequencies" in n for n in report["notes"])
+    lo, hi = axis["fit_ci"]["stiffness"]
+    assert lo <= 200.0 <= hi
+    default = impedance_response([x], [f], 100.0)
+    first = fit_impedance(default, coherent_band(default, 0.9), fit_inertia=False)
+    assert abs(axis["fit"]["stiffness"] - 200.0) < abs(first.stiffness - 200.0)
+    assert hi - lo < first.ci["stiffness"][1] - first.ci["stiffness"][0]
