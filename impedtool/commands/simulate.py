@@ -265,8 +265,11 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
             notes.append(f"{check.axis}: peak interface {u.force_name} {check.peak:.4g} {u.force} "
                          f"exceeds the task's limit {check.limit:.4g} {u.force}")
             findings.append(Finding(f"results.limits[{i}]", notes[-1]))
-    if not limits:
-        notes.append("no force or torque limit on the simulated axes: the peaks are not judged")
+    unlimited = [a for a in (*outcome.peak_force, *outcome.peak_torque)
+                 if a not in {str(c.axis) for c in limits}]
+    if unlimited:
+        notes.append(f"{' '.join(unlimited)}: no force or torque limit in the task, so the "
+                     "simulated peak is not judged there")
     return CommandResult("simulate", loaded.file, case,
                          SimulationReport(outcome, analytic, limits, sweep, trajectory),
                          outcome.success and all(c.passed for c in limits), tuple(notes),

@@ -161,6 +161,7 @@ def test_simulate_judges_the_task_force_limits(cli, tmp_path):
     z = next(c for c in report["results"]["limits"] if c["axis"] == "z")
     assert z["limit"] == 8.0 and z["peak"] == pytest.approx(8.71, abs=0.01) and not z["pass"]
     assert report["findings"][0]["where"] == "results.limits[0]"
+    assert any(n.startswith("rx: no force or torque limit") for n in report["notes"])
     # The shipped design stays within both limits.
     shipped = cli("simulate", SPECS / "planar_insertion.yaml", "--json", "-").json()
     assert shipped["pass"] is True and all(c["pass"] for c in shipped["results"]["limits"])
