@@ -111,7 +111,7 @@ def _judge_recommendation(loaded: LoadedSpec, report: RequirementsReport
     from dataclasses import replace
 
     from impedtool.errors import SpecError
-    from impedtool.stability.loops import contact_root_count, contact_slices
+    from impedtool.stability.loops import contact_slices
 
     if not report.recommended or loaded.spec.manipulator is None:
         return report, {}
@@ -125,9 +125,9 @@ def _judge_recommendation(loaded: LoadedSpec, report: RequirementsReport
         loop = loops.get(axis)
         if loop is None or not rec.damping > 0:
             continue
-        delay = loop.arm.delay
-        stable = contact_root_count(loop, delay, rec.damping, rec.stiffness).unstable == 0
-        (slice_,) = contact_slices(loop, delay, [rec.damping])
+        # The labelled stable intervals at its damping decide it; no second root count.
+        (slice_,) = contact_slices(loop, loop.arm.delay, [rec.damping])
+        stable = any(lo <= rec.stiffness < hi for lo, hi in slice_.stable_intervals)
         judged[axis] = replace(rec, stable=stable, stiffness_min=slice_.stiffness_min)
         if not stable:
             unstable[axis] = judged[axis]

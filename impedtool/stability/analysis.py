@@ -444,11 +444,12 @@ def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]
                     for s in contact_slices(member, member.arm.delay, grid))))
     curves, kmins, kmaxs = [], [], []
     for delay_set in delay_sets:
-        m = model.with_delays(delay_set)
         if loop is not None and loop.controller.sampled:
-            slices = contact_slices(loop, delay_set[0], grid)
-            curves.append(tuple(sampled.crossing_curves(sampled.polynomials(loop, delay_set[0]))))
+            poly = sampled.polynomials(loop, delay_set[0])
+            slices = sampled.damping_slices(poly, grid)
+            curves.append(tuple(sampled.crossing_curves(poly)))
         else:
+            m = model.with_delays(delay_set)
             slices = damping_slices(m, grid)
             curves.append(tuple(boundary_curves(m)))
         kmins.append(tuple(math.nan if s.stiffness_min is None else s.stiffness_min
