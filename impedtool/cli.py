@@ -167,6 +167,33 @@ def derive(
 
 
 @app.command()
+def design(
+    spec: Annotated[Path, typer.Argument(help="Spec file (YAML).", metavar="SPEC.yaml")],
+    axis: Annotated[Optional[str], typer.Option(help="Design only this axis (and the other "  # noqa: UP045
+                                                "axis of its insertion).")] = None,
+    simulate: Annotated[bool, typer.Option("--simulate", help="Simulate the recommended design "
+                                           "at both ends of the friction range.")] = False,
+    jobs: JobsOption = None,
+    plot: PlotOption = None,
+    json_target: JsonOption = None,
+    debug: DebugOption = False,
+) -> None:
+    """The feasible impedance region of the task (force limits, tracking, jamming, stability
+    and delay margins, export caps, at the worst end of every range) and the design with the
+    largest smallest margin; when nothing is feasible, the changes that make it so."""
+    from impedtool.commands import design as command
+
+    def run() -> Any:
+        request = command.DesignRequest.from_options(spec, axis, plot, simulate, jobs)
+        result = command.run(request)
+        if request.plot is not None:
+            command.draw(result, request.plot)
+        return result
+
+    _drive(run, json_target, debug, command.render, inputs=[spec])
+
+
+@app.command()
 def stability(
     spec: Annotated[Optional[Path], typer.Argument(  # noqa: UP045
         help="Spec file; without it a built-in testbed-like default (Jm 10 kg, Bm 600 N*s/m, "

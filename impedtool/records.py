@@ -8,7 +8,7 @@ numpy, pint, pydantic, typer or rich.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import ClassVar
 
@@ -99,6 +99,19 @@ class Impedance:
 
 
 @dataclass(frozen=True)
+class Span:
+    """An uncertain parameter known only to lie in [low, high] (SI): the report's friction
+    "very dependent on the surface finish", its slot angle "known to about 4 deg" (section
+    4.1.2). `design` meets every constraint at the worst end of each span."""
+
+    low: float
+    high: float
+
+    def ends(self) -> tuple[float, float]:
+        return (self.low, self.high)
+
+
+@dataclass(frozen=True)
 class AxisTask:
     """Force limit and worst-case errors along one axis (SI; None where not given)."""
 
@@ -184,6 +197,9 @@ class TaskDesign:
     inferred: dict[str, str]
     """``axis.field`` -> the spec key it was taken from, for values the user did not set."""
     insertion_axes: InsertionAxes | None = figure_data()
+    insertion_ranges: dict[str, Span] = field(default_factory=dict)
+    """The insertion's fields given as ranges; ``insertion`` holds their low ends, and the
+    analyses judge each condition at its worst end."""
 
 
 FILTERS: tuple[str, ...] = ("backward-euler", "tustin")

@@ -19,8 +19,9 @@ Notes on the report's equations
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 from impedtool.jsonfields import flattened
@@ -28,8 +29,8 @@ from impedtool.records import (
     Axis,
     AxisTask,
     Impedance,
-    InsertionAxes,
     InsertionGeometry,
+    Span,
     TaskDesign,
 )
 
@@ -202,6 +203,57 @@ class InsertionResult:
         return self.chamfer_ok and self.slot_ok
 
 
+def geometry_corners(base: InsertionGeometry, spans: dict[str, Span]
+                     ) -> list[tuple[InsertionGeometry, dict[str, str]]]:
+    """The geometry at every corner of the ranged fields (2^n for n ranges), with which end
+    ('min' or 'max') of each range the corner takes."""
+    names = sorted(spans)
+    out = []
+    for ends in itertools.product((0, 1), repeat=len(names)):
+        changes = {n: spans[n].ends()[e] for n, e in zip(names, ends, strict=True)}
+        out.append((replace(base, **changes),
+                    {n: ("max" if e else "min") for n, e in zip(names, ends, strict=True)}))
+    return out
+
+
+def worst_jamming(base: InsertionGeometry, spans: dict[str, Span]
+                  ) -> tuple[InsertionGeometry, dict[str, str], float | None]:
+    """The corner of the ranges that needs the largest stiffness ratio K_ins/K_lat (chamfer and
+    slot, eq. 4-16 and eq. 4-17 as corrected), which end of each range it takes, and that
+    ratio (None: at that corner every design jams on the chamfer, mu >= cot theta)."""
+    worst: tuple[InsertionGeometry, dict[str, str], float | None] | None = None
+    for geometry, ends in geometry_corners(base, spans):
+        chamfer = min_stiffness_ratio(geometry)
+        ratio = None if chamfer is None else max(chamfer, min_slot_stiffness_ratio(geometry))
+        if worst is None or ratio is None or (worst[2] is not None and ratio > worst[2]):
+            worst = (geometry, ends, ratio)
+            if ratio is None:
+                break
+    assert worst is not None
+    return worst
+
+
+def judged_geometry(inputs: TaskDesign) -> InsertionGeometry | None:
+    """The insertion as derive judges it: where fields are ranges, the corner of them that
+    needs the largest stiffness ratio (:func:`worst_jamming`)."""
+    if inputs.insertion is None:
+        return None
+    if not inputs.insertion_ranges:
+        return inputs.insertion
+    return worst_jamming(inputs.insertion, inputs.insertion_ranges)[0]
+
+
+def range_notes(base: InsertionGeometry, spans: dict[str, Span]) -> list[str]:
+    """What a command that takes one value of each parameter made of the insertion's ranges."""
+    if not spans:
+        return []
+    _, ends, _ = worst_jamming(base, spans)
+    shown = ", ".join(f"{name} at its {end}" for name, end in sorted(ends.items()))
+    return [f"ranges: jamming is judged at the corner that needs the largest stiffness ratio "
+            f"({shown}); the force bounds at the largest position errors; `impedtool design` "
+            "judges every constraint at its own worst end"]
+
+
 def insertion_analysis(geometry: InsertionGeometry, k_insertion: float | None,
                        k_lateral: float | None) -> InsertionResult:
     """Chamfer and slot jamming for the geometry, and for a design where both stiffnesses are known."""
@@ -242,60 +294,24 @@ def insertion_analysis(geometry: InsertionGeometry, k_insertion: float | None,
 
 @dataclass(frozen=True)
 class RecommendedAxis:
+    """`design`'s recommendation on one axis, as `derive` shows it: the design with the largest
+    smallest normalised margin over every constraint (:mod:`impedtool.design`)."""
+
     stiffness: float
     damping: float
     inertia: float
     peak_force: float | None
     force_margin: float | None
+    """F_M minus the peak force (N or N*m)."""
     limited_by: str
+    """The binding constraints ('force', 'jamming', 'stability', ...), comma-separated."""
+    smallest_margin: float | None = None
+    """The smallest normalised margin (>= 0: every constraint met)."""
     stable: bool | None = None
-    """Against the spec's manipulator and environment at its delay (None: no loop to judge
-    it with); a recommendation that is unstable is named as such, not recommended."""
+    """Against the spec's manipulator and environment at its delay, at every end of the
+    environment's ranges (None: no loop to judge it with)."""
     stiffness_min: float | None = None
     """The loop's K_min at this damping, where it was judged."""
-    """What fixed the stiffness: 'force_limit' or 'stiffness_ratio'."""
-
-
-def recommend(tasks: dict[Axis, AxisTask], designs: dict[Axis, Impedance],
-              insertion_axes: InsertionAxes | None,
-              required_ratio: float | None) -> dict[Axis, RecommendedAxis] | None:
-    """The stiffest per-axis design within the force limits and the jamming ratio.
-
-    Keeps each axis's designed damping and inertia (0 where not given) and gives
-    each axis the largest stiffness the force limit leaves (eq. 4-6); the lateral
-    axis of an insertion is then lowered, if needed, until K_ins/K_lat reaches the
-    required ratio: the report's conclusion "use the highest stiffness values
-    possible without exceeding the maximum force limitations" (section 4.3.2).
-
-    Returns None when an insertion is given and no stiffness ratio avoids jamming.
-    """
-    out: dict[Axis, RecommendedAxis] = {}
-    for axis, task in tasks.items():
-        design = designs.get(axis, Impedance())
-        k = stiffness_budget(task, design.b, design.j)
-        if k is None or math.isinf(k):
-            continue
-        out[axis] = _recommended(task, k, design.b, design.j, "force_limit")
-    if insertion_axes is not None:
-        if required_ratio is None:
-            return None
-        ins, lat = insertion_axes.insertion, insertion_axes.lateral
-        if ins in out and lat in out and out[lat].stiffness * required_ratio > out[ins].stiffness:
-            lowered = out[ins].stiffness / required_ratio
-            old = out[lat]
-            out[lat] = _recommended(tasks[lat], lowered, old.damping, old.inertia,
-                                    "stiffness_ratio")
-    return out
-
-
-def _recommended(task: AxisTask, k: float, b: float, j: float, limited_by: str) -> RecommendedAxis:
-    peak = peak_force(task, Impedance(k, b, j))
-    margin = None if peak is None or task.force_limit is None else task.force_limit - peak
-    if margin is not None and task.force_limit is not None and abs(margin) <= 1e-12 * task.force_limit:
-        # The stiffness was solved to put the peak exactly at the limit: what is left is the
-        # rounding of that solve, not a margin of either sign.
-        margin = 0.0
-    return RecommendedAxis(k, b, j, peak, margin, limited_by)
 
 
 @dataclass(frozen=True)
@@ -311,22 +327,21 @@ class RequirementsReport:
 
     axes: dict[Axis, AxisBounds]
     insertion: InsertionReport | None
-    recommended: dict[Axis, RecommendedAxis] | None
+    recommended: dict[Axis, RecommendedAxis] | None = None
+    """Filled by `derive` from `design` (None: no recommendation, or not asked for)."""
 
 
 def analyse(inputs: TaskDesign) -> RequirementsReport:
-    """Force-limit bounds per axis, the insertion's jamming conditions, and the stiffest
-    admissible design (report section 4.1)."""
+    """Force-limit bounds per axis and the insertion's jamming conditions (report section
+    4.1); the recommendation is `design`'s (:mod:`impedtool.design`)."""
     axes = {axis: axis_bounds(task, inputs.impedance.get(axis))
             for axis, task in inputs.task.items()}
     insertion = None
-    required_ratio = None
-    if inputs.insertion is not None and inputs.insertion_axes is not None:
+    geometry = judged_geometry(inputs)
+    if geometry is not None and inputs.insertion_axes is not None:
         which = inputs.insertion_axes
         k_ins = inputs.impedance.get(which.insertion, Impedance()).stiffness
         k_lat = inputs.impedance.get(which.lateral, Impedance()).stiffness
-        analysis = insertion_analysis(inputs.insertion, k_ins, k_lat)
+        analysis = insertion_analysis(geometry, k_ins, k_lat)
         insertion = InsertionReport(which.insertion, which.lateral, analysis)
-        required_ratio = analysis.required_stiffness_ratio
-    recommended = recommend(inputs.task, inputs.impedance, inputs.insertion_axes, required_ratio)
-    return RequirementsReport(axes, insertion, recommended)
+    return RequirementsReport(axes, insertion)

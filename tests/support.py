@@ -27,3 +27,22 @@ class Run:
 def run_process(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "impedtool", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=120)
+
+
+# One axis whose stiffest design within the force limit (4980 N/m at B = 20 N*s/m) the loop
+# cannot hold: K_min = 13163 N/m there, against the 1e5 N/m environment at a 0.09 s delay.
+STIFF_LOOP_SPEC = """\
+name: recommended-but-unstable
+task:
+  axes:
+    x: {force_limit: 50 N, max_position_error: 1 cm, max_velocity_error: 1 cm/s}
+impedance:
+  x: {damping: 20 N*s/m}
+manipulator:
+  delay: 0.09 s
+  axes:
+    x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+environment:
+  axes:
+    x: {stiffness: 1e5 N/m}
+"""

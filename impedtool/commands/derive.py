@@ -13,7 +13,13 @@ from typing import TYPE_CHECKING, Any
 
 from impedtool.commands.result import CommandResult, Finding
 from impedtool.records import Axis, TaskDesign
-from impedtool.requirements import RecommendedAxis, RequirementsReport, analyse
+from impedtool.requirements import (
+    RecommendedAxis,
+    RequirementsReport,
+    analyse,
+    judged_geometry,
+    range_notes,
+)
 from impedtool.spec import LoadedSpec, load_specs, resolve
 
 if TYPE_CHECKING:
@@ -35,7 +41,9 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     """Every derive analysis on one spec, with the verdict and the notes that explain it."""
     inputs = resolve.task_design(loaded)
     report = analyse(inputs)
-    notes: list[str] = []
+    geometry = judged_geometry(inputs)
+    notes: list[str] = (range_notes(inputs.insertion, inputs.insertion_ranges)
+                        if inputs.insertion is not None else [])
     findings: list[Finding] = []
     checks: list[bool] = []
     unjudged = []
@@ -54,18 +62,18 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     if unjudged:
         notes.append(f"{' '.join(unjudged)}: no force limit and error bound, so the design's "
                      "peak force is not judged there")
-    if report.insertion is not None and inputs.insertion is not None:
+    if report.insertion is not None and geometry is not None:
         ins = report.insertion
         analysis = ins.analysis
         if analysis.min_stiffness_ratio is None:
             notes.append(
-                f"friction {inputs.insertion.friction:g} >= cot(chamfer angle) = "
+                f"friction {geometry.friction:g} >= cot(chamfer angle) = "
                 f"{analysis.friction_limit:.4g}: every design jams on the chamfer")
             checks.append(False)
             findings.append(Finding("results.insertion", notes[-1]))
         if analysis.chamfer_ok is not None and analysis.slot_ok is not None:
             checks.extend([analysis.chamfer_ok, analysis.slot_ok])
-            mu = inputs.insertion.friction
+            mu = geometry.friction
             if not analysis.chamfer_ok:
                 notes.append(
                     f"jams on the chamfer: friction {mu:g} above the design's maximum "
@@ -83,55 +91,51 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
         elif inputs.impedance:
             notes.append(f"the design needs stiffness on both {ins.insertion_axis} and "
                          f"{ins.lateral_axis} for the jamming checks")
-    if not inputs.impedance:
-        if report.recommended is None:
-            checks.append(False)
-        elif not report.recommended:
-            notes.append("no axis has both a force limit and a position error: nothing to derive")
+    report, design_notes = _recommendation(loaded, report)
+    notes.extend(design_notes)
     if not checks:
         notes.append("nothing judged: the spec gives no force limit with an error bound, and "
                      "no insertion with a design on both of its axes")
-    report, unstable = _judge_recommendation(loaded, report)
-    for axis, rec in unstable.items():
-        u = axis.units
-        notes.append(f"{axis}: the recommended K = {rec.stiffness:.4g} {u.stiffness}, B = "
-                     f"{rec.damping:.4g} {u.damping} is unstable with the spec's manipulator "
-                     f"and environment (K_min = {rec.stiffness_min or 0:.4g} {u.stiffness} at "
-                     "this B): not a usable recommendation; see `impedtool stability`")
     if checks and not all(checks) and not findings:
         findings.append(Finding("results", "no design meets the jamming conditions"))
     return CommandResult("derive", loaded.file, inputs, report, all(checks) if checks else None,
                          tuple(notes), tuple(findings))
 
 
-def _judge_recommendation(loaded: LoadedSpec, report: RequirementsReport
-                          ) -> tuple[RequirementsReport, dict[Axis, RecommendedAxis]]:
-    """The recommended design on each axis against the spec's own loop (where it has one):
-    the stiffest design within the force limits may be one the manipulator cannot hold."""
+def _recommendation(loaded: LoadedSpec, report: RequirementsReport
+                    ) -> tuple[RequirementsReport, list[str]]:
+    """`design`'s recommendation (the largest smallest margin over every constraint, at the
+    worst end of the ranges), as derive shows it; with the notes on what it could not do."""
     from dataclasses import replace
 
-    from impedtool.errors import SpecError
-    from impedtool.stability.loops import contact_slices
+    from impedtool.commands.design import build_problem
+    from impedtool.design import solve
 
-    if not report.recommended or loaded.spec.manipulator is None:
-        return report, {}
-    try:
-        loops = resolve.contact_loops(loaded, None)
-    except SpecError:
-        return report, {}
-    judged = dict(report.recommended)
-    unstable = {}
-    for axis, rec in report.recommended.items():
-        loop = loops.get(axis)
-        if loop is None or not rec.damping > 0:
+    problem, _, _ = build_problem(loaded)
+    if not problem.axes:
+        return report, []
+    solution = solve(problem, detail=False)
+    out: dict[Axis, RecommendedAxis] = {}
+    notes = []
+    for axis, d in solution.axes.items():
+        if d.recommended is None or d.margins is None:
             continue
-        # The labelled stable intervals at its damping decide it; no second root count.
-        (slice_,) = contact_slices(loop, loop.arm.delay, [rec.damping])
-        stable = any(lo <= rec.stiffness < hi for lo, hi in slice_.stable_intervals)
-        judged[axis] = replace(rec, stable=stable, stiffness_min=slice_.stiffness_min)
-        if not stable:
-            unstable[axis] = judged[axis]
-    return replace(report, recommended=judged), unstable
+        task = problem.axes[axis].task
+        margin = (task.force_limit - d.peak_force
+                  if task.force_limit is not None and d.peak_force is not None else None)
+        out[axis] = RecommendedAxis(
+            d.recommended.k, d.recommended.b, d.recommended.j, d.peak_force, margin,
+            ", ".join(d.binding), d.smallest_margin,
+            None if d.margins.stability is None else d.margins.stability >= 0,
+            d.stiffness_min)
+        if d.passed is False:
+            failed = ", ".join(f"{n} {v:.3g}" for n, v in d.margins.present().items() if v < 0)
+            notes.append(f"{axis}: no design meets every constraint; the best leaves {failed} "
+                         "(normalised margins): not a usable recommendation; `impedtool "
+                         "design` says what change would make the task feasible")
+    if solution.jamming is not None and solution.jamming.required_stiffness_ratio is None:
+        return replace(report, recommended=None), notes
+    return replace(report, recommended=out), notes
 
 
 def render(results: Sequence[DeriveResult], console: Console) -> None:
@@ -213,13 +217,15 @@ def _render_one(result: DeriveResult, console: Console) -> None:
     rec = report.recommended
     if rec:
         console.print(table(
-            "Recommended design: stiffest within force limits and jamming ratio",
-            ["axis", "K", "B", "J", "peak", "margin", "limited by", "stable with the loop"],
+            "Recommended design (`impedtool design`: the largest smallest margin)",
+            ["axis", "K", "B", "J", "peak", "margin", "smallest margin", "binding",
+             "stable with the loop"],
             ([a, f"{fmt(r.stiffness)} {a.units.stiffness}", f"{fmt(r.damping)} {a.units.damping}",
               f"{fmt(r.inertia)} {a.units.inertia}",
               f"{fmt(r.peak_force)} {a.units.force}" if r.peak_force is not None else "-",
               f"{fmt(r.force_margin)} {a.units.force}" if r.force_margin is not None else "-",
-              r.limited_by, fmt(r.stable)] for a, r in rec.items()), console))
+              fmt(r.smallest_margin), r.limited_by, fmt(r.stable)] for a, r in rec.items()),
+            console))
     elif rec is None:
         console.print("Recommended design: none (no stiffness ratio avoids jamming)")
     print_notes(result, console)

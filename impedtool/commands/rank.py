@@ -16,6 +16,7 @@ from impedtool.data.measurements import Trial, load_trial
 from impedtool.errors import UsageError
 from impedtool.jsonfields import flattened
 from impedtool.ranking import TrialMetrics, rank, reasons, trial_metrics
+from impedtool.records import InsertionGeometry, Span
 from impedtool.spec import load_spec, resolve
 
 if TYPE_CHECKING:
@@ -105,18 +106,18 @@ def run(request: RankRequest) -> RankResult:
     if request.target is not None and not math.isfinite(request.target):
         raise UsageError("--target", f"expected a finite depth in m, got {request.target}")
     loaded = load_spec(request.spec) if request.spec is not None else None
-    found = resolve.insertion(loaded) if loaded is not None else None
+    found = resolve.insertion_ranges(loaded) if loaded is not None else None
     trials = load_trials(request.trials)
     metrics = []
     inputs = []
     for trial in trials:
         axis = request.insertion_axis or (next(iter(trial.target)) if trial.target else None) or (
-            found[1].insertion.value if found else None)
+            found[2].insertion.value if found else None)
         if axis is None or axis not in trial.columns:
             raise UsageError("--insertion-axis", f"{trial.file}: which column is the insertion "
                              "axis? give --insertion-axis, a '# target:' header, or --spec")
         depth_target = request.target if request.target is not None else (
-            trial.target.get(axis) or (found[0].slot_end_depth if found else None))
+            trial.target.get(axis) or (_slot_end(*found[:2]) if found else None))
         if depth_target is None:
             raise UsageError("--target", f"{trial.file}: no target depth; give --target, a "
                              "'# target:' header, or --spec with task.insertion")
@@ -161,3 +162,9 @@ def render(results: Sequence[RankResult], console: Console) -> None:
             for reason in rec.reasons:
                 console.print(f"  - {reason}", markup=False)
         print_notes(result, console)
+
+
+def _slot_end(base: InsertionGeometry, spans: dict[str, Span]) -> float:
+    """The depth a trial must reach: the slot's end, its deepest where it is a range."""
+    span = spans.get("slot_end_depth")
+    return span.high if span is not None else base.slot_end_depth

@@ -28,7 +28,12 @@ from impedtool.insertion import (
 from impedtool.jsonfields import figure_data, flattened, omitted_when_none, renamed
 from impedtool.parallel import Progress, parallel_map
 from impedtool.records import ArmDynamics, Axis, Impedance, InsertionAxes, InsertionGeometry
-from impedtool.requirements import chamfer_max_friction, insertion_analysis
+from impedtool.requirements import (
+    chamfer_max_friction,
+    insertion_analysis,
+    range_notes,
+    worst_jamming,
+)
 from impedtool.spec import LoadedSpec, load_spec, resolve
 from impedtool.spec.models import Simulation
 
@@ -172,10 +177,12 @@ class SimulateRequest:
 
 def build_case(loaded: LoadedSpec) -> Case:
     spec = loaded.spec
-    found = resolve.insertion(loaded)
+    found = resolve.insertion_ranges(loaded)
     if found is None:
         raise SpecError([loaded.problem(("task",), "expected task.insertion for `simulate`")])
-    geometry, which = found
+    base, spans, which = found
+    # Ranges: the corner that needs the largest stiffness ratio, as derive judges it.
+    geometry = worst_jamming(base, spans)[0] if spans else base
     sim = spec.simulation or Simulation()
     designs = resolve.designs(loaded)
 
@@ -243,7 +250,9 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     a = insertion_analysis(geometry, case.insertion.k, case.lateral.k)
     analytic = AnalyticCheck(a.chamfer_ok, a.slot_ok, a.required_stiffness_ratio,
                              a.stiffness_ratio)
-    notes = []
+    ranged = resolve.insertion_ranges(loaded)
+    notes = [n.replace("jamming is judged", "the simulation runs") for n in
+             (range_notes(ranged[0], ranged[1]) if ranged else [])]
     if a.chamfer_ok is not None and bool(a.chamfer_ok and a.slot_ok) != outcome.success:
         notes.append("the simulation and the quasi-static analysis of `derive` disagree: "
                      "dynamics (damping forces, speed, tilt) decide this case")
@@ -258,7 +267,7 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
         notes.append(f"the peg jams ({outcome.jam_location}) at depth {outcome.final_depth:.4g} m "
                      f"(slot end {geometry.slot_end_depth:.4g} m): {outcome.decided_by}")
         findings.append(Finding("results", notes[-1]))
-    limits = _limit_checks(loaded, outcome)
+    limits = limit_checks(loaded, outcome)
     for i, check in enumerate(limits):
         if not check.passed:
             u = check.axis.units
@@ -276,7 +285,7 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
                          tuple(findings))
 
 
-def _limit_checks(loaded: LoadedSpec, outcome: InsertionOutcome) -> tuple[LimitCheck, ...]:
+def limit_checks(loaded: LoadedSpec, outcome: InsertionOutcome) -> tuple[LimitCheck, ...]:
     """Each simulated axis with a task limit: its peak interface force or torque against it."""
     tasks = resolve.task_design(loaded).task
     out = []

@@ -13,6 +13,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from impedtool.errors import SpecError, SpecProblem
+from impedtool.records import Span
 from impedtool.spec.models import Spec
 from impedtool.spec.yamlpos import KeyPath, LoadedYaml, Positions, dotted, load_yaml, parse_yaml
 
@@ -157,16 +158,25 @@ def semantic_problems(loaded: LoadedSpec) -> list[SpecProblem]:
     if ins.insertion_axis == ins.lateral_axis:
         add("lateral_axis", f"expected an axis other than the insertion axis "
                             f"'{ins.insertion_axis}', got '{ins.lateral_axis}'")
-    degrees = math.degrees(ins.chamfer_angle)
-    if not 0.0 < degrees < 90.0:
-        add("chamfer_angle", f"expected an angle strictly between 0 and 90 deg, got {degrees:g} deg")
-    if ins.reference_final_depth <= ins.chamfer_end_depth:
+    # A range must hold at every end: the smallest final depth beyond the deepest chamfer end.
+    def low(value: float | Span) -> float:
+        return value.low if isinstance(value, Span) else value
+
+    def high(value: float | Span) -> float:
+        return value.high if isinstance(value, Span) else value
+
+    for degrees in {math.degrees(low(ins.chamfer_angle)), math.degrees(high(ins.chamfer_angle))}:
+        if not 0.0 < degrees < 90.0:
+            add("chamfer_angle",
+                f"expected an angle strictly between 0 and 90 deg, got {degrees:g} deg")
+    z_r, z_d, z_e = ins.reference_final_depth, ins.chamfer_end_depth, ins.slot_end_depth
+    if low(z_r) <= high(z_d):
         add("reference_final_depth", "expected a final reference depth beyond the chamfer end "
-            f"({ins.chamfer_end_depth:g} m), got {ins.reference_final_depth:g} m")
-    if ins.slot_end_depth < ins.chamfer_end_depth:
+            f"({high(z_d):g} m), got {low(z_r):g} m")
+    if low(z_e) < high(z_d):
         add("slot_end_depth", "expected the slot end at or beyond the chamfer end "
-            f"({ins.chamfer_end_depth:g} m), got {ins.slot_end_depth:g} m")
-    if ins.reference_final_depth <= ins.slot_end_depth:
+            f"({high(z_d):g} m), got {low(z_e):g} m")
+    if low(z_r) <= high(z_e):
         add("reference_final_depth", "expected a final reference depth beyond the slot end "
-            f"({ins.slot_end_depth:g} m), got {ins.reference_final_depth:g} m")
+            f"({high(z_e):g} m), got {low(z_r):g} m")
     return problems

@@ -10,13 +10,14 @@ the records of :mod:`impedtool.records`.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
-from typing import Annotated, Generic, Literal, TypeVar
+from typing import Annotated, Generic, Literal, TypeVar, cast
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
 from pydantic_core import PydanticCustomError
 
-from impedtool.records import AXIS_GROUPS, Axis, AxisTask, Impedance
+from impedtool.records import AXIS_GROUPS, Axis, AxisTask, Impedance, Span
 from impedtool.units import KINDS, MAX_MAGNITUDE, QuantityError, to_si
 
 Sign = Literal["any", "nonneg", "pos"]
@@ -78,6 +79,68 @@ def _quantity_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
                                           "or a string with units"})
 
 
+_LEADING_NUMBER = re.compile(r"^\s*([+-]?" + _NUMBER + r")\s*(.*?)\s*$")
+
+
+def _convert_span(kind_name: str, sign: Sign) -> BeforeValidator:
+    """A validator that reads one value (as :func:`_convert`) or a range of them, a `Span`:
+    ``LO..HI`` (``0.2..0.5``, ``41..49 deg``, ``3 cm..3.5 cm``) or ``{min: LO, max: HI}``."""
+    single = cast("Callable[[object], float]", _convert(kind_name, sign).func)
+
+    def one(value: object) -> float:
+        return float(single(value))
+
+    def convert(value: object) -> float | Span:
+        if isinstance(value, dict):
+            if set(value) != {"min", "max"}:
+                keys = ", ".join(map(str, value)) or "none"
+                raise PydanticCustomError(
+                    "range", f"expected a range {{min: LO, max: HI}}, got the keys {keys}")
+            low, high = one(value["min"]), one(value["max"])
+        elif isinstance(value, str) and ".." in value:
+            if value.count("..") > 1:
+                raise PydanticCustomError(
+                    "range", f"expected a range LO..HI (one '..'), got {value!r}")
+            left, right = (part.strip() for part in value.split("..", 1))
+            high_unit = _LEADING_NUMBER.match(right)
+            low_unit = _LEADING_NUMBER.match(left)
+            if high_unit and high_unit.group(6) and low_unit and not low_unit.group(6):
+                # '41..49 deg': the unit written once, after the high end, is both ends'.
+                left = f"{left} {high_unit.group(6)}"
+            try:
+                low, high = one(left), one(right)
+            except PydanticCustomError as exc:
+                raise PydanticCustomError(
+                    "range", f"in the range {value!r}: {exc.message()}") from None
+        else:
+            return float(one(value))
+        if low > high:
+            raise PydanticCustomError(
+                "range", f"expected a range LO..HI with LO <= HI, got {value!r}")
+        return Span(low, high)
+
+    return BeforeValidator(convert, json_schema_input_type=float | str | dict[str, float | str])
+
+
+def _span_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
+    """One value (as :func:`_quantity_schema`), a string range ``LO..HI`` or ``{min, max}``."""
+    single = _quantity_schema(kind_name, sign).json_schema
+    assert single is not None
+    kind = KINDS[kind_name]
+    return WithJsonSchema({
+        "anyOf": [*single["anyOf"],
+                  {"type": "string", "pattern": r"^.*[0-9][^.]*\.\.\s*\+?\.?[0-9].*$",
+                   "description": f"a range LO..HI of {kind.describe()}, e.g. '1..2 "
+                                  f"{kind.si_unit}'"},
+                  {"type": "object", "properties": {"min": single, "max": single},
+                   "required": ["min", "max"], "additionalProperties": False,
+                   "description": "a range {min: LO, max: HI}"}],
+        "x-unit": kind.si_unit,
+        "description": f"{kind.describe()}: a number in {kind.si_unit} or a string with "
+                       "units, or a range of it (LO..HI or {min, max}) when it is known only "
+                       "roughly: `design` meets every constraint at the worst end"})
+
+
 # One annotated type per kind of quantity and sign: the field's type says what it reads.
 Stiffness = Annotated[float, _convert("stiffness", "nonneg"),
                       _quantity_schema("stiffness", "nonneg")]
@@ -135,6 +198,24 @@ PositiveTime = Annotated[float, _convert("time", "pos"),
                          _quantity_schema("time", "pos")]
 PositiveFrequency = Annotated[float, _convert("frequency", "pos"),
                               _quantity_schema("frequency", "pos")]
+StiffnessSpan = Annotated[float | Span, _convert_span("stiffness", "nonneg"),
+                          _span_schema("stiffness", "nonneg")]
+DampingSpan = Annotated[float | Span, _convert_span("damping", "nonneg"),
+                        _span_schema("damping", "nonneg")]
+InertiaSpan = Annotated[float | Span, _convert_span("inertia", "nonneg"),
+                        _span_schema("inertia", "nonneg")]
+RotStiffnessSpan = Annotated[float | Span, _convert_span("rot_stiffness", "nonneg"),
+                             _span_schema("rot_stiffness", "nonneg")]
+RotDampingSpan = Annotated[float | Span, _convert_span("rot_damping", "nonneg"),
+                           _span_schema("rot_damping", "nonneg")]
+RotInertiaSpan = Annotated[float | Span, _convert_span("rot_inertia", "nonneg"),
+                           _span_schema("rot_inertia", "nonneg")]
+PositiveAngleSpan = Annotated[float | Span, _convert_span("angle", "pos"),
+                              _span_schema("angle", "pos")]
+LengthSpan = Annotated[float | Span, _convert_span("length", "nonneg"),
+                       _span_schema("length", "nonneg")]
+NumberSpan = Annotated[float | Span, _convert_span("dimensionless", "nonneg"),
+                       _span_schema("dimensionless", "nonneg")]
 Number = Annotated[float, _convert("dimensionless", "nonneg"),
                    _quantity_schema("dimensionless", "nonneg")]
 PositiveNumber = Annotated[float, _convert("dimensionless", "pos"),
@@ -243,7 +324,9 @@ class Axes(StrictModel, Generic[T, R]):
                 if base is None:
                     out[axis] = own
                     continue
-                set_here = {k: v for k, v in own.model_dump().items() if v is not None}
+                # Attributes, not model_dump(): a Span must stay a Span, not become a dict.
+                set_here = {k: getattr(own, k) for k in type(own).model_fields
+                            if getattr(own, k) is not None}
                 out[axis] = base.model_copy(update=set_here)
         return out
 
@@ -278,8 +361,31 @@ class ManipulatorAxes(SecondOrderAxes):
     """Closed-loop position dynamics Km/(Jm s^2 + Bm s + Km) per axis."""
 
 
-class EnvironmentAxes(SecondOrderAxes):
-    """Environment impedance Ze = Je s^2 + Be s + Ke per axis."""
+class EnvironmentTranslational(StrictModel):
+    """Ke, Be, Je of one axis of the environment; each may be a range (LO..HI) where it is
+    known only roughly: `design` judges every end."""
+
+    stiffness: StiffnessSpan | None = None
+    damping: DampingSpan | None = None
+    inertia: InertiaSpan | None = None
+
+
+class EnvironmentRotational(StrictModel):
+    """Ke, Be, Je of one rotational axis of the environment (N*m/rad, N*m*s/rad, kg*m^2),
+    each a value or a range."""
+
+    stiffness: RotStiffnessSpan | None = None
+    damping: RotDampingSpan | None = None
+    inertia: RotInertiaSpan | None = None
+
+
+class EnvironmentAxes(Axes[EnvironmentTranslational, EnvironmentRotational]):
+    """Environment impedance Ze = Je s^2 + Be s + Ke per axis, values or ranges."""
+
+    def values(self) -> dict[Axis, dict[str, float | Span]]:
+        """Each axis's given stiffness, damping and inertia (a float, or a Span)."""
+        return self.records(lambda v: {k: getattr(v, k) for k in type(v).model_fields
+                                       if getattr(v, k) is not None})
 
 
 class EndEffectorAxes(Axes[EndEffectorAxisTranslational, EndEffectorAxisRotational]):
@@ -293,12 +399,14 @@ class Insertion(StrictModel):
 
     insertion_axis: Literal["x", "y", "z"] = "z"
     lateral_axis: Literal["x", "y", "z"] = "y"
-    chamfer_angle: PositiveAngle
-    friction: Number = 0.0
-    lateral_misalignment: Length
-    chamfer_end_depth: Length
-    slot_end_depth: Length
-    reference_final_depth: Length
+    chamfer_angle: PositiveAngleSpan
+    """Angle between the chamfer face and the insertion axis (a value, or a range LO..HI)."""
+    friction: NumberSpan = 0.0
+    """Coulomb friction between peg and chamfer (a value, or a range such as 0.2..0.5)."""
+    lateral_misalignment: LengthSpan
+    chamfer_end_depth: LengthSpan
+    slot_end_depth: LengthSpan
+    reference_final_depth: LengthSpan
 
 
 class Task(StrictModel):

@@ -22,6 +22,7 @@ from impedtool.records import (
     Impedance,
     InsertionAxes,
     InsertionGeometry,
+    Span,
     TaskDesign,
     Tolerances,
 )
@@ -33,16 +34,22 @@ def designs(loaded: LoadedSpec) -> dict[Axis, Impedance]:
     return loaded.spec.impedance.impedances() if loaded.spec.impedance else {}
 
 
-def insertion(loaded: LoadedSpec) -> tuple[InsertionGeometry, InsertionAxes] | None:
-    """The chamfered insertion of `task.insertion` and its axes, if the spec has one."""
+GEOMETRY_FIELDS = ("chamfer_angle", "friction", "lateral_misalignment", "chamfer_end_depth",
+                   "slot_end_depth", "reference_final_depth")
+
+
+def insertion_ranges(loaded: LoadedSpec
+                     ) -> tuple[InsertionGeometry, dict[str, Span], InsertionAxes] | None:
+    """The insertion at the low end of every range, the ranges themselves (the fields given as
+    LO..HI), and its axes; None without `task.insertion`."""
     ins = loaded.spec.task.insertion if loaded.spec.task else None
     if ins is None:
         return None
-    geometry = InsertionGeometry(
-        chamfer_angle=ins.chamfer_angle, friction=ins.friction,
-        lateral_misalignment=ins.lateral_misalignment, chamfer_end_depth=ins.chamfer_end_depth,
-        slot_end_depth=ins.slot_end_depth, reference_final_depth=ins.reference_final_depth)
-    return geometry, InsertionAxes(Axis(ins.insertion_axis), Axis(ins.lateral_axis))
+    values = {name: getattr(ins, name) for name in GEOMETRY_FIELDS}
+    spans = {name: v for name, v in values.items() if isinstance(v, Span)}
+    base = InsertionGeometry(**{name: v.low if isinstance(v, Span) else v
+                                for name, v in values.items()})
+    return base, spans, InsertionAxes(Axis(ins.insertion_axis), Axis(ins.lateral_axis))
 
 
 def task_design(loaded: LoadedSpec) -> TaskDesign:
@@ -57,8 +64,16 @@ def task_design(loaded: LoadedSpec) -> TaskDesign:
     task = loaded.spec.task
     task_axes = task.axes.tasks() if task and task.axes else {}
     design = designs(loaded)
-    found = insertion(loaded)
-    geometry, which = found if found else (None, None)
+    ranged = insertion_ranges(loaded)
+    geometry, spans, which = ranged if ranged else (None, {}, None)
+
+    def largest(name: str) -> float:
+        value = getattr(geometry, name)
+        return spans[name].high if name in spans else float(value)
+
+    def smallest(name: str) -> float:
+        value = getattr(geometry, name)
+        return spans[name].low if name in spans else float(value)
     inferred: dict[str, str] = {}
     named = set(task_axes) | set(design) | ({which.insertion, which.lateral} if which else set())
     tasks: dict[Axis, AxisTask] = {}
@@ -73,16 +88,17 @@ def task_design(loaded: LoadedSpec) -> TaskDesign:
                     "task.torque_limit" if axis.rotational else "task.force_limit")
         position_error = given.max_position_error
         if geometry is not None and which is not None and position_error is None:
+            # The largest error the ranges allow: the worst end for the force bounds.
             if axis == which.lateral:
-                position_error = geometry.lateral_misalignment
+                position_error = largest("lateral_misalignment")
                 inferred[f"{axis}.max_position_error"] = "task.insertion.lateral_misalignment"
             elif axis == which.insertion:
-                position_error = geometry.reference_final_depth - geometry.chamfer_end_depth
+                position_error = largest("reference_final_depth") - smallest("chamfer_end_depth")
                 inferred[f"{axis}.max_position_error"] = (
                     "task.insertion.reference_final_depth - task.insertion.chamfer_end_depth")
         tasks[axis] = AxisTask(force_limit, position_error, given.max_velocity_error,
                                given.max_acceleration_error)
-    return TaskDesign(tasks, design, geometry, inferred, which)
+    return TaskDesign(tasks, design, geometry, inferred, which, spans)
 
 
 def manipulator_axes(loaded: LoadedSpec) -> dict[Axis, Impedance]:
@@ -91,10 +107,37 @@ def manipulator_axes(loaded: LoadedSpec) -> dict[Axis, Impedance]:
     return m.axes.impedances() if m is not None and m.axes is not None else {}
 
 
-def environment_axes(loaded: LoadedSpec) -> dict[Axis, Environment]:
+ENVIRONMENT_FIELDS = ("inertia", "damping", "stiffness")
+
+
+def environment_ranges(loaded: LoadedSpec) -> dict[Axis, tuple[Environment, dict[str, Span]]]:
+    """Per axis: the environment at the low end of its ranges, and the ranges."""
     env = loaded.spec.environment
-    axes = env.axes.impedances() if env is not None and env.axes is not None else {}
-    return {a: Environment(v.j, v.b, v.k) for a, v in axes.items()}
+    values = env.axes.values() if env is not None and env.axes is not None else {}
+    out = {}
+    for axis, given in values.items():
+        spans = {k: v for k, v in given.items() if isinstance(v, Span)}
+        low = {k: (v.low if isinstance(v, Span) else v) for k, v in given.items()}
+        out[axis] = (Environment(**{k: float(low.get(k, 0.0)) for k in ENVIRONMENT_FIELDS}),
+                     spans)
+    return out
+
+
+def environment_axes(loaded: LoadedSpec) -> dict[Axis, Environment]:
+    """One environment per axis; a range is an error here (with its position): stability is
+    judged for one environment, and `impedtool design` is the command that judges ranges."""
+    out = {}
+    for axis, (env, spans) in environment_ranges(loaded).items():
+        if spans:
+            name = sorted(spans)[0]
+            assert loaded.spec.environment is not None and loaded.spec.environment.axes
+            where = ("environment", "axes", *loaded.spec.environment.axes.source(axis, name))
+            raise SpecError([loaded.problem(where, (
+                f"a range ({spans[name].low:g}..{spans[name].high:g} SI): this command "
+                "analyses one environment; `impedtool design` judges every end of a range "
+                "(give one value here to analyse it)"))])
+        out[axis] = env
+    return out
 
 
 def end_effector_axes(loaded: LoadedSpec) -> dict[Axis, EndEffectorOptions]:
@@ -157,16 +200,19 @@ def controller(loaded: LoadedSpec | None, sample_period: float | None = None,
 
 
 def contact_loops(loaded: LoadedSpec, only: Axis | None,
-                  control: Controller | None = None) -> dict[Axis, ContactLoop]:
+                  control: Controller | None = None,
+                  environments: dict[Axis, Environment] | None = None
+                  ) -> dict[Axis, ContactLoop]:
     """The single-arm loops to analyse: one per axis with both manipulator and environment,
-    under ``control`` (the spec's controller section when None)."""
+    under ``control`` (the spec's controller section when None); ``environments`` replaces the
+    spec's (one end of its ranges, for `design`)."""
     spec = loaded.spec
     control = controller(loaded) if control is None else control
     if spec.manipulator is None or spec.manipulator.axes is None:
         raise SpecError([loaded.problem(("manipulator",),
                          "expected a 'manipulator' section with 'axes' for `stability`")])
     arms = manipulator_axes(loaded)
-    envs = environment_axes(loaded)
+    envs = environment_axes(loaded) if environments is None else dict(environments)
     ends = end_effector_axes(loaded)
     if spec.dual_arm is not None:
         # The dual arm's coupling is the single arm's environment unless the spec names one.

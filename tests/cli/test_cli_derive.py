@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from tests.support import SPECS, run_process
+from tests.support import SPECS, STIFF_LOOP_SPEC, run_process
 
 GOOD = """\
 name: t
@@ -216,36 +216,23 @@ def test_schema_lists_sections(cli):
     assert {"name", "task", "impedance", "manipulator", "environment"} <= set(schema["properties"])
 
 
-RECOMMENDED_UNSTABLE = """\
-name: recommended-but-unstable
-task:
-  axes:
-    x: {force_limit: 50 N, max_position_error: 1 cm, max_velocity_error: 1 cm/s}
-impedance:
-  x: {damping: 20 N*s/m}
-manipulator:
-  delay: 0.09 s
-  axes:
-    x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
-environment:
-  axes:
-    x: {stiffness: 1e5 N/m}
-"""
 
 
 def test_a_recommendation_the_manipulator_cannot_hold_is_named(cli, tmp_path):
-    # Issue 11: derive's stiffest design within the force limit, K = (50 - 20 * 0.01) / 0.01
-    # = 4980 N/m, is below the loop's K_min = 13163 N/m at B = 20 N*s/m (the stability
-    # boundary at 0.09 s against the 1e5 N/m environment).
+    # Issue 11: the stiffest design within the force limit, K = (50 - 20 * 0.01) / 0.01 =
+    # 4980 N/m, is below the loop's K_min = 13163 N/m at B = 20 N*s/m. derive now shows
+    # `design`'s recommendation: the largest smallest margin, here stable (just above K_min at
+    # its damping, `stability`'s K_min there to 1e-9) but over the force limit: no design meets
+    # both, and derive says it is not usable rather than recommending an unstable one.
     spec = tmp_path / "s.yaml"
-    spec.write_text(RECOMMENDED_UNSTABLE)
+    spec.write_text(STIFF_LOOP_SPEC)
     report = cli("derive", spec, "--json", "-").json()
     rec = report["results"]["recommended"]["x"]
-    assert rec["stiffness"] == pytest.approx(4980.0)
-    assert rec["stable"] is False
-    stability = cli("stability", spec, "--damping", "20", "--json", "-").json()
-    k_min = stability["results"]["axes"]["x"]["boundaries"][0]["stiffness_min"][0]
+    assert rec["stable"] is True
+    stability = cli("stability", spec, "--damping", repr(rec["damping"]), "--json", "-").json()
+    bound = stability["results"]["axes"]["x"]["boundaries"][0]
+    k_min = bound["stiffness_min"][bound["damping"].index(rec["damping"])]
     assert rec["stiffness_min"] == pytest.approx(k_min, rel=1e-9)
+    assert rec["stiffness"] > k_min
+    assert rec["force_margin"] < 0 and rec["smallest_margin"] < 0
     assert any("not a usable recommendation" in n for n in report["notes"])
-    # Solved to put the peak at the limit: the margin is 0, not a rounding below it.
-    assert rec["force_margin"] == 0.0

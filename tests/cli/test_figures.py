@@ -89,6 +89,7 @@ README_FIGURES = [
     ("stability", "--delay", "0,0.05,0.1", "--damping-range", "30:3000:12"),
     ("verify", "--spec", SPECS / "testbed_spring.yaml"),
     ("simulate", SPECS / "planar_insertion.yaml"),
+    ("design", SPECS / "planar_insertion_uncertain.yaml"),
 ]
 
 

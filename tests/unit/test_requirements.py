@@ -11,14 +11,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from impedtool.records import Axis, AxisTask, Impedance, InsertionAxes, InsertionGeometry
+from impedtool.records import AxisTask, Impedance, InsertionGeometry
 from impedtool.requirements import (
     axis_bounds,
     chamfer_max_friction,
     insertion_analysis,
     min_slot_stiffness_ratio,
     min_stiffness_ratio,
-    recommend,
     stiffness_budget,
 )
 
@@ -162,13 +161,3 @@ def test_force_bounds_and_budget(force, dx, dv, damping):
     assert peak == pytest.approx(max(force, damping * dv), rel=1e-9)
 
 
-def test_recommended_meets_limits_and_ratio():
-    tasks = {"y": AxisTask(10.0, 0.0475, 0.002), "z": AxisTask(8.0, 0.0325, 0.002)}
-    designs = {"y": Impedance(62.0, 150.0), "z": Impedance(3.5, 150.0)}
-    ratio = insertion_analysis(REPORT, None, None).required_stiffness_ratio
-    rec = recommend(tasks, designs, InsertionAxes(Axis.Y, Axis.Z), ratio)
-    assert rec is not None
-    assert rec["y"].peak_force == pytest.approx(10.0)
-    assert rec["y"].stiffness / rec["z"].stiffness == pytest.approx(ratio)
-    assert rec["z"].peak_force < 8.0
-    assert insertion_analysis(REPORT, rec["y"].stiffness, rec["z"].stiffness * 0.999).chamfer_ok

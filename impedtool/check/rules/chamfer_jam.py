@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from impedtool.check.context import Finding, RuleContext
+from impedtool.requirements import judged_geometry
 
 ID = "chamfer-jam"
 SEVERITY = "error"
@@ -27,7 +28,7 @@ SEVERITY = "error"
 
 def check(ctx: RuleContext) -> Iterator[Finding]:
     ins = ctx.requirements.insertion
-    geometry = ctx.task_design.insertion
+    geometry = judged_geometry(ctx.task_design)
     if ins is None or geometry is None:
         return
     a = ins.analysis

@@ -17,7 +17,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from impedtool.check.context import Finding, RuleContext
-from impedtool.spec.models import SecondOrderAxes
+from impedtool.records import Span
+from impedtool.spec.models import EnvironmentAxes, SecondOrderAxes
 
 ID = "plausible-units"
 SEVERITY = "warning"
@@ -28,26 +29,32 @@ PLAUSIBLE = {
 
 def check(ctx: RuleContext) -> Iterator[Finding]:
     spec = ctx.spec
-    sections: list[tuple[tuple[str, ...], SecondOrderAxes | None]] = [
+    sections: list[tuple[tuple[str, ...], SecondOrderAxes | EnvironmentAxes | None]] = [
         (("impedance",), spec.impedance),
         (("manipulator", "axes"), spec.manipulator.axes if spec.manipulator else None),
         (("environment", "axes"), spec.environment.axes if spec.environment else None)]
     for base, axes in sections:
         if axes is None:
             continue
-        for axis, values in axes.impedances().items():
+        for axis, values in axes.resolved().items():
             if axis.rotational:
                 continue
             for name, (lo, hi, unit) in PLAUSIBLE.items():
-                v = getattr(values, name)
-                if v is not None and v != 0 and not lo <= v <= hi:
-                    yield Finding((*base, *axes.source(axis, name)),
-                                  f"{name} {v:.4g} {unit} is implausible for a manipulator; "
-                                  "a unit missing?")
+                given = getattr(values, name)
+                # Each end of a range is a value the spec claims possible.
+                for v in given.ends() if isinstance(given, Span) else (given,):
+                    if v is not None and v != 0 and not lo <= v <= hi:
+                        yield Finding((*base, *axes.source(axis, name)),
+                                      f"{name} {v:.4g} {unit} is implausible for a "
+                                      "manipulator; a unit missing?")
+                        break
     if spec.manipulator is not None and spec.manipulator.delay > 1.0:
         yield Finding(("manipulator", "delay"), f"delay {spec.manipulator.delay:g} s is "
                       "implausibly long for a control loop; a unit missing (ms)?")
     ins = spec.task.insertion if spec.task else None
-    if ins is not None and ins.friction > 2.0:
+    friction = 0.0
+    if ins is not None:
+        friction = ins.friction.high if isinstance(ins.friction, Span) else ins.friction
+    if friction > 2.0:
         yield Finding(("task", "insertion", "friction"),
-                      f"friction coefficient {ins.friction:g} is implausibly high")
+                      f"friction coefficient {friction:g} is implausibly high")

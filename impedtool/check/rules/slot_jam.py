@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from impedtool.check.context import Finding, RuleContext
+from impedtool.requirements import judged_geometry
 
 ID = "slot-jam"
 SEVERITY = "error"
@@ -24,7 +25,7 @@ SEVERITY = "error"
 
 def check(ctx: RuleContext) -> Iterator[Finding]:
     ins = ctx.requirements.insertion
-    geometry = ctx.task_design.insertion
+    geometry = judged_geometry(ctx.task_design)
     if ins is not None and geometry is not None and ins.analysis.slot_ok is False:
         yield Finding(("task", "insertion", "friction"),
                       f"friction {geometry.friction:g} jams in the slot: the design "
