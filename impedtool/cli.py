@@ -414,6 +414,16 @@ def simulate(
     jobs: JobsOption = None,
     csv: Annotated[Optional[str], typer.Option(  # noqa: UP045
         help="Write the time histories (the trial format `rank` reads).", metavar="PATH")] = None,
+    monte_carlo: Annotated[Optional[int], typer.Option(  # noqa: UP045
+        "--monte-carlo", help="Run N trials with the insertion's ranges (LO..HI) sampled "
+                              "uniformly: the probability of insertion and the worst cases.",
+        metavar="N")] = None,
+    seed: Annotated[Optional[int], typer.Option(  # noqa: UP045
+        help="The Monte-Carlo samples' seed (default: a new one, reported).")] = None,
+    scheduler: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Run the Monte-Carlo trials on the Dask cluster at ADDRESS (tcp://host:8786; "
+             "needs impedtool[dask]); default: this machine's cores.", metavar="ADDRESS")
+    ] = None,
     plot: PlotOption = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
@@ -424,9 +434,11 @@ def simulate(
     from impedtool.commands import simulate as command
 
     def run() -> Any:
-        request = command.SimulateRequest.from_options(spec, duration, sweep, jobs, csv, plot)
-        total = len(request.sweep[1]) if request.sweep else 0
-        with _progress_bar(f"sweep {request.sweep[0] if request.sweep else ''}", total) as bar:
+        request = command.SimulateRequest.from_options(spec, duration, sweep, jobs, csv, plot,
+                                                       monte_carlo, seed, scheduler)
+        total = len(request.sweep[1]) if request.sweep else (request.monte_carlo or 0)
+        label = (f"sweep {request.sweep[0]}" if request.sweep else "monte carlo")
+        with _progress_bar(label, total) as bar:
             result = command.run(request, bar)
         command.write_files(result, request)
         return result

@@ -8,7 +8,6 @@ the rendering: the margins table, the feasible region per damping, the (B, K) fi
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -448,7 +447,3 @@ def draw(result: DesignResult, path: Path) -> None:
     from impedtool.report.figures import design_figure
 
     design_figure(result, path)
-
-
-def _finite(values: Sequence[float]) -> bool:
-    return any(math.isfinite(v) for v in values)

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from impedtool import montecarlo
 from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult, Finding
 from impedtool.errors import SpecError, UsageError
@@ -26,8 +27,16 @@ from impedtool.insertion import (
     simulate,
 )
 from impedtool.jsonfields import figure_data, flattened, omitted_when_none, renamed
+from impedtool.montecarlo import MonteCarloSummary
 from impedtool.parallel import Progress, parallel_map
-from impedtool.records import ArmDynamics, Axis, Impedance, InsertionAxes, InsertionGeometry
+from impedtool.records import (
+    ArmDynamics,
+    Axis,
+    Impedance,
+    InsertionAxes,
+    InsertionGeometry,
+    Span,
+)
 from impedtool.requirements import (
     chamfer_max_friction,
     insertion_analysis,
@@ -136,10 +145,15 @@ class SimulationReport:
     limits: tuple[LimitCheck, ...] = ()
     """The task's force and torque limits against the simulated peaks (each judged)."""
     sweep: SimulationSweep | None = omitted_when_none()
+    monte_carlo: MonteCarloSummary | None = omitted_when_none()
     trajectory: Trajectory | None = figure_data()
 
 
 SimulateResult = CommandResult[Case, SimulationReport]
+
+
+MAX_MONTE_CARLO = 100_000
+"""The most trials one --monte-carlo run takes (each one bounded by DECIDE_LIMIT)."""
 
 
 @dataclass(frozen=True)
@@ -150,11 +164,28 @@ class SimulateRequest:
     jobs: int | None = None
     csv: Path | None = None
     plot: Path | None = None
+    monte_carlo: int | None = None
+    seed: int | None = None
+    scheduler: str | None = None
 
     @classmethod
     def from_options(cls, spec: Path, duration: float | None = None, sweep: str | None = None,
                      jobs: int | None = None, csv: str | None = None,
-                     plot: str | None = None) -> SimulateRequest:
+                     plot: str | None = None, monte_carlo: int | None = None,
+                     seed: int | None = None, scheduler: str | None = None
+                     ) -> SimulateRequest:
+        if monte_carlo is not None:
+            if not 1 <= monte_carlo <= MAX_MONTE_CARLO:
+                raise UsageError("--monte-carlo", f"expected 1 to {MAX_MONTE_CARLO} trials, "
+                                                  f"got {monte_carlo}")
+            if sweep is not None:
+                raise UsageError("--monte-carlo", "expected either --sweep or --monte-carlo, "
+                                                  "not both")
+        elif seed is not None or scheduler is not None:
+            raise UsageError("--seed" if seed is not None else "--scheduler",
+                             "applies to --monte-carlo only")
+        if seed is not None and seed < 0:
+            raise UsageError("--seed", f"expected a seed >= 0, got {seed}")
         if duration is not None and not duration > 0:
             raise UsageError("--duration", f"expected a positive time, got {duration}")
         if duration is not None and duration / STEP > MAX_STEPS:
@@ -172,7 +203,8 @@ class SimulateRequest:
             request = (name, [float(v) for v in np.linspace(lo, hi, n)])
         return cls(spec, duration, request, opt.jobs(jobs),
                    opt.output_path(csv, "--csv", inputs=[spec]),
-                   opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec]))
+                   opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec]),
+                   monte_carlo, seed, scheduler)
 
 
 def build_case(loaded: LoadedSpec) -> Case:
@@ -251,7 +283,7 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     analytic = AnalyticCheck(a.chamfer_ok, a.slot_ok, a.required_stiffness_ratio,
                              a.stiffness_ratio)
     ranged = resolve.insertion_ranges(loaded)
-    notes = [n.replace("jamming is judged", "the simulation runs") for n in
+    notes = [n.replace("jamming is judged", "the nominal simulation runs") for n in
              (range_notes(ranged[0], ranged[1]) if ranged else [])]
     if a.chamfer_ok is not None and bool(a.chamfer_ok and a.slot_ok) != outcome.success:
         notes.append("the simulation and the quasi-static analysis of `derive` disagree: "
@@ -260,6 +292,17 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     if request.sweep is not None:
         sweep = _sweep(case, *request.sweep, request.duration, request.jobs, progress, geometry)
     findings = []
+    monte_carlo = None
+    if request.monte_carlo is not None:
+        assert ranged is not None
+        monte_carlo = _monte_carlo(loaded, case, ranged[0], ranged[1], request, progress)
+        if monte_carlo.within_limits < monte_carlo.trials:
+            lo, hi = monte_carlo.interval
+            notes.append(f"monte carlo: {monte_carlo.trials - monte_carlo.within_limits} of "
+                         f"{monte_carlo.trials} trials did not insert within the force limits "
+                         f"(probability of insertion {monte_carlo.probability:.3g}, 95 % "
+                         f"interval {lo:.3g} to {hi:.3g}; {monte_carlo.undecided} undecided)")
+            findings.append(Finding("results.monte_carlo", notes[-1]))
     if outcome.undecided:
         notes.append(f"undecided: {outcome.decided_by}")
         findings.append(Finding("results", notes[-1]))
@@ -279,10 +322,70 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     if unlimited:
         notes.append(f"{' '.join(unlimited)}: no force or torque limit in the task, so the "
                      "simulated peak is not judged there")
+    passed = outcome.success and all(c.passed for c in limits) and (
+        monte_carlo is None or monte_carlo.within_limits == monte_carlo.trials)
     return CommandResult("simulate", loaded.file, case,
-                         SimulationReport(outcome, analytic, limits, sweep, trajectory),
-                         outcome.success and all(c.passed for c in limits), tuple(notes),
-                         tuple(findings))
+                         SimulationReport(outcome, analytic, limits, sweep, monte_carlo,
+                                          trajectory),
+                         passed, tuple(notes), tuple(findings))
+
+
+def _monte_carlo(loaded: LoadedSpec, case: Case, base: InsertionGeometry,
+                 spans: dict[str, Span], request: SimulateRequest,
+                 progress: Progress | None) -> MonteCarloSummary:
+    """Every trial of the Monte-Carlo run, on this machine's cores or on a Dask cluster."""
+    assert request.monte_carlo is not None
+    if not spans:
+        raise SpecError([loaded.problem(("task", "insertion"), (
+            "expected ranges to sample for --monte-carlo (a field as LO..HI, e.g. friction: "
+            "0.2..0.5); this insertion has none"))])
+    # Without --seed, a fresh one, reported so that the run can be repeated.
+    seed = request.seed if request.seed is not None else int(
+        np.random.SeedSequence().generate_state(1)[0])
+    drawn = montecarlo.samples(base, spans, request.monte_carlo, seed)
+    tasks = [(replace(case, task=replace(case.task, geometry=g)), request.duration)
+             for g, _ in drawn]
+    if request.scheduler is not None:
+        outcomes = _on_cluster(request.scheduler, tasks, progress)
+    else:
+        outcomes = parallel_map(_outcome_only, tasks, request.jobs, progress, threshold=2)
+    trials = []
+    for (_, values), o in zip(drawn, outcomes, strict=True):
+        checks = limit_checks(loaded, o)
+        ratios = [c.peak / c.limit for c in checks]
+        text = ("inserted" if o.success else "undecided" if o.undecided else
+                "wedged" if o.wedged else f"jammed ({o.jam_location})")
+        trials.append(montecarlo.MonteCarloTrial(
+            values, text, o.final_depth, max(ratios) if ratios else None,
+            o.success and all(c.passed for c in checks)))
+    return montecarlo.summarise(trials, seed, spans)
+
+
+def _on_cluster(address: str, tasks: list[tuple[Case, float | None]],
+                progress: Progress | None) -> list[InsertionOutcome]:
+    """The trials on the Dask cluster at ``address`` (dask.distributed, an optional extra)."""
+    import importlib
+    from typing import Any
+
+    try:
+        # dask.distributed has no type hints; its calls are Any here.
+        distributed: Any = importlib.import_module("distributed")
+    except ImportError:
+        raise UsageError("--scheduler", "needs dask.distributed, which is not installed: "
+                                        "pip install 'impedtool[dask]'") from None
+    try:
+        client = distributed.Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise UsageError("--scheduler", f"could not reach a Dask scheduler at {address!r}: "
+                                        f"{exc}") from None
+    try:
+        futures = client.map(_outcome_only, tasks, pure=False)
+        for done, _ in enumerate(distributed.as_completed(futures), start=1):
+            if progress is not None:
+                progress(done, len(tasks))
+        return list(client.gather(futures))
+    finally:
+        client.close()
 
 
 def limit_checks(loaded: LoadedSpec, outcome: InsertionOutcome) -> tuple[LimitCheck, ...]:
@@ -402,6 +505,22 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
             if fb is not None:
                 console.print(f"  empirical max friction: {fmt(fb.empirical_max_friction)}")
                 console.print(f"  analytic max friction (derive): {fmt(fb.analytic_max_friction)}")
+        mc = r.monte_carlo
+        if mc is not None:
+            lo, hi = mc.interval
+            ranges = ", ".join(f"{n} {v.low:.4g}..{v.high:.4g}" for n, v in mc.ranges.items())
+            console.print(pairs_table(f"Monte-Carlo over the spec's ranges ({ranges}; SI)", [
+                ("trials (seed)", f"{mc.trials} (seed {mc.seed})"),
+                ("inserted within the force limits", mc.within_limits),
+                ("inserted", mc.inserted), ("undecided", mc.undecided),
+                ("probability of insertion", mc.probability),
+                ("95 % interval (Wilson)", f"{fmt(lo)} to {fmt(hi)}"),
+            ], console))
+            names = list(mc.ranges)
+            console.print(table(
+                "worst trials", [*names, "outcome", "final depth [m]", "peak / limit"],
+                ([*(fmt(t.parameters[n]) for n in names), t.outcome, fmt(t.final_depth),
+                  fmt(t.peak_force_ratio)] for t in mc.worst), console))
         print_notes(result, console)
 
 
