@@ -241,9 +241,9 @@ def _linear_fit(w: FloatArray, z: ComplexArray, weight: FloatArray, delay: float
 
 def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
                   fit_inertia: bool = True, max_delay: float | None = None,
-                  fit_damping: bool = True) -> ImpedanceFit:
+                  fit_damping: bool = True, fit_delay: bool = True) -> ImpedanceFit:
     """Weighted least-squares fit of K, B, J and a pure delay T to Z over ``band`` (Hz);
-    ``fit_inertia`` / ``fit_damping`` False hold J / B at 0."""
+    ``fit_inertia`` / ``fit_damping`` / ``fit_delay`` False hold J / B / T at 0."""
     from scipy.optimize import minimize_scalar
 
     sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
@@ -265,19 +265,21 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
         return _linear_fit(w, z, weight, delay, free)[1]
 
     limit = max_delay if max_delay is not None else min(1.0, 0.5 / max(f[0], 1e-9), 4.0 / f[-1])
-    grid = np.linspace(-limit, limit, 801)
-    costs = _scan_costs(w, z, weight, grid, free)
-    best = int(np.argmin(costs))
-    lo = grid[max(best - 1, 0)]
-    hi = grid[min(best + 1, grid.size - 1)]
-    delay = float(minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                  options={"xatol": 1e-9}).x)
+    delay = 0.0
+    if fit_delay:
+        grid = np.linspace(-limit, limit, 801)
+        costs = _scan_costs(w, z, weight, grid, free)
+        best = int(np.argmin(costs))
+        lo = grid[max(best - 1, 0)]
+        hi = grid[min(best + 1, grid.size - 1)]
+        delay = float(minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                      options={"xatol": 1e-9}).x)
     params, residual = _linear_fit(w, z, weight, delay, free)
-    dof = max(2 * f.size - (len(free) + 1), 1)
+    dof = max(2 * f.size - (len(free) + int(fit_delay)), 1)
     residual_rms = math.sqrt(residual / dof)
     # A residual larger than the noise model predicts widens the intervals accordingly.
-    cov = _covariance(w, z, weight, params, delay, free) * max(1.0, residual_rms**2)
-    names = [*free, "delay"]
+    cov = _covariance(w, z, weight, params, delay, free, fit_delay) * max(1.0, residual_rms**2)
+    names = [*free, *(("delay",) if fit_delay else ())]
     values = {"stiffness": params[0], "damping": params[1], "inertia": params[2], "delay": delay}
     ci = {}
     for i, name in enumerate(names):
@@ -292,11 +294,12 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
             if scale > 0:
                 correlations[f"{a},{b}"] = float(cov[i, j] / scale)
     return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
-                        int(f.size), residual_rms, limit, correlations, residual, dof)
+                        int(f.size), residual_rms, limit if fit_delay else math.inf,
+                        correlations, residual, dof)
 
 
 def _covariance(w: FloatArray, z: ComplexArray, weight: FloatArray, params: FloatArray,
-                delay: float, free: tuple[str, ...]) -> FloatArray:
+                delay: float, free: tuple[str, ...], fit_delay: bool = True) -> FloatArray:
     """(J^T W J)^-1 of the model in the free parameters and T, times the window's bins per
     independent estimate."""
     k, b, j = params
@@ -304,7 +307,8 @@ def _covariance(w: FloatArray, z: ComplexArray, weight: FloatArray, params: Floa
     rot = np.exp(1j * w * delay)
     by_name = {"stiffness": rot, "damping": 1j * w * rot, "inertia": -w * w * rot}
     columns = [by_name[n] for n in free]
-    columns.append(1j * w * model)
+    if fit_delay:
+        columns.append(1j * w * model)
     jac_c = np.column_stack(columns)
     jac = np.concatenate([jac_c.real, jac_c.imag])
     wt = np.concatenate([weight, weight])

@@ -95,6 +95,10 @@ class AxisVerification:
     fit_ci: FitIntervals | None = omitted_when_none()
     inertia_fitted: bool | None = omitted_when_none()
     fit_quality: FitQuality | None = omitted_when_none()
+    chosen_model: str | None = omitted_when_none()
+    """The model fitted: 'K B', 'K B T', 'K B J' or 'K B J T' (see ``model_selection``)."""
+    model_selection: tuple[CandidateModel, ...] | None = omitted_when_none()
+    """Every candidate model's fit and its F-test against the full model."""
     mean_magnitude_db: float | None = omitted_when_none()
     mean_magnitude: float | None = omitted_when_none()
     spec: Impedance | None = omitted_when_none()
@@ -186,18 +190,89 @@ def _resolve_corner(runs: Sequence[Measurement], axis: Axis, fs: float,
     return chosen
 
 
+SELECTION_SIGNIFICANCE = 0.01
+"""A candidate model with fewer parameters is chosen when the full model does not fit
+significantly better than it at this level (an F-test on the weighted residuals)."""
+MODELS = ((False, False), (False, True), (True, False), (True, True))
+"""(inertia fitted, delay fitted) of the candidate models K B, K B T, K B J, K B J T."""
+
+
+@dataclass(frozen=True)
+class CandidateModel:
+    """One candidate's fit, and the F-test of the full model against it."""
+
+    model: str
+    """Its free parameters: 'K B', 'K B T', 'K B J' or 'K B J T'."""
+    stiffness: float
+    damping: float
+    inertia: float
+    delay: float
+    weighted_residual: float
+    dof: int
+    weighted_residual_rms: float
+    f_statistic: float | None
+    """Of the full model against this one (None for the full model itself)."""
+    p_value: float | None
+    chosen: bool
+
+
+def _model_name(inertia: bool, delay: bool) -> str:
+    return "K B" + (" J" if inertia else "") + (" T" if delay else "")
+
+
+def select_model(response: FrequencyResponse, band: tuple[float, float],
+                 inertia: bool | None, prior_inertia: bool
+                 ) -> tuple[ImpedanceFit, bool, tuple[CandidateModel, ...]]:
+    """The candidate models (K B, K B T, K B J, K B J T; only those with or without J where
+    ``inertia`` says so) fitted over the band, and the one chosen: the fewest parameters whose
+    fit the full model does not beat at SELECTION_SIGNIFICANCE (F-test on the weighted
+    residuals); between two of as many parameters the design's (``prior_inertia``) is tried
+    first. Returns the chosen fit, whether it has J, and every candidate."""
+    from scipy.stats import f as f_distribution
+
+    shapes = [m for m in MODELS if inertia is None or m[0] == inertia]
+    shapes.sort(key=lambda m: (m[0] + m[1], m[0] != prior_inertia))
+    fits = {m: fit_impedance(response, band, fit_inertia=m[0], fit_delay=m[1]) for m in shapes}
+    full_shape = max(shapes, key=lambda m: m[0] + m[1])
+    full = fits[full_shape]
+    full_count = 2 + sum(full_shape)
+    chosen = full_shape
+    tests: dict[tuple[bool, bool], tuple[float, float]] = {}
+    for shape in shapes:
+        if shape == full_shape:
+            continue
+        fit = fits[shape]
+        extra = full_count - (2 + sum(shape))
+        scale = full.residual / full.dof
+        statistic = (max(fit.residual - full.residual, 0.0) / extra / scale if scale > 0
+                     else math.inf)
+        p_value = float(f_distribution.sf(statistic, extra, full.dof))
+        tests[shape] = (statistic, p_value)
+    for shape in shapes:
+        if shape == full_shape or tests[shape][1] >= SELECTION_SIGNIFICANCE:
+            chosen = shape
+            break
+    candidates = tuple(
+        CandidateModel(_model_name(*m), f.stiffness, f.damping, f.inertia, f.delay, f.residual,
+                       f.dof, f.residual_rms, tests.get(m, (None, None))[0],
+                       tests.get(m, (None, None))[1], m == chosen)
+        for m, f in fits.items())
+    return fits[chosen], chosen[0], candidates
+
+
 PASSIVE_SIGNIFICANCE = 0.01
 """A passive environment's damping is held at 0 unless a negative one fits better than this
 significance level (an F-test on the weighted residuals)."""
 
 
 def _passive(response: FrequencyResponse, band: tuple[float, float], fit: ImpedanceFit,
-             fit_inertia: bool) -> tuple[ImpedanceFit, str | None]:
+             fit_inertia: bool, fit_delay: bool = True) -> tuple[ImpedanceFit, str | None]:
     """A passive environment (position excitation) fitted with B >= 0 unless the data demand a
     negative B: the fit with B held at 0 against the free one by an F-test (one parameter)."""
     from scipy.stats import f as f_distribution
 
-    held = fit_impedance(response, band, fit_inertia=fit_inertia, fit_damping=False)
+    held = fit_impedance(response, band, fit_inertia=fit_inertia, fit_damping=False,
+                         fit_delay=fit_delay)
     extra = max(held.residual - fit.residual, 0.0)
     statistic = extra / (fit.residual / fit.dof) if fit.residual > 0 else math.inf
     p_value = float(f_distribution.sf(statistic, 1, fit.dof))
@@ -295,13 +370,12 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
         judged = compare and design is not None and design.stiffness is not None
         return (AxisVerification(files, None, threshold, passed=False if judged else None),
                 [f"{axis}: no band with coherence >= {threshold:g}; nothing identified"])
-    # J and the delay are nearly interchangeable over a low band (exp(j w T) ~ 1 + j w T
-    # - w^2 T^2/2 trades against B and J), so J is fitted only when the design has one or
-    # the user asks: the report sets J = 0 in most experiments.
-    fit_j = (options.fit_inertia if options.fit_inertia is not None
-             else bool(design and design.inertia))
+    # J and the delay trade over a low band (exp(j w T) ~ 1 + j w T - w^2 T^2/2 against B and
+    # J), and a missing J biases K and B: the model is chosen by an F-test among K B, K B T,
+    # K B J and K B J T, the design's J (or --fit-inertia) a prior, not a constraint.
+    prior = bool(design and design.inertia)
     try:
-        fit = fit_impedance(response, band, fit_inertia=fit_j)
+        fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior)
     except ValueError as exc:
         if options.band is None:
             raise
@@ -313,11 +387,17 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
         refined = _resolve_corner(runs, axis, fs, options, threshold, response, band, fit,
                                   fit_j)
         if refined is not None:
-            response, band, fit, said = refined
+            response, band, _, said = refined
+            fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior)
             notes.append(f"{axis}: {said}")
+    chosen_model = next(c.model for c in candidates if c.chosen)
+    if len(candidates) > 1:
+        notes.append(f"{axis}: model {chosen_model} chosen of "
+                     f"{', '.join(c.model for c in candidates)}: the fewest parameters the "
+                     f"full model does not fit better (F-test, p >= {SELECTION_SIGNIFICANCE:g})")
     mean_db = mean_magnitude_db(response, band)
     if options.excitation == "position" and fit.damping < 0:
-        fit, held = _passive(response, band, fit, fit_j)
+        fit, held = _passive(response, band, fit, fit_j, chosen_model.endswith("T"))
         if held is not None:
             notes.append(f"{axis}: {held}")
     comparison = spec = None
@@ -346,6 +426,7 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
         fit_ci=FitIntervals(interval("stiffness"), interval("damping"), interval("inertia"),
                             interval("delay")),
         inertia_fitted=fit_j, fit_quality=FitQuality(fit.points, fit.residual_rms),
+        chosen_model=chosen_model, model_selection=candidates,
         fit_findings=tuple(doubts), correlations=fit.correlations or None,
         mean_magnitude_db=mean_db, mean_magnitude=10 ** (mean_db / 20), spec=spec,
         comparison=comparison, response=response, model=fit,

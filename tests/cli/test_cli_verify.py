@@ -193,8 +193,9 @@ def test_a_passive_spring_is_fitted_without_negative_damping(cli, tmp_path):
     assert axis["fit"]["damping"] == 0.0 and axis["fit_findings"] == []
     lo, hi = axis["fit_ci"]["stiffness"]
     assert lo <= 8756.35 <= hi
-    t_lo, t_hi = axis["fit_ci"]["delay"]
-    assert t_lo <= 0.0 <= t_hi
+    # The truth has no delay, and the F-test keeps none (B = 0, T = 0: the issue's -11.4 N*s/m
+    # and 1.3 ms were one trading against the other).
+    assert axis["chosen_model"] == "K B" and axis["fit"]["delay"] == 0.0
     assert any("damping held at 0" in n for n in report["notes"])
     assert run.exit_code == 0 and axis["pass"] is True
 
@@ -218,22 +219,27 @@ def test_the_b_t_tradeoff_of_a_free_fit_is_named():
 
 
 def test_a_model_without_the_records_inertia_is_inconclusive(cli, tmp_path):
-    # J = 5 kg, K = 2000 N/m, B = 100 N*s/m, T = 5 ms (issue 12): fitted without inertia the
-    # weighted residual is far above the estimator's variance; with --fit-inertia it fits.
+    # J = 5 kg, K = 2000 N/m, B = 100 N*s/m, T = 5 ms (issue 12). Forced to fit without
+    # inertia (--no-fit-inertia) the weighted residual is far above the estimator's variance:
+    # inconclusive, not a pass. By default the data choose J (the spec's J = 0 is a prior), the
+    # fit is clean, and the comparison fails on the arm's real 5 kg, which the spec lacks.
     t, x, f = record(2000.0, 100.0, inertia=5.0, delay=0.005, fs=1000.0, duration=120.0,
                      cutoff=40.0)
     path = tmp_path / "j.csv"
     write_csv(path, {"t": t, "x": x, "fx": f})
     spec = tmp_path / "s.yaml"
     spec.write_text("name: j\nimpedance:\n  x: {stiffness: 2000 N/m, damping: 100 N*s/m}\n")
-    plain = cli("verify", path, "--spec", spec, "--json", "-").json()["results"]["axes"]["x"]
+    forced = cli("verify", path, "--spec", spec, "--no-fit-inertia", "--json", "-").json()
+    plain = forced["results"]["axes"]["x"]
+    assert plain["chosen_model"] == "K B T"
     assert any("weighted residual RMS" in f for f in plain["fit_findings"])
     assert plain["pass"] is False
-    fitted = cli("verify", path, "--spec", spec, "--fit-inertia", "--json", "-").json()
-    axis = fitted["results"]["axes"]["x"]
-    assert axis["fit_findings"] == []
+    chosen = cli("verify", path, "--spec", spec, "--json", "-").json()
+    axis = chosen["results"]["axes"]["x"]
+    assert axis["chosen_model"] == "K B J T" and axis["fit_findings"] == []
     assert axis["fit"]["stiffness"] == pytest.approx(2000.0, rel=0.01)
     assert axis["fit"]["inertia"] == pytest.approx(5.0, rel=0.01)
+    assert axis["pass"] is False  # the measured 5 kg is not the spec's 0
 
 
 def test_the_shipped_record_fits_cleanly(cli):
@@ -274,3 +280,29 @@ def test_the_segments_are_long_enough_to_resolve_the_corner(cli, tmp_path):
     first = fit_impedance(default, coherent_band(default, 0.9), fit_inertia=False)
     assert abs(axis["fit"]["stiffness"] - 200.0) < abs(first.stiffness - 200.0)
     assert hi - lo < first.ci["stiffness"][1] - first.ci["stiffness"][0]
+
+
+def test_a_missing_inertia_is_chosen_by_the_data_not_by_the_spec(cli, tmp_path):
+    # Issue 12's record: J = 5 kg, K = 2000 N/m, B = 100 N*s/m, T = 5 ms, 1 kHz, band to 40 Hz.
+    # Without J the fit gave K = 1017, B = 221, T = 0.022 s and passed; the F-test now picks
+    # K B J T, and the truth is inside every interval.
+    t, x, f = record(2000.0, 100.0, inertia=5.0, delay=0.005, fs=1000.0, duration=120.0,
+                     cutoff=40.0, seed=3)
+    path = tmp_path / "mass.csv"
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    axis = cli("verify", path, "--json", "-").json()["results"]["axes"]["x"]
+    assert axis["chosen_model"] == "K B J T"
+    by_name = {c["model"]: c for c in axis["model_selection"]}
+    assert set(by_name) == {"K B", "K B T", "K B J", "K B J T"}
+    # The models without J are rejected by the F-test (p far below 0.01).
+    assert by_name["K B T"]["p_value"] < 1e-6 and not by_name["K B T"]["chosen"]
+    for name, truth in (("stiffness", 2000.0), ("damping", 100.0), ("inertia", 5.0),
+                        ("delay", 0.005)):
+        lo, hi = axis["fit_ci"][name]
+        assert lo <= truth <= hi, (name, axis["fit"][name], lo, hi)
+
+
+def test_no_inertia_is_chosen_where_there_is_none(cli, measurement):
+    axis = cli("verify", measurement, "--json", "-").json()["results"]["axes"]["x"]
+    assert axis["chosen_model"] == "K B T"
+    assert axis["inertia_fitted"] is False
