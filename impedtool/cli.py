@@ -264,8 +264,12 @@ def verify(
         help="Map a column: NAME=HEADER, e.g. fx=Force_X (repeatable).")] = None,
     fit_inertia: Annotated[Optional[bool], typer.Option(  # noqa: UP045
         "--fit-inertia/--no-fit-inertia",
-        help="Fit the inertia J too (default: only where the spec's design has one; J and the "
-             "delay are hard to separate over a low band).")] = None,
+        help="Only the models with (or without) the inertia J (default: the models K B, K B T, "
+             "K B J, K B J T are compared by an F-test).")] = None,
+    reference: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="An exogenous reference column (arm 2's position, a commanded position): the "
+             "estimate Z = S_rf / S_rx uses it as instrument, unbiased by noise inside the "
+             "loop.", metavar="COLUMN")] = None,
     plot: PlotOption = None,
     allow_path: Annotated[Optional[list[Path]], typer.Option(  # noqa: UP045
         "--allow-path", help="A directory outside the spec's project whose files the spec may "
@@ -280,7 +284,8 @@ def verify(
 
     def run() -> Any:
         request = command.VerifyRequest.from_options(measurements, spec, axis, excitation, band,
-                                                     column, fit_inertia, plot, allow_path or [])
+                                                     column, fit_inertia, plot, allow_path or [],
+                                                     reference)
         result = command.run(request)
         if request.plot is not None:
             command.draw(result, request.plot)

@@ -55,6 +55,9 @@ class FrequencyResponse:
     coherence: FloatArray
     averages: float
     """Effective number of independent averages n_d."""
+    band_coherence: FloatArray | None = None
+    """What the coherent band is chosen on, where not ``coherence``: with a reference, gamma^2
+    of reference to position (where the reference drives the motion)."""
 
 
 def segment_length(samples: int, sample_rate: float) -> int:
@@ -122,8 +125,8 @@ def spectral_matrices(positions: list[FloatArray], forces: list[FloatArray], sam
 
 
 def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
-                       excitation: str = "force", nperseg: int | None = None
-                       ) -> FrequencyResponse:
+                       excitation: str = "force", nperseg: int | None = None,
+                       references: list[FloatArray] | None = None) -> FrequencyResponse:
     """Z(j w) = F/X of one axis from one or more runs (spectra pooled over runs).
 
     Parameters
@@ -136,7 +139,15 @@ def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sa
         Which signal was the excitation (the clean input).
     nperseg : int, optional
         Welch segment length; default :func:`segment_length` of the shortest run.
+    references : list of ndarray, optional
+        Per run, an exogenous signal (a reference position, arm 2's command) uncorrelated with
+        the noise inside the loop: the estimate is then the instrument-variable one,
+        Z = S_rf / S_rx, unbiased by that noise (the direct H1 and H2 are not); the band is
+        chosen on gamma^2_rx and the fit weighted with 1 / (1/gamma^2_rx + 1/gamma^2_rf - 1).
+        Its scale and units cancel.
     """
+    if references is not None:
+        return _reference_response(positions, forces, references, sample_rate, nperseg)
     f, s_xx, s_ff, s_xf, segments = spectral_matrices(positions, forces, sample_rate, nperseg)
     s_xx, s_ff, s_xf = s_xx[:, 0, 0].real, s_ff[:, 0, 0].real, s_xf[:, 0, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -151,10 +162,36 @@ def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sa
                              np.clip(coherence[keep], 0.0, 1.0), averages)
 
 
+def _reference_response(positions: list[FloatArray], forces: list[FloatArray],
+                        references: list[FloatArray], sample_rate: float,
+                        nperseg: int | None) -> FrequencyResponse:
+    stacked = [np.vstack([x, r]) for x, r in zip(positions, references, strict=True)]
+    f, s_pp, s_ff, s_pf, segments = spectral_matrices(stacked, forces, sample_rate, nperseg)
+    s_xx, s_rr = s_pp[:, 0, 0].real, s_pp[:, 1, 1].real
+    s_rx = s_pp[:, 1, 0]  # mean conj(R) X
+    s_xf, s_rf = s_pf[:, 0, 0], s_pf[:, 1, 0]
+    ff = s_ff[:, 0, 0].real
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z_iv = s_rf / s_rx
+        z_h1 = s_xf / s_xx
+        z_h2 = ff / np.conj(s_xf)
+        g_rx = np.clip(np.abs(s_rx) ** 2 / (s_rr * s_xx), 1e-12, 1.0)
+        g_rf = np.clip(np.abs(s_rf) ** 2 / (s_rr * ff), 1e-12, 1.0)
+        # The estimate's relative variance is about the sum of its numerator's and its
+        # denominator's, (1 - g)/(2 n g) each: the coherence with that variance weighs the fit.
+        effective = 1.0 / (1.0 / g_rx + 1.0 / g_rf - 1.0)
+    averages = max(1.0, segments / 1.11)
+    keep = f > 0
+    return FrequencyResponse(f[keep], z_iv[keep], z_h1[keep], z_h2[keep],
+                             np.clip(effective[keep], 0.0, 1.0), averages, g_rx[keep])
+
+
 def coherent_band(response: FrequencyResponse, threshold: float = 0.9) -> tuple[float, float] | None:
     """The band [lo, hi] (Hz) of good coherence: the longest run of bins with gamma^2 >= threshold
     (the report marks its edge by hand, at 1.3 Hz in figure 6-6). None if no bin qualifies."""
-    good = response.coherence >= threshold
+    chosen = response.band_coherence if response.band_coherence is not None else (
+        response.coherence)
+    good = chosen >= threshold
     best, start, best_len = None, None, 0
     for i, ok in enumerate([*good, False]):
         if ok and start is None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS, Measurement
+from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS, REFERENCE, Measurement
 from impedtool.errors import UsageError
 from impedtool.identification import (
     FrequencyResponse,
@@ -42,7 +42,10 @@ class VerifyOptions:
     excitation: str = "force"
     band: tuple[float, float] | None = None
     fit_inertia: bool | None = None
-    """None: fit J only where the design has a non-zero inertia."""
+    """None: the model selection decides (the design's J a prior); True / False: only the
+    candidate models with / without J."""
+    reference: str | None = None
+    """The exogenous reference column (`--reference`): Z = S_rf / S_rx, an instrument."""
 
 
 @dataclass(frozen=True)
@@ -176,9 +179,11 @@ def _resolve_corner(runs: Sequence[Measurement], axis: Axis, fs: float,
     # 1 + (n - L) / (L / 2) segments of length L with 50 % overlap.
     while count < CORNER_BINS and 2 * nperseg <= 2 * shortest / (MIN_SEGMENTS + 1):
         nperseg *= 2
+        references = [m.columns[REFERENCE] for m in runs] if options.reference else None
         response = impedance_response([m.columns[axis] for m in runs],
                                       [m.columns[FORCE_OF[axis]] for m in runs], fs,
-                                      options.excitation, nperseg=nperseg)
+                                      options.excitation, nperseg=nperseg,
+                                      references=references)
         found = coherent_band(response, threshold)
         if found is None:
             break
@@ -359,9 +364,10 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
                  design: Impedance | None, tolerances: Tolerances, options: VerifyOptions,
                  compare: bool) -> tuple[AxisVerification, list[str]]:
     runs = [m for m in measurements if axis in m.axes()]
+    references = [m.columns[REFERENCE] for m in runs] if options.reference else None
     response = impedance_response([m.columns[axis] for m in runs],
                                   [m.columns[FORCE_OF[axis]] for m in runs], fs,
-                                  options.excitation)
+                                  options.excitation, references=references)
     threshold = tolerances.coherence_threshold
     band = options.band or coherent_band(response, threshold)
     files = tuple(m.file for m in runs)
@@ -391,6 +397,10 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
             fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior)
             notes.append(f"{axis}: {said}")
     chosen_model = next(c.model for c in candidates if c.chosen)
+    if options.reference:
+        notes.append(f"{axis}: estimator Z = S_rf / S_rx with the reference column "
+                     f"'{options.reference}' as instrument (unbiased by noise inside the loop; "
+                     "the band chosen on the reference-to-position coherence)")
     if len(candidates) > 1:
         notes.append(f"{axis}: model {chosen_model} chosen of "
                      f"{', '.join(c.model for c in candidates)}: the fewest parameters the "

@@ -56,3 +56,25 @@ def two_axis_runs(directory, zmat: np.ndarray, fs: float, n: int, seed: int = 4)
         write_csv(path, {"t": np.arange(n) / fs, "x": x[0], "y": x[1], "fx": f[0], "fy": f[1]})
         paths.append(path)
     return paths
+
+
+def closed_loop_record(stiffness: float, damping: float, coupling: float,
+                       disturbance: float, fs: float = 200.0, duration: float = 300.0,
+                       cutoff: float = 5.0, seed: int = 0
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """t, x, f, r of report figure 6-3: arm 2 a position source r driving arm 1 (impedance
+    Z = K + B s) through a spring ``coupling``, with a position disturbance d inside the loop
+    (``disturbance`` times r's RMS, band-limited alike): f = Kc (r - x), x = f / Z + d, solved
+    exactly in the frequency domain (periodic record)."""
+    rng = np.random.default_rng(seed)
+    n = int(fs * duration)
+    w = 2 * np.pi * np.fft.rfftfreq(n, 1 / fs)
+    z = stiffness + 1j * w * damping
+    r = band_limited(n, fs, cutoff, rng) * 1e-3
+    d = band_limited(n, fs, cutoff, rng) * 1e-3
+    d *= disturbance * r.std() / d.std()
+    big_r, big_d = np.fft.rfft(r), np.fft.rfft(d)
+    big_x = (coupling * big_r + z * big_d) / (z + coupling)
+    x = np.fft.irfft(big_x, n)
+    f = np.fft.irfft(coupling * (big_r - big_x), n)
+    return np.arange(n) / fs, x, f, r

@@ -44,14 +44,18 @@ class VerifyRequest:
                      axis: str | None = None, excitation: str | None = None,
                      band: str | None = None, column: Sequence[str] | None = None,
                      fit_inertia: bool | None = None, plot: str | None = None,
-                     allow_path: Sequence[Path] = ()) -> VerifyRequest:
+                     allow_path: Sequence[Path] = (), reference: str | None = None
+                     ) -> VerifyRequest:
         if excitation is not None and excitation not in ("force", "position"):
             raise UsageError("--excitation", f"expected 'force' or 'position', got '{excitation}'")
         if not measurements and spec is None:
             raise UsageError("MEASUREMENT", "give measurement files, or --spec with "
                                             "verification.measurements")
+        if reference is not None and not reference.strip():
+            raise UsageError("--reference", "expected a column name")
         options = VerifyOptions(axis=opt.axis(axis), excitation=excitation or "force",
-                                band=parse_band(band) if band else None, fit_inertia=fit_inertia)
+                                band=parse_band(band) if band else None, fit_inertia=fit_inertia,
+                                reference=reference)
         return cls(tuple(measurements or ()), spec, options, excitation is not None,
                    parse_mapping(column or []), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES,
                                    inputs=[*(measurements or ()), spec]), tuple(allow_path))
@@ -80,9 +84,10 @@ def parse_mapping(items: Sequence[str]) -> dict[str, str]:
     return out
 
 
-def load_measurements(paths: Sequence[str | Path], mapping: dict[str, str]) -> list[Measurement]:
+def load_measurements(paths: Sequence[str | Path], mapping: dict[str, str],
+                      reference: str | None = None) -> list[Measurement]:
     """Load every measurement, collecting every file's problem before failing."""
-    return load_each(paths, lambda p: load_measurement(p, mapping))
+    return load_each(paths, lambda p: load_measurement(p, mapping, reference))
 
 
 def require_spec_measurements(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[Path]:
@@ -99,7 +104,7 @@ def run(request: VerifyRequest) -> VerifyResult:
     paths: list[Path] = list(request.measurements)
     if not paths and loaded is not None:
         paths = require_spec_measurements(loaded, request.allowed_paths)
-    records = load_measurements(paths, request.column_mapping)
+    records = load_measurements(paths, request.column_mapping, request.options.reference)
     return verify_records(records, loaded, request.options, request.excitation_given)
 
 

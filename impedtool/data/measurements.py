@@ -56,6 +56,12 @@ class Measurement:
         return [a for a in POSITION_COLUMNS if a in self.columns and FORCE_OF[a] in self.columns]
 
 
+def _base_name(raw: str) -> str:
+    """A header's name before its [unit] bracket."""
+    m = _HEADER.match(raw)
+    return m.group(1) if m else raw.strip()
+
+
 def _parse_header(file: str, names: list[str], mapping: Mapping[str, str]
                   ) -> list[tuple[str, float]]:
     """(canonical name, SI scale) per column; unknown columns are kept as ('', 1) and ignored."""
@@ -78,8 +84,12 @@ def _parse_header(file: str, names: list[str], mapping: Mapping[str, str]
     return out
 
 
-def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
-                     ) -> Measurement:
+REFERENCE = "reference"
+"""The key under which `--reference COLUMN`'s column is kept (unscaled: its scale cancels)."""
+
+
+def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
+                     reference: str | None = None) -> Measurement:
     """Read a CSV (header row, comma-separated) or NPZ record and check it.
 
     Raises
@@ -99,6 +109,15 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
     parsed = _parse_header(file, names, mapping)
     columns: dict[str, NDArray[Any]] = {}
     raw_names: dict[str, str] = {}
+    if reference is not None:
+        # The header as written, or its name before a [unit] bracket.
+        found = [i for i, raw in enumerate(names)
+                 if raw.strip() == reference or _base_name(raw) == reference]
+        if not found:
+            shown = ", ".join(excerpt(n) for n in names[:8]) + (", ..." if len(names) > 8 else "")
+            raise DataError(file, f"expected the reference column '{excerpt(reference)}' "
+                                  f"(--reference); header has {shown}")
+        parsed = [("", 1.0) if i == found[0] else p for i, p in enumerate(parsed)]
     for (name, scale), raw, col in zip(parsed, names, data.T, strict=True):
         if not name:
             continue
@@ -109,6 +128,9 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
     if "t" not in columns:
         shown = ", ".join(excerpt(n) for n in names[:8]) + (", ..." if len(names) > 8 else "")
         raise DataError(file, f"expected a time column 't'; header has {shown}")
+    if reference is not None:
+        columns[REFERENCE] = data.T[found[0]]
+        raw_names[REFERENCE] = names[found[0]]
     for name, col in columns.items():
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
@@ -126,7 +148,8 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None
     step = float(np.median(dt))
     notes = []
     # Nothing read is dropped silently: a column impedtool does not use is named.
-    unused = [raw for (name, _), raw in zip(parsed, names, strict=True) if not name]
+    unused = [raw for i, ((name, _), raw) in enumerate(zip(parsed, names, strict=True))
+              if not name and (reference is None or i != found[0])]
     if unused:
         notes.append(f"{file}: column{'s' if len(unused) > 1 else ''} "
                      f"{', '.join(repr(excerpt(u)) for u in unused[:8])}"
