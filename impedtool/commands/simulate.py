@@ -186,6 +186,12 @@ class SimulateRequest:
                              "applies to --monte-carlo only")
         if seed is not None and seed < 0:
             raise UsageError("--seed", f"expected a seed >= 0, got {seed}")
+        if scheduler is not None:
+            import importlib.util
+
+            if importlib.util.find_spec("distributed") is None:
+                raise UsageError("--scheduler", "needs dask.distributed, which is not "
+                                                "installed: pip install 'impedtool[dask]'")
         if duration is not None and not duration > 0:
             raise UsageError("--duration", f"expected a positive time, got {duration}")
         if duration is not None and duration / STEP > MAX_STEPS:
