@@ -26,6 +26,7 @@ Welch bins are correlated.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -69,13 +70,19 @@ def segment_length(samples: int, sample_rate: float) -> int:
 def _segment_spectra(signals: FloatArray, sample_rate: float, nperseg: int
                      ) -> tuple[FloatArray, ComplexArray]:
     """Hann-windowed, linearly detrended, 50 %-overlapping segment spectra of each row:
-    (frequencies, array [channel, frequency, segment]); each channel is transformed once."""
-    from scipy import signal
+    (frequencies, array [channel, frequency, segment]); each channel is transformed once.
 
-    f, _, spectra = signal.stft(signals, fs=sample_rate, window="hann", nperseg=nperseg,
-                                noverlap=nperseg // 2, detrend=_detrend_linear, boundary=None,
-                                padded=False, axis=-1)
-    return f, spectra
+    The segments and window are scipy.signal.stft's (periodic Hann, no padding, no boundary
+    extension), its scale left out (every quantity derived is a ratio); numpy's FFT directly,
+    because importing scipy.signal costs about 0.9 s of every `verify` run."""
+    hop = nperseg // 2
+    count = 1 + (signals.shape[-1] - nperseg) // hop
+    starts = hop * np.arange(count)
+    segments = signals[..., starts[:, None] + np.arange(nperseg)]  # [channel, segment, sample]
+    window = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nperseg) / nperseg)
+    spectra = np.fft.rfft(_detrend_linear(segments) * window, axis=-1)
+    frequency = np.fft.rfftfreq(nperseg, 1.0 / sample_rate)
+    return frequency, np.swapaxes(spectra, -1, -2)
 
 
 def _detrend_linear(segments: FloatArray) -> FloatArray:
@@ -281,8 +288,6 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
                   fit_damping: bool = True, fit_delay: bool = True) -> ImpedanceFit:
     """Weighted least-squares fit of K, B, J and a pure delay T to Z over ``band`` (Hz);
     ``fit_inertia`` / ``fit_damping`` / ``fit_delay`` False hold J / B / T at 0."""
-    from scipy.optimize import minimize_scalar
-
     sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
     f = response.frequency[sel]
     z = response.impedance[sel]
@@ -309,8 +314,7 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
         best = int(np.argmin(costs))
         lo = grid[max(best - 1, 0)]
         hi = grid[min(best + 1, grid.size - 1)]
-        delay = float(minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                      options={"xatol": 1e-9}).x)
+        delay = _golden_minimum(cost, float(lo), float(hi), 1e-9)
     params, residual = _linear_fit(w, z, weight, delay, free)
     dof = max(2 * f.size - (len(free) + int(fit_delay)), 1)
     residual_rms = math.sqrt(residual / dof)
@@ -333,6 +337,27 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
                         int(f.size), residual_rms, limit if fit_delay else math.inf,
                         correlations, residual, dof)
+
+
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def _golden_minimum(cost: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
+    """The minimum of a unimodal ``cost`` on [lo, hi] by golden-section search (to ``tol``):
+    the bracket is one step of the delay scan, where the cost is smooth and unimodal."""
+    a, b = lo, hi
+    c, d = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
+    fc, fd = cost(c), cost(d)
+    while b - a > tol:
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - GOLDEN * (b - a)
+            fc = cost(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + GOLDEN * (b - a)
+            fd = cost(d)
+    return 0.5 * (a + b)
 
 
 def _covariance(w: FloatArray, z: ComplexArray, weight: FloatArray, params: FloatArray,

@@ -221,6 +221,16 @@ class CandidateModel:
     chosen: bool
 
 
+def f_survival(statistic: float, dfn: int, dfd: int) -> float:
+    """P(F > statistic) for Fisher's F with (dfn, dfd) degrees of freedom (scipy.special's
+    fdtrc: scipy.stats would add about 0.6 s to every run's start)."""
+    from scipy.special import fdtrc
+
+    if math.isinf(statistic):
+        return 0.0
+    return float(fdtrc(dfn, dfd, statistic))
+
+
 def _model_name(inertia: bool, delay: bool) -> str:
     return "K B" + (" J" if inertia else "") + (" T" if delay else "")
 
@@ -233,8 +243,6 @@ def select_model(response: FrequencyResponse, band: tuple[float, float],
     fit the full model does not beat at SELECTION_SIGNIFICANCE (F-test on the weighted
     residuals); between two of as many parameters the design's (``prior_inertia``) is tried
     first. Returns the chosen fit, whether it has J, and every candidate."""
-    from scipy.stats import f as f_distribution
-
     shapes = [m for m in MODELS if inertia is None or m[0] == inertia]
     shapes.sort(key=lambda m: (m[0] + m[1], m[0] != prior_inertia))
     fits = {m: fit_impedance(response, band, fit_inertia=m[0], fit_delay=m[1]) for m in shapes}
@@ -251,7 +259,7 @@ def select_model(response: FrequencyResponse, band: tuple[float, float],
         scale = full.residual / full.dof
         statistic = (max(fit.residual - full.residual, 0.0) / extra / scale if scale > 0
                      else math.inf)
-        p_value = float(f_distribution.sf(statistic, extra, full.dof))
+        p_value = f_survival(statistic, extra, full.dof)
         tests[shape] = (statistic, p_value)
     for shape in shapes:
         if shape == full_shape or tests[shape][1] >= SELECTION_SIGNIFICANCE:
@@ -274,13 +282,11 @@ def _passive(response: FrequencyResponse, band: tuple[float, float], fit: Impeda
              fit_inertia: bool, fit_delay: bool = True) -> tuple[ImpedanceFit, str | None]:
     """A passive environment (position excitation) fitted with B >= 0 unless the data demand a
     negative B: the fit with B held at 0 against the free one by an F-test (one parameter)."""
-    from scipy.stats import f as f_distribution
-
     held = fit_impedance(response, band, fit_inertia=fit_inertia, fit_damping=False,
                          fit_delay=fit_delay)
     extra = max(held.residual - fit.residual, 0.0)
     statistic = extra / (fit.residual / fit.dof) if fit.residual > 0 else math.inf
-    p_value = float(f_distribution.sf(statistic, 1, fit.dof))
+    p_value = f_survival(statistic, 1, fit.dof)
     if p_value < PASSIVE_SIGNIFICANCE:
         return fit, None
     return held, (f"damping held at 0, as for a passive environment: the free fit's "

@@ -123,3 +123,45 @@ def test_cross_impedance_matrix_from_two_runs():
     assert ratios["0,1"] == pytest.approx(c / ky, rel=0.1)
     assert ratios["1,0"] == pytest.approx(c / kx, rel=0.1)
     assert bandwidth is not None
+
+
+def test_segment_spectra_are_scipys_stft_without_its_scale():
+    # Computed with numpy to keep scipy.signal (about 0.9 s to import) off verify's path;
+    # the reference is scipy.signal.stft with the same segments, window and detrend.
+    from scipy import signal
+
+    from impedtool.identification import _detrend_linear, _segment_spectra
+
+    rng = np.random.default_rng(5)
+    data = rng.standard_normal((3, 5000)).cumsum(axis=1)
+    freq, mine = _segment_spectra(data, 250.0, 512)
+    f_ref, _, ref = signal.stft(data, fs=250.0, window="hann", nperseg=512, noverlap=256,
+                                detrend=_detrend_linear, boundary=None, padded=False, axis=-1)
+    scale = signal.get_window("hann", 512).sum()
+    assert np.allclose(freq, f_ref, rtol=0, atol=1e-12)
+    assert mine.shape == ref.shape
+    assert np.max(np.abs(mine - ref * scale)) <= 1e-10 * np.max(np.abs(mine))
+
+
+@pytest.mark.parametrize(("statistic", "dfn", "dfd"), [(0.5, 1, 40), (3.2, 2, 200), (12.0, 1, 9)])
+def test_f_survival_is_scipy_stats(statistic, dfn, dfd):
+    from scipy.stats import f
+
+    from impedtool.verification import f_survival
+
+    assert f_survival(statistic, dfn, dfd) == pytest.approx(float(f.sf(statistic, dfn, dfd)),
+                                                           rel=1e-12)
+
+
+def test_golden_section_finds_scipys_bounded_minimum():
+    from scipy.optimize import minimize_scalar
+
+    from impedtool.identification import _golden_minimum
+
+    def cost(t: float) -> float:
+        return (t - 0.0123) ** 2 + 0.1 * (t - 0.0123) ** 4
+
+    mine = _golden_minimum(cost, 0.0, 0.05, 1e-12)
+    ref = minimize_scalar(cost, bounds=(0.0, 0.05), method="bounded",
+                          options={"xatol": 1e-12}).x
+    assert mine == pytest.approx(0.0123, abs=1e-9) and mine == pytest.approx(ref, abs=1e-8)
