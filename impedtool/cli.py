@@ -159,7 +159,7 @@ def derive(
     debug: DebugOption = False,
 ) -> None:
     """Force-limit bounds (K <= F/dx, B <= F/dv, J <= F/da, J da + B dv + K dx <= F), chamfer
-    and slot jamming, and the stiffest design that meets them (report section 4.1)."""
+    and slot jamming (report section 4.1), and `design`'s recommended design."""
     from impedtool.commands import derive as command
 
     _drive(lambda: command.run(command.DeriveRequest(tuple(specs))), json_target, debug,
