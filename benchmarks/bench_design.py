@@ -55,7 +55,7 @@ def impedtool_design() -> tuple[float, dict[str, float], dict[str, float]]:
     spent: dict[str, float] = defaultdict(float)
     originals = {
         "stability regions": ("_stable_sets", design_module._stable_sets),
-        "delay margins": ("_delay_margin_uncached", design_module._delay_margin_uncached),
+        "delay margins": ("_delay_margin", design_module._delay_margin),
         "feasible-region edges": ("_feasible", design_module._feasible),
     }
     jamming = design_module.worst_jamming

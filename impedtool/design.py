@@ -344,8 +344,19 @@ class _AxisSearch:
     table: Array
     rows: list[int]
     stable: _Stable | None
+    k_grid: Array
+    """The log grid of K the search starts on (:func:`_stiffness_scale`)."""
     delay_cap: dict[int, float] = field(default_factory=dict)
     """Per row: the delay margin at that damping's best K, as a cap on its smallest margin."""
+    delay_margins: dict[tuple[float, float], tuple[float, bool]] = field(default_factory=dict)
+    """(B, K) -> :func:`_delay_margin`, remembered: the final design is usually a point the
+    search already evaluated."""
+
+    def delay_margin(self, b: float, k: float) -> tuple[float, bool]:
+        key = (float(b), float(k))
+        if key not in self.delay_margins:
+            self.delay_margins[key] = _delay_margin(self.problem, b, k)
+        return self.delay_margins[key]
 
     def grid(self, k: Array) -> Array:
         """Smallest margin per row of dampings (len(rows) x len(k))."""
@@ -382,12 +393,14 @@ def _distinct(values: Sequence[float]) -> list[float]:
 def _axis_search(problem: AxisProblem) -> _AxisSearch:
     table = np.array(_distinct([*problem.region_dampings, *problem.dampings]))
     rows = [int(np.argmin(np.abs(table - b))) for b in problem.dampings]
-    return _AxisSearch(problem, table, rows, stable_sets(problem, table.tolist()))
+    stable = stable_sets(problem, table.tolist())
+    grid = np.geomspace(*_stiffness_scale(problem, stable), GRID)
+    return _AxisSearch(problem, table, rows, stable, grid)
 
 
 def _refined_argmax(objective: Callable[[Array], Array], k: Array, start: int) -> float:
-    """The K maximising a one-dimensional objective near grid point ``start`` (two levels of
-    finer grids around it; ties to the stiffer)."""
+    """The K maximising a one-dimensional objective near grid point ``start`` (REFINEMENTS
+    levels of finer grids around it; ties to the stiffer)."""
     lo = k[max(start - 1, 0)]
     hi = k[min(start + 1, k.size - 1)]
     best = float(k[start])
@@ -414,21 +427,18 @@ def _stiffest_best(values: Array) -> int:
 def solve(problem: DesignProblem, detail: bool = True) -> Solution:
     """The feasible region of every axis, and the design that maximises the smallest margin;
     ``detail`` False: the design and its margins only (no region, figure or worst ends)."""
-    _DELAY_CACHE.clear()
     searches = {axis: _axis_search(p) for axis, p in problem.axes.items()}
     jam = _jamming(problem.jamming) if problem.jamming is not None else None
     chosen: dict[Axis, tuple[float, int]] = {}
     pair = problem.jamming.axes if problem.jamming is not None else None
     coupled = pair is not None and pair.insertion in searches and pair.lateral in searches
-    grids = {axis: np.geomspace(*_stiffness_scale(s.problem, s.stable), GRID)
-             for axis, s in searches.items()}
     for _ in range(2):
         # Second pass only where the delay margin binds: its value at each damping's best K
         # caps that damping's smallest margin.
         for axis, s in searches.items():
             if coupled and axis in (pair.insertion, pair.lateral):  # type: ignore[union-attr]
                 continue
-            k = grids[axis]
+            k = s.k_grid
             prof, _ = s.profile(k)
             start = _stiffest_best(prof)
             kbest = _refined_argmax(s.best_margin, k, start)
@@ -436,21 +446,17 @@ def solve(problem: DesignProblem, detail: bool = True) -> Solution:
         if coupled:
             assert pair is not None and jam is not None
             chosen.update(_pair(searches[pair.insertion], searches[pair.lateral],
-                                grids[pair.insertion], grids[pair.lateral],
                                 jam.required_stiffness_ratio))
         if not _cap_delays(searches, chosen):
             break
-    try:
-        return _assemble(problem, searches, chosen, jam, pair if coupled else None, detail)
-    finally:
-        _DELAY_CACHE.clear()
+    return _assemble(problem, searches, chosen, jam, pair if coupled else None, detail)
 
 
-def _pair(ins: _AxisSearch, lat: _AxisSearch, k_ins: Array, k_lat: Array,
-          ratio: float | None) -> dict[Axis, tuple[float, int]]:
+def _pair(ins: _AxisSearch, lat: _AxisSearch, ratio: float | None
+          ) -> dict[Axis, tuple[float, int]]:
     """Both axes of an insertion at once: maximise min(g_ins(K_i), g_lat(K_l), jamming)."""
 
-    def best_on(ki: Array, kl: Array) -> tuple[int, int, float]:
+    def best_on(ki: Array, kl: Array) -> tuple[int, int]:
         gi, _ = ins.profile(ki)
         gl, _ = lat.profile(kl)
         total = np.minimum(gi[:, None], gl[None, :])
@@ -458,39 +464,27 @@ def _pair(ins: _AxisSearch, lat: _AxisSearch, k_ins: Array, k_lat: Array,
             total = np.minimum(total, UNSTABLE)
         else:
             total = np.minimum(total, ki[:, None] / (ratio * kl[None, :]) - 1.0)
-        top = float(np.max(total))
         ties = np.argwhere(_ties(total))
         # Ties to the stiffer pair (largest K_ins K_lat).
         score = np.log(ki[ties[:, 0]]) + np.log(kl[ties[:, 1]])
         i, j = ties[int(np.argmax(score))]
-        return int(i), int(j), top
+        return int(i), int(j)
 
-    i, j, _ = best_on(k_ins, k_lat)
-    ki, kl = k_ins, k_lat
+    ki, kl = ins.k_grid, lat.k_grid
+    i, j = best_on(ki, kl)
     for _ in range(REFINEMENTS):
         ki = np.geomspace(ki[max(i - 1, 0)], ki[min(i + 1, ki.size - 1)], REFINE)
         kl = np.geomspace(kl[max(j - 1, 0)], kl[min(j + 1, kl.size - 1)], REFINE)
-        i, j, _ = best_on(ki, kl)
+        i, j = best_on(ki, kl)
     out = {}
     for search, k in ((ins, float(ki[i])), (lat, float(kl[j]))):
         out[search.problem.axis] = (k, int(search.profile(np.array([k]))[1][0]))
     return out
 
 
-_DELAY_CACHE: dict[tuple[int, float, float], tuple[float, bool]] = {}
-
-
 def _delay_margin(problem: AxisProblem, b: float, k: float) -> tuple[float, bool]:
     """The smallest delay margin over the environment's ends, and whether it is a lower
-    bound (a sampled loop's bounded scan found no instability). Remembered for the problem's
-    loops while one solve runs (the final design is usually a point already evaluated)."""
-    key = (id(problem.loops), float(b), float(k))
-    if key not in _DELAY_CACHE:
-        _DELAY_CACHE[key] = _delay_margin_uncached(problem, b, k)
-    return _DELAY_CACHE[key]
-
-
-def _delay_margin_uncached(problem: AxisProblem, b: float, k: float) -> tuple[float, bool]:
+    bound (a sampled loop's bounded scan found no instability)."""
     worst, searched = math.inf, False
     for loop in problem.loops:
         dm: DelayMargin = contact_delay_margin(loop, b, k, problem.delay_top)
@@ -523,10 +517,10 @@ def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[floa
             continue
         k, row = chosen[axis]
         value = s.grid(np.array([k]))[s.rows.index(row), 0]
-        margin = _normalised_delay(s.problem, _delay_margin(s.problem, s.table[row], k)[0])
+        margin = _normalised_delay(s.problem, s.delay_margin(s.table[row], k)[0])
         if margin is None or margin >= value:
             continue
-        grid = np.geomspace(*_stiffness_scale(s.problem, s.stable), GRID)
+        grid = s.k_grid
         values = s.grid(grid)
         tops = values.max(axis=1)
         best = -math.inf
@@ -535,7 +529,7 @@ def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[floa
                 break
             r = s.rows[j]
             kr = float(grid[_stiffest_best(values[j])])
-            d = _normalised_delay(s.problem, _delay_margin(s.problem, s.table[r], kr)[0])
+            d = _normalised_delay(s.problem, s.delay_margin(s.table[r], kr)[0])
             s.delay_cap[r] = -math.inf if d is None else d
             best = max(best, min(float(tops[j]), s.delay_cap[r]))
         added = True
@@ -562,7 +556,7 @@ def _feasible(search: _AxisSearch, extra: Callable[[Array], Array] | None
     """Per damping of the region table, the K interval where every margin is >= 0 (the widest
     one, where there are several), its ends refined by bisection."""
     p = search.problem
-    k = np.geomspace(*_stiffness_scale(p, search.stable), GRID)
+    k = search.k_grid
     rows = list(range(search.table.size))
     slices, lows, highs = [], [], []
     for r in rows:
@@ -606,7 +600,7 @@ def _edge(smallest: Callable[[Array], Array], k: Array, inside: int, step: int) 
     return good
 
 
-def _bounded(search: _AxisSearch, k: float, grid: Array) -> str | None:
+def _bounded(k: float, grid: Array) -> str | None:
     """Why the search ran to the end of its range (nothing bounds K on that side), or None."""
     if k >= grid[-1] * 0.999:
         return ("nothing bounds the stiffness from above (no force limit with a position error, "
@@ -630,8 +624,7 @@ def _assemble(problem: DesignProblem, searches: dict[Axis, _AxisSearch],
         p = s.problem
         k, row = chosen[axis]
         b = float(s.table[row])
-        grid = np.geomspace(*_stiffness_scale(p, s.stable), GRID)
-        unbounded = _bounded(s, k, grid)
+        unbounded = _bounded(k, s.k_grid)
         values = _margins_at(p, s.stable, s.table, row, k)
         jam_bound: Callable[[Array], Array] | None = None
         jam_min = jam_max = None
@@ -651,7 +644,7 @@ def _assemble(problem: DesignProblem, searches: dict[Axis, _AxisSearch],
                 jam_bound = lambda x, o=other, r=r: o / (r * x) - 1.0  # noqa: E731
         delay_margin, searched = (None, False)
         if p.loops:
-            delay_margin, searched = _delay_margin(p, b, k)
+            delay_margin, searched = s.delay_margin(b, k)
             normalised = _normalised_delay(p, delay_margin)
             if normalised is not None:
                 values["delay"] = normalised

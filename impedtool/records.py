@@ -7,12 +7,16 @@ numpy, pint, pydantic, typer or rich.
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar, TypeVar
 
 from impedtool.jsonfields import figure_data
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,21 @@ class Span:
 
     def ends(self) -> tuple[float, float]:
         return (self.low, self.high)
+
+
+RecordT = TypeVar("RecordT", bound="DataclassInstance")
+
+
+def span_corners(base: RecordT, spans: dict[str, Span]) -> list[tuple[RecordT, dict[str, str]]]:
+    """``base`` (a frozen record) at every corner of the ranged fields ``spans`` (2^n of them),
+    each with which end ('min' or 'max') of each range it takes."""
+    names = sorted(spans)
+    out = []
+    for ends in itertools.product((0, 1), repeat=len(names)):
+        changes = {n: spans[n].ends()[e] for n, e in zip(names, ends, strict=True)}
+        out.append((replace(base, **changes),
+                    {n: ("max" if e else "min") for n, e in zip(names, ends, strict=True)}))
+    return out
 
 
 @dataclass(frozen=True)

@@ -109,10 +109,9 @@ def _margin(problem: DesignProblem) -> float:
 
 
 def _bisect(feasible_at: Callable[[float], DesignProblem], good: float, bad: float,
-            log: bool = False) -> tuple[float, float]:
-    """The value nearest ``bad`` at which the problem is feasible (``good`` is, ``bad`` is
-    not), and the margin there."""
-    margin = _margin(feasible_at(good))
+            margin: float, log: bool = False) -> tuple[float, float]:
+    """The value nearest ``bad`` at which the problem is feasible (``good`` is, with
+    ``margin``; ``bad`` is not), and the margin there."""
     for _ in range(BISECTIONS):
         mid = math.sqrt(good * bad) if log else 0.5 * (good + bad)
         m = _margin(feasible_at(mid))
@@ -141,9 +140,10 @@ def _delay(problem: DesignProblem) -> Remedy | None:
 
         return _with_loops(problem, change, [a for a, p in problem.axes.items() if p.loops])
 
-    if _margin(at(0.0)) < 0:
+    at_zero = _margin(at(0.0))
+    if at_zero < 0:
         return None
-    value, margin = _bisect(at, 0.0, nominal)
+    value, margin = _bisect(at, 0.0, nominal, at_zero)
     return Remedy("delay", f"computational delay at most {value:.4g} s (now {nominal:.4g} s)",
                   {"manipulator.delay": value}, margin)
 
@@ -194,7 +194,7 @@ def _first_feasible(at: Callable[[float], DesignProblem], factors: tuple[float, 
         if margin >= 0:
             if previous is None:
                 return factor, margin
-            return _bisect(at, factor, previous, log=True)
+            return _bisect(at, factor, previous, margin, log=True)
         previous = factor
     return None
 
@@ -262,8 +262,11 @@ def _friction(problem: DesignProblem) -> Remedy | None:
             geometry = replace(geometry, friction=mu)
         return replace(problem, jamming=replace(jam, geometry=geometry, spans=spans))
 
-    if top <= 0 or _margin(at(low)) < 0:
+    if top <= 0:
         return None
-    value, margin = _bisect(at, low, top)
+    at_low = _margin(at(low))
+    if at_low < 0:
+        return None
+    value, margin = _bisect(at, low, top, at_low)
     return Remedy("friction", f"friction at most {value:.4g} (now up to {top:.4g}): a "
                   "smoother or lubricated surface", {"task.insertion.friction": value}, margin)

@@ -19,9 +19,8 @@ Notes on the report's equations
 
 from __future__ import annotations
 
-import itertools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import ClassVar
 
 from impedtool.jsonfields import flattened
@@ -32,6 +31,7 @@ from impedtool.records import (
     InsertionGeometry,
     Span,
     TaskDesign,
+    span_corners,
 )
 
 
@@ -203,26 +203,13 @@ class InsertionResult:
         return self.chamfer_ok and self.slot_ok
 
 
-def geometry_corners(base: InsertionGeometry, spans: dict[str, Span]
-                     ) -> list[tuple[InsertionGeometry, dict[str, str]]]:
-    """The geometry at every corner of the ranged fields (2^n for n ranges), with which end
-    ('min' or 'max') of each range the corner takes."""
-    names = sorted(spans)
-    out = []
-    for ends in itertools.product((0, 1), repeat=len(names)):
-        changes = {n: spans[n].ends()[e] for n, e in zip(names, ends, strict=True)}
-        out.append((replace(base, **changes),
-                    {n: ("max" if e else "min") for n, e in zip(names, ends, strict=True)}))
-    return out
-
-
 def worst_jamming(base: InsertionGeometry, spans: dict[str, Span]
                   ) -> tuple[InsertionGeometry, dict[str, str], float | None]:
     """The corner of the ranges that needs the largest stiffness ratio K_ins/K_lat (chamfer and
     slot, eq. 4-16 and eq. 4-17 as corrected), which end of each range it takes, and that
     ratio (None: at that corner every design jams on the chamfer, mu >= cot theta)."""
     worst: tuple[InsertionGeometry, dict[str, str], float | None] | None = None
-    for geometry, ends in geometry_corners(base, spans):
+    for geometry, ends in span_corners(base, spans):
         chamfer = min_stiffness_ratio(geometry)
         ratio = None if chamfer is None else max(chamfer, min_slot_stiffness_ratio(geometry))
         if worst is None or ratio is None or (worst[2] is not None and ratio > worst[2]):

@@ -112,9 +112,17 @@ def _recommendation(loaded: LoadedSpec, report: RequirementsReport
     from impedtool.design import solve
 
     problem, _, _ = build_problem(loaded)
-    if not problem.axes:
+    # Only the axes something bounds from above (a force limit with a position error, an
+    # export cap) and the insertion's: on another axis `design` gives no recommendation, and
+    # its stability regions would cost a sampled loop seconds for nothing.
+    pair = ((problem.jamming.axes.insertion, problem.jamming.axes.lateral)
+            if problem.jamming is not None else ())
+    kept = {a: p for a, p in problem.axes.items()
+            if a in pair or p.stiffness_cap is not None or (
+                p.task.force_limit is not None and p.task.max_position_error is not None)}
+    if not kept:
         return report, []
-    solution = solve(problem, detail=False)
+    solution = solve(replace(problem, axes=kept), detail=False)
     out: dict[Axis, RecommendedAxis] = {}
     notes = []
     for axis, d in solution.axes.items():

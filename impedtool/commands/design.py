@@ -24,7 +24,7 @@ from impedtool.design import (
     Solution,
     solve,
 )
-from impedtool.errors import UsageError
+from impedtool.errors import ImpedtoolError, UsageError
 from impedtool.jsonfields import flattened, renamed
 from impedtool.parallel import parallel_map
 from impedtool.records import (
@@ -32,9 +32,9 @@ from impedtool.records import (
     Axis,
     AxisTask,
     ContactLoop,
-    Environment,
     Impedance,
     Span,
+    span_corners,
 )
 from impedtool.remedies import BUDGET, TOTAL_BUDGET, Remedy, remedies
 from impedtool.spec import LoadedSpec, load_spec, resolve
@@ -144,20 +144,6 @@ def _export_cap(loaded: LoadedSpec, axis: Axis) -> tuple[float | None, str | Non
     return None, None
 
 
-def _corners(env: Environment, spans: dict[str, Span]
-             ) -> list[tuple[Environment, dict[str, str]]]:
-    import itertools
-
-    names = sorted(spans)
-    out = []
-    for ends in itertools.product((0, 1), repeat=len(names)):
-        changes = {n: spans[n].ends()[e] for n, e in zip(names, ends, strict=True)}
-        out.append((replace(env, **changes),
-                    {f"environment.{n}": ("max" if e else "min")
-                     for n, e in zip(names, ends, strict=True)}))
-    return out
-
-
 def build_problem(loaded: LoadedSpec, only: Axis | None = None
                   ) -> tuple[DesignProblem, DesignInputs, list[str]]:
     """The spec's design problem: every axis with a constraint, every end of its ranges."""
@@ -216,9 +202,9 @@ def build_problem(loaded: LoadedSpec, only: Axis | None = None
         corners: tuple[dict[str, str], ...] = ()
         if loop is not None:
             env, spans = envs[axis]
-            found = _corners(env, spans)
+            found = span_corners(env, spans)
             loops = tuple(replace(loop, environment=e) for e, _ in found)
-            corners = tuple(c for _, c in found)
+            corners = tuple({f"environment.{n}": end for n, end in c.items()} for _, c in found)
         elif design is not None and design.damping:
             held.append(axis)
         choose, region = _dampings(loaded, design, task, loop is not None)
@@ -329,12 +315,8 @@ def _simulate(loaded: LoadedSpec, problem: DesignProblem, solution: Solution,
         return (), ["--simulate: no recommended design on the insertion axes"]
     try:
         case = build_case(_with_design(loaded, {ins: rec_ins, lat: rec_lat}))
-    except Exception as exc:  # a spec the simulation cannot take: say why, judge nothing
-        from impedtool.errors import ImpedtoolError
-
-        if isinstance(exc, ImpedtoolError):
-            return (), [f"--simulate: {exc.message()}"]
-        raise
+    except ImpedtoolError as exc:  # a spec the simulation cannot take: say why, judge nothing
+        return (), [f"--simulate: {exc.message()}"]
     rotation = solution.axes.get(ROTATION_OF_PLANE[frozenset((ins, lat))])
     if rotation is not None and rotation.recommended is not None:
         case = replace(case, rotation=rotation.recommended.filled())
