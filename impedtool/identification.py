@@ -19,8 +19,7 @@ least squares; T is found by a scan over the phase and refined by a scalar minim
 Weights are the inverse variances of the estimate, var|Z|/|Z|^2 = (1 - gamma^2) /
 (2 n_d gamma^2) (Bendat & Piersol, *Random Data*, 4th ed., eq. 9.90) with n_d the number
 of independent averages; the parameter covariance is the inverse of the weighted normal
-matrix, scaled by the equivalent noise bandwidth of the window in bins, because adjacent
-Welch bins are correlated.
+matrix, scaled by HANN_BIN_CORRELATION because adjacent Welch bins are correlated.
 """
 
 from __future__ import annotations
@@ -39,7 +38,12 @@ FloatArray = NDArray[Any]
 ComplexArray = NDArray[Any]
 
 Z95 = 1.959963984540054
-HANN_ENBW_BINS = 1.5
+HANN_BIN_CORRELATION = 35.0 / 18.0
+"""How much more a smooth sum over Welch bins varies than if the bins were independent: the
+errors of adjacent Hann-windowed estimates correlate as the product of the window's DFT-bin
+correlations of signal and noise, rho_1^2 = (2/3)^2 and rho_2^2 = (1/6)^2, so the variance of a
+sum is 1 + 2 (4/9 + 1/36) = 35/18 times the independent one (measured on synthetic records:
+adjacent-bin error correlation 0.43 to 0.45, next 0.05)."""
 
 
 @dataclass(frozen=True)
@@ -150,7 +154,8 @@ def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sa
         Per run, an exogenous signal (a reference position, arm 2's command) uncorrelated with
         the noise inside the loop: the estimate is then the instrument-variable one,
         Z = S_rf / S_rx, unbiased by that noise (the direct H1 and H2 are not); the band is
-        chosen on gamma^2_rx and the fit weighted with 1 / (1/gamma^2_rx + 1/gamma^2_rf - 1).
+        chosen on gamma^2_rx and the fit weighted with the IV estimate's own first-order
+        variance (see ``_reference_response``).
         Its scale and units cancel.
     """
     if references is not None:
@@ -183,10 +188,13 @@ def _reference_response(positions: list[FloatArray], forces: list[FloatArray],
         z_h1 = s_xf / s_xx
         z_h2 = ff / np.conj(s_xf)
         g_rx = np.clip(np.abs(s_rx) ** 2 / (s_rr * s_xx), 1e-12, 1.0)
-        g_rf = np.clip(np.abs(s_rf) ** 2 / (s_rr * ff), 1e-12, 1.0)
-        # The estimate's relative variance is about the sum of its numerator's and its
-        # denominator's, (1 - g)/(2 n g) each: the coherence with that variance weighs the fit.
-        effective = 1.0 / (1.0 / g_rx + 1.0 / g_rf - 1.0)
+        # Z_iv - Z = S_re / S_rx with e = f - Z x what the loop adds to the force (Z times
+        # the disturbance): var Z_iv = S_ee / (n gamma^2_rx S_xx) to first order, the same
+        # form as the open-loop (1 - g) / (n g) |Z|^2 with g = 1 / (1 + q) below.
+        s_ee = np.maximum(ff - 2 * np.real(np.conj(z_iv) * s_xf) + np.abs(z_iv) ** 2 * s_xx,
+                          0.0)
+        q = s_ee / (g_rx * s_xx * np.abs(z_iv) ** 2)
+        effective = 1.0 / (1.0 + q)
     averages = max(1.0, segments / 1.11)
     keep = f > 0
     return FrequencyResponse(f[keep], z_iv[keep], z_h1[keep], z_h2[keep],
@@ -285,9 +293,14 @@ def _linear_fit(w: FloatArray, z: ComplexArray, weight: FloatArray, delay: float
 
 def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
                   fit_inertia: bool = True, max_delay: float | None = None,
-                  fit_damping: bool = True, fit_delay: bool = True) -> ImpedanceFit:
+                  fit_damping: bool = True, fit_delay: bool = True,
+                  weighting: ImpedanceFit | None = None) -> ImpedanceFit:
     """Weighted least-squares fit of K, B, J and a pure delay T to Z over ``band`` (Hz);
-    ``fit_inertia`` / ``fit_damping`` / ``fit_delay`` False hold J / B / T at 0."""
+    ``fit_inertia`` / ``fit_damping`` / ``fit_delay`` False hold J / B / T at 0.
+
+    ``weighting``: a fit whose model magnitude weighs the bins (the same weights for nested
+    models compared by F-tests); by default the measured magnitude averaged over neighbouring
+    bins."""
     sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
     f = response.frequency[sel]
     z = response.impedance[sel]
@@ -295,27 +308,26 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     if f.size < 3:
         raise ValueError("fewer than 3 frequencies in the band: nothing to fit")
     w = 2 * math.pi * f
-    # Random error of the estimate (Bendat & Piersol) plus its possible bias: noise on the
-    # excitation channel scales the estimate by up to gamma^2 (or 1/gamma^2), a relative
-    # error of up to 1 - gamma^2 that no averaging removes; it is counted as uncertainty, so
-    # that bins near the band edge weigh less and the intervals include it.
-    rel_var = (1.0 - g) / (2.0 * response.averages * g) + (1.0 - g) ** 2
-    weight = 1.0 / (np.abs(z) ** 2 * rel_var)
+    # Weights from the data's own per-bin coherence and magnitude would favour the bins whose
+    # random error happened to make |Z| small (and gamma^2 large): a bias of several interval
+    # widths at 10 dB. So both are averaged over neighbouring bins (the same weights for every
+    # candidate model, which the F-tests between them need).
+    g = _smoothed(g, COHERENCE_SMOOTHING_BINS)
+    # The random error of the estimate (Bendat & Piersol, eq. 9.90). Noise on the excitation
+    # channel biases it instead (by up to 1/gamma^2), the same way in every bin: no interval
+    # built from the bins' scatter covers that, and the reference estimator removes it.
+    rel_var = (1.0 - g) / (2.0 * response.averages * g)
     free = _free(fit_inertia, fit_damping)
-
-    def cost(delay: float) -> float:
-        return _linear_fit(w, z, weight, delay, free)[1]
-
     limit = max_delay if max_delay is not None else min(1.0, 0.5 / max(f[0], 1e-9), 4.0 / f[-1])
-    delay = 0.0
-    if fit_delay:
-        grid = np.linspace(-limit, limit, 801)
-        costs = _scan_costs(w, z, weight, grid, free)
-        best = int(np.argmin(costs))
-        lo = grid[max(best - 1, 0)]
-        hi = grid[min(best + 1, grid.size - 1)]
-        delay = _golden_minimum(cost, float(lo), float(hi), 1e-9)
-    params, residual = _linear_fit(w, z, weight, delay, free)
+    if weighting is None:
+        magnitude = _smoothed(np.abs(z), COHERENCE_SMOOTHING_BINS)
+    else:
+        magnitude = np.abs(model_impedance(f, weighting.stiffness, weighting.damping,
+                                           weighting.inertia, weighting.delay))
+        # A model through zero (an undamped resonance) must not weigh one bin infinitely.
+        magnitude = np.maximum(magnitude, 0.1 * _smoothed(np.abs(z), COHERENCE_SMOOTHING_BINS))
+    weight = 1.0 / (magnitude ** 2 * rel_var)
+    params, delay, residual = _fit_at_weights(w, z, weight, free, limit, fit_delay)
     dof = max(2 * f.size - (len(free) + int(fit_delay)), 1)
     residual_rms = math.sqrt(residual / dof)
     # A residual larger than the noise model predicts widens the intervals accordingly.
@@ -337,6 +349,39 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
                         int(f.size), residual_rms, limit if fit_delay else math.inf,
                         correlations, residual, dof)
+
+
+COHERENCE_SMOOTHING_BINS = 25
+"""Bins averaged (centred) for the weights' coherence and magnitude: wider than the Hann
+window's correlation of adjacent bins, narrow against the band."""
+
+
+def _smoothed(values: FloatArray, bins: int) -> FloatArray:
+    """Centred moving average over ``bins`` (fewer at the ends)."""
+    if values.size < 2 or bins < 2:
+        return values
+    half = bins // 2
+    padded = np.concatenate([[0.0], np.cumsum(values)])
+    index = np.arange(values.size)
+    lo, hi = np.maximum(index - half, 0), np.minimum(index + half + 1, values.size)
+    return (padded[hi] - padded[lo]) / (hi - lo)
+
+
+def _fit_at_weights(w: FloatArray, z: ComplexArray, weight: FloatArray, free: tuple[str, ...],
+                    limit: float, fit_delay: bool) -> tuple[FloatArray, float, float]:
+    """(K, B, J), T and the weighted residual: the delay by a scan over +-limit refined by
+    golden section (0 when not fitted), the rest linear at that delay."""
+    delay = 0.0
+    if fit_delay:
+        grid = np.linspace(-limit, limit, 801)
+        costs = _scan_costs(w, z, weight, grid, free)
+        best = int(np.argmin(costs))
+        lo = grid[max(best - 1, 0)]
+        hi = grid[min(best + 1, grid.size - 1)]
+        delay = _golden_minimum(lambda t: _linear_fit(w, z, weight, t, free)[1], float(lo),
+                                float(hi), 1e-9)
+    params, residual = _linear_fit(w, z, weight, delay, free)
+    return params, delay, residual
 
 
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -375,7 +420,7 @@ def _covariance(w: FloatArray, z: ComplexArray, weight: FloatArray, params: Floa
     jac = np.concatenate([jac_c.real, jac_c.imag])
     wt = np.concatenate([weight, weight])
     normal = jac.T @ (jac * wt[:, None])
-    return np.linalg.pinv(normal) * HANN_ENBW_BINS
+    return np.linalg.pinv(normal) * HANN_BIN_CORRELATION
 
 
 def model_impedance(frequency: FloatArray, stiffness: float, damping: float, inertia: float,

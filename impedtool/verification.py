@@ -17,6 +17,7 @@ import numpy as np
 from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS, REFERENCE, Measurement
 from impedtool.errors import UsageError
 from impedtool.identification import (
+    HANN_BIN_CORRELATION,
     FrequencyResponse,
     ImpedanceFit,
     SpecComparison,
@@ -197,7 +198,12 @@ def _resolve_corner(runs: Sequence[Measurement], axis: Axis, fs: float,
 
 SELECTION_SIGNIFICANCE = 0.01
 """A candidate model with fewer parameters is chosen when the full model does not fit
-significantly better than it at this level (an F-test on the weighted residuals)."""
+significantly better than it at this level (an F-test on the weighted residuals).
+
+The residual that extra parameters remove is a smooth fit across bins, so the correlation of
+adjacent bins inflates it by HANN_BIN_CORRELATION against the residual per degree of freedom
+(which that correlation leaves alone): the statistic is divided by it. Without this, 3 in 30
+closed-loop K-B records chose K B J T at the 1 % level."""
 MODELS = ((False, False), (False, True), (True, False), (True, True))
 """(inertia fitted, delay fitted) of the candidate models K B, K B T, K B J, K B J T."""
 
@@ -245,8 +251,12 @@ def select_model(response: FrequencyResponse, band: tuple[float, float],
     first. Returns the chosen fit, whether it has J, and every candidate."""
     shapes = [m for m in MODELS if inertia is None or m[0] == inertia]
     shapes.sort(key=lambda m: (m[0] + m[1], m[0] != prior_inertia))
-    fits = {m: fit_impedance(response, band, fit_inertia=m[0], fit_delay=m[1]) for m in shapes}
     full_shape = max(shapes, key=lambda m: m[0] + m[1])
+    # Every candidate is weighted by the full model's magnitude: weights that do not depend on
+    # each bin's own random error (no bias), and the same for the nested models compared.
+    first = fit_impedance(response, band, fit_inertia=full_shape[0], fit_delay=full_shape[1])
+    fits = {m: fit_impedance(response, band, fit_inertia=m[0], fit_delay=m[1], weighting=first)
+            for m in shapes}
     full = fits[full_shape]
     full_count = 2 + sum(full_shape)
     chosen = full_shape
@@ -257,8 +267,8 @@ def select_model(response: FrequencyResponse, band: tuple[float, float],
         fit = fits[shape]
         extra = full_count - (2 + sum(shape))
         scale = full.residual / full.dof
-        statistic = (max(fit.residual - full.residual, 0.0) / extra / scale if scale > 0
-                     else math.inf)
+        statistic = (max(fit.residual - full.residual, 0.0) / extra / scale
+                     / HANN_BIN_CORRELATION if scale > 0 else math.inf)
         p_value = f_survival(statistic, extra, full.dof)
         tests[shape] = (statistic, p_value)
     for shape in shapes:
@@ -285,7 +295,8 @@ def _passive(response: FrequencyResponse, band: tuple[float, float], fit: Impeda
     held = fit_impedance(response, band, fit_inertia=fit_inertia, fit_damping=False,
                          fit_delay=fit_delay)
     extra = max(held.residual - fit.residual, 0.0)
-    statistic = extra / (fit.residual / fit.dof) if fit.residual > 0 else math.inf
+    statistic = (extra / (fit.residual / fit.dof) / HANN_BIN_CORRELATION if fit.residual > 0
+                 else math.inf)
     p_value = f_survival(statistic, 1, fit.dof)
     if p_value < PASSIVE_SIGNIFICANCE:
         return fit, None

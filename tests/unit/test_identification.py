@@ -42,22 +42,64 @@ def test_recovers_k_b_and_delay_at_40_db(fs, duration, cutoff):
     assert band[1] > 1.0
 
 
-@pytest.mark.parametrize("seed", [5, 7, 8])
-def test_intervals_widen_honestly_at_10_db(seed):
-    # The 95 % intervals are statistical (random error of the Welch estimates); the bias that
-    # noise on the excitation channel causes (tested below) is not in them, so the check is
-    # that the truth stays within 3 half-widths at both SNRs and the interval widens at 10 dB.
-    half = {}
-    for snr in (40.0, 10.0):
-        t, x, f = record(K, B, delay=T, snr_position_db=snr, snr_force_db=snr, seed=seed)
-        _, _, fit = identify(t, x, f, threshold=0.5 if snr < 20 else 0.9)
-        for name, truth in (("stiffness", K), ("damping", B), ("delay", T)):
-            lo, hi = fit.ci[name]
-            value = (lo + hi) / 2
-            half[(snr, name)] = (hi - lo) / 2
-            assert abs(value - truth) < 3 * half[(snr, name)], (snr, name)
-    for name in ("stiffness", "damping", "delay"):
-        assert half[(10.0, name)] > 1.5 * half[(40.0, name)]
+COVERAGE_SEEDS = range(30)
+
+
+def _coverage(case: str) -> tuple[list[bool], list[float]]:
+    """Over 30 seeds, through the whole `verify` analysis (band, segment length, model
+    selection): whether each 95 % interval holds the truth, and each error in half-widths/1.96.
+    A fit with a finding is inconclusive (no verdict) and is left out."""
+    from impedtool.data.measurements import REFERENCE, Measurement
+    from impedtool.records import Tolerances
+    from impedtool.verification import VerifyOptions, verify
+    from tests.synthetic import closed_loop_record
+
+    hits, scores = [], []
+    for seed in COVERAGE_SEEDS:
+        if case == "closed loop":
+            # Report figure 6-3: arm 2 drives arm 1 (800 N/m, 40 N*s/m) through a 3000 N/m
+            # spring, with a disturbance half the reference inside the loop.
+            t, x, f, r = closed_loop_record(800.0, 40.0, 3000.0, 0.5, fs=200.0, seed=seed)
+            columns = {"t": t, "x": x, "fx": f, REFERENCE: r}
+            truth = {"stiffness": 800.0, "damping": 40.0}
+            options = VerifyOptions(reference="x2")
+        else:
+            # Force-excited open loop, J and T in the truth; the force sensor at 40 dB.
+            snr = 40.0 if case == "40 dB" else 10.0
+            t, x, f = record(2000.0, 100.0, 5.0, 0.005, fs=500.0, cutoff=40.0,
+                             snr_position_db=snr, snr_force_db=40.0, seed=seed)
+            columns = {"t": t, "x": x, "fx": f}
+            truth = {"stiffness": 2000.0, "damping": 100.0, "inertia": 5.0, "delay": 0.005}
+            options = VerifyOptions()
+        report, _ = verify([Measurement("synthetic.csv", 1 / (t[1] - t[0]), columns)], {},
+                           Tolerances(), options, compare=False)
+        axis = report.axes["x"]
+        if axis.fit_findings:
+            continue
+        for name, value in truth.items():
+            lo, hi = getattr(axis.fit_ci, name)
+            hits.append(bool(lo <= value <= hi))
+            scores.append((getattr(axis.fit, name) - value) / ((hi - lo) / (2 * 1.959964)))
+    return hits, scores
+
+
+@pytest.mark.parametrize("case", ["40 dB", "10 dB", "closed loop"])
+def test_intervals_hold_the_truth_95_percent_of_the_time(case):
+    # Issue 12: the 95 % intervals of K, B, J and T hold the truth in 90 to 99 % of 30 seeds
+    # (pooled over the parameters). Measured: 119/120 at 40 dB, 115/120 at 10 dB, 57/60
+    # closed loop; errors of 0.71, 0.95 and 0.99 standard errors RMS. At 40 dB the incoherence
+    # is window leakage more than noise, and the intervals are wider than the scatter: there
+    # the test bounds their width by that RMS instead of by the 99 %.
+    hits, scores = _coverage(case)
+    assert len(hits) >= 0.9 * len(COVERAGE_SEEDS) * (2 if case == "closed loop" else 4)
+    coverage = sum(hits) / len(hits)
+    assert coverage >= 0.90, coverage
+    rms = float(np.sqrt(np.mean(np.square(scores))))
+    if case == "40 dB":
+        assert 0.5 <= rms <= 1.25, rms
+    else:
+        assert coverage <= 0.99, coverage
+        assert 0.8 <= rms <= 1.25, rms
 
 
 def test_estimator_bias_under_output_noise():
