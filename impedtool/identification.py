@@ -479,9 +479,37 @@ def mean_magnitude_db(response: FrequencyResponse, band: tuple[float, float]) ->
     return float(np.mean(20 * np.log10(np.abs(response.impedance[sel]))))
 
 
+@dataclass(frozen=True)
+class MatrixResponse:
+    """The impedance matrix Z(j w) (f = Z x) on Welch frequencies, with each entry's variance."""
+
+    frequency: FloatArray
+    impedance: ComplexArray
+    """(n_f, n, n)."""
+    variance: FloatArray
+    """E|dZ_ab|^2 per frequency and entry (first order; random error only)."""
+    averages: float
+    """The independent averages the variance is for."""
+    siso_h1: ComplexArray
+    """(n_f, n): each axis's own S_xf / S_xx, for comparison with the diagonal."""
+    siso_h2: ComplexArray
+    """(n_f, n): each axis's own S_ff / S_fx."""
+
+    def diagonal(self, index: int) -> FrequencyResponse:
+        """Axis ``index``'s Z_ii as a response to fit, its coherence the one that gives the
+        entry's variance in the open-loop formula, 1 / (1 + n_d var / |Z_ii|^2)."""
+        z = self.impedance[:, index, index]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            relative = self.variance[:, index, index] / np.abs(z) ** 2
+            coherence = np.where(np.isfinite(relative), 1.0 / (1.0 + self.averages * relative),
+                                 0.0)
+        return FrequencyResponse(self.frequency, z, self.siso_h1[:, index],
+                                 self.siso_h2[:, index], np.clip(coherence, 0.0, 1.0),
+                                 self.averages)
+
+
 def impedance_matrix(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
-                     excitation: str = "force", nperseg: int | None = None
-                     ) -> tuple[FloatArray, ComplexArray]:
+                     excitation: str = "force", nperseg: int | None = None) -> MatrixResponse:
     """Full impedance matrix Z(j w) (n x n, f = Z x) from several axes, over one or more runs.
 
     ``positions`` and ``forces`` are lists of (n_axes, samples) arrays, one per run. Spectral
@@ -490,24 +518,83 @@ def impedance_matrix(positions: list[FloatArray], forces: list[FloatArray], samp
     Z^T = S_xx^-1 S_xf; force excitation gives the admittance Y^T = S_ff^-1 S_fx and Z = Y^-1
     (the MIMO H1 estimate of the clean input in each case).
 
+    Variance (Bendat & Piersol, *Random Data*, 4th ed., ch. 7, the multiple-input estimate as a
+    regression per frequency): the residual spectral matrix S_nn of the response not explained
+    by the excitation u gives Cov(row a of the estimate) = S_nn[a, a] S_uu^-1 / n_d. For
+    position excitation that is Z's row directly, E|dZ_ab|^2 = S_nn[a, a] [S_xx^-1]_bb / n_d.
+    For force excitation dZ = -Z dY Z, and E|dZ_ab|^2 = (conj(c_b)^H S_ff^-1 conj(c_b))
+    (r_a^H S_nn r_a) / n_d with r_a Z's row a and c_b its column b. With one axis both reduce
+    to the open-loop (1 - gamma^2) / (n_d gamma^2) |Z|^2.
+
     Raises
     ------
     numpy.linalg.LinAlgError
         When the excitation spectral matrix is singular: the runs do not excite every axis.
     """
-    freq, s_xx, s_ff, s_xf, _ = spectral_matrices(positions, forces, sample_rate, nperseg)
+    freq, s_xx, s_ff, s_xf, segments = spectral_matrices(positions, forces, sample_rate, nperseg)
     keep = freq > 0
     freq, s_xx, s_ff, s_xf = freq[keep], s_xx[keep], s_ff[keep], s_xf[keep]
+    axes = s_xx.shape[-1]
+    # Regression on `axes` inputs leaves n_d - (axes - 1) degrees of freedom per frequency.
+    averages = max(1.0, segments / 1.11 - (axes - 1))
+    s_fx = np.conj(np.transpose(s_xf, (0, 2, 1)))
     # f = Z x  =>  E[conj(x_i) f_j] = sum_k Z_jk E[conj(x_i) x_k]: S_xf = S_xx Z^T.
     # Force-clean:  E[conj(f_i) x_j] = sum_k Y_jk S_ff[i, k] with Y = Z^-1.
     if excitation == "position":
         zt = np.linalg.solve(s_xx, s_xf)
         z = np.transpose(zt, (0, 2, 1))
+        residual = s_ff - np.einsum("fki,fkj->fij", np.conj(s_xf), zt)
+        inverse = np.linalg.inv(s_xx)
+        variance = (np.real(np.einsum("faa->fa", residual))[:, :, None]
+                    * np.real(np.einsum("fbb->fb", inverse))[:, None, :])
     else:
-        s_fx = np.conj(np.transpose(s_xf, (0, 2, 1)))
         yt = np.linalg.solve(s_ff, s_fx)
         z = np.linalg.inv(np.transpose(yt, (0, 2, 1)))
-    return freq, z
+        residual = s_xx - np.einsum("fki,fkj->fij", np.conj(s_fx), yt)
+        inverse = np.linalg.inv(s_ff)
+        columns = np.conj(z)  # conj(c_b) as column b
+        column_form = np.real(np.einsum("fkb,fkl,flb->fb", np.conj(columns), inverse, columns))
+        row_form = np.real(np.einsum("fak,fkl,fal->fa", np.conj(z), residual, z))
+        variance = row_form[:, :, None] * column_form[:, None, :]
+    variance = np.maximum(variance, 0.0) / averages
+    diag = np.arange(axes)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        siso_h1 = s_xf[:, diag, diag] / np.real(s_xx[:, diag, diag])
+        siso_h2 = np.real(s_ff[:, diag, diag]) / np.conj(s_xf[:, diag, diag])
+    return MatrixResponse(freq, z, variance, averages, siso_h1, siso_h2)
+
+
+@dataclass(frozen=True)
+class EntryFit:
+    """K_ab + j w B_ab fitted to one entry of the matrix over the band (no inertia, no delay:
+    what a cross-coupling stiffness and damping read as), with 95 % intervals."""
+
+    stiffness: float
+    stiffness_ci: tuple[float, float]
+    damping: float
+    damping_ci: tuple[float, float]
+    residual_rms: float
+
+
+def fit_entry(frequency: FloatArray, z: ComplexArray, variance: FloatArray,
+              band: tuple[float, float]) -> EntryFit:
+    """Weighted least squares of K + j w B to one matrix entry (weights its smoothed inverse
+    variance; covariance scaled by HANN_BIN_CORRELATION)."""
+    sel = (frequency >= band[0]) & (frequency <= band[1])
+    w = 2 * math.pi * frequency[sel]
+    target = z[sel]
+    per_component = np.maximum(_smoothed(variance[sel], COHERENCE_SMOOTHING_BINS) / 2, 1e-300)
+    weight = 1.0 / per_component
+    a, sw = _design_matrix(w, weight, ("stiffness", "damping"))
+    rhs = np.concatenate([target.real, target.imag]) * sw
+    solved, *_ = np.linalg.lstsq(a, rhs, rcond=None)
+    residual = float(np.sum((a @ solved - rhs) ** 2))
+    dof = max(2 * int(w.size) - 2, 1)
+    rms = math.sqrt(residual / dof)
+    cov = np.linalg.pinv(a.T @ a) * HANN_BIN_CORRELATION * max(1.0, rms ** 2)
+    k, b = (float(v) for v in solved)
+    hk, hb = (Z95 * math.sqrt(max(float(cov[i, i]), 0.0)) for i in range(2))
+    return EntryFit(k, (k - hk, k + hk), b, (b - hb, b + hb), rms)
 
 
 def cross_coupling(frequency: FloatArray, z: ComplexArray, band: tuple[float, float],

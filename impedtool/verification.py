@@ -18,12 +18,15 @@ from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS, REFERENCE, M
 from impedtool.errors import UsageError
 from impedtool.identification import (
     HANN_BIN_CORRELATION,
+    EntryFit,
     FrequencyResponse,
     ImpedanceFit,
+    MatrixResponse,
     SpecComparison,
     coherent_band,
     compare_with_spec,
     cross_coupling,
+    fit_entry,
     fit_impedance,
     impedance_matrix,
     impedance_response,
@@ -117,12 +120,42 @@ class AxisVerification:
 
 
 @dataclass(frozen=True)
+class MatrixEntry:
+    """One entry Z_ab of the identified impedance matrix over the band (SI units, ``unit``)."""
+
+    stiffness_unit: str
+    """Of |Z_ab| and K_ab: force (or torque) of axis a per position (or angle) of axis b."""
+    damping_unit: str
+    magnitude: tuple[float, ...]
+    """|Z_ab| at each of the matrix's ``band_frequency``."""
+    phase_deg: tuple[float, ...]
+    fit: EntryFit
+    """K_ab + j w B_ab fitted over the band."""
+    ratio: float | None = omitted_when_none()
+    """Off the diagonal: max |Z_ab| / |Z_bb| over the band."""
+    noise_floor: float | None = omitted_when_none()
+    """Off the diagonal: the ratio that estimation noise alone stays below over the whole band
+    with 95 % probability (a true zero reads up to this)."""
+    verdict: str | None = omitted_when_none()
+    """Off the diagonal: 'decoupled' (below the threshold by more than the noise at every
+    frequency), 'coupled' (above it by more than the noise somewhere) or 'unresolved' (the
+    noise floor does not let the record tell)."""
+
+
+@dataclass(frozen=True)
 class ImpedanceMatrix:
     axes: tuple[Axis, ...]
     band: tuple[float, float]
+    estimator: str
+    band_frequency: tuple[float, ...]
+    """Hz: the frequencies of the band at which ``entries`` give magnitude and phase."""
+    entries: dict[str, MatrixEntry]
+    """"a,b" -> Z_ab."""
     max_cross_ratio: dict[str, float]
     """"i,j" -> max |Z_ij| / |Z_jj| over the band."""
     decoupling_threshold: float
+    decoupling: str
+    """Over every off-diagonal pair: 'decoupled', 'coupled' or 'unresolved' (see entries)."""
     decoupled_bandwidth: float | None
     frequency: np.ndarray | None = figure_data()
     impedance: np.ndarray | None = figure_data()
@@ -151,6 +184,56 @@ def summarise(measurements: Sequence[Measurement], excitation: str,
                               for m in measurements), excitation, band)
 
 
+class _Responses:
+    """Where each axis's response comes from, computed once per segment length: with two or
+    more axes in every run (and no reference), the diagonal of the identified impedance matrix,
+    which the coupling to the other axes does not bias; otherwise the axis's own F/X."""
+
+    def __init__(self, measurements: Sequence[Measurement], axes: Sequence[Axis], fs: float,
+                 options: VerifyOptions) -> None:
+        self.measurements, self.fs, self.options = measurements, fs, options
+        common = [a for a in axes if all(a in m.axes() for m in measurements)]
+        self.common: tuple[Axis, ...] = tuple(common) if len(common) >= 2 else ()
+        self.singular = False
+        self._matrices: dict[int | None, MatrixResponse | None] = {}
+
+    def runs(self, axis: Axis) -> list[Measurement]:
+        return [m for m in self.measurements if axis in m.axes()]
+
+    def matrix(self, nperseg: int | None = None) -> MatrixResponse | None:
+        """The matrix over ``common`` (None where there is none, or the excitation does not
+        reach every axis independently: ``singular``)."""
+        if not self.common or self.options.reference:
+            return None
+        if nperseg not in self._matrices:
+            positions = [np.vstack([m.columns[a] for a in self.common])
+                         for m in self.measurements]
+            forces = [np.vstack([m.columns[FORCE_OF[a]] for a in self.common])
+                      for m in self.measurements]
+            try:
+                found: MatrixResponse | None = impedance_matrix(
+                    positions, forces, self.fs, self.options.excitation, nperseg=nperseg)
+            except np.linalg.LinAlgError:
+                found, self.singular = None, True
+            self._matrices[nperseg] = found
+        return self._matrices[nperseg]
+
+    def axis(self, axis: Axis, nperseg: int | None = None) -> FrequencyResponse:
+        matrix = self.matrix(nperseg) if axis in self.common else None
+        if matrix is not None:
+            return matrix.diagonal(self.common.index(axis))
+        runs = self.runs(axis)
+        references = ([m.columns[REFERENCE] for m in runs] if self.options.reference
+                      else None)
+        return impedance_response([m.columns[axis] for m in runs],
+                                  [m.columns[FORCE_OF[axis]] for m in runs], self.fs,
+                                  self.options.excitation, nperseg=nperseg,
+                                  references=references)
+
+    def from_matrix(self, axis: Axis) -> bool:
+        return axis in self.common and self.matrix() is not None
+
+
 CORNER_BINS = 4
 """Frequencies wanted in the band below the K/B corner, where K is read: with fewer, longer
 segments are taken (the record permitting), so that K is not read off B's slope."""
@@ -158,9 +241,9 @@ MIN_SEGMENTS = 4
 """The fewest segments a longer segment length may leave for averaging."""
 
 
-def _resolve_corner(runs: Sequence[Measurement], axis: Axis, fs: float,
-                    options: VerifyOptions, threshold: float, response: FrequencyResponse,
-                    band: tuple[float, float], fit: ImpedanceFit, fit_inertia: bool
+def _resolve_corner(source: _Responses, axis: Axis, threshold: float,
+                    response: FrequencyResponse, band: tuple[float, float], fit: ImpedanceFit,
+                    fit_inertia: bool
                     ) -> tuple[FrequencyResponse, tuple[float, float], ImpedanceFit, str] | None:
     """Longer segments where the band holds fewer than CORNER_BINS frequencies below the
     corner K / (2 pi B): each doubling halves the frequency step, down to MIN_SEGMENTS
@@ -169,6 +252,8 @@ def _resolve_corner(runs: Sequence[Measurement], axis: Axis, fs: float,
     if not (fit.stiffness > 0 and fit.damping > 0):
         return None
     corner = fit.stiffness / (2 * math.pi * fit.damping)
+    fs = source.fs
+    runs = source.measurements if source.from_matrix(axis) else source.runs(axis)
     shortest = min(m.columns[axis].size for m in runs)
 
     def below(r: FrequencyResponse, b: tuple[float, float]) -> int:
@@ -180,11 +265,7 @@ def _resolve_corner(runs: Sequence[Measurement], axis: Axis, fs: float,
     # 1 + (n - L) / (L / 2) segments of length L with 50 % overlap.
     while count < CORNER_BINS and 2 * nperseg <= 2 * shortest / (MIN_SEGMENTS + 1):
         nperseg *= 2
-        references = [m.columns[REFERENCE] for m in runs] if options.reference else None
-        response = impedance_response([m.columns[axis] for m in runs],
-                                      [m.columns[FORCE_OF[axis]] for m in runs], fs,
-                                      options.excitation, nperseg=nperseg,
-                                      references=references)
+        response = source.axis(axis, nperseg)
         found = coherent_band(response, threshold)
         if found is None:
             break
@@ -305,6 +386,9 @@ def _passive(response: FrequencyResponse, band: tuple[float, float], fit: Impeda
                   f"{statistic:.3g}, p = {p_value:.3g} >= {PASSIVE_SIGNIFICANCE:g})")
 
 
+INPUT_NOISE_NOTE = 0.01
+"""A mean coherence deficit over the band above this is named: noise on the channel taken as
+the clean excitation would bias the estimate by about as much (Bendat & Piersol, 9.2)."""
 MIN_BAND_BINS = 8
 """Fewer frequencies than this in the band cannot pin three or four parameters."""
 MIN_BAND_RATIO = 3.0
@@ -359,32 +443,38 @@ def verify(measurements: Sequence[Measurement], designs: dict[Axis, Impedance],
                          f"({', '.join(f'{r:g} Hz' for r in sorted(rates))}); resample them alike")
     fs = measurements[0].sample_rate
     measured = [Axis(a) for a in POSITION_COLUMNS if any(a in m.axes() for m in measurements)]
+    # The matrix (and so each diagonal) takes every measured axis, whichever one is reported.
+    source = _Responses(measurements, measured, fs, options)
     if options.axis is not None:
         if options.axis not in measured:
             raise UsageError("--axis", f"axis '{options.axis}' has no position and force columns "
                              f"in the records; measured: {', '.join(measured) or 'none'}")
         measured = [options.axis]
     notes = [n for m in measurements for n in m.notes]
+    if source.common and options.reference:
+        notes.append(f"cross-impedances: not identified with --reference (the matrix needs one "
+                     f"reference per axis; {', '.join(source.common)} fitted each on its own)")
     axes: dict[Axis, AxisVerification] = {}
     for axis in measured:
-        entry, axis_notes = _verify_axis(axis, measurements, fs, designs.get(axis), tolerances,
-                                         options, compare)
+        entry, axis_notes = _verify_axis(axis, source, designs.get(axis), tolerances, compare)
         axes[axis] = entry
         notes.extend(axis_notes)
-    matrix, matrix_note = _matrix(measurements, measured, fs, options.excitation, axes)
+    if source.singular:
+        notes.append("cross-impedances: the runs do not excite every axis independently "
+                     "(singular excitation spectrum); each axis fitted on its own F/X, which "
+                     "coupling biases: record one run per direction")
+    matrix, matrix_note = _matrix(source, axes)
     if matrix_note:
         notes.append(matrix_note)
     return VerifyReport(axes, matrix), notes
 
 
-def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
-                 design: Impedance | None, tolerances: Tolerances, options: VerifyOptions,
-                 compare: bool) -> tuple[AxisVerification, list[str]]:
-    runs = [m for m in measurements if axis in m.axes()]
-    references = [m.columns[REFERENCE] for m in runs] if options.reference else None
-    response = impedance_response([m.columns[axis] for m in runs],
-                                  [m.columns[FORCE_OF[axis]] for m in runs], fs,
-                                  options.excitation, references=references)
+def _verify_axis(axis: Axis, source: _Responses, design: Impedance | None,
+                 tolerances: Tolerances, compare: bool) -> tuple[AxisVerification, list[str]]:
+    options, fs = source.options, source.fs
+    from_matrix = source.from_matrix(axis)
+    runs = source.measurements if from_matrix else source.runs(axis)
+    response = source.axis(axis)
     threshold = tolerances.coherence_threshold
     band = options.band or coherent_band(response, threshold)
     files = tuple(m.file for m in runs)
@@ -407,13 +497,17 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
                          f"{float(response.frequency[1] - response.frequency[0]):.3g} Hz)") from None
     notes: list[str] = []
     if options.band is None:
-        refined = _resolve_corner(runs, axis, fs, options, threshold, response, band, fit,
-                                  fit_j)
+        refined = _resolve_corner(source, axis, threshold, response, band, fit, fit_j)
         if refined is not None:
             response, band, _, said = refined
             fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior)
             notes.append(f"{axis}: {said}")
     chosen_model = next(c.model for c in candidates if c.chosen)
+    if from_matrix:
+        notes.append(f"{axis}: Z_{axis}{axis} from the diagonal of the impedance matrix over "
+                     f"{', '.join(source.common)} (multi-axis excitation), not {axis}'s own F/X, "
+                     "which the coupling biases; its coherence is the one the entry's variance "
+                     "implies")
     if options.reference:
         notes.append(f"{axis}: estimator Z = S_rf / S_rx with the reference column "
                      f"'{options.reference}' as instrument (unbiased by noise inside the loop; "
@@ -423,6 +517,15 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
                      f"{', '.join(c.model for c in candidates)}: the fewest parameters the "
                      f"full model does not fit better (F-test, p >= {SELECTION_SIGNIFICANCE:g})")
     mean_db = mean_magnitude_db(response, band)
+    if not options.reference:
+        in_band = (response.frequency >= band[0]) & (response.frequency <= band[1])
+        deficit = float(np.mean(1.0 - response.coherence[in_band]))
+        if deficit > INPUT_NOISE_NOTE:
+            clean = "force" if options.excitation == "force" else "position"
+            notes.append(f"{axis}: the coherence over the band averages {1 - deficit:.3g}: "
+                         f"noise on the {clean} (the excitation, taken as clean) would bias Z "
+                         f"by up to {deficit * 100:.2g} %, which the intervals do not include; "
+                         "--reference with the drive signal removes that bias")
     if options.excitation == "position" and fit.damping < 0:
         fit, held = _passive(response, band, fit, fit_j, chosen_model.endswith("T"))
         if held is not None:
@@ -460,31 +563,69 @@ def _verify_axis(axis: Axis, measurements: Sequence[Measurement], fs: float,
         magnitude_tolerance_db=tolerances.magnitude_db), notes
 
 
-def _matrix(measurements: Sequence[Measurement], axes: list[Axis], fs: float, excitation: str,
-            per_axis: dict[Axis, AxisVerification]) -> tuple[ImpedanceMatrix | None, str | None]:
-    common = [a for a in axes if all(a in m.axes() for m in measurements)]
-    if len(common) < 2:
+def _entry_units(row: Axis, column: Axis) -> tuple[str, str]:
+    """Stiffness and damping units of Z[row, column]."""
+    if row == column:
+        return row.units.stiffness, row.units.damping
+    force, position = row.units.force, column.units.position
+    return f"{force}/{position}", f"{force}*s/{position}"
+
+
+ESTIMATORS = {
+    "force": "MIMO H1 with the forces as the clean input: Y^T = S_ff^-1 S_fx, Z = Y^-1",
+    "position": "MIMO H1 with the positions as the clean input: Z^T = S_xx^-1 S_xf",
+}
+
+
+def _matrix(source: _Responses, per_axis: dict[Axis, AxisVerification]
+            ) -> tuple[ImpedanceMatrix | None, str | None]:
+    response = source.matrix()
+    if response is None:
         return None, None
-    positions = [np.vstack([m.columns[a] for a in common]) for m in measurements]
-    forces = [np.vstack([m.columns[FORCE_OF[a]] for a in common]) for m in measurements]
-    bands = [b for a in common if (b := per_axis[a].coherent_band) is not None]
+    common = source.common
+    # With --axis only one axis has an entry: the matrix's band is then that axis's.
+    bands = [b for a in common if a in per_axis and (b := per_axis[a].coherent_band) is not None]
     if not bands:
         return None, "cross-impedances: no coherent band on any axis"
     band = (max(b[0] for b in bands), min(b[1] for b in bands))
     if band[0] >= band[1]:
         band = (min(b[0] for b in bands), max(b[1] for b in bands))
-    try:
-        freq, z = impedance_matrix(positions, forces, fs, excitation)
-    except np.linalg.LinAlgError:
-        return None, ("cross-impedances: the runs do not excite every axis independently "
-                      "(singular excitation spectrum); record one run per direction")
-    condition = float(np.nanmedian(np.linalg.cond(z)))
-    if not math.isfinite(condition):
+    freq, z, variance = response.frequency, response.impedance, response.variance
+    sel = (freq >= band[0]) & (freq <= band[1])
+    if np.count_nonzero(sel) < 3:
+        return None, "cross-impedances: fewer than 3 frequencies in the common band"
+    if not np.all(np.isfinite(z[sel])):
         return None, "cross-impedances: ill-conditioned estimate"
     ratios, bandwidth = cross_coupling(freq, z, band, DECOUPLING_THRESHOLD)
+    # A true zero's estimate is complex normal: |dZ|^2 / E|dZ|^2 is exponential, so over N
+    # frequencies all stay below sqrt(E|dZ|^2 ln(20 N)) with 95 % probability (Bonferroni).
+    spread = np.sqrt(variance[sel] * math.log(20 * np.count_nonzero(sel)))
+    entries: dict[str, MatrixEntry] = {}
+    verdicts = []
+    for i, row in enumerate(common):
+        for j, column in enumerate(common):
+            values = z[sel, i, j]
+            ratio = floor = verdict = None
+            if i != j:
+                diagonal = np.abs(z[sel, j, j])
+                ratio = float(np.max(np.abs(values) / diagonal))
+                floor = float(np.max(spread[:, i, j] / diagonal))
+                upper = (np.abs(values) + spread[:, i, j]) / diagonal
+                lower = (np.abs(values) - spread[:, i, j]) / diagonal
+                verdict = ("coupled" if np.any(lower > DECOUPLING_THRESHOLD) else
+                           "decoupled" if np.all(upper < DECOUPLING_THRESHOLD) else
+                           "unresolved")
+                verdicts.append(verdict)
+            entries[f"{row},{column}"] = MatrixEntry(
+                *_entry_units(row, column), tuple(float(v) for v in np.abs(values)),
+                tuple(float(v) for v in np.degrees(np.angle(values))),
+                fit_entry(freq, z[:, i, j], variance[:, i, j], band), ratio, floor, verdict)
     named = {}
     for pair, value in ratios.items():
-        i, j = (int(v) for v in pair.split(","))
-        named[f"{common[i]},{common[j]}"] = value
-    return ImpedanceMatrix(tuple(common), band, named, DECOUPLING_THRESHOLD, bandwidth, freq,
-                           z), None
+        first, second = (int(v) for v in pair.split(","))
+        named[f"{common[first]},{common[second]}"] = value
+    decoupling = ("coupled" if "coupled" in verdicts else
+                  "decoupled" if all(v == "decoupled" for v in verdicts) else "unresolved")
+    return ImpedanceMatrix(common, band, ESTIMATORS[source.options.excitation],
+                           tuple(float(f) for f in freq[sel]), entries, named,
+                           DECOUPLING_THRESHOLD, decoupling, bandwidth, freq, z), None

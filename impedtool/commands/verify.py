@@ -176,12 +176,26 @@ def render(results: Sequence[VerifyResult], console: Console) -> None:
                               "of report section 6.3)")
         matrix = result.results.matrix
         if matrix:
-            pairs = [[k, fmt(v)] for k, v in matrix.max_cross_ratio.items()]
+            rows = []
+            for key, entry in matrix.entries.items():
+                fit = entry.fit
+                rows.append([
+                    f"Z[{key}]",
+                    f"{fmt(fit.stiffness)} {interval(fit.stiffness_ci)} {entry.stiffness_unit}",
+                    f"{fmt(fit.damping)} {interval(fit.damping_ci)} {entry.damping_unit}",
+                    "-" if entry.ratio is None else fmt(entry.ratio),
+                    "-" if entry.noise_floor is None else fmt(entry.noise_floor),
+                    entry.verdict or "-",
+                ])
             console.print(table(
-                f"Cross-impedances over {fmt(matrix.band[0])}-{fmt(matrix.band[1])} Hz: "
-                "max |Z_ij| / |Z_jj|", ["i,j", "ratio"], pairs, console))
+                f"Impedance matrix over {fmt(matrix.band[0])}-{fmt(matrix.band[1])} Hz "
+                "(95 % intervals)",
+                ["entry", "K_ab", "B_ab", "max |Z_ab|/|Z_bb|", "noise floor", "verdict"], rows,
+                console))
             bw = matrix.decoupled_bandwidth
-            console.print(f"  decoupled (all ratios < {matrix.decoupling_threshold:g}) up to "
+            console.print(f"  cross terms {matrix.decoupling} against "
+                          f"{matrix.decoupling_threshold:g} of the diagonal; the estimates stay "
+                          f"below it up to "
                           f"{fmt(bw) + ' Hz' if bw is not None else 'no frequency'}")
         print_notes(result, console)
 

@@ -341,3 +341,51 @@ def test_a_missing_reference_column_is_named(cli, measurement):
     run = cli("verify", measurement, "--reference", "x2")
     assert run.exit_code == 2
     assert "reference column 'x2'" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_per_axis_fits_use_the_diagonal_of_the_matrix(cli, tmp_path):
+    # Issue 12: with multi-axis excitation the per-axis fit of y's own F/X is biased by the
+    # coupling; the diagonal of the identified matrix is not. Truth: K = [[1200, 300],
+    # [300, 800]] N/m, B = 0.
+    from impedtool.data.measurements import load_measurement
+    from impedtool.identification import coherent_band, fit_impedance, impedance_response
+    from tests.synthetic import two_axis_runs
+
+    paths = two_axis_runs(tmp_path, np.array([[1200.0, 300.0], [300.0, 800.0]]), 100.0,
+                          100 * 300)
+    runs = [load_measurement(p) for p in paths]
+    own = impedance_response([m.columns["y"] for m in runs], [m.columns["fy"] for m in runs],
+                             100.0)
+    own_fit = fit_impedance(own, coherent_band(own), fit_inertia=False, fit_delay=False)
+    lo, hi = own_fit.ci["stiffness"]
+    assert not lo <= 800.0 <= hi  # y's own F/X misses the truth
+    report = cli("verify", *paths, "--json", "-").json()
+    axes = report["results"]["axes"]
+    for axis, truth in (("x", 1200.0), ("y", 800.0)):
+        lo, hi = axes[axis]["fit_ci"]["stiffness"]
+        assert lo <= truth <= hi, (axis, lo, hi)
+    assert any("diagonal of the impedance matrix" in n for n in report["notes"])
+    matrix = report["results"]["matrix"]
+    cross = matrix["entries"]["x,y"]
+    assert cross["stiffness_unit"] == "N/m"
+    lo, hi = cross["fit"]["stiffness_ci"]
+    assert lo <= 300.0 <= hi
+    assert len(cross["magnitude"]) == len(cross["phase_deg"]) == len(matrix["band_frequency"])
+    assert cross["verdict"] == "coupled" and matrix["decoupling"] == "coupled"
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_a_true_zero_cross_term_reads_below_its_noise_floor(cli, tmp_path, seed):
+    # A decoupled matrix (zero cross terms) read through weakly cross-excited runs: the
+    # estimated ratios are noise (the issue's 0.09 next to a 0.1 threshold). Each stays under
+    # its stated floor, and no pair is called coupled.
+    from tests.synthetic import two_axis_runs
+
+    paths = two_axis_runs(tmp_path, np.array([[1200.0, 0.0], [0.0, 800.0]]), 100.0, 100 * 300,
+                          seed=seed)
+    matrix = cli("verify", *paths, "--json", "-").json()["results"]["matrix"]
+    for pair in ("x,y", "y,x"):
+        entry = matrix["entries"][pair]
+        assert 0 < entry["ratio"] <= entry["noise_floor"], (pair, entry["ratio"])
+        assert entry["verdict"] != "coupled"
+    assert matrix["decoupling"] != "coupled"

@@ -157,7 +157,8 @@ def test_cross_impedance_matrix_from_two_runs():
         x = y @ f
         positions.append(x + 1e-4 * x.std() * rng.standard_normal(x.shape))
         forces.append(f)
-    freq, z = impedance_matrix(positions, forces, fs, "force")
+    matrix = impedance_matrix(positions, forces, fs, "force")
+    freq, z = matrix.frequency, matrix.impedance
     sel = (freq > 0.1) & (freq < 3.0)
     assert np.median(np.abs(z[sel, 0, 0])) == pytest.approx(kx, rel=0.01)
     assert np.median(np.abs(z[sel, 0, 1])) == pytest.approx(c, rel=0.05)
@@ -165,6 +166,38 @@ def test_cross_impedance_matrix_from_two_runs():
     assert ratios["0,1"] == pytest.approx(c / ky, rel=0.1)
     assert ratios["1,0"] == pytest.approx(c / kx, rel=0.1)
     assert bandwidth is not None
+
+
+@pytest.mark.parametrize("excitation", ["force", "position"])
+def test_matrix_entry_variance_is_the_scatter_over_seeds(excitation):
+    # The first-order variance of every entry (regression covariance S_nn S_uu^-1 / n_d,
+    # through dZ = -Z dY Z for force excitation) against the scatter of the estimate over 40
+    # independent records of the same coupled system: within 15 % per entry (measured: 0.93 to
+    # 0.98 for both excitations).
+    fs, n = 100.0, 100 * 300
+    zmat = np.array([[800.0, 40.0], [40.0, 500.0]])
+    errors, predicted = [], []
+    for seed in range(40):
+        rng = np.random.default_rng(100 + seed)
+        positions, forces = [], []
+        for run in range(2):
+            drive = 0.3 * np.vstack([band_limited(n, fs, 4.0, rng), band_limited(n, fs, 4.0, rng)])
+            drive[run] = band_limited(n, fs, 4.0, rng)
+            if excitation == "force":
+                f = drive
+                x = np.linalg.solve(zmat, f) + 6.5e-5 * rng.standard_normal((2, n))
+            else:
+                x = drive * 1e-3
+                f = zmat @ x + 0.03 * rng.standard_normal((2, n))
+            positions.append(x)
+            forces.append(f)
+        matrix = impedance_matrix(positions, forces, fs, excitation)
+        sel = (matrix.frequency > 0.2) & (matrix.frequency < 3.0)
+        errors.append(matrix.impedance[sel] - zmat)
+        predicted.append(matrix.variance[sel])
+    ratio = (np.mean(np.abs(np.array(errors)) ** 2, axis=(0, 1))
+             / np.mean(np.array(predicted), axis=(0, 1)))
+    assert np.all(np.abs(ratio - 1.0) < 0.15), ratio
 
 
 def test_segment_spectra_are_scipys_stft_without_its_scale():
