@@ -25,7 +25,7 @@ matrix, scaled by HANN_BIN_CORRELATION because adjacent Welch bins are correlate
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -98,41 +98,57 @@ def _detrend_linear(segments: FloatArray) -> FloatArray:
     return segments - mean - slope[..., None] * t
 
 
-def spectral_matrices(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
-                      nperseg: int | None = None
+def spectral_matrices(positions: Sequence[Channels], forces: Sequence[Channels],
+                      sample_rate: float, nperseg: int | None = None
                       ) -> tuple[FloatArray, ComplexArray, ComplexArray, ComplexArray, int]:
     """Welch spectral matrices pooled over runs: S_ab[f, i, j] = mean over segments of
-    conj(A_i) B_j, for runs given as (n_axes, samples) arrays; and the segment count.
+    conj(A_i) B_j, for runs given as (n_axes, samples) arrays or lists of 1-D channels; and the
+    segment count.
 
     A common scale factor is left out: every quantity derived here (impedances, coherence)
-    is a ratio of these matrices.
+    is a ratio of these matrices. Memory beyond the record: a few segments of every channel
+    at a time, and the matrices themselves.
     """
-    n = nperseg or segment_length(min(x.shape[-1] for x in positions), sample_rate)
+    runs = [(_channels(x), _channels(fo)) for x, fo in zip(positions, forces, strict=True)]
+    n = nperseg or segment_length(min(x[0].size for x, _ in runs), sample_rate)
     s_xx = s_ff = s_xf = None
     segments = 0
     freq = np.zeros(0)
     hop = n // 2
-    batch = 16
-    for x, fo in zip(positions, forces, strict=True):
-        x, fo = np.atleast_2d(x), np.atleast_2d(fo)
-        total = 1 + (x.shape[-1] - n) // hop
-        # Batches of segments bound the memory however long the record: an hour at 1 kHz
-        # would otherwise hold every segment's spectrum of every channel at once.
-        for first in range(0, total, batch):
-            count = min(batch, total - first)
+    for x, fo in runs:
+        total = 1 + (x[0].size - n) // hop
+        for first in range(0, total, SEGMENT_BATCH):
+            count = min(SEGMENT_BATCH, total - first)
             span = slice(first * hop, (first + count - 1) * hop + n)
-            freq, sx = _segment_spectra(x[:, span], sample_rate, n)
-            _, sf = _segment_spectra(fo[:, span], sample_rate, n)
-            xx = np.einsum("ifs,jfs->fij", np.conj(sx), sx)
-            ff = np.einsum("ifs,jfs->fij", np.conj(sf), sf)
-            xf = np.einsum("ifs,jfs->fij", np.conj(sx), sf)
+            freq, spectra = _segment_spectra(np.stack([c[span] for c in (*x, *fo)]),
+                                             sample_rate, n)
+            # One Gram matrix per frequency over positions and forces together (a batched
+            # matmul: a third less time than three einsums).
+            by_frequency = np.transpose(spectra, (1, 0, 2))
+            gram = np.matmul(np.conj(by_frequency), np.transpose(by_frequency, (0, 2, 1)))
+            k = len(x)
+            xx, ff, xf = gram[:, :k, :k], gram[:, k:, k:], gram[:, :k, k:]
             s_xx = xx if s_xx is None else s_xx + xx
             s_ff = ff if s_ff is None else s_ff + ff
             s_xf = xf if s_xf is None else s_xf + xf
-            segments += sx.shape[-1]
+            segments += spectra.shape[-1]
     if s_xx is None or s_ff is None or s_xf is None:
         raise ValueError("no runs given")
     return freq, s_xx / segments, s_ff / segments, s_xf / segments, segments
+
+
+SEGMENT_BATCH = 4
+"""Segments transformed at once: an hour at 1 kHz would otherwise hold every segment's
+spectrum of every channel at once; four keep numpy's per-call cost negligible."""
+
+Channels = FloatArray | Sequence[FloatArray]
+"""One run's channels: a (channels, samples) array or a list of 1-D arrays (not copied)."""
+
+
+def _channels(signals: Channels) -> list[FloatArray]:
+    if isinstance(signals, np.ndarray):
+        return list(np.atleast_2d(signals))
+    return list(signals)
 
 
 def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
@@ -177,7 +193,7 @@ def impedance_response(positions: list[FloatArray], forces: list[FloatArray], sa
 def _reference_response(positions: list[FloatArray], forces: list[FloatArray],
                         references: list[FloatArray], sample_rate: float,
                         nperseg: int | None) -> FrequencyResponse:
-    stacked = [np.vstack([x, r]) for x, r in zip(positions, references, strict=True)]
+    stacked: list[Channels] = [[x, r] for x, r in zip(positions, references, strict=True)]
     f, s_pp, s_ff, s_pf, segments = spectral_matrices(stacked, forces, sample_rate, nperseg)
     s_xx, s_rr = s_pp[:, 0, 0].real, s_pp[:, 1, 1].real
     s_rx = s_pp[:, 1, 0]  # mean conj(R) X
@@ -318,7 +334,7 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     # built from the bins' scatter covers that, and the reference estimator removes it.
     rel_var = (1.0 - g) / (2.0 * response.averages * g)
     free = _free(fit_inertia, fit_damping)
-    limit = max_delay if max_delay is not None else min(1.0, 0.5 / max(f[0], 1e-9), 4.0 / f[-1])
+    limit = max_delay if max_delay is not None else delay_search_limit(f)
     if weighting is None:
         magnitude = _smoothed(np.abs(z), COHERENCE_SMOOTHING_BINS)
     else:
@@ -367,14 +383,31 @@ def _smoothed(values: FloatArray, bins: int) -> FloatArray:
     return (padded[hi] - padded[lo]) / (hi - lo)
 
 
+DELAY_SCAN_POINTS = 4001
+"""The most delays the scan tries: at 1/16 of 1 / f_hi apart, a band to f_hi searches delays
+to about 125 / f_hi (and never beyond 1 s or half the period of the lowest frequency)."""
+
+
+def delay_search_limit(frequency: FloatArray) -> float:
+    """The largest |T| (s) the delay scan searches over a band of these frequencies (Hz):
+    1 s, half the period of the lowest frequency (beyond, the phase there wraps), and what
+    DELAY_SCAN_POINTS steps of 1/(16 f_hi) reach."""
+    f_lo, f_hi = float(frequency[0]), float(frequency[-1])
+    return min(1.0, 0.5 / max(f_lo, 1e-9), (DELAY_SCAN_POINTS - 1) / 2 / (16 * f_hi))
+
+
 def _fit_at_weights(w: FloatArray, z: ComplexArray, weight: FloatArray, free: tuple[str, ...],
                     limit: float, fit_delay: bool) -> tuple[FloatArray, float, float]:
     """(K, B, J), T and the weighted residual: the delay by a scan over +-limit refined by
     golden section (0 when not fitted), the rest linear at that delay."""
     delay = 0.0
     if fit_delay:
-        grid = np.linspace(-limit, limit, 801)
-        costs = _scan_costs(w, z, weight, grid, free)
+        # The cost oscillates in T with a period of about 1 / f_hi: a sixteenth of it per step
+        # lands in the right basin.
+        steps = max(2, min(DELAY_SCAN_POINTS - 1, math.ceil(2 * limit * 16 * w[-1] / (2 * math.pi))))
+        grid = np.linspace(-limit, limit, steps + 1)
+        costs = np.concatenate([_scan_costs(w, z, weight, grid[i:i + 512], free)
+                                for i in range(0, grid.size, 512)])
         best = int(np.argmin(costs))
         lo = grid[max(best - 1, 0)]
         hi = grid[min(best + 1, grid.size - 1)]
@@ -508,11 +541,13 @@ class MatrixResponse:
                                  self.averages)
 
 
-def impedance_matrix(positions: list[FloatArray], forces: list[FloatArray], sample_rate: float,
-                     excitation: str = "force", nperseg: int | None = None) -> MatrixResponse:
+def impedance_matrix(positions: Sequence[Channels], forces: Sequence[Channels],
+                     sample_rate: float, excitation: str = "force",
+                     nperseg: int | None = None) -> MatrixResponse:
     """Full impedance matrix Z(j w) (n x n, f = Z x) from several axes, over one or more runs.
 
-    ``positions`` and ``forces`` are lists of (n_axes, samples) arrays, one per run. Spectral
+    ``positions`` and ``forces`` hold one run each: an (n_axes, samples) array or a list of
+    the axes' 1-D arrays. Spectral
     matrices are summed over runs, so runs that each excite one direction fill the matrix
     together. With S_ab[i, j] = E[conj(a_i) b_j]: position excitation gives
     Z^T = S_xx^-1 S_xf; force excitation gives the admittance Y^T = S_ff^-1 S_fx and Z = Y^-1

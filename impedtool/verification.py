@@ -129,8 +129,9 @@ class MatrixEntry:
     magnitude: tuple[float, ...]
     """|Z_ab| at each of the matrix's ``band_frequency``."""
     phase_deg: tuple[float, ...]
-    fit: EntryFit
-    """K_ab + j w B_ab fitted over the band."""
+    fit: EntryFit | None = omitted_when_none()
+    """Off the diagonal: K_ab + j w B_ab fitted over the band (the diagonal's fit is the
+    axis's, with its inertia and delay, under ``axes``)."""
     ratio: float | None = omitted_when_none()
     """Off the diagonal: max |Z_ab| / |Z_bb| over the band."""
     noise_floor: float | None = omitted_when_none()
@@ -206,10 +207,8 @@ class _Responses:
         if not self.common or self.options.reference:
             return None
         if nperseg not in self._matrices:
-            positions = [np.vstack([m.columns[a] for a in self.common])
-                         for m in self.measurements]
-            forces = [np.vstack([m.columns[FORCE_OF[a]] for a in self.common])
-                      for m in self.measurements]
+            positions = [[m.columns[a] for a in self.common] for m in self.measurements]
+            forces = [[m.columns[FORCE_OF[a]] for a in self.common] for m in self.measurements]
             try:
                 found: MatrixResponse | None = impedance_matrix(
                     positions, forces, self.fs, self.options.excitation, nperseg=nperseg)
@@ -601,7 +600,8 @@ def _matrix(source: _Responses, per_axis: dict[Axis, AxisVerification]
     # frequencies all stay below sqrt(E|dZ|^2 ln(20 N)) with 95 % probability (Bonferroni).
     spread = np.sqrt(variance[sel] * math.log(20 * np.count_nonzero(sel)))
     entries: dict[str, MatrixEntry] = {}
-    verdicts = []
+    verdicts: list[str] = []
+    misfits: list[str] = []
     for i, row in enumerate(common):
         for j, column in enumerate(common):
             values = z[sel, i, j]
@@ -616,16 +616,25 @@ def _matrix(source: _Responses, per_axis: dict[Axis, AxisVerification]
                            "decoupled" if np.all(upper < DECOUPLING_THRESHOLD) else
                            "unresolved")
                 verdicts.append(verdict)
+            fit = None if i == j else fit_entry(freq, z[:, i, j], variance[:, i, j], band)
+            if fit is not None and fit.residual_rms > MAX_RESIDUAL_RMS:
+                misfits.append(f"Z[{row},{column}] (weighted residual RMS "
+                               f"{fit.residual_rms:.3g})")
             entries[f"{row},{column}"] = MatrixEntry(
                 *_entry_units(row, column), tuple(float(v) for v in np.abs(values)),
-                tuple(float(v) for v in np.degrees(np.angle(values))),
-                fit_entry(freq, z[:, i, j], variance[:, i, j], band), ratio, floor, verdict)
+                tuple(float(v) for v in np.degrees(np.angle(values))), fit, ratio, floor,
+                verdict)
     named = {}
     for pair, value in ratios.items():
         first, second = (int(v) for v in pair.split(","))
         named[f"{common[first]},{common[second]}"] = value
     decoupling = ("coupled" if "coupled" in verdicts else
                   "decoupled" if all(v == "decoupled" for v in verdicts) else "unresolved")
+    note = None
+    if misfits:
+        note = (f"cross-impedances: K + B s does not fit {', '.join(misfits)} (above "
+                f"{MAX_RESIDUAL_RMS:g}: a delayed or frequency-dependent coupling); read their "
+                "magnitude and phase, not K_ab and B_ab")
     return ImpedanceMatrix(common, band, ESTIMATORS[source.options.excitation],
                            tuple(float(f) for f in freq[sel]), entries, named,
-                           DECOUPLING_THRESHOLD, decoupling, bandwidth, freq, z), None
+                           DECOUPLING_THRESHOLD, decoupling, bandwidth, freq, z), note

@@ -181,7 +181,9 @@ def render(results: Sequence[VerifyResult], console: Console) -> None:
                 fit = entry.fit
                 rows.append([
                     f"Z[{key}]",
+                    "as the axis's fit above" if fit is None else
                     f"{fmt(fit.stiffness)} {interval(fit.stiffness_ci)} {entry.stiffness_unit}",
+                    "" if fit is None else
                     f"{fmt(fit.damping)} {interval(fit.damping_ci)} {entry.damping_unit}",
                     "-" if entry.ratio is None else fmt(entry.ratio),
                     "-" if entry.noise_floor is None else fmt(entry.noise_floor),

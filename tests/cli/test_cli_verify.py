@@ -389,3 +389,30 @@ def test_a_true_zero_cross_term_reads_below_its_noise_floor(cli, tmp_path, seed)
         assert 0 < entry["ratio"] <= entry["noise_floor"], (pair, entry["ratio"])
         assert entry["verdict"] != "coupled"
     assert matrix["decoupling"] != "coupled"
+
+
+def test_the_delay_is_searched_as_far_as_the_band_can_tell(cli, tmp_path):
+    # Issue 12: the search stopped at 4 / f_hi (0.052 s for a band to 77 Hz) and returned that
+    # cap for the report's 0.097 s. It now reaches 125 / f_hi (1 s here): the delay is found.
+    path = tmp_path / "wide.csv"
+    t, x, f = record(K, B, delay=0.097, fs=1000.0, cutoff=40.0, seed=2)
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    axis = cli("verify", path, "--json", "-").json()["results"]["axes"]["x"]
+    assert axis["coherent_band"][1] > 4 / 0.097  # the old cap would have been below 0.097 s
+    lo, hi = axis["fit_ci"]["delay"]
+    assert lo <= 0.097 <= hi
+    assert not axis["fit_findings"]
+
+
+def test_a_delay_beyond_the_search_is_never_passed(cli, tmp_path):
+    # 1.5 s of delay, beyond the 1 s the scan searches: whatever the fit settles on, it is
+    # named (capped, or a model that does not fit) and the verdict is not PASS.
+    path = tmp_path / "late.csv"
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC.format(k=K, b=B, tol=10))
+    t, x, f = record(K, B, delay=1.5, fs=200.0, seed=2)
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    run = cli("verify", path, "--spec", spec, "--json", "-")
+    axis = run.json()["results"]["axes"]["x"]
+    assert axis["fit_findings"], axis["fit"]
+    assert run.exit_code == 1
