@@ -127,11 +127,15 @@ def spectral_matrices(positions: Sequence[Channels], forces: Sequence[Channels],
             by_frequency = np.transpose(spectra, (1, 0, 2))
             gram = np.matmul(np.conj(by_frequency), np.transpose(by_frequency, (0, 2, 1)))
             k = len(x)
-            xx, ff, xf = gram[:, :k, :k], gram[:, k:, k:], gram[:, :k, k:]
-            s_xx = xx if s_xx is None else s_xx + xx
-            s_ff = ff if s_ff is None else s_ff + ff
-            s_xf = xf if s_xf is None else s_xf + xf
-            segments += spectra.shape[-1]
+            if s_xx is None or s_ff is None or s_xf is None:
+                s_xx, s_ff, s_xf = (np.array(gram[:, :k, :k]), np.array(gram[:, k:, k:]),
+                                    np.array(gram[:, :k, k:]))
+            else:
+                s_xx += gram[:, :k, :k]
+                s_ff += gram[:, k:, k:]
+                s_xf += gram[:, :k, k:]
+            del gram, by_frequency, spectra
+            segments += count
     if s_xx is None or s_ff is None or s_xf is None:
         raise ValueError("no runs given")
     return freq, s_xx / segments, s_ff / segments, s_xf / segments, segments
