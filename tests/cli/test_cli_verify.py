@@ -416,3 +416,42 @@ def test_a_delay_beyond_the_search_is_never_passed(cli, tmp_path):
     axis = run.json()["results"]["axes"]["x"]
     assert axis["fit_findings"], axis["fit"]
     assert run.exit_code == 1
+
+
+def _drifting(seed):
+    # Issue 12: a record whose position drifts (a random walk 40 times the signal) gave
+    # K = 1.1e4 N/m from a 3-frequency band and passed.
+    t, x, f = record(K, B, delay=0.09, fs=33.0, seed=seed, cutoff=3.0)
+    walk = np.cumsum(np.random.default_rng(seed).standard_normal(x.size)) / np.sqrt(x.size)
+    return t, x + 40 * x.std() * walk, f
+
+
+def _closed_loop(disturbance):
+    # Issue 12: figure 6-3's loop read directly, without the reference: with a 30 %
+    # disturbance the band moved to 19.7-50 Hz and the fit returned the coupling spring, PASS.
+    from tests.synthetic import closed_loop_record
+
+    t, x, f, _ = closed_loop_record(K, B, 3000.0, disturbance, fs=200.0, seed=3)
+    return t, x, f
+
+
+@pytest.mark.parametrize("make", [lambda: _drifting(1), lambda: _drifting(2),
+                                  lambda: _closed_loop(0.3), lambda: _closed_loop(0.5)],
+                         ids=["drift-1", "drift-2", "loop-30%", "loop-50%"])
+def test_the_issues_wrong_model_records_never_pass(cli, tmp_path, make):
+    # Each either holds the truth (K, B) within its intervals, or is not passed and says why.
+    t, x, f = make()
+    path = tmp_path / "case.csv"
+    write_csv(path, {"t": t, "x": x, "fx": f})
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC.format(k=K, b=B, tol=10))
+    run = cli("verify", path, "--spec", spec, "--json", "-")
+    report = run.json()
+    axis = report["results"]["axes"]["x"]
+    intervals = axis.get("fit_ci") or {}
+    held = all(intervals.get(n) and intervals[n][0] <= v <= intervals[n][1]
+               for n, v in (("stiffness", K), ("damping", B)))
+    if not held:
+        assert run.exit_code == 1 and axis["pass"] is False
+        assert axis.get("fit_findings") or any("nothing identified" in n
+                                               for n in report["notes"])
