@@ -489,6 +489,10 @@ def _delay_margin(problem: AxisProblem, b: float, k: float) -> tuple[float, bool
     for loop in problem.loops:
         dm: DelayMargin = contact_delay_margin(loop, b, k, problem.delay_top)
         value = dm.searched_to if dm.searched_to is not None else dm.delay
+        if dm.lower > 0:
+            # Stable only from dm.lower up: the nearer side of the window, as the upper end
+            # that would leave the same room above the nominal delay.
+            value = min(value, 2 * problem.delay - dm.lower)
         if dm.searched_to is not None:
             searched = True
         if value < worst:

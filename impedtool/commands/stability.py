@@ -355,8 +355,12 @@ def _render_design_and_sweep(design: Any, sweep: Any, console: Console, axis: Ax
             ("delay margin [s]", (f"not determined beyond {fmt(design.delay_margin_searched_to)}"
                                   " (a bounded scan)")
              if design.delay_margin_searched_to is not None else fmt(design.delay_margin)
-             + ("" if design.delay_margin_exact else " (scan)")),
-            ("delay beyond nominal [s]", fmt(design.delay_margin_excess)),
+             + ("" if design.delay_margin_exact else " (scan)")
+             + ("" if design.delay_window is None else
+                f"; stable only from {fmt(design.delay_window[0])} s up")),
+            ("delay beyond nominal [s]", fmt(design.delay_margin_excess)
+             + ("" if design.delay_margin_excess_below is None else
+                f", below it {fmt(design.delay_margin_excess_below)}")),
             ("required margins (K, delay)", f"{fmt(design.required_stiffness_margin)}, "
                                             f"{fmt(design.required_delay_margin)}"),
             ("design ok", fmt(design.passed)),

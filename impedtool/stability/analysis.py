@@ -163,6 +163,12 @@ class DesignMargins:
     """Dual arm: each arm's delay (s) at the margin, the delays growing in proportion."""
     delay_margin_excess_by_arm: tuple[float, ...] | None = omitted_when_none()
     """Dual arm: each arm's delay beyond its own; ``delay_margin_excess`` is the smallest."""
+    delay_window: tuple[float, float] | None = omitted_when_none()
+    """The stable window of delays (s, the first arm's) that holds the nominal delay, where it
+    does not reach down to no delay: a design stable only because of its delay."""
+    delay_margin_excess_below: float | None = omitted_when_none()
+    """With a ``delay_window``: how far the delay may fall below the nominal (s); a required
+    delay margin is checked against the nearer of this and ``delay_margin_excess``."""
     delay_margin_searched_to: float | None = omitted_when_none()
     """A bounded scan found no instability up to this delay (s, the largest arm's): the margin
     is at least that, not known to be infinite; the excess is the lower bound it gives."""
@@ -373,6 +379,13 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         excess = min(positive) if positive else excess
     problems = []
     stable = count.unstable == 0
+    window = below_excess = None
+    if stable and dm.lower > 0:
+        window = (dm.lower, dm.delay)
+        below_excess = nominal_delay - dm.lower
+        if dm.lower_delays and len(dm.lower_delays) == len(model.delays) > 1:
+            below_excess = min(own - at for own, at in
+                               zip(model.delays, dm.lower_delays, strict=True) if own > 0)
     if not stable:
         region = "|z| >= 1" if isinstance(count, sampled.SampledRootCount) else "Re s > 0"
         problems.append(f"design B = {b:.4g}, K = {k:.4g} is unstable "
@@ -398,6 +411,11 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
     elif required_t is not None and stable and excess < required_t:
         problems.append(f"delay margin {dm.delay:.4g} s leaves {excess:.4g} s beyond the "
                         f"{nominal_delay:g} s delay; required {required_t:g} s")
+    elif (required_t is not None and stable and below_excess is not None
+          and below_excess < required_t):
+        problems.append(f"the design is stable only for delays from {dm.lower:.4g} s up: "
+                        f"{below_excess:.4g} s below the {nominal_delay:g} s delay; required "
+                        f"{required_t:g} s either way")
     if several:
         problems = [f"at T = {nominal_delay:g} s: {p}" for p in problems]
     return DesignMargins(
@@ -409,6 +427,7 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         required_delay_margin=required_t, passed=not problems,
         delay_margin_by_arm=by_arm, delay_margin_excess_by_arm=excess_by_arm,
         stiffness_margin_below=below, stiffness_margin_above=above,
+        delay_window=window, delay_margin_excess_below=below_excess,
         delay_margin_searched_to=dm.searched_to, problems=tuple(problems))
 
 
@@ -520,9 +539,13 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
                      if loop.controller.sampled else None)
             every.append(design_margins(model.with_delays((t,)), point, slices[at], options, t,
                                         dm, several=len(delays) > 1, count=count))
-            dm = DelayMargin(every[0].delay_margin, every[0].delay_margin_frequency,
-                             every[0].delay_margin_exact,
-                             searched_to=every[0].delay_margin_searched_to)
+            if not loop.controller.sampled:
+                # The window that holds the nominal delay depends on that delay: each one's own.
+                dm = None
+            else:
+                dm = DelayMargin(every[0].delay_margin, every[0].delay_margin_frequency,
+                                 every[0].delay_margin_exact,
+                                 searched_to=every[0].delay_margin_searched_to)
     sweep = None
     if options.sweep is not None:
         # A sweep of another parameter runs at the delay given (the first, where several are).
@@ -597,10 +620,7 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
             at_design = damping_slices(design_model, [point.damping])[0]
             every.append(design_margins(design_model, point, at_design, options, t, dm,
                                         several=len(delays) > 1))
-            first = every[0]
-            dm = DelayMargin(first.delay_margin, first.delay_margin_frequency,
-                             first.delay_margin_exact, first.delay_margin_by_arm or (),
-                             first.delay_margin_searched_to)
+            dm = None  # each delay's own window (the exact method is cheap)
     figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point, axis=axis)
               if options.figure else None)
     return DualArmAxis(boundaries, every[0] if every else None,

@@ -436,8 +436,10 @@ def boundary_curves(model: LoopModel, omega: FloatArray | None = None
 @dataclass(frozen=True)
 class DelayMargin:
     delay: float
-    """The smallest delay (s) of the first arm at which the design is unstable, the delays
-    growing in proportion from 0; inf if none."""
+    """The upper end of the stable delay window that holds the nominal delays: the smallest
+    delay (s) of the first arm above the nominal at which the design is unstable, the delays
+    scaled in proportion; inf if none. For a design unstable at its nominal delays, the
+    smallest delay at which it is unstable (0 when unstable without delay)."""
     frequency: float | None
     """The crossing frequency (rad/s) at that delay."""
     exact: bool
@@ -447,6 +449,12 @@ class DelayMargin:
     searched_to: float | None = None
     """A scan that found no instability: the largest delay (of the largest-delay arm) it
     reached; the design is known stable only up to there. None: exact, or found."""
+    lower: float = 0.0
+    """The lower end of the window (s, the first arm's delay): the largest delay below the
+    nominal at which the design is unstable; 0 when it is stable from no delay up."""
+    lower_delays: tuple[float, ...] = ()
+    """Every arm's delay at the lower end (empty when it is 0)."""
+    lower_frequency: float | None = None
 
 
 MAX_COMMENSURATE = 12
@@ -478,54 +486,171 @@ def commensurate(delays: Sequence[float]) -> tuple[tuple[int, ...], float] | Non
 
 def delay_margin(model: LoopModel, damping: float, stiffness: float,
                  max_delay: float = 10.0) -> DelayMargin:
-    """Smallest common delay scale at which the design first loses stability.
+    """The stable window of delays, scaled in proportion, that holds the model's delays.
 
-    All delays of the model are taken equal to T and T grows from 0 (single arm,
-    or dual arm with equal delays): exact, from the roots on |z| = 1 of the
-    polynomial in z = exp(-j w T). Returns delay 0 when unstable without delay.
+    Commensurate delays n_i tau (single arm, or dual arm in a ratio of small integers): exact.
+    At s = j w the characteristic function is a polynomial in z = exp(-j w tau) of any degree;
+    a root of it crosses |z| = 1 exactly where the number of roots inside the circle changes
+    (so no tracking of roots along w is needed), and each crossing frequency w gives the
+    delays tau = (arg(1/z) + 2 pi n) / w at which a pair of roots crosses the imaginary axis,
+    in the direction of Re(ds/dtau) = -Re(f_tau / f_s). Counting from the roots without delay,
+    the windows where none is unstable follow; the one holding the nominal delays is returned,
+    its count checked against a direct count there. Incommensurate delays are scanned.
     """
     nvars = len(model.delays)
-    zero = root_count(model, damping, stiffness, delays=(0.0,) * nvars)
-    if zero.unstable:
-        return DelayMargin(0.0, None, True, (0.0,) * nvars)
     ratio = commensurate(model.delays)
     if ratio is None:
         return _scanned_delay_margin(model, damping, stiffness, max_delay)
-    multiples, _ = ratio
+    multiples, tau_nominal = ratio
     if all(n == 0 for n in multiples):  # no delay at all: scale them as equal
-        multiples = (1,) * nvars
+        multiples, tau_nominal = (1,) * nvars, 0.0
+    window = _exact_window(model, damping, stiffness, multiples, tau_nominal, max_delay)
+    if window is None:
+        # The counts carried across the crossings disagree with a direct count: a crossing
+        # was missed (a double root on |z| = 1, a tangency). The scan decides instead.
+        return _scanned_delay_margin(model, damping, stiffness, max_delay)
+    return window
+
+
+UNIT_CIRCLE_GRID = 40_000
+"""Frequencies (log-spaced over ten decades around the loop's scale) on which the roots inside
+|z| = 1 are counted; each change is then bisected to machine precision."""
+
+
+def _z_polynomial(model: LoopModel, damping: float, stiffness: float,
+                  multiples: tuple[int, ...]) -> list[FloatArray]:
+    """Coefficients (polynomials in s, ascending) of z^0 .. z^d, z = exp(-s tau)."""
     f = compose(model.coefficients, damping, stiffness)
-    # Delays n_i tau: a polynomial in z = exp(-s tau), grouped by the exponent sum(k_i n_i).
-    by_power: dict[int, np.ndarray] = {}
+    by_power: dict[int, FloatArray] = {}
     for key, c in f.terms.items():
         power = int(sum(k * n for k, n in zip(key, multiples, strict=True)))
         by_power[power] = P.polyadd(by_power[power], c) if power in by_power else c
     degree = max(by_power)
-    if degree == 0:
-        return DelayMargin(math.inf, None, True, (math.inf,) * nvars)
-    w0 = model.frequency_scale
-    omega = np.geomspace(1e-5 * w0, 1e5 * w0, 40000)
+    return [by_power.get(p, np.zeros(1)) for p in range(degree + 1)]
+
+
+def _z_roots_at(coefficients: list[FloatArray], omega: FloatArray) -> ComplexArray:
+    """Roots in z at each frequency: shape (n, degree); roots at infinity (a vanishing leading
+    coefficient) are inf."""
+    s = 1j * np.asarray(omega, dtype=float)
+    c = np.stack([P.polyval(s, q) for q in coefficients], axis=-1)  # (n, d + 1), ascending
+    degree = c.shape[-1] - 1
+    lead = c[:, -1]
+    safe = np.abs(lead) > 1e-300
+    with np.errstate(divide="ignore", invalid="ignore"):
+        monic = c[:, :-1] / np.where(safe, lead, 1.0)[:, None]
+    roots: ComplexArray
+    if degree == 1:
+        roots = -monic[:, :1]
+    else:
+        companion = np.zeros((s.size, degree, degree), dtype=complex)
+        companion[:, 1:, :-1] = np.eye(degree - 1)
+        companion[:, :, -1] = -monic
+        roots = np.linalg.eigvals(np.where(np.isfinite(companion), companion, 0.0))
+    roots[~safe] = np.inf
+    return roots
+
+
+def _inside(roots: ComplexArray) -> NDArray[np.int_]:
+    return np.sum(np.abs(roots) < 1.0, axis=-1)
+
+
+def _crossing_frequencies(coefficients: list[FloatArray], scale: float
+                          ) -> list[tuple[float, complex]]:
+    """(w, z) where a root z(w) crosses |z| = 1: each change of the count inside the circle on
+    the grid, bisected (60 halvings: to about 1e-18 of the bracket)."""
+    omega = np.geomspace(1e-5 * scale, 1e5 * scale, UNIT_CIRCLE_GRID)
+    with np.errstate(over="ignore", invalid="ignore"):
+        counts = _inside(_z_roots_at(coefficients, omega))
+    changes = np.nonzero(np.diff(counts))[0]
+    if changes.size == 0:
+        return []
+    lo, hi = omega[changes].copy(), omega[changes + 1].copy()
+    count_lo = counts[changes].copy()
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            same = _inside(_z_roots_at(coefficients, mid)) == count_lo
+            lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+        at = 0.5 * (lo + hi)
+        roots = _z_roots_at(coefficients, at)
+    out = []
+    for w, r in zip(at, roots, strict=True):
+        nearest = r[np.argmin(np.abs(np.abs(r) - 1.0))]
+        out.append((float(w), complex(nearest)))
+    return out
+
+
+def _tau_direction(coefficients: list[FloatArray], omega: float, tau: float) -> int:
+    """+1 when the root at s = j w moves into Re s > 0 as tau grows, -1 when out."""
     s = 1j * omega
-    coeffs = [P.polyval(s, by_power.get(p, np.zeros(1))) for p in range(degree + 1)]
-    zs = _z_roots(coeffs)
-    best: tuple[float, float | None] = (math.inf, None)
-    for branch in range(zs.shape[0]):
-        z = zs[branch]
-        h = np.abs(z) - 1.0
-        idx = np.nonzero((np.sign(h[:-1]) * np.sign(h[1:]) < 0) & np.isfinite(h[:-1])
-                         & np.isfinite(h[1:]))[0]
-        for i in idx:
-            w = _refine_unit_circle(by_power, degree, omega[i], omega[i + 1], z[i])
-            zc = _z_at(by_power, degree, w, 0.5 * (z[i] + z[i + 1]))
-            phase = float((-np.angle(zc)) % (2 * math.pi))
-            t = phase / w
-            if t == 0:
-                t = 2 * math.pi / w
-            if t < best[0]:
-                best = (t, w)
-    tau = best[0]
-    at = tuple(n * tau if n else 0.0 for n in multiples)
-    return DelayMargin(at[0], best[1], True, at)
+    f_s = f_tau = 0j
+    for p, c in enumerate(coefficients):
+        value = complex(P.polyval(s, c))
+        slope = complex(P.polyval(s, P.polyder(c))) if c.size > 1 else 0j
+        rot = np.exp(-p * s * tau)
+        f_s += (slope - p * tau * value) * rot
+        f_tau += -p * s * value * rot
+    return 1 if (-f_tau / f_s).real > 0 else -1
+
+
+def _exact_window(model: LoopModel, damping: float, stiffness: float,
+                  multiples: tuple[int, ...], tau_nominal: float, max_delay: float
+                  ) -> DelayMargin | None:
+    nvars = len(model.delays)
+    scale = max(multiples)
+
+    def delays_at(tau: float) -> tuple[float, ...]:
+        return tuple(n * tau if n else 0.0 for n in multiples)
+
+    zero = root_count(model, damping, stiffness, delays=(0.0,) * nvars).unstable
+    coefficients = _z_polynomial(model, damping, stiffness, multiples)
+    crossings = [] if len(coefficients) == 1 else _crossing_frequencies(
+        coefficients, model.frequency_scale)
+    # Every crossing recurs with period 2 pi / w in tau: beyond one period past the nominal
+    # delay (and max_delay) nothing new decides the window that holds it.
+    events: list[tuple[float, int, float]] = []
+    for w, z in crossings:
+        phase = float((-np.angle(z)) % (2 * math.pi)) or 2 * math.pi
+        reach = max(tau_nominal, max_delay / scale) + 2 * math.pi / w
+        n_max = min(int((reach * w - phase) / (2 * math.pi)) + 1, 10_000)
+        for n in range(n_max + 1):
+            tau = (phase + 2 * math.pi * n) / w
+            events.append((tau, 2 * _tau_direction(coefficients, w, tau), w))
+    events.sort()
+    count = zero
+    lower, lower_w = 0.0, None
+    first_unstable: tuple[float, float | None] = (0.0, None) if zero else (math.inf, None)
+    after = len(events)
+    for i, (tau, change, w) in enumerate(events):
+        if tau > tau_nominal:
+            after = i
+            break
+        count += change
+        if count < 0:
+            return None
+        if count > 0 and math.isinf(first_unstable[0]):
+            first_unstable = (tau, w)
+        if count == 0:
+            lower, lower_w = tau, w
+    nominal_count = count
+    upper: tuple[float, float | None] = (math.inf, None)
+    if nominal_count == 0 and after < len(events):
+        tau, change, w = events[after]
+        if change < 0:
+            return None
+        upper = (tau, w)
+    if tau_nominal > 0 or nominal_count:
+        direct = root_count(model, damping, stiffness, delays=delays_at(tau_nominal)).unstable
+        if direct != nominal_count:
+            return None
+    if nominal_count:
+        at = delays_at(first_unstable[0])
+        return DelayMargin(at[0], first_unstable[1], True, at)
+    at = delays_at(upper[0]) if math.isfinite(upper[0]) else (math.inf,) * nvars
+    low = delays_at(lower) if lower > 0 else ()
+    return DelayMargin(at[0], upper[1], True, at, lower=low[0] if low else 0.0,
+                       lower_delays=low, lower_frequency=lower_w)
 
 
 SCAN_STEPS = 60
@@ -572,40 +697,6 @@ def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
             return DelayMargin(at[0], None, False, at)
         t += step
     return DelayMargin(math.nan, None, False, (math.nan,) * len(base), searched_to=reach)
-
-
-def _z_roots(coeffs: list[ComplexArray]) -> ComplexArray:
-    if len(coeffs) == 2:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.asarray([-coeffs[0] / coeffs[1]])
-    c0, c1, c2 = coeffs[:3]
-    root = np.sqrt(c1 * c1 - 4 * c2 * c0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return _track(np.asarray([(-c1 + root) / (2 * c2), (-c1 - root) / (2 * c2)]))
-
-
-def _z_at(by_power: dict[int, np.ndarray], degree: int, w: float, near: complex) -> complex:
-    s = 1j * w
-    c = [complex(P.polyval(s, by_power.get(p, np.zeros(1)))) for p in range(degree + 1)]
-    roots = np.roots(c[::-1])
-    return complex(roots[np.argmin(np.abs(roots - near))])
-
-
-def _refine_unit_circle(by_power: dict[int, np.ndarray], degree: int, lo: float, hi: float,
-                        z_lo: complex) -> float:
-    h_lo = abs(z_lo) - 1.0
-    ref = z_lo
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        z = _z_at(by_power, degree, mid, ref)
-        h = abs(z) - 1.0
-        if np.sign(h) == np.sign(h_lo):
-            lo, h_lo, ref = mid, h, z
-        else:
-            hi = mid
-        if hi - lo <= 1e-15 * hi:
-            break
-    return 0.5 * (lo + hi)
 
 
 __all__ = [

@@ -263,3 +263,33 @@ def test_bad_observations_name_column_and_row(cli, tmp_path, text, where):
     path.write_text(text)
     run = cli("stability", "--observed", path)
     assert run.exit_code == 2 and where in run.stderr and "Traceback" not in run.stderr
+
+
+WINDOW = """\
+name: stable-only-with-its-delay
+impedance:
+  x: {stiffness: 342.8 N/m, damping: 420.8 N*s/m}
+manipulator:
+  delay: 0.07 s
+  axes:
+    x: {inertia: 14.665 kg, damping: 35.67 N*s/m, stiffness: 15280 N/m}
+environment:
+  axes:
+    x: {inertia: 1.3216 kg, damping: 46.455 N*s/m, stiffness: 10303.9 N/m}
+stability: {required_delay_margin: %s s}
+"""
+
+
+@pytest.mark.parametrize(("required", "code"), [(0.015, 0), (0.022, 1)])
+def test_a_delay_window_is_judged_on_its_nearer_side(cli, tmp_path, required, code):
+    # Issue 14: unstable at T = 0, stable from 0.0496 s to 0.0943 s, nominal 0.07 s: 0.0204 s of
+    # room below and 0.0243 s above. Before, the margin read 0 and any requirement failed.
+    spec = tmp_path / "w.yaml"
+    spec.write_text(WINDOW % required)
+    run = cli("stability", spec, "--json", "-")
+    design = run.json()["results"]["axes"]["x"]["design"]
+    lo, hi = design["delay_window"]
+    assert lo == pytest.approx(0.04958, rel=1e-3) and hi == pytest.approx(0.09429, rel=1e-3)
+    assert design["delay_margin_excess"] == pytest.approx(hi - 0.07, rel=1e-9)
+    assert design["delay_margin_excess_below"] == pytest.approx(0.07 - lo, rel=1e-9)
+    assert run.exit_code == code

@@ -339,3 +339,47 @@ def test_small_damping_against_an_undamped_environment_is_the_routh_closed_form(
         poly = np.polyadd(np.polymul([jeq, beq, keq], [b, below]),
                           np.polymul([arm.stiffness], [env.inertia, env.damping, env.stiffness]))
         assert max(np.roots(poly).real) > 0
+
+
+def _count_edge(model, b, k, ratio, lo, hi):
+    """The delay (arm 1's; arm 2's is ratio times it) where the spectral count changes between
+    lo and hi, by bisection to 1e-10 s: the independent reference for delay margins."""
+    def unstable(t):
+        delays = (t,) if len(model.delays) == 1 else (t, ratio * t)
+        return root_count(model, b, k, delays=delays).unstable > 0
+
+    side = unstable(lo)
+    assert unstable(hi) != side
+    while hi - lo > 1e-10:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if unstable(mid) == side else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("ratio", [2.0, 3.0, 1.5, 2.5, 0.5])
+def test_dual_arm_delay_margin_is_exact_for_any_commensurate_ratio(ratio):
+    # Issue 14: arm delays 0.05 s and ratio x 0.05 s make the characteristic function a
+    # polynomial of degree up to 5 in z = exp(-s tau); only degree 2 was solved, so at 3 : 1 the
+    # margin came out infinite (a false pass of any required delay margin) and at 3 : 2 three
+    # times too large. Against the spectral count's own edge, to 1e-8 relative.
+    arm = ArmDynamics(10.0, 600.0, 8000.0, 0.05)
+    model = dual_arm(arm, ArmDynamics(10.0, 600.0, 8000.0, 0.05 * ratio), 3222.0)
+    model = model.with_delays((0.05, 0.05 * ratio))
+    margin = delay_margin(model, 300.0, 1000.0)
+    assert margin.exact and math.isfinite(margin.delay)
+    edge = _count_edge(model, 300.0, 1000.0, ratio, 0.05, margin.delay * 1.02)
+    assert margin.delay == pytest.approx(edge, rel=1e-8)
+    assert margin.delays[1] == pytest.approx(ratio * margin.delay, rel=1e-12)
+
+
+def test_a_design_stable_only_because_of_its_delay_has_a_window():
+    # Issue 14: unstable at T = 0, stable for T in a window: the margin was 0 with a negative
+    # excess. Now both ends of the window, each against the spectral count's edge.
+    arm = ArmDynamics(14.665, 35.67, 15280.0, 0.07)
+    model = single_arm(arm, Environment(inertia=1.3216, damping=46.455, stiffness=10303.9))
+    b, k = 420.8, 342.8
+    assert root_count(model, b, k, delays=(0.0,)).unstable > 0
+    margin = delay_margin(model, b, k)
+    assert 0 < margin.lower < 0.07 < margin.delay
+    assert margin.lower == pytest.approx(_count_edge(model, b, k, 1.0, 0.03, 0.07), rel=1e-8)
+    assert margin.delay == pytest.approx(_count_edge(model, b, k, 1.0, 0.07, 0.12), rel=1e-8)
