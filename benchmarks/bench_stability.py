@@ -1,18 +1,21 @@
-"""Benchmark: a 200-point (B, K) stability boundary with computational delay.
+"""Benchmark: (B, K) stability boundaries with computational delay, per boundary point.
 
-Run:  python benchmarks/bench_stability.py
-Compares, in the same run and on the same system (the report's testbed arm, Jm 10 kg,
-Bm 600 N*s/m, Km 8000 N/m, against a 50 lbf/in spring with a 0.09 s delay):
+Run:  python benchmarks/bench_stability.py   (about 40 s)
+Compares, in the same run and on the same systems:
 
-- impedtool: exact crossing curves + argument-principle region labels
-  (`impedtool.stability.boundary.damping_slices`);
-- what a user would otherwise write: for each B, bisection on K with the delay replaced by a
-  Pade approximation in python-control and a closed-loop pole check (`control.pade`,
-  `control.feedback`, `control.poles`), 40 bisection steps on [0, 2e4] N/m.
-
-Accuracy is the largest relative error of K_min against an independent reference: Brent's
-method on the rightmost root's real part from the spectral discretisation of the exact delay
-equation (`impedtool.stability.spectral`).
+1. The report's testbed arm (Jm 10 kg, Bm 600 N*s/m, Km 8000 N/m) against a 50 lbf/in spring
+   with a 0.09 s delay, 200 dampings: impedtool's exact boundary, and what a user would
+   otherwise write: for each B, bisection on K with the delay replaced by a Pade
+   approximation in python-control and a closed-loop pole check (`control.pade`,
+   `control.feedback`, `control.poles`), 40 bisection steps on [0, 2e4] N/m. Accuracy is the
+   largest relative error of K_min against an independent reference: Brent's method on the
+   rightmost root's real part from the spectral discretisation of the exact delay equation
+   (`impedtool.stability.spectral`).
+2. Issue 14's scale: the testbed arm against a 5000 N/m spring, T = 0.05 s, B from 1 to 500
+   N*s/m at 10 and at 20010 points: the marginal cost per point of impedtool (one
+   D-subdivision per loop, every damping a sorted search on its monotone pieces) against the
+   Pade(10) + python-control bisection's cost per point (measured at 10 and 60 points: it has
+   no set-up to share), and impedtool's peak memory (tracemalloc) at 20010 points.
 """
 
 from __future__ import annotations
@@ -87,6 +90,55 @@ def rel_error(a: list[float], ref: list[float]) -> float:
     return max(errs) if errs else 0.0
 
 
+ISSUE_ARM = ArmDynamics(10.0, 600.0, 8000.0, 0.05)
+ISSUE_ENV = Environment(stiffness=5000.0)
+
+
+def issue_boundary(points: int) -> list[float | None]:
+    model = single_arm(ISSUE_ARM, ISSUE_ENV)
+    return [s.stiffness_min for s in damping_slices(model, np.linspace(1.0, 500.0, points))]
+
+
+def issue_pade(points: int, order: int = 10) -> list[float]:
+    import control
+
+    num, den = control.pade(ISSUE_ARM.delay, order)
+    delay = control.tf(num, den)
+    arm, env = ISSUE_ARM, ISSUE_ENV
+    g = control.tf([arm.stiffness], [arm.inertia, arm.damping, arm.stiffness + env.stiffness])
+    ze = control.tf([env.stiffness], [1.0])
+    out = []
+    for b in np.linspace(1.0, 500.0, points):
+        def unstable(k: float, b: float = float(b)) -> bool:
+            loop = g * ze * delay * control.tf([1.0], [b, k])
+            poles = control.poles(control.feedback(control.tf([1.0], [1.0]), loop))
+            return bool(np.any(np.real(poles) > 0))
+
+        out.append(bisect_stiffness_min(unstable))
+    return out
+
+
+def per_point() -> None:
+    issue_boundary(10)  # imports and caches
+    t_10, _ = timed(lambda: issue_boundary(10), 7)
+    t_big, _ = timed(lambda: issue_boundary(20010), 3)
+    tracemalloc.start()
+    issue_boundary(20010)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    ours = (t_big - t_10) / (20010 - 10)
+    p_10, _ = timed(lambda: issue_pade(10), 1)
+    p_60, _ = timed(lambda: issue_pade(60), 1)
+    theirs = (p_60 - p_10) / 50
+    print("testbed arm against 5000 N/m, T = 0.05 s, B = 1..500 N*s/m:")
+    print(f"  impedtool: {t_10 * 1e3:.1f} ms at 10 points, {t_big * 1e3:.1f} ms at 20010; "
+          f"marginal {ours * 1e6:.2f} us per point; peak traced memory at 20010 "
+          f"{peak / 1e6:.1f} MB")
+    print(f"  python-control Pade(10) + poles, 40 bisection steps: {p_10:.2f} s at 10 points, "
+          f"{p_60:.2f} s at 60; {theirs * 1e3:.2f} ms per point")
+    print(f"  per point, impedtool is {theirs / ours:.0f} times faster")
+
+
 def main() -> None:
     impedtool_boundary()  # warm caches and imports
     t_ours, ours = timed(impedtool_boundary, 7)
@@ -103,6 +155,7 @@ def main() -> None:
         t_pade, pade = timed(lambda order=order: pade_boundary(order), 1)
         print(f"python-control Pade({order}) bisection: {t_pade * 1e3:8.1f} ms  max rel. error "
               f"{rel_error(pade, ref):.1e}")
+    per_point()
 
 
 if __name__ == "__main__":

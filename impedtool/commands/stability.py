@@ -43,8 +43,10 @@ DEFAULT_LOOP = ContactLoop(ArmDynamics(inertia=10.0, damping=600.0, stiffness=80
 DEFAULT_AXIS = Axis.Z
 
 StabilityResult = CommandResult[StabilityInputs, StabilityReport]
-MAX_DAMPINGS = 5_000
-"""Rows of a boundary table (a damping range): bounded before any work."""
+MAX_DAMPINGS = 100_000
+"""Rows of a boundary table (a damping range): bounded before any work. The analysis is
+linear in them (about 4 us and a few hundred bytes each, the testbed loop); the bound keeps
+the JSON report and the printed table to tens of megabytes."""
 MAX_SWEEP = 5_000
 """Points of a sweep."""
 

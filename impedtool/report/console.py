@@ -22,11 +22,32 @@ from impedtool.commands.result import CommandResult
 AnyResult = CommandResult[Any, Any]
 
 
+class PlainTable:
+    """A long table laid out as plain text lines (see PLAIN_ROWS)."""
+
+    def __init__(self, lines: list[str]) -> None:
+        self.lines = lines
+
+    def __str__(self) -> str:
+        return "\n".join(self.lines)
+
+
+class _Console(Console):
+    """rich's console, writing a PlainTable's lines as they are: rich would crop each to the
+    width and split the text once per line (quadratic in the rows)."""
+
+    def print(self, *objects: Any, **options: Any) -> None:
+        if len(objects) == 1 and isinstance(objects[0], PlainTable):
+            self.file.write(str(objects[0]) + "\n")
+            return
+        super().print(*objects, **options)
+
+
 def make_console(stream: TextIO | None = None) -> Console:
     stream = stream or sys.stdout
     is_tty = stream.isatty()
-    return Console(file=stream, no_color="NO_COLOR" in os.environ or not is_tty,
-                   highlight=False, soft_wrap=False, width=None if is_tty else 160)
+    return _Console(file=stream, no_color="NO_COLOR" in os.environ or not is_tty,
+                    highlight=False, soft_wrap=False, width=None if is_tty else 160)
 
 
 def fmt(value: Any, digits: int = 4) -> str:
@@ -47,20 +68,42 @@ def fmt(value: Any, digits: int = 4) -> str:
     return f"{value:.{digits - 1}e}"
 
 
+PLAIN_ROWS = 200
+"""A table of more rows is laid out as plain text, not by rich: rich measures and wraps every
+cell (about 0.25 ms a row), which for a 20010-row table costs seconds."""
+
+
 def table(title: str, columns: Sequence[str], rows: Iterable[Sequence[str]],
-          console: Console) -> Table:
+          console: Console) -> Table | PlainTable:
+    cells = [list(r) for r in rows]
+    if len(cells) > PLAIN_ROWS:
+        return _plain_table(title, columns, cells)
     # Units in brackets ("[s]", "[rad/s]") are text, not rich markup: escape every cell.
     t = Table(title=escape(title), box=box.SIMPLE_HEAD if console.is_terminal else box.ASCII2,
               title_justify="left", show_edge=False)
     for i, col in enumerate(columns):
         # Folded, never cut with an ellipsis: a header must keep its unit.
         t.add_column(escape(col), justify="left" if i == 0 else "right", overflow="fold")
-    for row in rows:
+    for row in cells:
         t.add_row(*(escape(cell) for cell in row))
     return t
 
 
-def pairs_table(title: str, pairs: Iterable[tuple[str, Any]], console: Console) -> Table:
+def _plain_table(title: str, columns: Sequence[str], rows: list[list[str]]) -> PlainTable:
+    """The ASCII layout of a long table: one line per row, columns as wide as their widest
+    cell (first left-aligned, the rest right-aligned), nothing folded or cut."""
+    widths = [max(len(columns[i]), *(len(r[i]) for r in rows)) for i in range(len(columns))]
+
+    def line(cells: Sequence[str]) -> str:
+        return " | ".join(c.ljust(w) if i == 0 else c.rjust(w)
+                          for i, (c, w) in enumerate(zip(cells, widths, strict=True)))
+
+    rule = "-+-".join("-" * w for w in widths)
+    return PlainTable([title, line(columns), rule, *(line(r) for r in rows)])
+
+
+def pairs_table(title: str, pairs: Iterable[tuple[str, Any]], console: Console
+                ) -> Table | PlainTable:
     """A two-column quantity/value table."""
     return table(title, ["quantity", "value"], ([k, fmt(v)] for k, v in pairs), console)
 

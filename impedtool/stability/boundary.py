@@ -202,7 +202,392 @@ def _zero_frequency_crossings(model: LoopModel) -> list[float]:
 def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
                    grid: FloatArray | None = None,
                    progress: Callable[[int, int], None] | None = None) -> list[DampingSlice]:
-    """The stable stiffness intervals for each damping B > 0 (exact crossings, counted regions)."""
+    """The stable stiffness intervals for each damping B > 0 (exact crossings, counted regions).
+
+    The crossing curves are computed once over frequency and split into pieces on which
+    B(w) = Im u(w) / w is monotone; a damping's crossings are then a sorted search on each piece
+    that spans it and a few regula-falsi steps, whatever the number of dampings. The unstable
+    count is carried up each line across its crossings by their direction, from the count
+    below the lowest crossing, which changes with B only where a curve passes K = 0: it is
+    counted once per such interval of B. A few lines are counted directly as a check; where
+    any disagrees (or a count would turn negative), every line is counted directly instead
+    (:func:`damping_slices_direct`).
+    """
+    b = np.asarray(dampings, dtype=float)
+    if b.size == 0:
+        return []
+    if np.any(~(b > 0)):
+        raise ValueError("damping values must be positive (B = 0 is the neutral edge)")
+    omega = _phase_resolved(model, frequency_grid(model, float(b.min()),
+                                                  damping_max=float(b.max()))) \
+        if grid is None else grid
+    curves = _CrossingCurves(model, omega)
+    crossings = curves.crossings(b)
+    slices = _label_carried(model, b, crossings, curves)
+    if slices is None:
+        slices = damping_slices_direct(model, b, grid=omega)
+    if progress is not None:
+        progress(len(b), len(b))
+    return slices
+
+
+def _phase_resolved(model: LoopModel, omega: FloatArray,
+                    phase_step: float = math.pi / 32.0) -> FloatArray:
+    """The grid with points added wherever a step turns the delay's phase by more than
+    ``phase_step`` (the log-spaced part at high frequency), so that u(w) is continuous from
+    point to point except at its true poles; at most MAX_GRID points."""
+    tau = max(model.delays) if model.delays else 0.0
+    if tau <= 0 or omega.size < 2:
+        return omega
+    steps = np.diff(omega)
+    pieces = np.maximum(np.ceil(steps * tau / phase_step).astype(int), 1)
+    total = int(pieces.sum())
+    if total > MAX_GRID:
+        pieces = np.maximum((pieces * (MAX_GRID / total)).astype(int), 1)
+    if np.all(pieces == 1):
+        return omega
+    starts = np.repeat(omega[:-1], pieces)
+    widths = np.repeat(steps / pieces, pieces)
+    offsets = np.arange(int(pieces.sum())) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    return np.concatenate([starts + offsets * widths, omega[-1:]])
+
+
+def _track_vectorised(branches: ComplexArray) -> ComplexArray:
+    """:func:`_track` without its loop: the swap at each step is the running parity of the
+    raw steps where crossing over is the closer match."""
+    if branches.shape[0] < 2:
+        return branches
+    a, c = branches[0], branches[1]
+    with np.errstate(invalid="ignore"):
+        straight = np.abs(a[1:] - a[:-1]) + np.abs(c[1:] - c[:-1])
+        crossed = np.abs(c[1:] - a[:-1]) + np.abs(a[1:] - c[:-1])
+    swap = np.concatenate([[False], np.cumsum(crossed < straight) % 2 == 1])
+    return np.stack([np.where(swap, c, a), np.where(swap, a, c)])
+
+
+CHECK_LINES = 6
+"""Dampings whose every gap is also counted directly, to check the carried counts."""
+REFINE_LEVELS = 4
+"""How many times a grid step across which u jumps is divided in 32 before the curves are
+split into pieces."""
+
+
+class _CrossingCurves:
+    """The crossing curves u_b(w) of a model on a frequency grid, split into pieces on which
+    B(w) = Im u / w is monotone (continuous intervals), and the intervals where u jumps
+    (a pole, a branch cut, u through 0), which are searched per damping as before."""
+
+    def __init__(self, model: LoopModel, omega: FloatArray) -> None:
+        self.model = model
+        # Where u jumps between grid points it is resolved further (a resonance of an undamped
+        # environment sweeps u through thousands of N/m within one step): up to REFINE_LEVELS
+        # times 32 points in each such step. What still jumps is a true pole or u through 0.
+        for _ in range(REFINE_LEVELS):
+            u = self._curves(omega)
+            jumping = np.zeros(omega.size - 1, dtype=bool)
+            for ub in u:
+                with np.errstate(invalid="ignore", over="ignore"):
+                    jumping |= (np.abs(ub[1:] - ub[:-1])
+                                > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) + 1e-300)
+            where = np.nonzero(jumping)[0]
+            if where.size == 0 or omega.size + 31 * where.size > MAX_GRID:
+                break
+            inserted = (omega[where, None] + (omega[where + 1] - omega[where])[:, None]
+                        * np.arange(1, 32)[None, :] / 32.0).ravel()
+            omega = np.sort(np.concatenate([omega, inserted]))
+        self.omega = omega
+        u = self._curves(omega)
+        self.u = u
+        # (branch, first index, last index, increasing) of each monotone piece.
+        self.pieces: list[tuple[int, int, int, bool]] = []
+        self.jumps: list[tuple[int, int]] = []  # (branch, interval index)
+        for br in range(u.shape[0]):
+            ub = u[br]
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                bw = ub.imag / omega
+                valid = np.isfinite(ub) & np.isfinite(bw)
+                jump = np.abs(ub[1:] - ub[:-1]) > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) \
+                    + 1e-300
+            good = valid[:-1] & valid[1:]
+            self.jumps.extend((br, int(i)) for i in np.nonzero(good & jump)[0])
+            clean = good & ~jump
+            # Runs of clean intervals, each split where B(w) turns.
+            step = np.sign(np.diff(bw))
+            i = 0
+            n = clean.size
+            while i < n:
+                if not clean[i]:
+                    i += 1
+                    continue
+                j = i
+                while j + 1 < n and clean[j + 1]:
+                    j += 1
+                # intervals i..j are clean: points i..j+1
+                first = i
+                for t in range(i + 1, j + 1):
+                    if step[t] != step[t - 1] and step[t] != 0:
+                        self.pieces.append((br, first, t, bool(bw[t] > bw[first])))
+                        first = t
+                self.pieces.append((br, first, j + 1, bool(bw[j + 1] > bw[first])))
+                i = j + 1
+        self.bw = u.imag / omega[None, :]
+
+    def _curves(self, omega: FloatArray) -> ComplexArray:
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            return _track_vectorised(_solve_u(_u_coefficients(self.model, omega)))
+
+    def stiffness_zero_dampings(self) -> list[float]:
+        """The dampings B > 0 at which a curve passes K = 0 (Re u = 0), each bisected on the
+        frequency to machine precision: where the count below the lowest crossing changes."""
+        out: list[float] = []
+        for br in range(self.u.shape[0]):
+            k = self.u[br].real
+            with np.errstate(invalid="ignore"):
+                change = np.nonzero((np.sign(k[:-1]) * np.sign(k[1:]) < 0)
+                                    & np.isfinite(self.u[br, :-1]) & np.isfinite(self.u[br, 1:]))[0]
+            if change.size == 0:
+                continue
+            lo, hi = self.omega[change].copy(), self.omega[change + 1].copy()
+            u_lo, u_hi = self.u[br, change].copy(), self.u[br, change + 1].copy()
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    u_mid = _pick_branch(self.model, mid, 0.5 * (u_lo + u_hi))
+                    left = np.sign(u_mid.real) == np.sign(u_lo.real)
+                    lo, u_lo = np.where(left, mid, lo), np.where(left, u_mid, u_lo)
+                    hi, u_hi = np.where(left, hi, mid), np.where(left, u_hi, u_mid)
+                at = 0.5 * (lo + hi)
+                u_at = 0.5 * (u_lo + u_hi)
+            # A sign change through a pole (u -> infinity) is not a passage through K = 0.
+            finite = np.abs(u_at) < 1e6 * (np.abs(self.u[br, change]) + np.abs(self.u[br, change + 1]))
+            out.extend(float(b) for b in (u_at.imag / at)[finite] if b > 0)
+        return out
+
+    def crossings(self, dampings: FloatArray) -> list[list[Crossing]]:
+        """Every damping's crossings (w > 0, K > 0 below any stiffness limit), unsorted."""
+        model, omega = self.model, self.omega
+        order = np.argsort(dampings)
+        sorted_b = dampings[order]
+        lo_w, hi_w, rows, ref_lo, ref_hi, g_lo = [], [], [], [], [], []
+        for br, first, last, increasing in self.pieces:
+            values = self.bw[br, first:last + 1]
+            low, high = (values[0], values[-1]) if increasing else (values[-1], values[0])
+            start = int(np.searchsorted(sorted_b, low, side="right"))
+            stop = int(np.searchsorted(sorted_b, high, side="left"))
+            if start >= stop:
+                continue
+            queries = sorted_b[start:stop]
+            key = values if increasing else values[::-1]
+            at = np.searchsorted(key, queries, side="right") - 1
+            at = np.clip(at, 0, key.size - 2)
+            if not increasing:
+                at = (values.size - 2) - at
+            index = first + at
+            lo_w.append(omega[index])
+            hi_w.append(omega[index + 1])
+            rows.append(order[start:stop])
+            ref_lo.append(self.u[br, index])
+            ref_hi.append(self.u[br, index + 1])
+            g_lo.append(self.u[br, index].imag - queries * omega[index])
+        out: list[list[Crossing]] = [[] for _ in dampings]
+        if lo_w:
+            lo = np.concatenate(lo_w)
+            hi = np.concatenate(hi_w)
+            row = np.concatenate(rows)
+            w, u = _regula_falsi(model, lo, hi, dampings[row], np.concatenate(ref_lo),
+                                 np.concatenate(ref_hi), np.concatenate(g_lo))
+            self._collect(out, w, u, row, dampings)
+        if self.jumps:
+            self._jump_crossings(out, dampings)
+        return out
+
+    def _collect(self, out: list[list[Crossing]], w: FloatArray, u: ComplexArray,
+                 row: NDArray[np.int_], dampings: FloatArray,
+                 keep: NDArray[np.bool_] | None = None) -> None:
+        limits = np.array([np.inf if (x := self.model.limit_at(float(d))) is None else x
+                           for d in dampings])
+        accept = (u.real > 0) & (u.real < limits[row]) & np.isfinite(u)
+        if keep is not None:
+            accept &= keep
+        if not np.any(accept):
+            return
+        directions = _crossing_directions(self.model, w[accept], dampings[row[accept]],
+                                          u[accept])
+        for wi, ui, ri, di in zip(w[accept], u[accept], row[accept], directions, strict=True):
+            out[int(ri)].append(Crossing(float(wi), float(ui.real), int(di)))
+
+    def _jump_crossings(self, out: list[list[Crossing]], dampings: FloatArray) -> None:
+        omega = self.omega
+        branch = np.array([j[0] for j in self.jumps])
+        index = np.array([j[1] for j in self.jumps])
+        u_lo, u_hi = self.u[branch, index], self.u[branch, index + 1]
+        # In blocks of dampings: memory (jumps x block) whatever the number of dampings.
+        for first in range(0, dampings.size, 4096):
+            block = np.arange(first, min(first + 4096, dampings.size))
+            g_lo = u_lo.imag[:, None] - dampings[None, block] * omega[index][:, None]
+            g_hi = u_hi.imag[:, None] - dampings[None, block] * omega[index + 1][:, None]
+            jump_i, column = np.nonzero(np.sign(g_lo) * np.sign(g_hi) < 0)
+            if jump_i.size == 0:
+                continue
+            row = block[column]
+            w, u = _bisect_crossings(self.model, omega[index[jump_i]],
+                                     omega[index[jump_i] + 1], dampings[row],
+                                     g_lo[jump_i, column], u_lo[jump_i], u_hi[jump_i])
+            self._collect(out, w, u, row, dampings, _genuine(self.model, w, u, dampings[row]))
+
+
+def _pick_branch(model: LoopModel, omega: FloatArray, guess: ComplexArray) -> ComplexArray:
+    u_all = _solve_u(_u_coefficients(model, omega))
+    if u_all.shape[0] == 1:
+        return u_all[0]
+    pick = np.argmin(np.nan_to_num(np.abs(u_all - guess[None, :]), nan=np.inf), axis=0)
+    return u_all[pick, np.arange(omega.size)]
+
+
+def _regula_falsi(model: LoopModel, lo: FloatArray, hi: FloatArray, damping: FloatArray,
+                  u_lo: ComplexArray, u_hi: ComplexArray, g_lo: FloatArray,
+                  iterations: int = 60) -> tuple[FloatArray, ComplexArray]:
+    """Roots of g(w) = Im u(w) - B w on brackets where u is continuous (Illinois regula falsi:
+    superlinear, so a few evaluations of u per crossing reach machine precision)."""
+    lo, hi, u_lo, u_hi, g_lo = lo.copy(), hi.copy(), u_lo.copy(), u_hi.copy(), g_lo.copy()
+    g_hi = u_hi.imag - damping * hi
+    w = 0.5 * (lo + hi)
+    u = 0.5 * (u_lo + u_hi)
+    side = np.zeros(lo.size, dtype=int)
+    active = np.ones(lo.size, dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(iterations):
+            if not np.any(active):
+                break
+            a = np.nonzero(active)[0]
+            denominator = g_hi[a] - g_lo[a]
+            trial = np.where(denominator != 0, (lo[a] * g_hi[a] - hi[a] * g_lo[a]) / denominator,
+                             0.5 * (lo[a] + hi[a]))
+            bad = ~((trial > lo[a]) & (trial < hi[a]))
+            trial = np.where(bad, 0.5 * (lo[a] + hi[a]), trial)
+            fraction = (trial - lo[a]) / (hi[a] - lo[a])
+            guess = u_lo[a] + fraction * (u_hi[a] - u_lo[a])
+            u_t = _pick_branch(model, trial, guess)
+            g_t = u_t.imag - damping[a] * trial
+            w[a], u[a] = trial, u_t
+            left = np.sign(g_t) == np.sign(g_lo[a])
+            # Illinois: halve the stale end's value when the same end is kept twice.
+            stale_hi = left & (side[a] == 1)
+            stale_lo = ~left & (side[a] == -1)
+            g_hi[a] = np.where(stale_hi, 0.5 * g_hi[a], g_hi[a])
+            g_lo[a] = np.where(stale_lo, 0.5 * g_lo[a], g_lo[a])
+            lo[a] = np.where(left, trial, lo[a])
+            g_lo[a] = np.where(left, g_t, g_lo[a])
+            u_lo[a] = np.where(left, u_t, u_lo[a])
+            hi[a] = np.where(left, hi[a], trial)
+            g_hi[a] = np.where(left, g_hi[a], g_t)
+            u_hi[a] = np.where(left, u_hi[a], u_t)
+            side[a] = np.where(left, 1, -1)
+            scale = np.maximum(np.abs(u_t), damping[a] * trial) + 1e-300
+            done = (np.abs(g_t) <= 1e-13 * scale) | (hi[a] - lo[a] <= 4e-16 * hi[a])
+            active[a[done]] = False
+    return w, u
+
+
+def _crossing_directions(model: LoopModel, omega: FloatArray, damping: FloatArray,
+                         u: ComplexArray) -> NDArray[np.int_]:
+    """:func:`_crossing_direction` for many crossings at once."""
+    s = 1j * omega
+    values = [c(s) for c in model.numeric]
+    slopes = [c.derivative(s) for c in model.numeric]
+    f_u = sum(m * u ** (m - 1) * values[m] for m in range(1, len(values)))
+    f_s = sum(u**m * slopes[m] for m in range(len(values))) + damping * f_u
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ds_dk = -f_u / f_s
+    return np.where(np.real(ds_dk) > 0, 2, -2)
+
+
+def _zero_frequency_directions(model: LoopModel, dampings: FloatArray, k0: float
+                               ) -> NDArray[np.int_]:
+    """+1 where raising K through the real crossing at s = 0, K = k0 moves a real root into
+    Re s > 0, -1 where out (per damping): ds/dK = -f_u / (f_s + B f_u) at s = 0, u = k0."""
+    values = [complex(c(0.0)) for c in model.numeric]
+    slopes = [complex(c.derivative(np.array([0.0]))[0]) for c in model.numeric]
+    f_u = sum(m * k0 ** (m - 1) * values[m] for m in range(1, len(values)))
+    f_s = sum(k0**m * slopes[m] for m in range(len(values)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ds_dk = -f_u / (f_s + dampings * f_u)
+    return np.where(np.real(ds_dk) > 0, 1, -1)
+
+
+def _label_carried(model: LoopModel, dampings: FloatArray, crossings: list[list[Crossing]],
+                   curves: _CrossingCurves) -> list[DampingSlice] | None:
+    """Counts carried up each line from its lowest gap; None where a check fails."""
+    zero_k = _zero_frequency_crossings(model)
+    zero_dirs = {k0: _zero_frequency_directions(model, dampings, k0) for k0 in zero_k}
+    for i, cross in enumerate(crossings):
+        cross.extend(Crossing(0.0, k0, int(zero_dirs[k0][i])) for k0 in zero_k)
+        cross.sort(key=lambda c: c.stiffness)
+    # The lowest gap's count changes with B only where a curve passes K = 0 (B > 0 there).
+    breaks = curves.stiffness_zero_dampings()
+    edges = np.sort(np.array(breaks)) if breaks else np.zeros(0)
+    interval = np.searchsorted(edges, dampings)
+    lowest = np.zeros(dampings.size, dtype=int)
+    for group in np.unique(interval):
+        members = np.nonzero(interval == group)[0]
+        # One line inside the interval, away from its ends: the median damping.
+        pick = int(members[np.argsort(dampings[members])[members.size // 2]])
+        edges_k, samples = _gap_samples(model, crossings[pick], float(dampings[pick]))
+        count = _direct_counts(model, np.array([dampings[pick]]), np.array([samples[0]]))[0]
+        lowest[members] = count
+    counts_all: list[list[int]] = []
+    for i, cross in enumerate(crossings):
+        running = int(lowest[i])
+        counts = [running]
+        for c in cross:
+            running += c.direction
+            if running < 0:
+                return None
+            counts.append(running)
+        counts_all.append(counts)
+    # Check: every gap of a few lines, counted directly.
+    check = np.unique(np.linspace(0, dampings.size - 1, min(CHECK_LINES, dampings.size))
+                      .round().astype(int))
+    b_check, k_check, expected = [], [], []
+    for i in check:
+        _, samples = _gap_samples(model, crossings[i], float(dampings[i]))
+        b_check.extend([float(dampings[i])] * len(samples))
+        k_check.extend(samples)
+        expected.extend(counts_all[i])
+    # By the argument principle only, where it is reliable: a recount by spectral
+    # discretisation of a near-neutral loop costs seconds per point, and the lowest gaps,
+    # which everything is carried from, are counted in full already.
+    coarse = frequency_grid(model, float(np.min(dampings)), log_points=1500,
+                            phase_step=math.pi / 8.0, damping_max=float(np.max(dampings)))
+    direct, reliable = argument_counts(model, np.array(b_check), np.array(k_check), coarse)
+    if np.any(reliable & (direct != np.array(expected))):
+        return None
+    out = []
+    for d, cross, counts in zip(dampings, crossings, counts_all, strict=True):
+        limit = model.limit_at(float(d))
+        edges_k = [0.0, *(c.stiffness for c in cross), math.inf if limit is None else limit]
+        out.append(_slice(float(d), cross, edges_k, counts))
+    return out
+
+
+def _direct_counts(model: LoopModel, dampings: FloatArray, stiffness: FloatArray
+                   ) -> NDArray[np.int_]:
+    """Unstable-root counts at points (B, K): the argument principle, spectral where it is not
+    reliable."""
+    coarse = frequency_grid(model, float(np.min(dampings)), log_points=1500,
+                            phase_step=math.pi / 8.0, damping_max=float(np.max(dampings)))
+    counts, reliable = argument_counts(model, dampings, stiffness, coarse)
+    for i in np.nonzero(~reliable)[0]:
+        counts[i] = root_count(model, float(dampings[i]), float(stiffness[i])).unstable
+    return counts
+
+
+def damping_slices_direct(model: LoopModel, dampings: Sequence[float] | FloatArray,
+                   grid: FloatArray | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> list[DampingSlice]:
+    """The stable stiffness intervals for each damping B > 0, every line on its own: crossings
+    by bisection of Im u - B w on the grid, every gap counted (the method before
+    :func:`damping_slices`, kept as its fallback and as a second method for the tests)."""
     b = np.asarray(dampings, dtype=float)
     if np.any(~(b > 0)):
         raise ValueError("damping values must be positive (B = 0 is the neutral edge)")
@@ -300,13 +685,19 @@ def argument_counts(model: LoopModel, damping: FloatArray, stiffness: FloatArray
     """
     b = np.asarray(damping, dtype=float)[:, None]
     k = np.asarray(stiffness, dtype=float)[:, None]
-    radius = float(_root_radius_bound(model, b[:, 0], k[:, 0]).max())
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        radius = float(_root_radius_bound(model, b[:, 0], k[:, 0]).max())
     grid = omega
+    truncated = not math.isfinite(radius)
     if radius * 2.0 > grid[-1]:
         tau = max(model.delays) if model.delays else 0.0
         step = math.pi / (8.0 * tau) if tau > 0 else grid[-1] * 0.01
-        extra = np.arange(grid[-1], 2.0 * radius + step, step)[1:]
-        grid = np.concatenate([grid, extra[:MAX_GRID]])
+        needed = (2.0 * radius - grid[-1]) / step if not truncated else math.inf
+        # A leading coefficient near 0 puts the radius out of reach: the tail is then not the
+        # exact remaining angle, and every count here is left to the spectral method.
+        truncated = truncated or needed > MAX_GRID
+        count = int(min(needed, MAX_GRID))
+        grid = np.concatenate([grid, grid[-1] + step * np.arange(1, count + 1)])
     s = 1j * grid
     coeffs = [c(s) for c in model.numeric]
     u = k + b * s[None, :]
@@ -327,13 +718,13 @@ def argument_counts(model: LoopModel, damping: FloatArray, stiffness: FloatArray
     tail = -np.angle(f[:, -1] / (lead * (1j * top) ** n))
     total = start + (phase[:, -1] - phase[:, 0]) + tail
     z = n / 2.0 - total / math.pi
-    counts = np.rint(z).astype(int)
+    counts = np.rint(np.nan_to_num(z, nan=-1.0, posinf=-1.0, neginf=-1.0)).astype(int)
     # Unwrapping is trustworthy only where every grid step turns the phase by well under pi;
     # a root close to the axis turns it by ~pi over a span of twice its distance, so a
     # point near such a root is flagged and counted spectrally instead.
     smooth = np.max(np.abs(np.diff(phase, axis=1)), axis=1) < math.pi / 4
     reliable = ((np.abs(z - counts) < 0.2) & (counts >= 0) & smooth
-                & np.all(np.isfinite(f), axis=1))
+                & np.all(np.isfinite(f), axis=1) & (not truncated))
     return counts, reliable
 
 

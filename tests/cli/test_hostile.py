@@ -186,7 +186,7 @@ def test_bad_data_files_and_options_are_errors_not_crashes(cli, tmp_path):
         (["verify", SPECS / "measurements" / "testbed_x_force.csv", "--band", "100:200"],
          "frequencies run to 16.5 Hz"),
         (["stability", "--sweep", "delay=0:0.3:10000000"], "at most 5000 points"),
-        (["stability", "--damping-range", "1:1e12:100000"], "at most 5000 dampings"),
+        (["stability", "--damping-range", "1:1e12:100001"], "at most 100000 dampings"),
         (["export", SPECS / "truss_connector_y.yaml", "--to", "franka", "--tolerance", "nan"],
          "--tolerance"),
         (["export", SPECS / "truss_connector_y.yaml", "--to", "ros2-admittance", "--rate", "0"],

@@ -383,3 +383,101 @@ def test_a_design_stable_only_because_of_its_delay_has_a_window():
     assert 0 < margin.lower < 0.07 < margin.delay
     assert margin.lower == pytest.approx(_count_edge(model, b, k, 1.0, 0.03, 0.07), rel=1e-8)
     assert margin.delay == pytest.approx(_count_edge(model, b, k, 1.0, 0.07, 0.12), rel=1e-8)
+
+
+# Environment damping and inertia 0 or at least 0.1 (a Be of 1e-181 N*s/m, which hypothesis
+# finds, raises the loop's degree with a leading coefficient of 1e-181: not a physical input).
+contacts = st.builds(Environment,
+                     inertia=st.one_of(st.just(0.0), st.floats(0.1, 10.0)),
+                     damping=st.one_of(st.just(0.0), st.floats(0.1, 300.0)),
+                     stiffness=st.floats(1e3, 1e5))
+second_arms = st.builds(ArmDynamics, inertia=st.floats(2.0, 50.0),
+                        damping=st.floats(50.0, 3000.0), stiffness=st.floats(1e3, 5e4),
+                        delay=st.floats(0.0, 0.15))
+
+
+def _random_loop(arm, env, delay, series, added, second):
+    delayed = ArmDynamics(arm.inertia, arm.damping, arm.stiffness, delay)
+    if second is None:
+        return single_arm(delayed, env, series_stiffness=series, added_inertia=added)
+    return dual_arm(delayed, second, env.stiffness, coupling_damping=env.damping)
+
+
+def _fast_slices(model, dampings):
+    """The one-subdivision path itself, asserting that it did not fall back."""
+    from impedtool.stability import boundary
+
+    omega = boundary._phase_resolved(model, boundary.frequency_grid(
+        model, float(dampings.min()), damping_max=float(dampings.max())))
+    curves = boundary._CrossingCurves(model, omega)
+    slices = boundary._label_carried(model, dampings, curves.crossings(dampings), curves)
+    assert slices is not None
+    return slices
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(arms, contacts, st.floats(0.0, 0.15), st.one_of(st.none(), st.floats(500.0, 5e4)),
+       st.floats(0.0, 20.0), st.one_of(st.none(), second_arms))
+def test_carried_counts_are_the_argument_principle_counts(arm, env, delay, series, added,
+                                                           second):
+    # Issue 14: the counts carried across each line's crossings by their direction, from one
+    # count per interval of B below the lowest crossing, against a count of every gap by the
+    # argument principle (where it is reliable), on random loops: plain, series compliance,
+    # added inertia, dual arm with unequal arms and delays. The fast path must hold.
+    from impedtool.stability import boundary
+
+    model = _random_loop(arm, env, delay, series, added, second)
+    dampings = np.geomspace(5.0, 3000.0, 12)
+    slices = _fast_slices(model, dampings)
+    b, k, expected = [], [], []
+    for line in slices:
+        _, samples = boundary._gap_samples(model, list(line.crossings), line.damping)
+        b += [line.damping] * len(samples)
+        k += samples
+        expected += list(line.counts)
+    grid = frequency_grid(model, 5.0, log_points=1500, phase_step=math.pi / 8,
+                          damping_max=3000.0)
+    counts, reliable = argument_counts(model, np.array(b), np.array(k), grid)
+    assert np.all(counts[reliable] == np.array(expected)[reliable])
+
+
+# Seeded random loops for the spectral reference (each spectral count costs 0.05 to 1.5 s, so a
+# handful, each of a kind; the argument-principle test above covers many more).
+SPECTRAL_LOOPS = [
+    (ArmDynamics(10.0, 600.0, 8000.0, 0.05), Environment(stiffness=5000.0), None, 0.0, None),
+    (ArmDynamics(4.0, 120.0, 3000.0, 0.09), Environment(1.5, 0.0, 20000.0), 2000.0, 0.0, None),
+    (ArmDynamics(2.0, 50.0, 1000.0, 0.0), Environment(1.0, 0.0, 1796.0), 506.0, 2.0, None),
+    (ArmDynamics(14.7, 35.7, 15280.0, 0.07), Environment(1.32, 46.5, 10304.0), None, 5.0, None),
+    (ArmDynamics(10.0, 600.0, 8000.0, 0.05), Environment(stiffness=3222.0), None, 0.0,
+     ArmDynamics(20.0, 300.0, 5000.0, 0.10)),
+]
+
+
+@pytest.mark.parametrize("loop", SPECTRAL_LOOPS, ids=["plain", "series", "neutral-ish",
+                                                      "window", "dual-unequal"])
+def test_one_subdivision_per_loop_against_the_spectral_count(loop):
+    # Issue 14: verdicts and edges of the one-subdivision path against the spectral count (an
+    # independent method): the count in up to 6 gaps per line, and every finite edge of a
+    # stable interval to 1e-7 (the count differs at K (1 - 1e-7) and K (1 + 1e-7)). The third
+    # loop is the one where the line-by-line method missed a crossing (at B = 31.1 N*s/m it
+    # called every K unstable; K above 23.86 N/m is stable).
+    from impedtool.stability import boundary
+
+    arm, env, series, added, second = loop
+    model = (single_arm(arm, env, series_stiffness=series, added_inertia=added) if second is None
+             else dual_arm(arm, second, env.stiffness))
+    dampings = np.array([12.0, 31.097645211257536, 150.0])
+    for line in _fast_slices(model, dampings):
+        _, samples = boundary._gap_samples(model, list(line.crossings), line.damping)
+        picks = sorted(set(range(min(3, len(samples))))
+                       | set(range(max(0, len(samples) - 3), len(samples))))
+        for i in picks:
+            count = root_count(model, line.damping, samples[i])
+            if abs(count.rightmost.real) > 1e-6:
+                assert count.unstable == line.counts[i], (line.damping, samples[i])
+        for lo, hi in line.stable_intervals[:2]:
+            for edge in (lo, hi):
+                if 0 < edge < math.inf:
+                    below = root_count(model, line.damping, edge * (1 - 1e-7)).unstable
+                    above = root_count(model, line.damping, edge * (1 + 1e-7)).unstable
+                    assert (below == 0) != (above == 0), (line.damping, edge)
