@@ -159,6 +159,10 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
             request.options, observations=load_observations(request.observed)))
     if request.spec is None:
         loaded = None
+        if request.options.sweep is not None and (
+                request.options.sweep.parameter == "coupling_stiffness"):
+            raise UsageError("--sweep", "coupling_stiffness is the dual arm's; the built-in "
+                                        "default has no dual arm")
         if request.filter is not None and request.sample_period is None:
             raise UsageError("--filter", "a filter discretisation needs --sample-period")
         default = replace(DEFAULT_LOOP, controller=Controller(
@@ -171,6 +175,11 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
         if request.filter is not None and control.sample_period is None:
             raise UsageError("--filter", "a filter discretisation needs a sample period "
                                          "(--sample-period or controller.sample_period)")
+        sweep = request.options.sweep
+        if sweep is not None and sweep.parameter == "coupling_stiffness" and (
+                loaded.spec.dual_arm is None):
+            raise UsageError("--sweep", "coupling_stiffness is the dual arm's; the spec has no "
+                                        "dual_arm section")
         inputs, report = spec_analysis(loaded, request.axis, request.options, progress, control)
     notes = []
     for axis, entry in report.axes.items():
@@ -256,7 +265,7 @@ def render(results: Sequence[StabilityResult], console: Console, full: bool = Fa
                 _render_axis(f"dual arm, axis {axis}: {dual.mode}, coupling "
                              f"Kc={fmt(c.stiffness)} {u.stiffness}, Bc={fmt(c.damping)} "
                              f"{u.damping}", dual_entry.boundaries, console, axis, full=full)
-                _render_design_and_sweep(dual_entry.design, None, console, axis)
+                _render_design_and_sweep(dual_entry.design, dual_entry.sweep, console, axis)
                 _render_each_delay(dual_entry.design_at_each_delay, console, axis)
         print_notes(result, console)
 

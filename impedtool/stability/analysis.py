@@ -46,9 +46,11 @@ from impedtool.stability.models import (
 )
 from impedtool.stability.spectral import RootCount
 from impedtool.stability.sweep import (
+    SINGLE_ARM_SWEEPS,
     SWEEP_PARAMETERS,
     parameter_value,
     sweep_min_stiffness,
+    with_dual_parameter,
     with_parameter,
 )
 
@@ -255,6 +257,8 @@ class DualArmAxis:
     design: DesignMargins | None = omitted_when_none()
     design_at_each_delay: tuple[DesignMargins, ...] | None = omitted_when_none()
     figure: BoundaryFigure | None = figure_data()
+    sweep: SweepResult | None = omitted_when_none()
+    """A sweep of arm 1's delay (arm 2's in proportion) or the coupling stiffness."""
 
 
 @dataclass(frozen=True)
@@ -547,7 +551,7 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
                                  every[0].delay_margin_exact,
                                  searched_to=every[0].delay_margin_searched_to)
     sweep = None
-    if options.sweep is not None:
+    if options.sweep is not None and options.sweep.parameter in SINGLE_ARM_SWEEPS:
         # A sweep of another parameter runs at the delay given (the first, where several are).
         swept = loop
         sweep_delay: float | None = None
@@ -561,7 +565,8 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
                       contact_root_count(loop, delays[0], o.damping, o.stiffness).unstable == 0)
         for o in options.observations if o.axis in (None, axis))
     figure = (_figure(str(axis), model, [(t,) for t in delays], delays, dampings, point, loop,
-                      axis, options.sweep) if options.figure else None)
+                      axis, options.sweep if sweep is not None else None)
+              if options.figure else None)
     if figure is not None and observed:
         figure = replace(figure, observed=observed)
     entry = AxisStability(
@@ -623,8 +628,36 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
             dm = None  # each delay's own window (the exact method is cheap)
     figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point, axis=axis)
               if options.figure else None)
+    sweep = None
+    if options.sweep is not None and options.sweep.parameter in ("delay", "coupling_stiffness"):
+        sweep = _dual_sweep(axis, loop, options.sweep, point, dampings, delays)
     return DualArmAxis(boundaries, every[0] if every else None,
-                       tuple(every) if len(every) > 1 else None, figure)
+                       tuple(every) if len(every) > 1 else None, figure, sweep)
+
+
+def _dual_sweep(axis: Axis, loop: DualArmLoop, request: SweepSpec, design: PlanePoint | None,
+                dampings: list[float], delays: Sequence[float]) -> SweepResult:
+    """K_min of the coupled loop against arm 1's delay (arm 2's in proportion) or the coupling
+    stiffness (at the delay given): one D-subdivision per value, fast enough to run in line."""
+    values = request.values()
+    sweep_dampings = ([design.damping] if design is not None else
+                      list(dampings) if len(dampings) <= 3 else
+                      [dampings[0], dampings[len(dampings) // 2], dampings[-1]])
+    base, delay = loop, None
+    if request.parameter != "delay":
+        delay = delays[0]
+        base = with_dual_parameter(loop, "delay", delay)
+    rows = []
+    for value in values:
+        model = dual_arm_model(with_dual_parameter(base, request.parameter, value))
+        rows.append(tuple(s.stiffness_min for s in damping_slices(model, sweep_dampings)))
+    nominal = loop.arm1.delay if request.parameter == "delay" else loop.coupling.stiffness
+    label = SWEEP_PARAMETERS[request.parameter].label(axis)
+    if request.parameter == "delay":
+        label += ", arm 1's (arm 2's in proportion)"
+    return SweepResult(request.parameter, label,
+                       tuple(values), tuple(sweep_dampings), tuple(rows), delay, nominal,
+                       design.stiffness if design is not None else None)
 
 
 def _unjudged(entry: DualArmAxis, reason: str | None) -> DualArmAxis:

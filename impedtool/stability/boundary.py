@@ -1056,11 +1056,12 @@ analysis bound of `impedtool.stability.analysis.MAX_DELAY_PHASE`)."""
 
 def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
                           max_delay: float) -> DelayMargin:
-    """Delays kept in proportion and scaled until unstable (incommensurate delays): a scan of
-    SCAN_STEPS root counts from the delays as given up to the largest delay at SCAN_PHASE /
-    frequency scale (or ``max_delay``), then bisection; bounded by SCAN_SECONDS. Where no
-    instability is found the margin is not determined (nan), never infinite, and
-    ``searched_to`` says how far the design is known to be stable."""
+    """The stable window around the delays as given, the delays kept in proportion
+    (incommensurate delays): root counts in SCAN_STEPS steps of the largest delay up to
+    SCAN_PHASE / frequency scale (or ``max_delay``), upward from the nominal delays for the
+    upper end and downward for the lower end, each refined by bisection; bounded by
+    SCAN_SECONDS. Where no instability is found above, the margin is not determined (nan),
+    never infinite, and ``searched_to`` says how far the design is known to be stable."""
     import time
 
     base = np.asarray(model.delays, dtype=float)
@@ -1070,24 +1071,56 @@ def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
     def unstable(t: float) -> bool:
         return root_count(model, damping, stiffness, delays=tuple(base * t / top)).unstable > 0
 
+    def at(t: float) -> tuple[float, ...]:
+        return tuple(float(d) for d in base * t / top)
+
+    def edge(stable_t: float, unstable_t: float) -> float:
+        for _ in range(30):
+            mid = 0.5 * (stable_t + unstable_t)
+            if unstable(mid):
+                unstable_t = mid
+            else:
+                stable_t = mid
+        return unstable_t
+
     reach = min(max_delay, SCAN_PHASE / model.frequency_scale)
+    nan = (math.nan,) * len(base)
     if reach <= 0:
-        return DelayMargin(math.nan, None, False, (math.nan,) * len(base), searched_to=0.0)
+        return DelayMargin(math.nan, None, False, nan, searched_to=0.0)
     step = reach / SCAN_STEPS
-    t = step
-    while t <= reach + 1e-12:
+    if unstable(top):
+        # Unstable as given: the smallest delay at which it is, from no delay up.
+        t = step
+        while t <= top:
+            if unstable(t):
+                hi = edge(t - step, t) if t > step and not unstable(t - step) else t
+                return DelayMargin(at(hi)[0], None, False, at(hi))
+            t += step
+        return DelayMargin(at(top)[0], None, False, at(top))
+    lower = 0.0
+    t = top - step
+    while t > 0:
         if time.monotonic() > deadline:
-            return DelayMargin(math.nan, None, False, (math.nan,) * len(base),
-                               searched_to=t - step)
+            break
         if unstable(t):
-            lo, hi = t - step, t
-            for _ in range(30):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
-            at = tuple(float(d) for d in base * hi / top)
-            return DelayMargin(at[0], None, False, at)
+            lower = edge(t + step if t + step < top else top, t)
+            break
+        t -= step
+    t = top + step
+    while t <= max(reach, top + step) + 1e-12:
+        if time.monotonic() > deadline:
+            return DelayMargin(math.nan, None, False, nan, searched_to=t - step,
+                               lower=at(lower)[0] if lower else 0.0,
+                               lower_delays=at(lower) if lower else ())
+        if unstable(t):
+            hi = edge(t - step, t)
+            return DelayMargin(at(hi)[0], None, False, at(hi),
+                               lower=at(lower)[0] if lower else 0.0,
+                               lower_delays=at(lower) if lower else ())
         t += step
-    return DelayMargin(math.nan, None, False, (math.nan,) * len(base), searched_to=reach)
+    return DelayMargin(math.nan, None, False, nan, searched_to=t - step,
+                       lower=at(lower)[0] if lower else 0.0,
+                       lower_delays=at(lower) if lower else ())
 
 
 __all__ = [

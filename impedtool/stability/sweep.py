@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from impedtool.parallel import Progress, parallel_map
-from impedtool.records import Axis, ContactLoop
+from impedtool.records import Axis, ContactLoop, DualArmLoop
 from impedtool.stability.loops import contact_slices
 
 
@@ -37,8 +37,25 @@ SWEEP_PARAMETERS = {
     "series_stiffness": SweepParameter(
         "stiffness", "compliant element between sensor and environment Ks"),
     "added_inertia": SweepParameter("inertia", "inertia added outboard of the force sensor"),
+    "coupling_stiffness": SweepParameter("stiffness", "dual-arm coupling stiffness Kc"),
 }
 """The parameters `stability --sweep` takes: the one list of them."""
+DUAL_ARM_SWEEPS = ("delay", "coupling_stiffness")
+"""Those that apply to the dual arm (``delay`` scales both arms' delays in proportion)."""
+SINGLE_ARM_SWEEPS = tuple(n for n in SWEEP_PARAMETERS if n != "coupling_stiffness")
+
+
+def with_dual_parameter(loop: DualArmLoop, name: str, value: float) -> DualArmLoop:
+    """The dual-arm loop with arm 1's delay (arm 2's in proportion) or the coupling stiffness
+    set to ``value``."""
+    if name == "delay":
+        t1, t2 = loop.arm1.delay, loop.arm2.delay
+        second = (t2 if t2 > 0 else value) if t1 <= 0 else t2 * value / t1
+        return replace(loop, arm1=replace(loop.arm1, delay=value),
+                       arm2=replace(loop.arm2, delay=second))
+    if name == "coupling_stiffness":
+        return replace(loop, coupling=replace(loop.coupling, stiffness=value))
+    raise ValueError(f"sweep parameter {name!r} does not apply to the dual arm")
 
 
 def with_parameter(loop: ContactLoop, name: str, value: float) -> ContactLoop:

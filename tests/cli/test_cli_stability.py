@@ -293,3 +293,49 @@ def test_a_delay_window_is_judged_on_its_nearer_side(cli, tmp_path, required, co
     assert design["delay_margin_excess"] == pytest.approx(hi - 0.07, rel=1e-9)
     assert design["delay_margin_excess_below"] == pytest.approx(0.07 - lo, rel=1e-9)
     assert run.exit_code == code
+
+
+UNEQUAL_DUAL = """\
+name: unequal-delays
+impedance:
+  x: {stiffness: 1000 N/m, damping: 300 N*s/m}
+manipulator:
+  delay: 0.05 s
+  axes:
+    x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+dual_arm:
+  coupling: {stiffness: 3222 N/m}
+  second_arm:
+    manipulator:
+      delay: 0.10 s
+      axes:
+        x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+"""
+
+
+def test_dual_arm_sweeps_of_delay_and_coupling(cli, tmp_path):
+    # Issue 14: sweeps for the dual arm. The coupling is the environment (no `environment`
+    # section needed). At each swept delay (arm 2's twice arm 1's) the K_min found is where the
+    # spectral count changes.
+    from impedtool.records import ArmDynamics
+    from impedtool.stability.boundary import root_count
+    from impedtool.stability.models import dual_arm
+
+    spec = tmp_path / "dual.yaml"
+    spec.write_text(UNEQUAL_DUAL)
+    run = cli("stability", spec, "--sweep", "delay=0.05:0.1:3", "--json", "-")
+    assert run.exit_code == 0
+    sweep = run.json()["results"]["dual_arm"]["axes"]["x"]["sweep"]
+    assert sweep["values"] == pytest.approx([0.05, 0.075, 0.1]) and sweep["damping"] == [300.0]
+    arm = ArmDynamics(10.0, 600.0, 8000.0, 0.0)
+    model = dual_arm(arm, arm, 3222.0)
+    for t, (k_min,) in zip(sweep["values"], sweep["stiffness_min"], strict=True):
+        if k_min > 0:
+            delays = (t, 2 * t)
+            assert root_count(model, 300.0, k_min * (1 - 1e-7), delays).unstable > 0
+            assert root_count(model, 300.0, k_min * (1 + 1e-7), delays).unstable == 0
+    assert any(k[0] > 0 for k in sweep["stiffness_min"])
+    coupled = cli("stability", spec, "--sweep", "coupling_stiffness=1000:6000:3", "--json", "-")
+    result = coupled.json()["results"]["dual_arm"]["axes"]["x"]["sweep"]
+    assert result["delay"] == 0.05 and result["nominal"] == 3222.0
+    assert len(result["stiffness_min"]) == 3

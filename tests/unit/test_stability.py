@@ -481,3 +481,106 @@ def test_one_subdivision_per_loop_against_the_spectral_count(loop):
                     below = root_count(model, line.damping, edge * (1 - 1e-7)).unstable
                     above = root_count(model, line.damping, edge * (1 + 1e-7)).unstable
                     assert (below == 0) != (above == 0), (line.damping, edge)
+
+
+def _coupled_rightmost(arm1, arm2, kc, b1, k1, b2, k2, nodes=40):
+    """The rightmost root of figure 5-7's coupled loop from its own 6-state delay equation
+    (x1, v1, x2, v2 and the two impedance filters' outputs c1, c2), not from impedtool's
+    characteristic quasi-polynomial: Chebyshev collocation of the generator on [-tau_max, 0]
+    (Breda, Maset & Vermiglio 2005), written here independently of impedtool.stability.spectral.
+
+    Arm i: Jm_i x_i'' + Bm_i x_i' + Km_i x_i = Km_i c_i -+ f, f = Kc (x1 - x2) the coupling's
+    force; filter i: B_i c_i' + K_i c_i = -+ f(t - T_i) (the sensed force, delayed)."""
+    a0 = np.zeros((6, 6))
+    a1 = np.zeros((6, 6))
+    a2 = np.zeros((6, 6))
+    f = np.array([kc, 0.0, -kc, 0.0, 0.0, 0.0])  # f = Kc (x1 - x2)
+    a0[0, 1] = a0[2, 3] = 1.0
+    a0[1] = (np.array([-arm1.stiffness, -arm1.damping, 0, 0, arm1.stiffness, 0]) - f) / arm1.inertia
+    a0[3] = (np.array([0, 0, -arm2.stiffness, -arm2.damping, 0, arm2.stiffness]) + f) / arm2.inertia
+    a0[4, 4] = -k1 / b1
+    a0[5, 5] = -k2 / b2
+    a1[4] = -f / b1
+    a2[5] = f / b2
+    t1, t2 = arm1.delay, arm2.delay
+    tau = max(t1, t2)
+    n = nodes
+    x = np.cos(np.pi * np.arange(n + 1) / n)
+    c = np.ones(n + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** np.arange(n + 1)
+    dx = x[:, None] - x[None, :]
+    d = np.outer(c, 1.0 / c) / (dx + np.eye(n + 1))
+    d -= np.diag(d.sum(axis=1))
+    theta = tau * (x - 1.0) / 2.0
+
+    def interpolation(point):
+        # Barycentric weights of the Chebyshev points (second kind).
+        w = (-1.0) ** np.arange(n + 1)
+        w[0] *= 0.5
+        w[-1] *= 0.5
+        if np.any(np.isclose(theta, point, atol=1e-15)):
+            row = np.zeros(n + 1)
+            row[np.argmin(np.abs(theta - point))] = 1.0
+            return row
+        t = w / (point - theta)
+        return t / t.sum()
+
+    big = np.zeros((6 * (n + 1), 6 * (n + 1)))
+    big[6:, :] = np.kron((2.0 / tau) * d[1:, :], np.eye(6))
+    big[:6, :] = (np.kron(interpolation(0.0)[None, :], a0)
+                  + np.kron(interpolation(-t1)[None, :], a1)
+                  + np.kron(interpolation(-t2)[None, :], a2))
+    return float(np.max(np.linalg.eigvals(big).real))
+
+
+STIFF_SECOND = (ArmDynamics(10.0, 600.0, 8000.0, 0.05), ArmDynamics(10.0, 600.0, 8000.0, 0.05),
+                3222.0, (1e5, 1e6))
+UNEQUAL_DELAYS = (ArmDynamics(10.0, 600.0, 8000.0, 0.05), ArmDynamics(10.0, 600.0, 8000.0, 0.10),
+                  3222.0, None)
+
+
+@pytest.mark.parametrize("case", [STIFF_SECOND, UNEQUAL_DELAYS], ids=["stiff-second-arm",
+                                                                      "delays-0.05-0.10"])
+def test_dual_arm_against_the_coupled_delay_equation(case):
+    # Issue 14: the stiff-second-arm case (arm 2 at K = 1e6 N/m, B = 1e5 N*s/m, both delays
+    # 0.05 s; it did not finish in 15 minutes) and arm delays of 0.05 and 0.10 s: K_min at
+    # B = 20, 50 and 100 N*s/m and the delay margin of (B, K) = (100, 1000), each where the
+    # independent 6-state reference's rightmost root crosses 0 (Brent), to 1e-6.
+    arm1, arm2, kc, second = case
+    model = dual_arm(arm1, arm2, kc, second_impedance=second)
+
+    def rightmost(b, k, scale=1.0):
+        b2, k2 = second if second is not None else (b, k)
+        a1 = ArmDynamics(arm1.inertia, arm1.damping, arm1.stiffness, arm1.delay * scale)
+        a2 = ArmDynamics(arm2.inertia, arm2.damping, arm2.stiffness, arm2.delay * scale)
+        return _coupled_rightmost(a1, a2, kc, b, k, b2, k2)
+
+    for line in damping_slices(model, [20.0, 50.0, 100.0]):
+        k_min = line.stiffness_min
+        assert k_min is not None
+        if k_min == 0:  # stable down to K -> 0: so says the reference
+            assert rightmost(line.damping, 1.0) < 0
+            continue
+        reference = brentq(lambda k, b=line.damping: rightmost(b, k), k_min * 0.99,
+                           k_min * 1.01, xtol=1e-9 * k_min)
+        assert k_min == pytest.approx(reference, rel=1e-6)
+    margin = delay_margin(model, 100.0, 1000.0)
+    assert margin.exact
+    scale = brentq(lambda q: rightmost(100.0, 1000.0, q), 0.5 * margin.delay / arm1.delay,
+                   1.5 * margin.delay / arm1.delay, xtol=1e-12)
+    assert margin.delay == pytest.approx(scale * arm1.delay, rel=1e-6)
+
+
+def test_the_bounded_scan_finds_the_same_window_as_the_exact_method():
+    # The scan that incommensurate delays fall back on looks both ways from the nominal delay:
+    # on the window case it finds the exact method's ends, to the 30 bisections' 1e-8.
+    from impedtool.stability.boundary import _scanned_delay_margin
+
+    arm = ArmDynamics(14.665, 35.67, 15280.0, 0.07)
+    model = single_arm(arm, Environment(inertia=1.3216, damping=46.455, stiffness=10303.9))
+    exact = delay_margin(model, 420.8, 342.8)
+    scanned = _scanned_delay_margin(model, 420.8, 342.8, 10.0)
+    assert not scanned.exact
+    assert scanned.delay == pytest.approx(exact.delay, rel=1e-8)
+    assert scanned.lower == pytest.approx(exact.lower, rel=1e-8)
