@@ -584,3 +584,32 @@ def test_the_bounded_scan_finds_the_same_window_as_the_exact_method():
     assert not scanned.exact
     assert scanned.delay == pytest.approx(exact.delay, rel=1e-8)
     assert scanned.lower == pytest.approx(exact.lower, rel=1e-8)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(arms, contacts, st.floats(0.01, 0.15), st.floats(20.0, 2000.0), st.floats(50.0, 5e3),
+       st.one_of(st.none(), st.tuples(second_arms, st.sampled_from([1.0, 2.0, 0.5, 1.5]))))
+def test_delay_margins_on_random_loops_are_where_the_spectral_count_changes(arm, env, delay, b,
+                                                                           k, dual):
+    # Zero wrong margins: just below the exact margin the spectral count finds the design
+    # stable, just above unstable (both at 1e-6 of the delay), for random single arms and
+    # dual arms with commensurate delay ratios.
+    delayed = ArmDynamics(arm.inertia, arm.damping, arm.stiffness, delay)
+    if dual is None:
+        model, ratio = single_arm(delayed, env), 1.0
+    else:
+        second, ratio = dual
+        second = ArmDynamics(second.inertia, second.damping, second.stiffness, delay * ratio)
+        model = dual_arm(delayed, second, env.stiffness, coupling_damping=env.damping)
+    if root_count(model, b, k).unstable:
+        return
+    margin = delay_margin(model, b, k)
+    assert margin.exact
+    if not math.isfinite(margin.delay):
+        return
+
+    def delays(t):
+        return (t,) if dual is None else (t, ratio * t)
+
+    assert root_count(model, b, k, delays=delays(margin.delay * (1 - 1e-6))).unstable == 0
+    assert root_count(model, b, k, delays=delays(margin.delay * (1 + 1e-6))).unstable > 0
