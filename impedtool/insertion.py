@@ -129,10 +129,6 @@ class Trajectory:
     final_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-def _rot(theta: float) -> tuple[float, float]:
-    return math.cos(theta), math.sin(theta)
-
-
 def _environment(task: PegTask) -> tuple[list[tuple[float, float, float, float, float, float]],
                                           list[tuple[float, float]]]:
     """Solid boundary segments (a_l, a_d, b_l, b_d, n_l, n_d) with the outward normal n (into free
@@ -188,16 +184,6 @@ def _free(task: PegTask, p: tuple[float, float]) -> bool:
     return False
 
 
-def _corners(l: float, d: float, theta: float, w: float, length: float) -> list[tuple[float, float]]:
-    """Peg corners in the world: body (+-w/2, 0) at the tip and (+-w/2, -L) at the top; the body
-    is turned by theta (positive turns +l toward +d)."""
-    c, s = _rot(theta)
-    out = []
-    for bl, bd in ((w / 2, 0.0), (-w / 2, 0.0), (w / 2, -length), (-w / 2, -length)):
-        out.append((l + c * bl - s * bd, d + s * bl + c * bd))
-    return out
-
-
 @dataclass(frozen=True)
 class InsertionOutcome:
     success: bool
@@ -238,64 +224,6 @@ class InsertionOutcome:
                        rms_torque=split(self.rms_force, True))
 
 
-def _solve3(a: list[list[float]], b: list[float]) -> list[float]:
-    """Solve a 3 x 3 system by Cramer's rule (faster than numpy at this size)."""
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
-    c0 = a11 * a22 - a12 * a21
-    c1 = a10 * a22 - a12 * a20
-    c2 = a10 * a21 - a11 * a20
-    det = a00 * c0 - a01 * c1 + a02 * c2
-    x0 = (b[0] * c0 - a01 * (b[1] * a22 - a12 * b[2]) + a02 * (b[1] * a21 - a11 * b[2])) / det
-    x1 = (a00 * (b[1] * a22 - a12 * b[2]) - b[0] * c1 + a02 * (a10 * b[2] - b[1] * a20)) / det
-    x2 = (a00 * (a11 * b[2] - b[1] * a21) - a01 * (a10 * b[2] - b[1] * a20) + b[0] * c2) / det
-    return [x0, x1, x2]
-
-
-@dataclass
-class _Contact:
-    key: tuple[int, int]
-    delta: float
-    nl: float
-    nd: float
-    rl: float
-    rd: float
-
-    def __post_init__(self) -> None:
-        # Generalised directions of the normal and the tangent: G^T n and G^T t with
-        # G = [[1, 0, -rd], [0, 1, rl]] mapping (vl, vd, omega) to the contact point's velocity.
-        self.gn = (self.nl, self.nd, -self.rd * self.nl + self.rl * self.nd)
-        self.gt = (-self.nd, self.nl, self.rd * self.nd + self.rl * self.nl)
-
-
-def _detect(l: float, d: float, th: float, w: float, length: float,
-            segs: list[tuple[float, float, float, float, float, float]],
-            env_corners: list[tuple[float, float]]) -> list[_Contact]:
-    """Penetrating contacts at the current pose: normal n (on the peg, out of the solid)."""
-    out = []
-    for ci, (pl, pd) in enumerate(_corners(l, d, th, w, length)):
-        for si, (al, ad, bl, bd, nl, nd) in enumerate(segs):
-            el, ed = bl - al, bd - ad
-            u = ((pl - al) * el + (pd - ad) * ed) / (el * el + ed * ed)
-            if u < 0.0 or u > 1.0:
-                continue
-            delta = -((pl - al) * nl + (pd - ad) * nd)
-            if 0.0 < delta <= 0.25 * w:
-                out.append(_Contact((ci, si), delta, nl, nd, pl - l, pd - d))
-    c_th, s_th = _rot(th)
-    for ki, (ql, qd) in enumerate(env_corners):
-        rl, rd = ql - l, qd - d
-        bl_, bd_ = c_th * rl + s_th * rd, -s_th * rl + c_th * rd
-        if not (-length < bd_ < 0.0 and -w / 2 < bl_ < w / 2):
-            continue
-        depths = ((w / 2 - bl_, (1.0, 0.0)), (bl_ + w / 2, (-1.0, 0.0)), (-bd_, (0.0, 1.0)))
-        delta, (nbl, nbd) = min(depths, key=lambda x: x[0])
-        if delta <= 0.25 * w:
-            # The solid's corner pushes the peg inward, against its edge's outward normal.
-            out.append(_Contact((10 + ki, 0), delta, -(c_th * nbl - s_th * nbd),
-                                -(s_th * nbl + c_th * nbd), rl, rd))
-    return out
-
-
 def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
              rotation: Impedance, loop: ArmDynamics | None = None,
              duration: float | None = None, dt: float = 1e-3, record_every: int = 10,
@@ -315,9 +243,8 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
     constant force (lateral, axial) and moment at the tip: with zero impedances this is
     Whitney's quasi-static setting of a peg pushed by given loads.
     """
-    w, length = task.peg_width, task.peg_length
-    kc, cc, mu = task.contact_stiffness, task.contact_damping, task.geometry.friction
-    kt, ct = kc, cc
+    from impedtool._insertion_kernel import integrate
+
     t_end = duration if duration is not None else task.duration
     steps = math.ceil(t_end / dt)
     segs, env_corners = _environment(task)
@@ -329,128 +256,29 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
         masses = (task.peg_mass + loop.inertia,) * 2
         springs = (loop.stiffness,) * 2
         dampers = (loop.damping,) * 2
-    m_rot = task.peg_rotational_inertia + rotation.j
-    delay_steps = round(loop.delay / dt) if loop is not None else 0
-    sensed_history: list[tuple[float, float]] = [(0.0, 0.0)] * (delay_steps + 1)
-    filter_state = [0.0, 0.0]
     l, d, _, th = task.reference(0.0)
     if initial_pose is not None:
         l, d, th = initial_pose
-    vl, vd, om = initial_velocity
-    bristles: dict[tuple[int, int], float] = {}
-    n_rec = steps // record_every + 1
-    rec = np.zeros((n_rec, 13))
-    dissipated = 0.0
-    ri = 0
-    for step in range(steps + 1):
-        t = step * dt
-        lr, dr, vdr, thr = task.reference(t)
-        if loop is not None:
-            # Position-based impedance: the filter (B s + K) x_i = F(t - T) moves the command.
-            sensed = sensed_history.pop(0)
-            for i, imp in enumerate((lateral, insertion)):
-                denominator = imp.b + dt * imp.k
-                filter_state[i] = ((imp.b * filter_state[i] + dt * sensed[i]) / denominator
-                                   if denominator > 0 else 0.0)
-            lr, dr, vdr = lr - filter_state[0], dr - filter_state[1], 0.0
-        contacts = _detect(l, d, th, w, length, segs, env_corners)
-        # The impedance holds the compliance point c = tip + R(theta) (0, -h); its rows of
-        # dc/d(l, d, theta) carry the springs and dampers onto the peg's coordinates.
-        c_th, s_th = _rot(th)
-        h = task.compliance_offset
-        cl, cd = l + h * s_th, d - h * c_th
-        c_th_r, s_th_r = _rot(thr)
-        clr, cdr = lr + h * s_th_r, dr - h * c_th_r
-        rows = ((1.0, 0.0, h * c_th), (0.0, 1.0, h * s_th))
-        errors = (cl - clr, cd - cdr)
-        rates = (0.0, vdr)
-        slipping: dict[tuple[int, int], float] = {}
-        for _attempt in range(3):
-            a = [[masses[0], 0.0, 0.0], [0.0, masses[1], 0.0],
-                 [0.0, 0.0, m_rot + dt * rotation.b + dt * dt * rotation.k]]
-            rhs = [masses[0] * vl + dt * applied[0], masses[1] * vd + dt * applied[1],
-                   m_rot * om + dt * (applied[2] - rotation.k * (th - thr))]
-            for g, k_i, b_i, e_i, r_i in zip(rows, springs, dampers, errors, rates, strict=True):
-                gain = dt * (k_i * dt + b_i)
-                for i in range(3):
-                    rhs[i] += dt * (-k_i * e_i + b_i * r_i) * g[i]
-                    for j in range(3):
-                        a[i][j] += gain * g[i] * g[j]
-            for c in contacts:
-                gn, gt = c.gn, c.gt
-                kn = dt * (kc * dt + cc)
-                for i in range(3):
-                    rhs[i] += dt * kc * c.delta * gn[i]
-                    for j in range(3):
-                        a[i][j] += kn * gn[i] * gn[j]
-                if c.key in slipping:
-                    for i in range(3):
-                        rhs[i] += dt * slipping[c.key] * gt[i]
-                else:
-                    xi = bristles.get(c.key, 0.0)
-                    ks = dt * (kt * dt + ct)
-                    for i in range(3):
-                        rhs[i] += -dt * kt * xi * gt[i]
-                        for j in range(3):
-                            a[i][j] += ks * gt[i] * gt[j]
-            v_new = _solve3(a, rhs)
-            changed = False
-            for c in contacts:
-                if c.key in slipping:
-                    continue
-                gn, gt = c.gn, c.gt
-                vn = sum(g * v for g, v in zip(gn, v_new, strict=True))
-                vt = sum(g * v for g, v in zip(gt, v_new, strict=True))
-                fn = max(kc * (c.delta - dt * vn) - cc * vn, 0.0)
-                ft = -kt * (bristles.get(c.key, 0.0) + dt * vt) - ct * vt
-                if abs(ft) > mu * fn:
-                    slipping[c.key] = math.copysign(mu * fn, ft)
-                    changed = True
-            if not changed:
-                break
-        vl_new, vd_new, om_new = v_new
-        # Contact forces actually applied, bristle updates and the energy they dissipated.
-        fl = fd = 0.0
-        seen = set()
-        for c in contacts:
-            gn, gt = c.gn, c.gt
-            vn = sum(g * v for g, v in zip(gn, v_new, strict=True))
-            vt = sum(g * v for g, v in zip(gt, v_new, strict=True))
-            fn = kc * (c.delta - dt * vn) - cc * vn
-            if c.key in slipping:
-                ft = slipping[c.key]
-                bristles[c.key] = -ft / kt
-                dissipated += abs(ft * vt) * dt
-            else:
-                xi = bristles.get(c.key, 0.0) + dt * vt
-                ft = -kt * xi - ct * vt
-                bristles[c.key] = xi
-                dissipated += ct * vt * vt * dt
-            dissipated += cc * vn * vn * dt
-            seen.add(c.key)
-            fl += fn * c.nl - ft * c.nd
-            fd += fn * c.nd + ft * c.nl
-        for key in [k for k in bristles if k not in seen]:
-            del bristles[key]
-        if loop is not None:
-            # The force sensor reads what the peg pushes on the environment.
-            sensed_history.append((-fl, -fd))
-        cvl = sum(g * v for g, v in zip(rows[0], v_new, strict=True))
-        cvd = sum(g * v for g, v in zip(rows[1], v_new, strict=True))
-        fil = -springs[0] * (errors[0] + dt * cvl) - dampers[0] * cvl
-        fid = -springs[1] * (errors[1] + dt * cvd) - dampers[1] * (cvd - vdr)
-        mi = -rotation.k * (th + dt * om_new - thr) - rotation.b * om_new
-        if step % record_every == 0 and ri < n_rec:
-            ref = task.reference(t)
-            rec[ri] = (t, l, d, th, ref[0], ref[1], fl, fd, fil, fid, mi, len(contacts),
-                       dissipated)
-            ri += 1
-        l, d, th = l + dt * vl_new, d + dt * vd_new, th + dt * om_new
-        vl, vd, om = vl_new, vd_new, om_new
-    rec = rec[:ri]
+    kc, cc = task.contact_stiffness, task.contact_damping
+    d0 = -task.start_height
+    ramp_end = (task.geometry.reference_final_depth - d0) / task.insertion_speed
+    rec, dissipated, final = integrate(
+        np.asarray(segs, dtype=float).reshape(-1, 6),
+        np.asarray(env_corners, dtype=float).reshape(-1, 2),
+        np.array([task.peg_width, task.peg_length, kc, cc, task.geometry.friction, kc, cc, dt,
+                  task.compliance_offset]),
+        np.array([masses[0], masses[1], springs[0], springs[1], dampers[0], dampers[1],
+                  task.peg_rotational_inertia + rotation.j, rotation.k, rotation.b,
+                  applied[0], applied[1], applied[2]]),
+        np.array([task.lateral_offset, d0, task.insertion_speed,
+                  task.geometry.reference_final_depth, ramp_end, task.angular_misalignment]),
+        np.array([0.0 if loop is None else 1.0, lateral.b, lateral.k, insertion.b,
+                  insertion.k]),
+        np.array([l, d, th, *initial_velocity], dtype=float),
+        steps, record_every, round(loop.delay / dt) if loop is not None else 0)
     traj = Trajectory(rec[:, 0], rec[:, 1], rec[:, 2], rec[:, 3], rec[:, 4], rec[:, 5], rec[:, 6],
                       rec[:, 7], rec[:, 8], rec[:, 9], rec[:, 10], rec[:, 11].astype(int),
-                      float(dissipated), (vl, vd, om))
+                      float(dissipated), (float(final[0]), float(final[1]), float(final[2])))
     return _outcome(task, traj), traj
 
 

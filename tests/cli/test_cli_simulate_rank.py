@@ -188,3 +188,43 @@ def test_a_peg_still_moving_is_undecided_never_jammed(cli, tmp_path):
     assert decided.exit_code == 0
     r = decided.json()["results"]
     assert r["success"] is True and r["time_to_insert"] == pytest.approx(59.51, abs=0.01)
+
+
+def _with_friction(tmp_path, friction):
+    spec = tmp_path / f"friction_{friction}.yaml"
+    text = (SPECS / "planar_insertion.yaml").read_text()
+    spec.write_text(text.replace("friction: 0.3", f"friction: {friction}"))
+    return spec
+
+
+@pytest.mark.parametrize(("friction", "values"), [(0.2, "0.8:1.3:11"), (0.3, "1.0:1.5:11"),
+                                                  (0.45, "1.5:2.1:13"), (0.6, "2.4:3.1:15")])
+def test_the_empirical_boundary_brackets_the_analytic_one(cli, tmp_path, friction, values):
+    # Issue 15: with outcomes decided (no hold-time budget deciding them), the swept ratio at
+    # which the report's experiment 1 starts to insert brackets derive's analytic minimum
+    # stiffness ratio (eqs. 4-16 and 4-17) at every friction: measured [1.0, 1.05] around
+    # 1.026, [1.2, 1.3] around 1.271, [1.8, 1.85] around 1.804, [2.7, 2.75] around 2.737.
+    run = cli("simulate", _with_friction(tmp_path, friction), "--sweep",
+              f"stiffness_ratio={values}", "--json", "-")
+    sweep = run.json()["results"]["sweep"]
+    lo, hi = sweep["empirical_min_stiffness_ratio_bracket"]
+    analytic = sweep["analytic_min_stiffness_ratio"]
+    assert lo is not None and hi is not None
+    assert lo < analytic <= hi
+    assert not any(o["undecided"] for o in sweep["outcomes"])
+
+
+@pytest.mark.parametrize(("friction", "ratio"), [(0.2, 1.25), (0.2, 1.0), (0.3, 1.5),
+                                                 (0.3, 1.25), (0.45, 2.0)])
+def test_outcomes_are_decided_without_a_duration_and_agree_with_long_runs(cli, tmp_path,
+                                                                          friction, ratio):
+    # Issue 15's cases: 5 of 19 "jammed" points used to insert when run for 300 s.
+    spec = _with_friction(tmp_path, friction)
+    sweep = f"stiffness_ratio={ratio}:{ratio + 1}:2"  # the ratio, and one well above it
+    decided = cli("simulate", spec, "--sweep", sweep, "--json", "-").json()
+    long = cli("simulate", spec, "--sweep", sweep, "--duration", "300", "--json", "-").json()
+    outcome = decided["results"]["sweep"]["outcomes"][0]
+    reference = long["results"]["sweep"]["outcomes"][0]
+    assert not outcome["undecided"] and not reference["undecided"]
+    assert outcome["success"] == reference["success"]
+    assert outcome["jammed"] == reference["jammed"]

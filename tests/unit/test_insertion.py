@@ -14,7 +14,7 @@ import pytest
 
 from impedtool.commands.simulate import SimulateRequest, run
 from impedtool.insertion import PegTask, simulate
-from impedtool.records import Impedance
+from impedtool.records import ArmDynamics, Impedance
 from impedtool.requirements import min_stiffness_ratio
 from tests.support import SPECS
 
@@ -186,3 +186,32 @@ def test_two_point_contact_jams_where_whitneys_force_balance_says(depth, factor,
         assert moved > 2e-4
     else:
         assert moved < 2e-5
+
+
+@pytest.mark.parametrize("loop", [None, ArmDynamics(10.0, 600.0, 8000.0, 0.01)])
+def test_the_compiled_step_loop_is_the_python_one(loop):
+    # The step loop is compiled by numba; the same function run as Python gives the same
+    # trajectory (the reference for what numba compiled), here to 1e-12.
+    from impedtool import _insertion_kernel as kernel
+    from impedtool import insertion as ins
+
+    assert kernel.COMPILED
+    task = ins.PegTask.of(chamfer_angle=math.radians(45), friction=0.3,
+                          lateral_misalignment=0.002, chamfer_end_depth=0.005,
+                          slot_end_depth=0.05, reference_final_depth=0.052, hold_time=1.0)
+    calls = []
+    original = kernel.integrate
+
+    def both(*args):
+        calls.append(args)
+        return original(*args)
+
+    import unittest.mock
+
+    with unittest.mock.patch.object(kernel, "integrate", both):
+        _, compiled = ins.simulate(task, Impedance(500.0, 200.0, 0.0), Impedance(400.0, 300.0, 0.0),
+                                   Impedance(5.0, 0.5, 0.0), loop=loop, duration=8.0)
+    rec, dissipated, _ = kernel._kernel(*calls[0])
+    assert np.allclose(rec[:, 2], compiled.depth, rtol=0, atol=1e-12)
+    assert np.allclose(rec[:, 6], compiled.contact_lateral, rtol=0, atol=1e-9)
+    assert dissipated == pytest.approx(compiled.energy_dissipated, rel=1e-12)
