@@ -429,6 +429,15 @@ def simulate(
         help="Run the Monte-Carlo trials on the Dask cluster at ADDRESS (tcp://host:8786; "
              "needs impedtool[dask]); default: this machine's cores.", metavar="ADDRESS")
     ] = None,
+    applied: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        help="Constant load at the peg's tip, replacing simulation.applied: lateral and "
+             "insertion force and moment, as '0.4 N,1 N,0 N*m' (bare numbers: N, N*m).",
+        metavar="FL,FI,M")] = None,
+    initial_pose: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--initial-pose", help="Where the tip starts, replacing simulation.initial_pose: "
+                               "lateral from the slot axis, depth below the chamfer top and "
+                               "tilt, as '-1 cm,3.4 cm,1.2 deg' (bare numbers: m, rad).",
+        metavar="L,D,TILT")] = None,
     plot: PlotOption = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
@@ -440,7 +449,8 @@ def simulate(
 
     def run() -> Any:
         request = command.SimulateRequest.from_options(spec, duration, sweep, jobs, csv, plot,
-                                                       monte_carlo, seed, scheduler)
+                                                       monte_carlo, seed, scheduler, applied,
+                                                       initial_pose)
         total = len(request.sweep[1]) if request.sweep else (request.monte_carlo or 0)
         label = (f"sweep {request.sweep[0]}" if request.sweep else "monte carlo")
         with _progress_bar(label, total) as bar:

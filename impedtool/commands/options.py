@@ -47,6 +47,15 @@ def quantities(text: str, kind: str, option: str) -> list[float]:
     return out
 
 
+def triple(text: str, kinds: tuple[str, str, str], option: str) -> tuple[float, float, float]:
+    """'0.5 N, 1 N, 0 N*m' -> three SI floats, each of its own kind (a bare number is SI)."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 3:
+        raise UsageError(option, f"expected three comma-separated values, got {len(parts)}")
+    a, b, c = (quantities(part, kind, option)[0] for part, kind in zip(parts, kinds, strict=True))
+    return a, b, c
+
+
 def value_range(text: str, kind: str, option: str) -> tuple[float, float, int]:
     """'LO:HI:N' -> (LO, HI, N) in SI, with HI > LO and N >= 2."""
     parts = text.split(":")

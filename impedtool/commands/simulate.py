@@ -71,6 +71,10 @@ class Case:
     rotation: Impedance
     loop: ArmDynamics | None
     axes: InsertionAxes
+    applied: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """simulation.applied: (lateral, insertion) force (N) and moment (N*m) at the tip."""
+    initial_pose: tuple[float, float, float] | None = None
+    """simulation.initial_pose: (lateral, depth) of the tip (m) and tilt (rad)."""
 
     def with_parameter(self, name: str, value: float) -> Case:
         if name == "stiffness_ratio":
@@ -167,12 +171,17 @@ class SimulateRequest:
     monte_carlo: int | None = None
     seed: int | None = None
     scheduler: str | None = None
+    applied: tuple[float, float, float] | None = None
+    """--applied: replaces simulation.applied."""
+    initial_pose: tuple[float, float, float] | None = None
+    """--initial-pose: replaces simulation.initial_pose."""
 
     @classmethod
     def from_options(cls, spec: Path, duration: float | None = None, sweep: str | None = None,
                      jobs: int | None = None, csv: str | None = None,
                      plot: str | None = None, monte_carlo: int | None = None,
-                     seed: int | None = None, scheduler: str | None = None
+                     seed: int | None = None, scheduler: str | None = None,
+                     applied: str | None = None, initial_pose: str | None = None
                      ) -> SimulateRequest:
         if monte_carlo is not None:
             if not 1 <= monte_carlo <= MAX_MONTE_CARLO:
@@ -207,10 +216,15 @@ class SimulateRequest:
             if n > MAX_SWEEP:
                 raise UsageError("--sweep", f"expected at most {MAX_SWEEP} trials, got {n}")
             request = (name, [float(v) for v in np.linspace(lo, hi, n)])
+        loads = (None if applied is None else
+                 opt.triple(applied, ("force", "force", "torque"), "--applied"))
+        pose = (None if initial_pose is None else
+                opt.triple(initial_pose, ("length", "length", "angle"), "--initial-pose"))
         return cls(spec, duration, request, opt.jobs(jobs),
                    opt.output_path(csv, "--csv", inputs=[spec]),
                    opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec]),
-                   monte_carlo, seed, scheduler)
+                   monte_carlo, seed, scheduler,
+                   applied=loads, initial_pose=pose)
 
 
 def build_case(loaded: LoadedSpec) -> Case:
@@ -250,7 +264,11 @@ def build_case(loaded: LoadedSpec) -> Case:
                              f"expected manipulator.axes.{which.insertion} with a positive "
                              "inertia for the manipulator loop")])
         loop = ArmDynamics(arm.j, arm.b, arm.k, spec.manipulator.delay)
-    return Case(task, axis("lateral"), axis("insertion"), rotation, loop, which)
+    applied = ((sim.applied.lateral, sim.applied.insertion, sim.applied.moment)
+               if sim.applied is not None else (0.0, 0.0, 0.0))
+    pose = ((sim.initial_pose.lateral, sim.initial_pose.depth, sim.initial_pose.tilt)
+            if sim.initial_pose is not None else None)
+    return Case(task, axis("lateral"), axis("insertion"), rotation, loop, which, applied, pose)
 
 
 DECIDE_LIMIT = 300.0
@@ -264,7 +282,8 @@ def _run(case: Case, duration: float | None = None) -> tuple[InsertionOutcome, T
     length = duration
     while True:
         outcome, trajectory = simulate(case.task, case.lateral, case.insertion, case.rotation,
-                                       case.loop, length)
+                                       case.loop, length, initial_pose=case.initial_pose,
+                                       applied=case.applied)
         current = length if length is not None else case.task.duration
         if duration is not None or not outcome.undecided or current >= DECIDE_LIMIT:
             return outcome.named(case.names), trajectory
@@ -278,6 +297,10 @@ def _outcome_only(args: tuple[Case, float | None]) -> InsertionOutcome:
 def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateResult:
     loaded = load_spec(request.spec)
     case = build_case(loaded)
+    if request.applied is not None:
+        case = replace(case, applied=request.applied)
+    if request.initial_pose is not None:
+        case = replace(case, initial_pose=request.initial_pose)
     if request.duration is None and case.task.duration / STEP > MAX_STEPS:
         raise SpecError([loaded.problem(("simulation",), (
             f"the reference and hold last {case.task.duration:.4g} s, {case.task.duration / STEP:.3g}"

@@ -184,6 +184,9 @@ Angle = Annotated[float, _convert("angle", "nonneg"),
                   _quantity_schema("angle", "nonneg")]
 PositiveAngle = Annotated[float, _convert("angle", "pos"),
                           _quantity_schema("angle", "pos")]
+SignedForce = Annotated[float, _convert("force", "any"), _quantity_schema("force", "any")]
+SignedTorque = Annotated[float, _convert("torque", "any"), _quantity_schema("torque", "any")]
+SignedLength = Annotated[float, _convert("length", "any"), _quantity_schema("length", "any")]
 SignedAngle = Annotated[float, _convert("angle", "any"),
                         _quantity_schema("angle", "any")]
 Length = Annotated[float, _convert("length", "nonneg"),
@@ -520,6 +523,28 @@ class Contact(StrictModel):
     damping: Damping = 20.0
 
 
+class AppliedLoad(StrictModel):
+    """A constant load on the peg at its tip, beside the impedance's: Whitney's setting of a peg
+    pushed by given forces (with a zero impedance, the loads alone)."""
+
+    lateral: SignedForce = 0.0
+    """Positive pushes the peg's tip along +lateral."""
+    insertion: SignedForce = 0.0
+    """Positive pushes the peg into the slot."""
+    moment: SignedTorque = 0.0
+    """Positive turns the lateral axis toward the insertion axis (the tilt's sense)."""
+
+
+class InitialPose(StrictModel):
+    """Where the peg starts instead of the reference's start: its tip's centre and its tilt."""
+
+    lateral: SignedLength
+    """From the slot's axis."""
+    depth: SignedLength
+    """Below the top of the chamfer (negative: above it)."""
+    tilt: SignedAngle = 0.0
+
+
 class Simulation(StrictModel):
     """Planar peg-insertion simulation (`impedtool simulate`); the task geometry and friction
     come from task.insertion."""
@@ -537,6 +562,8 @@ class Simulation(StrictModel):
     manipulator_loop: bool = False
     """Simulate the position-based impedance loop with the manipulator section's dynamics and
     delay (chapter 5) instead of the ideal impedance."""
+    applied: AppliedLoad | None = None
+    initial_pose: InitialPose | None = None
 
 
 class Spec(StrictModel):

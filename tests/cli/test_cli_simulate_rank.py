@@ -228,3 +228,58 @@ def test_outcomes_are_decided_without_a_duration_and_agree_with_long_runs(cli, t
     assert not outcome["undecided"] and not reference["undecided"]
     assert outcome["success"] == reference["success"]
     assert outcome["jammed"] == reference["jammed"]
+
+
+WHITNEY = """\
+name: whitney-two-point
+task:
+  insertion:
+    insertion_axis: y
+    lateral_axis: z
+    chamfer_angle: 45 deg
+    friction: 0.3
+    lateral_misalignment: 0 m
+    chamfer_end_depth: 2 mm
+    slot_end_depth: 6 cm
+    reference_final_depth: 7 cm
+impedance:
+  y: {stiffness: 0 N/m, damping: 0 N*s/m}
+  z: {stiffness: 0 N/m, damping: 0 N*s/m}
+  rotational: {stiffness: 0 N*m/rad, damping: 0 N*m*s/rad}
+simulation:
+  clearance: 0.5 mm
+  hold_time: 0 s
+  contact: {stiffness: 1e6 N/m, damping: 50 N*s/m}
+"""
+
+
+@pytest.mark.parametrize(("factor", "slides"), [(0.8, True), (1.25, False)])
+def test_applied_loads_and_initial_pose_from_the_spec_and_the_command_line(cli, tmp_path,
+                                                                           factor, slides):
+    # Issue 15: Whitney's setting (no impedance, a peg pushed by given loads from a two-point
+    # contact pose 3 cm into the slot) from the spec's simulation.applied and initial_pose, and
+    # the same from --applied and --initial-pose: the peg slides at 0.8 of the force balance's
+    # jamming ratio and stays at 1.25 (tests/unit/test_insertion.py derives the ratio).
+    import math
+
+    from tests.unit.test_insertion import whitney_jam_threshold
+
+    w, clearance, depth = 0.02, 0.0005, 0.03
+    tilt = math.atan(clearance / depth)
+    for _ in range(5):
+        tilt = math.atan((clearance + w * (1 - math.cos(tilt))) / depth)
+    pose = (-(w + clearance) / 2 + math.cos(tilt) * w / 2, 0.002 + depth, tilt)
+    lateral = -factor * whitney_jam_threshold(depth, 0.3, w / 2)
+    spec = tmp_path / "w.yaml"
+    spec.write_text(WHITNEY + f"  applied: {{lateral: {lateral} N, insertion: 1 N, moment: 0 N*m}}\n"
+                    f"  initial_pose: {{lateral: {pose[0]} m, depth: {pose[1]} m, "
+                    f"tilt: {tilt} rad}}\n")
+    from_spec = cli("simulate", spec, "--duration", "0.3", "--json", "-").json()["results"]
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(WHITNEY)
+    from_options = cli("simulate", plain, "--duration", "0.3", "--applied", f"{lateral},1 N,0",
+                       "--initial-pose", f"{pose[0]},{pose[1]} m,{math.degrees(tilt)} deg",
+                       "--json", "-").json()["results"]
+    assert from_spec["final_depth"] == pytest.approx(from_options["final_depth"], abs=1e-12)
+    moved = from_spec["final_depth"] - pose[1]
+    assert moved > 2e-3 if slides else abs(moved) < 1e-4
