@@ -23,11 +23,13 @@ Blocks of the report's simulation model (figure 4-9):
   inertia; or, optionally, the position-based impedance loop of chapter 5 (manipulator
   position dynamics and a computational delay in the force path).
 
-Integrator: fixed step, semi-implicit: the linear impedance (and manipulator) terms are taken
-implicitly (backward Euler, unconditionally stable however stiff the rotational impedance),
-the contact forces explicitly from the current state with a step of 0.3 / omega_c, omega_c the
-contact's natural frequency, so the explicit part is stable and the stick-slip switching,
-which happens through the bristle state rather than through a velocity sign, does not chatter.
+Integrator: fixed step (1 ms by default), semi-implicit: each step solves for the new
+velocities with every linear force taken implicitly (backward Euler): the impedance (or
+manipulator) springs and dampers, and the contacts' normal springs and sticking bristles
+linearised at the current pose, so the stiff contact is stable at any step; a bristle whose
+force leaves the friction cone is switched to sliding and the step solved again, so
+stick-slip switching happens through the bristle state and does not chatter. The step loop
+is :mod:`impedtool._insertion_kernel`, compiled by numba where it is installed.
 Deterministic: no randomness, fixed step.
 """
 
