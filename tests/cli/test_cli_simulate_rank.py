@@ -256,20 +256,17 @@ simulation:
 @pytest.mark.parametrize(("factor", "slides"), [(0.8, True), (1.25, False)])
 def test_applied_loads_and_initial_pose_from_the_spec_and_the_command_line(cli, tmp_path,
                                                                            factor, slides):
-    # Issue 15: Whitney's setting (no impedance, a peg pushed by given loads from a two-point
-    # contact pose 3 cm into the slot) from the spec's simulation.applied and initial_pose, and
-    # the same from --applied and --initial-pose: the peg slides at 0.8 of the force balance's
-    # jamming ratio and stays at 1.25 (tests/unit/test_insertion.py derives the ratio).
+    # Issue 15: Whitney's setting (no impedance, a peg pushed by given loads from the exact
+    # two-point contact pose 3 cm into the slot) from the spec's simulation.applied and
+    # initial_pose, and the same from --applied and --initial-pose: the peg slides at 0.8 of
+    # the exact jamming ratio and stays at 1.25 (tests/unit/test_insertion.py derives both).
     import math
 
-    from tests.unit.test_insertion import whitney_jam_threshold
+    from tests.unit.test_insertion import exact_two_point
 
-    w, clearance, depth = 0.02, 0.0005, 0.03
-    tilt = math.atan(clearance / depth)
-    for _ in range(5):
-        tilt = math.atan((clearance + w * (1 - math.cos(tilt))) / depth)
-    pose = (-(w + clearance) / 2 + math.cos(tilt) * w / 2, 0.002 + depth, tilt)
-    lateral = -factor * whitney_jam_threshold(depth, 0.3, w / 2)
+    pose, ratio = exact_two_point(0.03, 0.02, 0.0005, 0.3, 0.002)
+    tilt = pose[2]
+    lateral = -factor * ratio
     spec = tmp_path / "w.yaml"
     spec.write_text(WHITNEY + f"  applied: {{lateral: {lateral} N, insertion: 1 N, moment: 0 N*m}}\n"
                     f"  initial_pose: {{lateral: {pose[0]} m, depth: {pose[1]} m, "
@@ -282,4 +279,7 @@ def test_applied_loads_and_initial_pose_from_the_spec_and_the_command_line(cli, 
                        "--json", "-").json()["results"]
     assert from_spec["final_depth"] == pytest.approx(from_options["final_depth"], abs=1e-12)
     moved = from_spec["final_depth"] - pose[1]
-    assert moved > 2e-3 if slides else abs(moved) < 1e-4
+    if slides:  # 27.8 mm in 0.3 s, to the slot end
+        assert moved > 2e-3
+    else:  # stopped within 0.12 mm (the contacts' give under the larger load)
+        assert from_spec["jammed"] and abs(moved) < 5e-4

@@ -149,43 +149,74 @@ def test_compliance_nearer_the_tip_goes_deeper_with_lower_contact_forces():
 
 
 def whitney_jam_threshold(depth: float, friction: float, half_width: float) -> float:
-    """|F_lateral| / F_axial above which a peg in two-point contact jams (M = 0).
-
-    Quasi-static balance (Whitney 1982), derived independently of the simulator: contact 1 at the
-    tip corner against one wall (normal f1, lever r = w/2 for its friction), contact 2 where the
-    far side meets the slot's entrance corner a depth l above the tip (normal f2), friction
-    mu f opposing insertion at both, and the lateral load |F_x| pushing toward wall 1.
-    Lateral: f1 = f2 + |F_x|. Moments about the tip: mu r f1 - l f2 - mu r f2 = 0, so
-    f2 = mu r |F_x| / l. The peg slides only while F_z > mu (f1 + f2) = mu |F_x| (1 + 2 mu r / l).
-    """
+    """Whitney's small-angle jamming ratio |F_lateral| / F_axial (M = 0): 1 / (mu (1 + 2 mu r / l)).
+    Off the exact one (:func:`exact_two_point`) by 9.1, 2.8 and 1.4 % at 1, 2 and 3 cm."""
     return 1.0 / (friction * (1.0 + 2.0 * friction * half_width / depth))
 
 
-@pytest.mark.parametrize("depth", [0.02, 0.03])
-@pytest.mark.parametrize(("factor", "slides"), [(0.8, True), (1.25, False)])
-def test_two_point_contact_jams_where_whitneys_force_balance_says(depth, factor, slides):
-    # No impedance: a constant applied axial force of 1 N and a lateral force of `factor` times
-    # Whitney's jamming threshold, starting in two-point contact at `depth` below the entrance.
+def exact_two_point(depth: float, width: float, clearance: float, friction: float,
+                    entrance: float) -> tuple[tuple[float, float, float], float]:
+    """The exact two-point contact pose with the tip's centre ``depth`` below the entrance, and
+    the exact jamming ratio there (M = 0), derived here independently of the simulator.
+
+    Pose: tilted by theta, the tip's left corner on the left wall (l = -(w + c)/2) and the
+    right side touching the right entrance corner a height y up from the tip:
+    y = (c + w (1 - cos theta)) / sin theta, depth = y cos theta - (w/2) sin theta.
+    Forces on the peg at the verge of sliding in: wall A at the tip corner (N_A, -mu N_A),
+    corner B on the side face N_B (-cos, -sin) + mu N_B (sin, -cos), the loads (F_l, F_a) at the
+    tip. Moments about the tip: N_A r (mu cos + sin) - N_B (y + mu r) = 0 (r = w/2), so
+    N_A = q N_B, q = (y + mu r) / (r (mu cos + sin)); with the two force balances,
+    |F_l| / F_a = (q + mu sin - cos) / (mu q + sin + mu cos)."""
+    half = (width + clearance) / 2
+    r = width / 2
+
+    def pose(theta: float) -> tuple[float, float]:
+        c, s = math.cos(theta), math.sin(theta)
+        y = (clearance + width * (1 - c)) / s
+        return y, y * c - r * s
+
+    lo, hi = 1e-6, 0.5
+    for _ in range(200):  # depth falls as the tilt grows
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if pose(mid)[1] > depth else (lo, mid)
+    theta = 0.5 * (lo + hi)
+    y, _ = pose(theta)
+    c, s = math.cos(theta), math.sin(theta)
+    q = (y + friction * r) / (r * (friction * c + s))
+    ratio = (q + friction * s - c) / (friction * q + s + friction * c)
+    return (-half + c * r, entrance + depth, theta), ratio
+
+
+@pytest.mark.parametrize("depth", [0.01, 0.03])
+@pytest.mark.parametrize(("factor", "slides"), [(0.95, True), (1.05, False)])
+def test_two_point_contact_jams_where_the_exact_force_balance_says(depth, factor, slides):
+    # Issue 15: from the exact two-point pose (no corner overlap) and against the exact jamming
+    # ratio (not the small-angle one), at the simulator's default 1 ms step: no impedance, an
+    # axial load of 1 N and a lateral one 5 % below or above the ratio. Measured (0.1 s): below,
+    # the peg slides 0.65 to 0.77 mm and is still moving at about 6 mm/s; above, it settles
+    # (0.02 mm of elastic give) and stops.
     w, clearance, mu, z_d = 0.02, 0.0005, 0.3, 0.002
     task = PegTask.of(chamfer_angle=math.radians(45), friction=mu, lateral_misalignment=0.0,
-                   chamfer_end_depth=z_d, slot_end_depth=0.06, reference_final_depth=0.07,
-                   clearance=clearance, contact_stiffness=1e6, contact_damping=50.0,
-                   hold_time=0.0)
-    tilt = math.atan(clearance / depth)
-    for _ in range(5):  # two-point contact: tan(tilt) depth = clearance + w (1 - cos tilt)
-        tilt = math.atan((clearance + w * (1 - math.cos(tilt))) / depth)
-    pose = (-(w + clearance) / 2 + math.cos(tilt) * w / 2, z_d + depth, tilt)
-    lateral = -factor * whitney_jam_threshold(depth, mu, w / 2)
+                      chamfer_end_depth=z_d, slot_end_depth=0.06, reference_final_depth=0.07,
+                      clearance=clearance, contact_stiffness=1e6, contact_damping=50.0,
+                      hold_time=0.0)
+    pose, ratio = exact_two_point(depth, w, clearance, mu, z_d)
     free = Impedance(0.0, 0.0)
-    _, traj = simulate(task, free, free, free, duration=0.05, dt=1e-4, initial_pose=pose,
-                       applied=(lateral, 1.0, 0.0))
-    moved = traj.depth[-1] - pose[1]
-    # Tolerance: the loads sit 20 % and 25 % either side of the threshold. Sliding covers
-    # millimetres in 50 ms; a jammed peg creeps only by its contacts' elastic give (microns).
+    _, traj = simulate(task, free, free, free, duration=0.1, initial_pose=pose,
+                       applied=(-factor * ratio, 1.0, 0.0))
+    speed = traj.final_velocity[1]
     if slides:
-        assert moved > 2e-4
+        assert traj.depth[-1] - pose[1] > 5e-4 and speed > 1e-3
     else:
-        assert moved < 2e-5
+        assert traj.depth[-1] - pose[1] < 5e-5 and abs(speed) < 1e-4
+
+
+def test_the_small_angle_jamming_ratio_is_off_the_exact_one():
+    # The issue's 3 to 9 %: 9.1 % at 1 cm, 2.8 % at 2 cm, 1.4 % at 3 cm into the slot.
+    for depth, off in ((0.01, 0.091), (0.02, 0.028), (0.03, 0.014)):
+        _, exact = exact_two_point(depth, 0.02, 0.0005, 0.3, 0.002)
+        assert whitney_jam_threshold(depth, 0.3, 0.01) / exact - 1 == pytest.approx(off,
+                                                                                  abs=0.001)
 
 
 @pytest.mark.parametrize("loop", [None, ArmDynamics(10.0, 600.0, 8000.0, 0.01)])
