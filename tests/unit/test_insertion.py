@@ -246,3 +246,21 @@ def test_the_compiled_step_loop_is_the_python_one(loop):
     assert np.allclose(rec[:, 2], compiled.depth, rtol=0, atol=1e-12)
     assert np.allclose(rec[:, 6], compiled.contact_lateral, rtol=0, atol=1e-9)
     assert dissipated == pytest.approx(compiled.energy_dissipated, rel=1e-12)
+
+
+def test_without_numba_the_same_step_loop_runs_as_python(monkeypatch):
+    # The README's promise: where numba is missing, the kernel module falls back to running the
+    # same function as Python (slower, the same results).
+    import importlib
+    import sys
+
+    from impedtool import _insertion_kernel as kernel
+
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba now raises ImportError
+    fallback = importlib.reload(kernel)
+    try:
+        assert not fallback.COMPILED and fallback.integrate is fallback._kernel
+    finally:
+        monkeypatch.undo()  # the numba already imported, not a second copy of it
+        importlib.reload(kernel)
+    assert kernel.COMPILED
