@@ -438,6 +438,11 @@ def simulate(
                                "lateral from the slot axis, depth below the chamfer top and "
                                "tilt, as '-1 cm,3.4 cm,1.2 deg' (bare numbers: m, rad).",
         metavar="L,D,TILT")] = None,
+    jamming_diagram: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--jamming-diagram", help="Whitney's jamming diagram at these depths below the slot's "
+                                  "entrance (as '1 cm,3 cm'): jam, slide or one-point contact "
+                                  "over F_l/F_a and M/(r F_a) from the exact two-point pose, "
+                                  "against the exact sliding line.", metavar="DEPTHS")] = None,
     plot: PlotOption = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
@@ -450,7 +455,7 @@ def simulate(
     def run() -> Any:
         request = command.SimulateRequest.from_options(spec, duration, sweep, jobs, csv, plot,
                                                        monte_carlo, seed, scheduler, applied,
-                                                       initial_pose)
+                                                       initial_pose, jamming_diagram)
         total = len(request.sweep[1]) if request.sweep else (request.monte_carlo or 0)
         label = (f"sweep {request.sweep[0]}" if request.sweep else "monte carlo")
         with _progress_bar(label, total) as bar:

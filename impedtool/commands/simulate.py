@@ -26,6 +26,7 @@ from impedtool.insertion import (
     completion_tolerance,
     simulate,
 )
+from impedtool.jamming import JammingMap, jamming_map, sliding_line, two_point_pose
 from impedtool.jsonfields import figure_data, flattened, omitted_when_none, renamed
 from impedtool.montecarlo import MonteCarloSummary
 from impedtool.parallel import Progress, parallel_map
@@ -150,10 +151,18 @@ class SimulationReport:
     """The task's force and torque limits against the simulated peaks (each judged)."""
     sweep: SimulationSweep | None = omitted_when_none()
     monte_carlo: MonteCarloSummary | None = omitted_when_none()
+    jamming_diagrams: tuple[JammingMap, ...] | None = omitted_when_none()
+    """--jamming-diagram: per depth, the simulated map against Whitney's exact sliding line."""
     trajectory: Trajectory | None = figure_data()
 
 
 SimulateResult = CommandResult[Case, SimulationReport]
+
+
+MAX_JAMMING_DEPTHS = 8
+"""Depths one --jamming-diagram takes (a map is about 500 short runs, a fraction of a second)."""
+JAMMING_GRID = (15, 33)
+"""Force ratios x moment ratios of each map."""
 
 
 MAX_MONTE_CARLO = 100_000
@@ -173,6 +182,8 @@ class SimulateRequest:
     scheduler: str | None = None
     applied: tuple[float, float, float] | None = None
     """--applied: replaces simulation.applied."""
+    jamming_depths: tuple[float, ...] | None = None
+    """--jamming-diagram: two-point contact depths below the slot's entrance (m)."""
     initial_pose: tuple[float, float, float] | None = None
     """--initial-pose: replaces simulation.initial_pose."""
 
@@ -181,8 +192,8 @@ class SimulateRequest:
                      jobs: int | None = None, csv: str | None = None,
                      plot: str | None = None, monte_carlo: int | None = None,
                      seed: int | None = None, scheduler: str | None = None,
-                     applied: str | None = None, initial_pose: str | None = None
-                     ) -> SimulateRequest:
+                     applied: str | None = None, initial_pose: str | None = None,
+                     jamming_diagram: str | None = None) -> SimulateRequest:
         if monte_carlo is not None:
             if not 1 <= monte_carlo <= MAX_MONTE_CARLO:
                 raise UsageError("--monte-carlo", f"expected 1 to {MAX_MONTE_CARLO} trials, "
@@ -216,6 +227,12 @@ class SimulateRequest:
             if n > MAX_SWEEP:
                 raise UsageError("--sweep", f"expected at most {MAX_SWEEP} trials, got {n}")
             request = (name, [float(v) for v in np.linspace(lo, hi, n)])
+        depths = None
+        if jamming_diagram is not None:
+            depths = tuple(opt.quantities(jamming_diagram, "length", "--jamming-diagram"))
+            if not all(d > 0 for d in depths) or len(depths) > MAX_JAMMING_DEPTHS:
+                raise UsageError("--jamming-diagram", f"expected 1 to {MAX_JAMMING_DEPTHS} depths "
+                                 "> 0 below the slot's entrance, as '2 cm,3 cm'")
         loads = (None if applied is None else
                  opt.triple(applied, ("force", "force", "torque"), "--applied"))
         pose = (None if initial_pose is None else
@@ -224,7 +241,7 @@ class SimulateRequest:
                    opt.output_path(csv, "--csv", inputs=[spec]),
                    opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES, inputs=[spec]),
                    monte_carlo, seed, scheduler,
-                   applied=loads, initial_pose=pose)
+                   applied=loads, initial_pose=pose, jamming_depths=depths)
 
 
 def build_case(loaded: LoadedSpec) -> Case:
@@ -353,9 +370,25 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
                      "simulated peak is not judged there")
     passed = outcome.success and all(c.passed for c in limits) and (
         monte_carlo is None or monte_carlo.within_limits == monte_carlo.trials)
+    diagrams = None
+    if request.jamming_depths:
+        diagrams = tuple(_jamming_diagram(case.task, d) for d in request.jamming_depths)
+        for d in diagrams:
+            where = f"jamming diagram {d.pose.depth * 1e3:.4g} mm into the slot"
+            if d.agrees:
+                notes.append(f"{where}: Whitney's exact sliding line lies within one grid step "
+                             f"({d.moment_step:.3g} in M/(r F_a)) of every simulated "
+                             f"slide-to-jam bracket of the {len(d.edges)} force ratios (at "
+                             f"most {d.largest_deviation:.3g} outside one)")
+            else:
+                shown = "no edge found" if d.largest_deviation is None else (
+                    f"up to {d.largest_deviation:.3g} outside the simulated brackets")
+                notes.append(f"{where}: the simulation does not agree with Whitney's exact "
+                             f"line ({shown}; step {d.moment_step:.3g}): the contact model "
+                             "(stiffness, step) does not resolve this two-point contact")
     return CommandResult("simulate", loaded.file, case,
                          SimulationReport(outcome, analytic, limits, sweep, monte_carlo,
-                                          trajectory),
+                                          diagrams, trajectory),
                          passed, tuple(notes), tuple(findings))
 
 
@@ -415,6 +448,19 @@ def _on_cluster(address: str, tasks: list[tuple[Case, float | None]],
         return list(client.gather(futures))
     finally:
         client.close()
+
+
+def _jamming_diagram(task: PegTask, depth: float) -> JammingMap:
+    """The map around the exact line: force ratios from just above the one-point limit -1/mu
+    (or twice the jamming ratio) to +0.5, moment ratios 2 beyond the line's range."""
+    pose = two_point_pose(replace(task, hold_time=0.0), depth)
+    line = sliding_line(task, pose)
+    low = max(0.9 * line.one_point_ratio, -2.0 * line.jamming_ratio)
+    high = min(0.5, 0.9 * line.tip_leaves_ratio) if line.tip_leaves_ratio > 0 else 0.5
+    force_ratios = np.linspace(low, high, JAMMING_GRID[0])
+    ends = sorted((line.moment_ratio(low), line.moment_ratio(high)))
+    moment_ratios = np.linspace(ends[0] - 2.0, ends[1] + 2.0, JAMMING_GRID[1])
+    return jamming_map(task, depth, force_ratios, moment_ratios)
 
 
 def limit_checks(loaded: LoadedSpec, outcome: InsertionOutcome) -> tuple[LimitCheck, ...]:
@@ -550,7 +596,44 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
                 "worst trials", [*names, "outcome", "final depth [m]", "peak / limit"],
                 ([*(fmt(t.parameters[n]) for n in names), t.outcome, fmt(t.final_depth),
                   fmt(t.peak_force_ratio)] for t in mc.worst), console))
+        for d in r.jamming_diagrams or ():
+            _render_jamming(d, console)
         print_notes(result, console)
+
+
+MAP_CELLS = {"slide": "s", "jam": "J", "one-point": "1", "undecided": "?"}
+
+
+def _render_jamming(d: JammingMap, console: Console) -> None:
+    """The map as characters (rows: M/(r F_a) from the top; columns: F_l/F_a), the exact line's
+    cell marked '*', and its numbers."""
+    from impedtool.report.console import fmt, pairs_table
+
+    line = d.line
+    console.print(pairs_table(
+        f"Jamming diagram {fmt(d.pose.depth * 1e3)} mm into the slot (Whitney, exact)", [
+            ("two-point pose: tilt [deg], contact up the side [mm]",
+             f"{fmt(math.degrees(d.pose.tilt))}, {fmt(d.pose.contact_height * 1e3)}"),
+            ("sliding line M/(r F_a) = a + b F_l/F_a: a, b", f"{fmt(line.intercept)}, "
+                                                            f"{fmt(line.slope)}"),
+            ("jamming ratio |F_l|/F_a at M = 0", line.jamming_ratio),
+            ("one-point contact below F_l/F_a", line.one_point_ratio),
+            ("simulated edges agree with the line", d.agrees),
+            ("line outside the simulated brackets, at most", d.largest_deviation),
+            ("grid step in M/(r F_a)", d.moment_step),
+        ], console))
+    lines = ["  M/(r F_a) | s slides in, J jams, 1 one-point contact, ? undecided; * the line"]
+    for i in range(len(d.moment_ratios) - 1, -1, -1):
+        m = d.moment_ratios[i]
+        cells = []
+        for j, lam in enumerate(d.force_ratios):
+            exact = line.moment_ratio(lam)
+            on_line = abs(exact - m) <= d.moment_step / 2
+            cells.append("*" if on_line else MAP_CELLS[d.outcomes[i][j]])
+        lines.append(f"  {m:9.3f} | {' '.join(cells)}")
+    lines.append(f"  F_l/F_a from {fmt(d.force_ratios[0])} to {fmt(d.force_ratios[-1])} "
+                 "(negative: toward the wall the tip touches)")
+    console.print("\n".join(lines), markup=False, highlight=False)
 
 
 def draw(result: SimulateResult, path: Path) -> None:
@@ -588,6 +671,46 @@ def draw(result: SimulateResult, path: Path) -> None:
     o = result.results.outcome
     outcome = "inserts" if o.success else f"jams ({o.jam_location})"
     fig.suptitle(f"impedtool simulate: {result.spec}: {outcome}", fontsize=10)
+    save(fig, path)
+    plt.close(fig)
+    diagrams = result.results.jamming_diagrams
+    if diagrams:
+        _draw_jamming(diagrams, path.with_name(f"{path.stem}-jamming{path.suffix}"))
+
+
+JAMMING_STYLE = {"slide": ("o", "tab:green", "slides in"), "jam": ("s", "tab:red", "jams"),
+                 "one-point": ("^", "tab:blue", "one-point contact"),
+                 "undecided": ("x", "0.5", "undecided")}
+
+
+def _draw_jamming(diagrams: Sequence[JammingMap], path: Path) -> None:
+    """Each map's simulated outcomes over (F_l/F_a, M/(r F_a)) with Whitney's exact sliding
+    line and the one-point limit (the figure a jamming diagram is read from)."""
+    from impedtool.report.figures import pyplot, save
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(diagrams), figsize=(5.5 * len(diagrams), 4.8),
+                             layout="constrained", squeeze=False)
+    for a, d in zip(axes[0], diagrams, strict=True):
+        lam = np.array(d.force_ratios)
+        for kind, (marker, colour, label) in JAMMING_STYLE.items():
+            points = [(d.force_ratios[j], d.moment_ratios[i])
+                      for i, row in enumerate(d.outcomes) for j, o in enumerate(row)
+                      if o == kind]
+            if points:
+                x, y = zip(*points, strict=True)
+                a.scatter(x, y, marker=marker, s=14, color=colour, label=label)
+        a.plot(lam, [d.line.moment_ratio(v) for v in lam], "k-", lw=1.5,
+               label="Whitney's exact sliding line")
+        if d.line.one_point_ratio >= lam[0]:
+            a.axvline(d.line.one_point_ratio, color="k", ls=":", lw=1,
+                      label="one-point limit -1/mu")
+        a.set_xlabel("F_l / F_a (negative: toward the wall the tip touches) [-]")
+        a.set_ylabel("M / (r F_a) [-]")
+        a.set_title(f"{d.pose.depth * 1e3:.4g} mm into the slot, tilt "
+                    f"{math.degrees(d.pose.tilt):.3g} deg", fontsize=10)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7, loc="upper left")
     save(fig, path)
     plt.close(fig)
 

@@ -283,3 +283,18 @@ def test_applied_loads_and_initial_pose_from_the_spec_and_the_command_line(cli, 
         assert moved > 2e-3
     else:  # stopped within 0.12 mm (the contacts' give under the larger load)
         assert from_spec["jammed"] and abs(moved) < 5e-4
+
+
+def test_the_jamming_diagram_from_the_command_line(cli, tmp_path):
+    spec = tmp_path / "plain.yaml"
+    spec.write_text(WHITNEY)
+    run = cli("simulate", spec, "--duration", "0.1", "--jamming-diagram", "1 cm,30 mm",
+              "--json", "-")
+    diagrams = run.json()["results"]["jamming_diagrams"]
+    assert [d["pose"]["depth"] for d in diagrams] == pytest.approx([0.01, 0.03])
+    assert all(d["agrees"] for d in diagrams)
+    assert any("jamming diagram 10 mm" in n for n in run.json()["notes"])
+    text = cli("simulate", spec, "--duration", "0.1", "--jamming-diagram", "2 cm").stdout
+    assert "Jamming diagram 20 mm into the slot" in text and "* the line" in text
+    bad = cli("simulate", spec, "--jamming-diagram", "-1 cm")
+    assert bad.exit_code == 2 and "--jamming-diagram" in bad.stderr

@@ -127,3 +127,15 @@ def test_the_impedance_matrix_figure_reads_cleanly(cli, tmp_path, drawn):
     run = cli("verify", *paths, "--plot", tmp_path / "m.png")
     assert run.exit_code == 0, run.stderr
     assert drawn and drawn[0] == [], drawn[0]
+
+
+def test_the_jamming_diagram_figure_reads_cleanly(cli, tmp_path, drawn):
+    from tests.cli.test_cli_simulate_rank import WHITNEY
+
+    spec = tmp_path / "w.yaml"
+    spec.write_text(WHITNEY)
+    run = cli("simulate", spec, "--duration", "0.1", "--jamming-diagram", "1 cm,3 cm",
+              "--plot", tmp_path / "j.png")
+    assert run.exit_code in (0, 1), run.stderr
+    assert (tmp_path / "j-jamming.png").stat().st_size > 0
+    assert len(drawn) == 2 and drawn[1] == [], drawn

@@ -264,3 +264,41 @@ def test_without_numba_the_same_step_loop_runs_as_python(monkeypatch):
         monkeypatch.undo()  # the numba already imported, not a second copy of it
         importlib.reload(kernel)
     assert kernel.COMPILED
+
+
+def test_whitneys_exact_sliding_line_is_the_tests_force_balance():
+    # The library's sliding line at M = 0 against this file's own derivation of the exact
+    # jamming ratio (exact_two_point), and its pose against the pose found there.
+    from impedtool.jamming import sliding_line, two_point_pose
+
+    task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
+                      chamfer_end_depth=0.002, slot_end_depth=0.06, reference_final_depth=0.07,
+                      clearance=0.0005)
+    for depth in (0.01, 0.03):
+        pose, ratio = exact_two_point(depth, 0.02, 0.0005, 0.3, 0.002)
+        found = two_point_pose(task, depth)
+        assert (found.lateral, found.tilt) == pytest.approx((pose[0], pose[2]), rel=1e-9)
+        line = sliding_line(task, found)
+        assert line.jamming_ratio == pytest.approx(ratio, rel=1e-9)
+        assert line.one_point_ratio == pytest.approx(-1 / 0.3)
+
+
+@pytest.mark.parametrize("depth", [0.01, 0.03])
+def test_the_simulated_jamming_diagram_follows_whitneys_exact_line(depth):
+    # Issue 15: from the exact two-point pose, over 15 force ratios x 33 moment ratios, the
+    # simulated slide-to-jam edge of every column brackets the exact sliding line (measured:
+    # the line inside every bracket, at 1 and 3 cm, with a 1e6 N/m contact at the 1 ms step).
+    from impedtool.commands.simulate import _jamming_diagram
+
+    task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
+                      chamfer_end_depth=0.002, slot_end_depth=0.06, reference_final_depth=0.07,
+                      clearance=0.0005, contact_stiffness=1e6, contact_damping=50.0)
+    diagram = _jamming_diagram(task, depth)
+    compared = [e for e in diagram.edges if e.two_point and e.simulated is not None]
+    assert len(compared) == len(diagram.force_ratios)
+    assert diagram.agrees and diagram.largest_deviation == 0.0
+    # Below the line it slides (far below, at large negative moments, it may turn into
+    # one-point contact or creep undecided), above it jams: both are in every column.
+    for j in range(len(diagram.force_ratios)):
+        column = [row[j] for row in diagram.outcomes]
+        assert "slide" in column and column[-1] == "jam"
