@@ -895,7 +895,7 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
     multiples, tau_nominal = ratio
     if all(n == 0 for n in multiples):  # no delay at all: scale them as equal
         multiples, tau_nominal = (1,) * nvars, 0.0
-    window = _exact_window(model, damping, stiffness, multiples, tau_nominal, max_delay)
+    window = _exact_window(model, damping, stiffness, multiples, tau_nominal)
     if window is None:
         # The counts carried across the crossings disagree with a direct count: a crossing
         # was missed (a double root on |z| = 1, a tangency). The scan decides instead.
@@ -986,10 +986,8 @@ def _tau_direction(coefficients: list[FloatArray], omega: float, tau: float) -> 
 
 
 def _exact_window(model: LoopModel, damping: float, stiffness: float,
-                  multiples: tuple[int, ...], tau_nominal: float, max_delay: float
-                  ) -> DelayMargin | None:
+                  multiples: tuple[int, ...], tau_nominal: float) -> DelayMargin | None:
     nvars = len(model.delays)
-    scale = max(multiples)
 
     def delays_at(tau: float) -> tuple[float, ...]:
         return tuple(n * tau if n else 0.0 for n in multiples)
@@ -998,12 +996,12 @@ def _exact_window(model: LoopModel, damping: float, stiffness: float,
     coefficients = _z_polynomial(model, damping, stiffness, multiples)
     crossings = [] if len(coefficients) == 1 else _crossing_frequencies(
         coefficients, model.frequency_scale)
-    # Every crossing recurs with period 2 pi / w in tau: beyond one period past the nominal
-    # delay (and max_delay) nothing new decides the window that holds it.
+    # Every crossing recurs with period 2 pi / w in tau: the window that holds the nominal
+    # delay is decided by the crossings below it and each frequency's first one above it.
     events: list[tuple[float, int, float]] = []
     for w, z in crossings:
         phase = float((-np.angle(z)) % (2 * math.pi)) or 2 * math.pi
-        reach = max(tau_nominal, max_delay / scale) + 2 * math.pi / w
+        reach = tau_nominal + 2 * math.pi / w
         n_max = min(int((reach * w - phase) / (2 * math.pi)) + 1, 10_000)
         for n in range(n_max + 1):
             tau = (phase + 2 * math.pi * n) / w

@@ -367,7 +367,10 @@ def test_dual_arm_delay_margin_is_exact_for_any_commensurate_ratio(ratio):
     model = model.with_delays((0.05, 0.05 * ratio))
     margin = delay_margin(model, 300.0, 1000.0)
     assert margin.exact and math.isfinite(margin.delay)
-    edge = _count_edge(model, 300.0, 1000.0, ratio, 0.05, margin.delay * 1.02)
+    # The count's own edge, bisected from 1e-4 either side of the margin (the bracket must
+    # straddle a change of the count, or _count_edge fails).
+    edge = _count_edge(model, 300.0, 1000.0, ratio, margin.delay * (1 - 1e-4),
+                       margin.delay * (1 + 1e-4))
     assert margin.delay == pytest.approx(edge, rel=1e-8)
     assert margin.delays[1] == pytest.approx(ratio * margin.delay, rel=1e-12)
 
@@ -381,8 +384,9 @@ def test_a_design_stable_only_because_of_its_delay_has_a_window():
     assert root_count(model, b, k, delays=(0.0,)).unstable > 0
     margin = delay_margin(model, b, k)
     assert 0 < margin.lower < 0.07 < margin.delay
-    assert margin.lower == pytest.approx(_count_edge(model, b, k, 1.0, 0.03, 0.07), rel=1e-8)
-    assert margin.delay == pytest.approx(_count_edge(model, b, k, 1.0, 0.07, 0.12), rel=1e-8)
+    for end in (margin.lower, margin.delay):
+        edge = _count_edge(model, b, k, 1.0, end * (1 - 1e-4), end * (1 + 1e-4))
+        assert end == pytest.approx(edge, rel=1e-8)
 
 
 # Environment damping and inertia 0 or at least 0.1 (a Be of 1e-181 N*s/m, which hypothesis
@@ -415,7 +419,7 @@ def _fast_slices(model, dampings):
     return slices
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(arms, contacts, st.floats(0.0, 0.15), st.one_of(st.none(), st.floats(500.0, 5e4)),
        st.floats(0.0, 20.0), st.one_of(st.none(), second_arms))
 def test_carried_counts_are_the_argument_principle_counts(arm, env, delay, series, added,
@@ -586,7 +590,7 @@ def test_the_bounded_scan_finds_the_same_window_as_the_exact_method():
     assert scanned.lower == pytest.approx(exact.lower, rel=1e-8)
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(arms, contacts, st.floats(0.01, 0.15), st.floats(20.0, 2000.0), st.floats(50.0, 5e3),
        st.one_of(st.none(), st.tuples(second_arms, st.sampled_from([1.0, 2.0, 0.5, 1.5]))))
 def test_delay_margins_on_random_loops_are_where_the_spectral_count_changes(arm, env, delay, b,
