@@ -3,15 +3,7 @@ at a desk) with a fixed example budget, and no deadline (a 2-core CI machine und
 
 from __future__ import annotations
 
-import os
-
-# One BLAS thread per test process: pytest-xdist runs a worker per core, and a multithreaded
-# BLAS in each (numpy's eigenvalue problems) oversubscribes the cores, which made the
-# spectral-count tests 10 to 20 times slower. Set before numpy is first imported.
-for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_name, "1")
-
-import pytest  # noqa: E402
+import pytest
 from hypothesis import HealthCheck, settings
 from typer.testing import CliRunner
 

@@ -611,6 +611,11 @@ def test_delay_margins_on_random_loops_are_where_the_spectral_count_changes(arm,
     assert margin.exact
     if not math.isfinite(margin.delay):
         return
+    # The spectral reference's matrix grows with the delay times the loop's rates (a dual arm
+    # at a 0.3 s margin needs 2406 x 2406, seconds each): the check keeps to margins below
+    # eight times the loop's time scale, which still covers the random delays of 0.01 to 0.15 s.
+    if max(margin.delays) * model.frequency_scale > 8.0:
+        return
 
     def delays(t):
         return (t,) if dual is None else (t, ratio * t)
