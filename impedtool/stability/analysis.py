@@ -46,6 +46,7 @@ from impedtool.stability.models import (
 )
 from impedtool.stability.spectral import RootCount
 from impedtool.stability.sweep import (
+    DUAL_ARM_SWEEPS,
     SINGLE_ARM_SWEEPS,
     SWEEP_PARAMETERS,
     parameter_value,
@@ -353,8 +354,9 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
                    dm: DelayMargin | None = None, several: bool = False,
                    count: RootCount | sampled.SampledRootCount | None = None) -> DesignMargins:
     """Stability, K/K_min and the delay margin of the design at ``nominal_delay``, against the
-    required margins. ``dm``: the delay margin if already known (it does not depend on the
-    nominal delay); ``several``: the problems name the delay (several delays are judged);
+    required margins. ``dm``: the delay margin if already known (a sampled loop's scan, which
+    does not depend on the nominal delay; the exact window does, and is found here);
+    ``several``: the problems name the delay (several delays are judged);
     ``count``: the design's unstable roots if already known (a sampled loop's)."""
     b, k = design.damping, design.stiffness
     required_k, required_t = options.required_stiffness_margin, options.required_delay_margin
@@ -629,7 +631,7 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
     figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point, axis=axis)
               if options.figure else None)
     sweep = None
-    if options.sweep is not None and options.sweep.parameter in ("delay", "coupling_stiffness"):
+    if options.sweep is not None and options.sweep.parameter in DUAL_ARM_SWEEPS:
         sweep = _dual_sweep(axis, loop, options.sweep, point, dampings, delays)
     return DualArmAxis(boundaries, every[0] if every else None,
                        tuple(every) if len(every) > 1 else None, figure, sweep)

@@ -67,16 +67,16 @@ def _solve_u(coeffs: list[ComplexArray]) -> ComplexArray:
 
 
 def _track(branches: ComplexArray) -> ComplexArray:
-    """Reorder two branches along the grid so that each stays continuous."""
+    """Reorder two branches along the grid so that each stays continuous: the swap at each
+    step is the running parity of the raw steps where crossing over is the closer match."""
     if branches.shape[0] < 2:
         return branches
-    out = branches.copy()
-    for i in range(1, out.shape[1]):
-        a, b = out[0, i], out[1, i]
-        if abs(a - out[0, i - 1]) + abs(b - out[1, i - 1]) > abs(b - out[0, i - 1]) + abs(
-                a - out[1, i - 1]):
-            out[0, i], out[1, i] = b, a
-    return out
+    a, c = branches[0], branches[1]
+    with np.errstate(invalid="ignore"):
+        straight = np.abs(a[1:] - a[:-1]) + np.abs(c[1:] - c[:-1])
+        crossed = np.abs(c[1:] - a[:-1]) + np.abs(a[1:] - c[:-1])
+    swap = np.concatenate([[False], np.cumsum(crossed < straight) % 2 == 1])
+    return np.stack([np.where(swap, c, a), np.where(swap, a, c)])
 
 
 def frequency_grid(model: LoopModel, damping_min: float, log_points: int = 6000,
@@ -176,17 +176,6 @@ def _bisect(model: LoopModel, lo: FloatArray, hi: FloatArray, damping: FloatArra
     return omega, 0.5 * (ref_lo + ref_hi)
 
 
-def _crossing_direction(model: LoopModel, omega: float, damping: float, u: complex) -> int:
-    """+2 if raising K through this crossing adds a root pair to the right half-plane, else -2."""
-    s = 1j * omega
-    values = [c(s) for c in model.numeric]
-    slopes = [c.derivative(s) for c in model.numeric]
-    f_u = sum(m * u ** (m - 1) * values[m] for m in range(1, len(values)))
-    f_s = sum(u**m * slopes[m] for m in range(len(values))) + damping * f_u
-    ds_dk = -f_u / f_s
-    return 2 if complex(ds_dk).real > 0 else -2
-
-
 def _zero_frequency_crossings(model: LoopModel) -> list[float]:
     """Stiffnesses K > 0 at which a real root crosses at s = 0: f(0; K) = 0.
 
@@ -250,19 +239,6 @@ def _phase_resolved(model: LoopModel, omega: FloatArray,
     widths = np.repeat(steps / pieces, pieces)
     offsets = np.arange(int(pieces.sum())) - np.repeat(np.cumsum(pieces) - pieces, pieces)
     return np.concatenate([starts + offsets * widths, omega[-1:]])
-
-
-def _track_vectorised(branches: ComplexArray) -> ComplexArray:
-    """:func:`_track` without its loop: the swap at each step is the running parity of the
-    raw steps where crossing over is the closer match."""
-    if branches.shape[0] < 2:
-        return branches
-    a, c = branches[0], branches[1]
-    with np.errstate(invalid="ignore"):
-        straight = np.abs(a[1:] - a[:-1]) + np.abs(c[1:] - c[:-1])
-        crossed = np.abs(c[1:] - a[:-1]) + np.abs(a[1:] - c[:-1])
-    swap = np.concatenate([[False], np.cumsum(crossed < straight) % 2 == 1])
-    return np.stack([np.where(swap, c, a), np.where(swap, a, c)])
 
 
 CHECK_LINES = 6
@@ -334,7 +310,7 @@ class _CrossingCurves:
 
     def _curves(self, omega: FloatArray) -> ComplexArray:
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            return _track_vectorised(_solve_u(_u_coefficients(self.model, omega)))
+            return _track(_solve_u(_u_coefficients(self.model, omega)))
 
     def stiffness_zero_dampings(self) -> list[float]:
         """The dampings B > 0 at which a curve passes K = 0 (Re u = 0), each bisected on the
@@ -491,7 +467,8 @@ def _regula_falsi(model: LoopModel, lo: FloatArray, hi: FloatArray, damping: Flo
 
 def _crossing_directions(model: LoopModel, omega: FloatArray, damping: FloatArray,
                          u: ComplexArray) -> NDArray[np.int_]:
-    """:func:`_crossing_direction` for many crossings at once."""
+    """+2 where raising K through the crossing adds a root pair to the right half-plane, else
+    -2 (the sign of Re(ds/dK) = -Re(f_u / f_s) at s = j w), for many crossings at once."""
     s = 1j * omega
     values = [c(s) for c in model.numeric]
     slopes = [c.derivative(s) for c in model.numeric]
@@ -623,11 +600,12 @@ def damping_slices_direct(model: LoopModel, dampings: Sequence[float] | FloatArr
                                            np.concatenate(g_list),
                                            np.concatenate(rl), np.concatenate(rh))
         genuine = _genuine(model, w_star, u_star, b[bi]) | ~flagged
-        for w, uu, i, keep in zip(w_star, u_star, bi, genuine, strict=True):
+        directions = _crossing_directions(model, w_star, b[bi], u_star)
+        for w, uu, i, keep, direction in zip(w_star, u_star, bi, genuine, directions,
+                                              strict=True):
             limit = model.limit_at(float(b[i]))
             if keep and uu.real > 0 and (limit is None or uu.real < limit):
-                direction = _crossing_direction(model, float(w), float(b[i]), complex(uu))
-                crossings_by_b[i].append(Crossing(float(w), float(uu.real), direction))
+                crossings_by_b[i].append(Crossing(float(w), float(uu.real), int(direction)))
     for cross in crossings_by_b:
         cross.extend(Crossing(0.0, k0, 0) for k0 in zero_k)
         cross.sort(key=lambda c: c.stiffness)
