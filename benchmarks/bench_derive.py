@@ -10,6 +10,7 @@ impedtool's so that the comparison is of equal work).
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -33,12 +34,13 @@ def make_specs(directory: Path) -> list[Path]:
     return paths
 
 
-def timed(cmd: list[str], repeats: int) -> tuple[float, subprocess.CompletedProcess[str]]:
+def timed(cmd: list[str], repeats: int, env: dict[str, str] | None = None
+          ) -> tuple[float, subprocess.CompletedProcess[str]]:
     times = []
     proc = None
     for _ in range(repeats):
         start = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         times.append(time.perf_counter() - start)
     assert proc is not None
     return statistics.median(times), proc
@@ -70,13 +72,18 @@ def main() -> None:
     exe = [sys.executable, "-m", "impedtool"]
     help_time, _ = timed([*exe, "--help"], 15)
     version_time, _ = timed([*exe, "--version"], 15)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as cache:
         paths = make_specs(Path(tmp))
         args = [str(p) for p in paths]
-        derive_time, proc = timed([*exe, "derive", *args, "--json", "-"], 5)
+        # The unit cache (impedtool.units) warm, as from the second run on, and off.
+        warm = {**os.environ, "IMPEDTOOL_CACHE_DIR": cache}
+        cold = {**os.environ, "IMPEDTOOL_CACHE_DIR": ""}
+        subprocess.run([*exe, "derive", *args], capture_output=True, env=warm, check=False)
+        derive_time, proc = timed([*exe, "derive", *args, "--json", "-"], 5, warm)
         reports = json.loads(proc.stdout)["reports"]
         ours = [r["results"]["insertion"]["max_friction"] for r in reports]
-        one_time, _ = timed([*exe, "derive", args[0], "--json", "-"], 5)
+        one_time, _ = timed([*exe, "derive", args[0], "--json", "-"], 5, warm)
+        one_cold, _ = timed([*exe, "derive", args[0], "--json", "-"], 5, cold)
         base_time, base = timed([sys.executable, "-c", BASELINE, *args], 5)
         theirs = json.loads(base.stdout)
         worst = max(abs(a - b) for a, b in zip(ours, theirs, strict=True))
@@ -85,7 +92,8 @@ def main() -> None:
     print(f"python start-up (python -c pass):          {null_time * 1e3:7.1f} ms")
     print(f"impedtool --help:                          {help_time * 1e3:7.1f} ms")
     print(f"impedtool --version:                       {version_time * 1e3:7.1f} ms")
-    print(f"impedtool derive, 1 spec:                  {one_time * 1e3:7.1f} ms")
+    print(f"impedtool derive, 1 spec:                  {one_time * 1e3:7.1f} ms "
+          f"({one_cold * 1e3:.1f} ms without the unit cache, as a first run)")
     print(f"impedtool derive, {N_SPECS} specs, one process:   {derive_time * 1e3:7.1f} ms "
           f"({(derive_time - one_time) / (N_SPECS - 1) * 1e3:.2f} ms per extra spec)")
     print(f"baseline PyYAML script, {N_SPECS} specs:         {base_time * 1e3:7.1f} ms "

@@ -13,10 +13,13 @@ reference's speed folded into ctrl), the slot as boxes, contacts condim 3 with a
 cone and solref (-1e5, -20), impedtool's contact stiffness and damping. Each runs the 55 s of
 the experiment (the ramp and a 10 s hold). Measured, in the same run:
 
-- the integration alone (impedtool's compiled step loop, after a first call that loads it;
-  MuJoCo's Python loop of mj_step with the reference set each step, as a user writes it, and
-  the same with the ramp's control set once per 10 steps and mj_step(nstep=10));
-- each as a whole process (`/usr/bin/time`): interpreter, imports, model, run;
+- the integration alone (impedtool's C step loop; MuJoCo's Python loop of mj_step with the
+  reference set each step, as a user writes it, and the same with the ramp's control set once
+  per 10 steps and mj_step(nstep=10));
+- each as a whole process (`/usr/bin/time`, best of 5 rounds taken in turn): for impedtool the command a user
+  runs, `impedtool simulate specs/planar_insertion.yaml` (the spec read and validated, its
+  units converted, the report printed), with the unit cache warm and with it off; for MuJoCo
+  this script's run of the model above (interpreter, import, model from XML, run);
 - the outcome each gives: inserted or not, and when.
 """
 
@@ -114,40 +117,65 @@ def impedtool_run() -> tuple[float, float | None, float]:
     from impedtool.spec.loader import load_spec
 
     case = build_case(load_spec(SPEC))
-    _run(case, duration=1.0)  # loads the compiled step loop
+    _run(case, duration=1.0)  # imports the step loop's module, outside the timing
     start = time.perf_counter()
     outcome, _ = _run(case)
     return time.perf_counter() - start, outcome.time_to_insert, outcome.final_depth
 
 
-def whole_process(code: str) -> tuple[float, float]:
-    proc = subprocess.run(["/usr/bin/time", "-f", "%e %M", sys.executable, "-c", code],
-                          capture_output=True, text=True, cwd=ROOT, check=True)
+def whole_process(command: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB) of one process."""
+    proc = subprocess.run(["/usr/bin/time", "-f", "%e %M", *command], capture_output=True,
+                          text=True, cwd=ROOT, check=False, env=env)
     wall, peak = proc.stderr.strip().splitlines()[-1].split()
     return float(wall), float(peak) / 1024
 
 
+ROUNDS = 5
+"""Whole processes are run in turn, this many rounds, and each keeps its best: the machine's
+other load only ever adds time, and taking turns gives each the same chances."""
+
+
 def main() -> None:
-    if len(sys.argv) > 1:  # a child of whole_process
-        print(mujoco_run() if sys.argv[1] == "mujoco" else impedtool_run())
+    if len(sys.argv) > 1 and sys.argv[1] == "mujoco":  # a child of whole_process
+        print(mujoco_run(every=int(sys.argv[2]) if len(sys.argv) > 2 else 1))
         return
     ours = impedtool_run()
     theirs = mujoco_run()
     batched = mujoco_run(every=10)
     print(f"experiment 1, {DURATION:.0f} s simulated at a 1 ms step:")
-    for name, (seconds, inserted, depth) in (("impedtool (compiled step loop)", ours),
+    for name, (seconds, inserted, depth) in (("impedtool (C step loop)", ours),
                                              ("MuJoCo, ctrl each step", theirs),
                                              ("MuJoCo, ctrl each 10 steps", batched)):
         when = f"inserted at {inserted:.2f} s" if inserted is not None else "not inserted"
         print(f"  {name}: {seconds * 1e3:.1f} ms of computing "
               f"({seconds / DURATION * 1e3:.3f} ms per simulated second); {when}, final depth "
               f"{depth * 1e3:.2f} mm")
-    here = Path(__file__).resolve()
-    for name, which in (("impedtool", "impedtool"), ("MuJoCo", "mujoco")):
-        wall, peak = whole_process(
-            f"import runpy, sys; sys.argv = [{str(here)!r}, {which!r}]; "
-            f"runpy.run_path({str(here)!r}, run_name='__main__')")
-        print(f"  {name}, whole process: {wall:.2f} s, peak RSS {peak:.0f} MB")
+    here = str(Path(__file__).resolve())
+    cli = str(Path(sys.executable).with_name("impedtool"))
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        warm = {**os.environ, "IMPEDTOOL_CACHE_DIR": cache}
+        subprocess.run([cli, "simulate", str(SPEC)], capture_output=True, env=warm, check=False)
+        processes = (
+            ("`impedtool simulate SPEC` (spec, units, validation, report)", [cli, "simulate",
+             str(SPEC)], warm),
+            ("the same, no unit cache (a first run)", [cli, "simulate", str(SPEC)],
+             {**os.environ, "IMPEDTOOL_CACHE_DIR": ""}),
+            ("MuJoCo script, ctrl each step", [sys.executable, here, "mujoco"], None),
+            ("MuJoCo script, ctrl each 10 steps", [sys.executable, here, "mujoco", "10"], None),
+        )
+        best: dict[str, tuple[float, float]] = {}
+        for _ in range(ROUNDS):
+            for name, command, env in processes:
+                wall, peak = whole_process(command, env)
+                if name not in best or wall < best[name][0]:
+                    best[name] = (wall, peak)
+        print(f"whole processes (best of {ROUNDS}, in turn):")
+        for name, (wall, peak) in best.items():
+            print(f"  {name}: {wall:.2f} s, peak RSS {peak:.0f} MB")
 
 
 if __name__ == "__main__":

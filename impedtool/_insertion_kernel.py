@@ -1,7 +1,9 @@
-"""The integration loop of :func:`impedtool.insertion.simulate`, on arrays and floats only, so
-that numba compiles it (``numba.njit``, cached on disk) when it is installed; without numba
-the same function runs as Python. One implementation either way: the model and its
-documentation are in :mod:`impedtool.insertion`.
+"""The integration loop of :func:`impedtool.insertion.simulate`, on arrays and floats only.
+
+:func:`_kernel` is the reference. It runs as a C port built at install
+(``impedtool/_insertion_c.c``, held to this function by a test), else compiled by numba
+where numba is installed, else as Python. The model and its documentation are in
+:mod:`impedtool.insertion`.
 
 Contacts are numbered by key: corner c of the peg on boundary segment s is c * nseg + s, and
 the solid's corner k on the peg's edges is 4 * nseg + k. A contact's bristle (its elastic
@@ -273,14 +275,48 @@ def _kernel(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
     return rec[:ri], dissipated, final
 
 
-def _compiled() -> tuple[Callable[..., tuple[FloatArray, float, FloatArray]], bool]:
-    """The kernel compiled by numba (cached on disk), or as Python where numba is missing."""
+def _c_integrate(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
+                 dynamics: FloatArray, reference: FloatArray, loop: FloatArray,
+                 initial: FloatArray, steps: int, record_every: int,
+                 delay_steps: int) -> tuple[FloatArray, float, FloatArray]:
+    """:func:`_kernel` run by the C port (``impedtool/_insertion_c.c``), same arguments and
+    results."""
+    def c_array(values: FloatArray) -> FloatArray:
+        return np.ascontiguousarray(values, dtype=np.float64)
+
+    buffer, rows, dissipated, final = _C_PORT.integrate(
+        c_array(segs), c_array(env_corners), c_array(geometry), c_array(dynamics),
+        c_array(reference), c_array(loop), c_array(initial), int(steps), int(record_every),
+        int(delay_steps))
+    rec = np.frombuffer(buffer, dtype=np.float64).reshape(-1, 13)[:rows]
+    return rec, float(dissipated), np.array(final)
+
+
+def _c_port() -> Any:
+    """The C port's module, or None where it was not built."""
+    import importlib
+
+    try:
+        return importlib.import_module("impedtool._insertion_c")
+    except ImportError:
+        return None
+
+
+_C_PORT = _c_port()
+
+
+def _backend() -> tuple[Callable[..., tuple[FloatArray, float, FloatArray]], str]:
+    """The fastest runner of :func:`_kernel` this installation has: the C port built at
+    install, else numba (its compiled code cached on disk), else the function as Python."""
+    if _C_PORT is not None:
+        return _c_integrate, "c"
     try:
         import numba
     except ImportError:
-        return _kernel, False
-    return numba.njit(cache=True, nogil=True)(_kernel), True
+        return _kernel, "python"
+    return numba.njit(cache=True, nogil=True)(_kernel), "numba"
 
 
-integrate, COMPILED = _compiled()
-"""The integration kernel, and whether it is compiled (numba) or plain Python."""
+integrate, BACKEND = _backend()
+"""The integration kernel, and what runs it: ``"c"``, ``"numba"`` or ``"python"`` (about 200
+times slower than either)."""

@@ -398,7 +398,7 @@ def export(
         if request[0].output is None:
             sys.stdout.write(text)
         else:
-            from impedtool.report.json_report import write_atomic
+            from impedtool.files import write_atomic
 
             write_atomic(request[0].output, text, option="--output")
 

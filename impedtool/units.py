@@ -71,7 +71,19 @@ class QuantityError(ValueError):
 @lru_cache(maxsize=1)
 def registry() -> Any:
     """The application's single pint UnitRegistry (built on first use: pint is slow to load)."""
-    import pint
+    import sys
+
+    # pint imports dask, where it is installed (the `dask` extra), to accept dask arrays as
+    # magnitudes: 0.12 s of a first run for what impedtool never gives it. It is kept out
+    # while pint loads, and importable again after.
+    blocked = "dask" not in sys.modules
+    if blocked:
+        sys.modules["dask"] = None  # type: ignore[assignment]
+    try:
+        import pint
+    finally:
+        if blocked:
+            del sys.modules["dask"]
 
     try:
         # pint's on-disk cache of the parsed definitions makes a start 0.2 s faster.
@@ -87,27 +99,143 @@ _ANGLES = {"radian": 1.0, "degree": 1.0, "arcminute": 1.0, "arcsecond": 1.0, "tu
            "revolution": 1.0, "gradian": 1.0}
 
 
-@lru_cache(maxsize=4096)
-def _parse(text: str) -> tuple[float, Any, float, bool]:
-    """SI magnitude, dimensionality, the power of angle units, and whether it has no unit."""
+@dataclass(frozen=True)
+class Parsed:
+    """What pint made of a text: the SI magnitude, the dimensions (sorted (name, power) pairs:
+    pint's dimensionality), the power of angle units, and whether it had no unit at all."""
+
+    magnitude: float
+    dimensions: tuple[tuple[str, float], ...]
+    angle_power: float
+    unitless: bool
+
+
+def _pint_parse(text: str) -> Parsed:
     ureg = registry()
     quantity = ureg.Quantity(text)
     base = quantity.to_base_units()
     units = dict(quantity.unit_items())
     angle = sum(power for name, power in units.items() if name in _ANGLES)
-    return float(base.magnitude), quantity.dimensionality, angle, not units
+    dimensions = tuple(sorted((str(k), float(v)) for k, v in quantity.dimensionality.items()))
+    return Parsed(float(base.magnitude), dimensions, float(angle), not units)
+
+
+class _ParseCache:
+    """pint's readings of unit texts, kept on disk between runs.
+
+    Importing pint and loading its registry take 0.1 to 0.4 s, more than anything else a
+    command does at start. What pint makes of a text depends only on the text, pint's version
+    and :func:`registry`'s definitions, so each text's reading is kept in a JSON file named
+    after all three, under the user's cache folder (``IMPEDTOOL_CACHE_DIR`` overrides it; an
+    empty value turns the cache off). A run whose texts are all there never imports pint.
+    Only successful readings are kept (a bad text goes to pint every time, for its message);
+    a file that is not exactly what this class writes is ignored, never half-read.
+    """
+
+    FORMAT = 1
+    """Bumped whenever :func:`registry` or :class:`Parsed` changes what a reading means."""
+    MAX_ENTRIES = 20000
+
+    def __init__(self) -> None:
+        self._entries: dict[str, Parsed] | None = None
+        self._new = False
+
+    def path(self) -> Any:
+        import os
+        from pathlib import Path
+
+        folder = os.environ.get("IMPEDTOOL_CACHE_DIR")
+        if folder is None:
+            try:
+                import platformdirs  # pint's own dependency
+
+                folder = platformdirs.user_cache_dir("impedtool", appauthor=False)
+            except ImportError:
+                return None
+        if not folder:
+            return None
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            pint_version = version("pint")
+        except PackageNotFoundError:
+            return None
+        return Path(folder) / f"units-{self.FORMAT}-pint-{pint_version}.json"
+
+    def _load(self) -> dict[str, Parsed]:
+        import json
+
+        entries: dict[str, Parsed] = {}
+        path = self.path()
+        try:
+            raw = json.loads(path.read_text(encoding="utf-8")) if path is not None else {}
+            for text, (magnitude, dims, angle, unitless) in raw.items():
+                if not (isinstance(text, str) and type(magnitude) is float
+                        and isinstance(dims, list) and type(angle) is float
+                        and type(unitless) is bool
+                        and all(isinstance(n, str) and type(v) is float for n, v in dims)):
+                    return {}
+                entries[text] = Parsed(magnitude, tuple((n, v) for n, v in dims), angle,
+                                       unitless)
+        except (OSError, ValueError, TypeError, AttributeError):
+            return {}
+        return entries
+
+    def get(self, text: str) -> Parsed:
+        if self._entries is None:
+            self._entries = self._load()
+        found = self._entries.get(text)
+        if found is None:
+            found = _pint_parse(text)
+            if len(self._entries) < self.MAX_ENTRIES:
+                self._entries[text] = found
+                if not self._new:
+                    import atexit
+
+                    atexit.register(self.save)
+                self._new = True
+        return found
+
+    def save(self) -> None:
+        """Write the readings (atomically; a cache that cannot be written is no error)."""
+        import json
+
+        from impedtool.errors import UsageError
+        from impedtool.files import write_atomic
+
+        path = self.path()
+        if not self._new or self._entries is None or path is None:
+            return
+        payload = {text: [p.magnitude, [list(d) for d in p.dimensions], p.angle_power,
+                          p.unitless] for text, p in self._entries.items()}
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(path, json.dumps(payload), "IMPEDTOOL_CACHE_DIR")
+        except (OSError, UsageError):
+            return
+        self._new = False
+
+
+_CACHE = _ParseCache()
+
+
+@lru_cache(maxsize=4096)
+def _parse(text: str) -> Parsed:
+    return _CACHE.get(text)
 
 
 @lru_cache(maxsize=64)
 def _angle_power(unit: str) -> float:
     if unit == "1":
         return 0.0
-    return _parse(f"1 {unit}")[2]
+    return _parse(f"1 {unit}").angle_power
 
 
 @lru_cache(maxsize=64)
-def _dimensionality(unit: str) -> Any:
-    return registry().Quantity(1.0, unit).dimensionality
+def _dimensions(unit: str) -> tuple[tuple[str, float], ...]:
+    if unit == "1":
+        return ()
+    return _parse(f"1 {unit}").dimensions
 
 
 MAX_MAGNITUDE = 1e15
@@ -186,18 +314,19 @@ def to_si(value: object, kind: Kind) -> float:
         _refuse_text(text, kind, value)
         text = _HYPHENATED.sub("*", text)
         try:
-            magnitude, dims, angle_power, unitless = _parse(text)
+            parsed = _parse(text)
         except Exception as exc:  # noqa: BLE001 - pint raises many unrelated types on bad text
             raise QuantityError(
                 f"expected {kind.describe()}, got {_excerpt(value)} ({_pint_reason(exc)})"
             ) from None
-        if dims != _dimensionality(kind.si_unit):
+        magnitude = parsed.magnitude
+        if parsed.dimensions != _dimensions(kind.si_unit):
             raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)}")
-        if kind.si_unit == "1" and not unitless:
+        if kind.si_unit == "1" and not parsed.unitless:
             raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)} (a plain "
                                 "number takes no unit)")
         # pint takes angles as dimensionless: check them apart.
-        if angle_power != _angle_power(kind.si_unit):
+        if parsed.angle_power != _angle_power(kind.si_unit):
             raise QuantityError(f"expected {kind.describe()} ({kind.si_unit}), got "
                                 f"{_excerpt(value)} (its angle units do not match)")
         number = _NUMBER_START.match(text)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from impedtool import montecarlo
+from impedtool import _insertion_kernel, montecarlo
 from impedtool.commands import options as opt
 from impedtool.commands.result import CommandResult, Finding
 from impedtool.errors import SpecError, UsageError
@@ -331,6 +331,10 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     ranged = resolve.insertion_ranges(loaded)
     notes = [n.replace("jamming is judged", "the nominal simulation runs") for n in
              (range_notes(ranged[0], ranged[1]) if ranged else [])]
+    if _insertion_kernel.BACKEND == "python":
+        notes.append("the step loop ran as Python, several hundred times slower than compiled: "
+                     "the C step loop was not built at install (no C compiler) and numba is not "
+                     "installed (`pip install numba`); the results are the same")
     if a.chamfer_ok is not None and bool(a.chamfer_ok and a.slot_ok) != outcome.success:
         notes.append("the simulation and the quasi-static analysis of `derive` disagree: "
                      "dynamics (damping forces, speed, tilt) decide this case")
@@ -716,7 +720,7 @@ def _draw_jamming(diagrams: Sequence[JammingMap], path: Path) -> None:
 
 
 def write_files(result: SimulateResult, request: SimulateRequest) -> None:
-    from impedtool.report.json_report import write_atomic
+    from impedtool.files import write_atomic
 
     if request.csv is not None and result.results.trajectory is not None:
         write_atomic(request.csv, trajectory_csv(result.inputs, result.results.trajectory),

@@ -7,7 +7,7 @@ import io
 from pathlib import Path
 from typing import Any
 
-from impedtool.report.json_report import write_atomic
+from impedtool.files import write_atomic
 
 
 def pyplot() -> Any:

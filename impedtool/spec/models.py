@@ -226,8 +226,11 @@ PositiveNumber = Annotated[float, _convert("dimensionless", "pos"),
 
 
 class StrictModel(BaseModel):
-    # A field's docstring is its description in the JSON Schema (`impedtool schema`).
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+    # A field's docstring is its description in the JSON Schema (`impedtool schema`). The
+    # schema takes it from this file's source (spec.schema), not pydantic's
+    # use_attribute_docstrings: that inspects each class's source as it is built, 0.1 s of
+    # every command's start for what only `impedtool schema` shows.
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 # Per-axis models, each in a translational and a rotational variant (other units), each able

@@ -4,20 +4,65 @@ can say what the loader checks, and with each property's documentation on the pr
 
 from __future__ import annotations
 
+import ast
+import inspect
+import itertools
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
+from pydantic.json_schema import GenerateJsonSchema, JsonSchemaValue
+from pydantic_core import core_schema
+
 from impedtool import __version__
+from impedtool.spec import models
 from impedtool.spec.models import Spec
 
 
 def spec_json_schema() -> dict[str, Any]:
-    schema = Spec.model_json_schema(mode="validation")
+    schema = Spec.model_json_schema(mode="validation", schema_generator=_DocumentedFields)
     _hoist(schema, schema.get("$defs", {}))
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": f"impedtool-spec-{__version__}",
         **schema,
     }
+
+
+@lru_cache(maxsize=1)
+def _attribute_docstrings() -> dict[str, dict[str, str]]:
+    """Each model class's field docstrings (the string right after a field's annotation), by
+    class name, from the models' source: what pydantic's ``use_attribute_docstrings`` reads."""
+    tree = ast.parse(Path(models.__file__).read_text(encoding="utf-8"))
+    out: dict[str, dict[str, str]] = {}
+    for node in tree.body:
+        if not isinstance(node, ast.ClassDef):
+            continue
+        docs: dict[str, str] = {}
+        for field, after in itertools.pairwise(node.body):
+            if (isinstance(field, ast.AnnAssign) and isinstance(field.target, ast.Name)
+                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                    and isinstance(after.value.value, str)):
+                docs[field.target.id] = inspect.cleandoc(after.value.value)
+        out[node.name] = docs
+    return out
+
+
+class _DocumentedFields(GenerateJsonSchema):
+    """pydantic's schema, with each field's docstring as its description (the nearest class
+    in the model's MRO that documents it, as pydantic would)."""
+
+    def model_schema(self, schema: core_schema.ModelSchema) -> JsonSchemaValue:
+        json_schema = super().model_schema(schema)
+        documented = _attribute_docstrings()
+        for klass in reversed(schema["cls"].__mro__):
+            if klass.__module__ != models.__name__:
+                continue
+            for name, text in documented.get(klass.__name__, {}).items():
+                prop = json_schema.get("properties", {}).get(name)
+                if isinstance(prop, dict):
+                    prop["description"] = text
+        return json_schema
 
 
 def _flatten(any_of: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -298,3 +298,18 @@ def test_the_jamming_diagram_from_the_command_line(cli, tmp_path):
     assert "Jamming diagram 20 mm into the slot" in text and "* the line" in text
     bad = cli("simulate", spec, "--jamming-diagram", "-1 cm")
     assert bad.exit_code == 2 and "--jamming-diagram" in bad.stderr
+
+
+def test_a_step_loop_run_as_python_is_said(cli, tmp_path, monkeypatch):
+    # Where neither the C step loop nor numba is installed, the run is slow: the note says why
+    # and how to fix it (the results are the same: test_insertion's runner tests).
+    from impedtool import _insertion_kernel as kernel
+
+    spec = tmp_path / "q.yaml"
+    spec.write_text(QUASI_STATIC)
+    monkeypatch.setattr(kernel, "BACKEND", "python")
+    notes = cli("simulate", spec, "--duration", "0.2", "--json", "-").json()["notes"]
+    assert any("the step loop ran as Python" in n and "pip install numba" in n for n in notes)
+    monkeypatch.setattr(kernel, "BACKEND", "c")
+    notes = cli("simulate", spec, "--duration", "0.2", "--json", "-").json()["notes"]
+    assert not any("step loop" in n for n in notes)

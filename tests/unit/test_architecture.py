@@ -16,7 +16,7 @@ from impedtool.report.json_report import jsonable
 PACKAGE = Path(__file__).resolve().parents[2] / "impedtool"
 ANALYSES = ["requirements.py", "stability", "identification.py", "insertion.py", "ranking.py",
             "export.py", "verification.py", "parallel.py"]
-BOTTOM = ["records.py", "jsonfields.py", "errors.py", "units.py"]
+BOTTOM = ["records.py", "jsonfields.py", "errors.py", "units.py", "files.py"]
 INPUT = ["spec", "data"]
 UPPER = ("impedtool.cli", "impedtool.commands", "impedtool.check", "impedtool.report")
 

@@ -219,51 +219,88 @@ def test_the_small_angle_jamming_ratio_is_off_the_exact_one():
                                                                                   abs=0.001)
 
 
-@pytest.mark.parametrize("loop", [None, ArmDynamics(10.0, 600.0, 8000.0, 0.01)])
-def test_the_compiled_step_loop_is_the_python_one(loop):
-    # The step loop is compiled by numba; the same function run as Python gives the same
-    # trajectory (the reference for what numba compiled), here to 1e-12.
+def _kernel_calls(case: str) -> list[tuple]:
+    """The kernel's arguments for three insertions: an impedance alone, a manipulator loop with
+    a 10 ms delay, and a free peg from the exact two-point pose under an applied load near the
+    jamming ratio (two contacts, sticking and sliding)."""
+    import unittest.mock
+
     from impedtool import _insertion_kernel as kernel
     from impedtool import insertion as ins
 
-    assert kernel.COMPILED
-    task = ins.PegTask.of(chamfer_angle=math.radians(45), friction=0.3,
-                          lateral_misalignment=0.002, chamfer_end_depth=0.005,
-                          slot_end_depth=0.05, reference_final_depth=0.052, hold_time=1.0)
-    calls = []
-    original = kernel.integrate
+    calls: list[tuple] = []
 
-    def both(*args):
+    def record(*args):
         calls.append(args)
-        return original(*args)
+        return kernel._kernel(*args)
 
-    import unittest.mock
+    with unittest.mock.patch.object(kernel, "integrate", record):
+        if case == "two-point":
+            task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3,
+                              lateral_misalignment=0.0, chamfer_end_depth=0.002,
+                              slot_end_depth=0.06, reference_final_depth=0.07, clearance=0.0005,
+                              contact_stiffness=1e6, contact_damping=50.0, hold_time=0.0)
+            pose, ratio = exact_two_point(0.01, 0.02, 0.0005, 0.3, 0.002)
+            free = Impedance(0.0, 0.0)
+            ins.simulate(task, free, free, free, duration=0.1, initial_pose=pose,
+                         applied=(-0.97 * ratio, 1.0, 0.0))
+        else:
+            task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3,
+                              lateral_misalignment=0.002, chamfer_end_depth=0.005,
+                              slot_end_depth=0.05, reference_final_depth=0.052, hold_time=1.0)
+            loop = ArmDynamics(10.0, 600.0, 8000.0, 0.01) if case == "loop" else None
+            ins.simulate(task, Impedance(500.0, 200.0, 0.0), Impedance(400.0, 300.0, 0.0),
+                         Impedance(5.0, 0.5, 0.0), loop=loop, duration=8.0)
+    return calls
 
-    with unittest.mock.patch.object(kernel, "integrate", both):
-        _, compiled = ins.simulate(task, Impedance(500.0, 200.0, 0.0), Impedance(400.0, 300.0, 0.0),
-                                   Impedance(5.0, 0.5, 0.0), loop=loop, duration=8.0)
-    rec, dissipated, _ = kernel._kernel(*calls[0])
-    assert np.allclose(rec[:, 2], compiled.depth, rtol=0, atol=1e-12)
-    assert np.allclose(rec[:, 6], compiled.contact_lateral, rtol=0, atol=1e-9)
-    assert dissipated == pytest.approx(compiled.energy_dissipated, rel=1e-12)
+
+@pytest.mark.parametrize("case", ["impedance", "loop", "two-point"])
+@pytest.mark.parametrize("runner", ["c", "numba"])
+def test_each_compiled_step_loop_is_the_python_one(runner, case):
+    # The Python function _kernel is the reference; the C port and numba's compilation of it
+    # must give the same trajectory. Measured: bit-identical (difference 0) for both; held here
+    # to 1e-12 m on positions and 1e-9 N on forces. The C port is not optional in the test
+    # environment: an install that failed to build it fails here instead of testing nothing.
+    from impedtool import _insertion_kernel as kernel
+
+    if runner == "c":
+        assert kernel.BACKEND == "c", "the C step loop was not built at install"
+        compiled = kernel._c_integrate
+    else:
+        numba = pytest.importorskip("numba")
+        compiled = numba.njit(cache=True)(kernel._kernel)
+    (args,) = _kernel_calls(case)
+    rec, dissipated, final = kernel._kernel(*args)
+    rec_c, dissipated_c, final_c = compiled(*args)
+    assert rec.shape == rec_c.shape
+    if case == "two-point":
+        assert rec[:, 11].max() == 2  # the case reaches two contacts
+    assert np.allclose(rec[:, 1:4], rec_c[:, 1:4], rtol=0, atol=1e-12)
+    assert np.allclose(rec[:, 6:11], rec_c[:, 6:11], rtol=0, atol=1e-9)
+    assert np.array_equal(rec[:, 11], rec_c[:, 11])
+    assert dissipated_c == pytest.approx(dissipated, rel=1e-12)
+    assert np.allclose(final, final_c, rtol=0, atol=1e-12)
 
 
-def test_without_numba_the_same_step_loop_runs_as_python(monkeypatch):
-    # The README's promise: where numba is missing, the kernel module falls back to running the
-    # same function as Python (slower, the same results).
+def test_the_step_loop_falls_back_to_numba_then_to_python(monkeypatch):
+    # The README's promise: without the C port (no compiler at install) the same function runs
+    # compiled by numba, and without numba too, as Python (slower, the same results).
     import importlib
     import sys
 
     from impedtool import _insertion_kernel as kernel
 
-    monkeypatch.setitem(sys.modules, "numba", None)  # import numba now raises ImportError
-    fallback = importlib.reload(kernel)
+    monkeypatch.setitem(sys.modules, "impedtool._insertion_c", None)
     try:
-        assert not fallback.COMPILED and fallback.integrate is fallback._kernel
+        if importlib.util.find_spec("numba") is not None:
+            assert importlib.reload(kernel).BACKEND == "numba"
+        monkeypatch.setitem(sys.modules, "numba", None)  # import numba now raises ImportError
+        fallback = importlib.reload(kernel)
+        assert fallback.BACKEND == "python" and fallback.integrate is fallback._kernel
     finally:
-        monkeypatch.undo()  # the numba already imported, not a second copy of it
+        monkeypatch.undo()  # the modules already imported, not second copies of them
         importlib.reload(kernel)
-    assert kernel.COMPILED
+    assert kernel.BACKEND == "c"
 
 
 def test_whitneys_exact_sliding_line_is_the_tests_force_balance():
