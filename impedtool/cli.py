@@ -440,9 +440,10 @@ def simulate(
         metavar="L,D,TILT")] = None,
     jamming_diagram: Annotated[Optional[str], typer.Option(  # noqa: UP045
         "--jamming-diagram", help="Whitney's jamming diagram at these depths below the slot's "
-                                  "entrance (as '1 cm,3 cm'): jam, slide or one-point contact "
-                                  "over F_l/F_a and M/(r F_a) from the exact two-point pose, "
-                                  "against the exact sliding line.", metavar="DEPTHS")] = None,
+                                  "entrance (as '1 cm,3 cm'): jam, wedge, slide or one-point "
+                                  "contact over F_l/F_a and M/(r F_a) from the exact two-point "
+                                  "pose, against the exact sliding line and wedging condition.",
+        metavar="DEPTHS")] = None,
     plot: PlotOption = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,

@@ -284,6 +284,26 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
     return _outcome(task, traj), traj
 
 
+def wedges(task: PegTask, depth: float, tilt: float) -> bool:
+    """Whitney's wedging condition, exact: whether the peg in two-point contact, its tip's
+    centre ``depth`` (m) below the slot's entrance at ``tilt`` (rad), is in a pose where the
+    two contact forces can hold each other inside both friction cones.
+
+    The tip's corner touches its wall D_A = depth - r sin|tilt| below the entrance, w + c
+    across from the other wall's entrance corner, which touches the peg's side. The line
+    between the two contacts makes atan(D_A / (w + c)) with the wall's normal, and that plus
+    the tilt with the side's; it lies inside both cones where
+    ``|tilt| + atan(D_A / (w + c)) < atan(mu)``. Whitney's small-angle form is
+    depth < mu (w + c); a test holds this condition to the simulated peg, squeezed and then
+    released with no load (:func:`impedtool.jamming.jamming_map`).
+    """
+    below = depth - task.peg_width / 2 * math.sin(abs(tilt))
+    if below <= 0:
+        return False  # the tip's corner is not in the slot: not this two-point contact
+    across = task.peg_width + task.clearance
+    return abs(tilt) + math.atan2(below, across) < math.atan(task.geometry.friction)
+
+
 def completion_tolerance(task: PegTask) -> float:
     """How close to the slot end (m) counts as inserted: a quarter of the clearance + 0.1 mm."""
     return 0.25 * task.clearance + 1e-4
@@ -332,11 +352,11 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     in_slot = traj.depth > task.geometry.chamfer_end_depth
     two = np.nonzero(in_slot & (traj.contacts >= 2) & (np.abs(traj.tilt) > 1e-4))[0]
     two_point = float(traj.depth[two[0]] - task.geometry.chamfer_end_depth) if two.size else None
-    # Whitney's wedging condition: stuck in two-point contact that began shallower than mu times
-    # the peg's width (there the contact forces can balance with no applied force at all);
-    # stuck deeper, it is jamming, which other applied forces would clear.
+    # Stuck in a two-point contact that wedges (the contact forces can hold each other with no
+    # applied force at all); stuck in one that does not, it is jamming, which other applied
+    # forces would clear.
     wedged = bool(not success and jam_location == "slot" and two_point is not None
-                  and two_point < task.geometry.friction * task.peg_width)
+                  and wedges(task, two_point, float(traj.tilt[two[0]])))
     return InsertionOutcome(
         success=success, jammed=not success and not undecided, jam_location=jam_location,
         wedged=wedged,

@@ -21,6 +21,13 @@ per unit F_a. That **sliding line** is affine in lambda: below it the peg slides
 the contact forces hold the loads inside the friction cones and the peg jams. Where n_B < 0
 (lambda < -1/mu) the corner contact lets go and the peg turns into one-point contact; where
 n_A < 0 the tip leaves its wall.
+
+**Wedging** (:func:`impedtool.insertion.wedges`) is a property of the pose, not of the loads:
+where the line between the two contacts lies inside both friction cones, the contacts can
+squeeze the peg between them and hold it with no load at all. The map checks it by
+simulation: the peg is pushed into a jam, then every load is removed; a wedged peg stays
+squeezed in two-point contact, any other springs free. Where it stays, every stop of the map
+is a wedge, which no change of the pushing loads undoes.
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from impedtool.insertion import PegTask, simulate
+from impedtool.insertion import PegTask, simulate, wedges
 from impedtool.records import Impedance
 
 SLIDING_SPEED = 1e-3
@@ -40,6 +47,9 @@ STOPPED_SPEED = 1e-4
 RUN = 0.05
 """s simulated per point of the map: sliding covers about 0.3 mm in it, a jam its contacts'
 elastic give (0.02 mm)."""
+RELEASE = 0.1
+"""s simulated after the loads are removed from a jam: a peg that is not wedged springs free
+of a contact within 0.01 to 0.05 s (measured at 5 to 10 mm, friction 0.3)."""
 
 
 @dataclass(frozen=True)
@@ -136,8 +146,9 @@ class JammingMap:
     moment_ratios: tuple[float, ...]
     """m = M / (r F_a)."""
     outcomes: tuple[tuple[str, ...], ...]
-    """Rows follow ``moment_ratios``, columns ``force_ratios``: 'slide', 'jam', 'one-point'
-    (the corner contact let go) or 'undecided'."""
+    """Rows follow ``moment_ratios``, columns ``force_ratios``: 'slide', 'jam', 'wedge' (a stop
+    where the pose wedges: see ``held_when_released``), 'one-point' (the corner contact let
+    go) or 'undecided'."""
     edges: tuple[MapEdge, ...]
     largest_deviation: float | None
     """How far the exact line lies outside the simulated brackets, at most (m)."""
@@ -145,6 +156,21 @@ class JammingMap:
     """The map's step in m."""
     agrees: bool = False
     """The exact line within one moment step of every compared bracket (and at least one)."""
+    wedging: bool = False
+    """Whitney's exact wedging condition at this pose (:func:`impedtool.insertion.wedges`)."""
+    held_when_released: bool = False
+    """Simulated: pushed into a jam (F_a = 1 N, F_l = 0, M one unit of r F_a above the line),
+    then every load removed for ``RELEASE`` s, the peg stayed squeezed in two-point contact
+    and still. Where it did, the map's stops are 'wedge'."""
+    wedging_depth: float | None = None
+    """Exact: the two-point pose wedges from the shallowest pose with the tip's corner in the
+    slot down to this depth of the tip's centre below the entrance (m); None: at no depth."""
+    small_angle_wedging_depth: float = 0.0
+    """Whitney's small-angle form of that depth, mu (w + c) (m)."""
+    stops_below_line: int = 0
+    """Cells where the exact line says the peg slides (more than half a step below it, with
+    both contacts pushing) and the simulated peg stopped: at a wedging pose, where motion can
+    squeeze the contacts into holding it, these are wedges."""
 
 
 def _classify(task: PegTask, pose: TwoPointPose, lam: float, m: float) -> str:
@@ -164,6 +190,51 @@ def _classify(task: PegTask, pose: TwoPointPose, lam: float, m: float) -> str:
     return "undecided"
 
 
+def _pose_wedges(task: PegTask, pose: TwoPointPose) -> bool:
+    return wedges(task, pose.depth, pose.tilt)
+
+
+def wedging_depth(task: PegTask) -> float | None:
+    """The deepest two-point pose (its tip's centre below the entrance, m) that wedges, by
+    bisection: the condition holds from the shallowest pose whose tip corner is in the slot
+    down to this depth, and not below (a test checks it changes once over a grid)."""
+    r = task.peg_width / 2
+
+    def corner_in_slot(depth: float) -> bool:
+        return depth - r * math.sin(two_point_pose(task, depth).tilt) > 0
+
+    lo, hi = 1e-7, task.peg_width
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if corner_in_slot(mid) else (mid, hi)
+    shallow = hi * (1 + 1e-9)
+    if not _pose_wedges(task, two_point_pose(task, shallow)):
+        return None
+    lo, hi = shallow, 10.0 * task.peg_width
+    if _pose_wedges(task, two_point_pose(task, hi)):
+        return hi
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _pose_wedges(task, two_point_pose(task, mid)) else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _held_when_released(task: PegTask, pose: TwoPointPose, line: SlidingLine) -> bool:
+    """Push the peg into a jam at this pose, then remove every load: does it stay squeezed?"""
+    free = Impedance(0.0, 0.0)
+    start = (pose.lateral, task.geometry.chamfer_end_depth + pose.depth, pose.tilt)
+    r = task.peg_width / 2
+    _, pushed = simulate(task, free, free, free, duration=RUN, initial_pose=start,
+                         applied=(0.0, 1.0, (line.moment_ratio(0.0) + 1.0) * r))
+    if int(pushed.contacts[-1]) < 2:
+        return False
+    jammed = (float(pushed.lateral[-1]), float(pushed.depth[-1]), float(pushed.tilt[-1]))
+    _, released = simulate(task, free, free, free, duration=RELEASE, initial_pose=jammed,
+                           initial_velocity=pushed.final_velocity)
+    return bool(int(released.contacts[-1]) >= 2
+                and max(abs(v) for v in released.final_velocity[:2]) < STOPPED_SPEED)
+
+
 def jamming_map(task: PegTask, depth: float, force_ratios: np.ndarray,
                 moment_ratios: np.ndarray) -> JammingMap:
     """Simulate every (lambda, m) of the grid from the exact two-point pose ``depth`` into the
@@ -173,11 +244,14 @@ def jamming_map(task: PegTask, depth: float, force_ratios: np.ndarray,
     line = sliding_line(task, pose)
     ms = [float(v) for v in moment_ratios]
     lams = [float(v) for v in force_ratios]
-    grid = [[_classify(task, pose, lam, m) for lam in lams] for m in ms]
+    held = _held_when_released(task, pose, line)
+    stop = "wedge" if held else "jam"
+    grid = [[stop if (o := _classify(task, pose, lam, m)) == "jam" else o for lam in lams]
+            for m in ms]
     edges = []
     for j, lam in enumerate(lams):
         column = [grid[i][j] for i in range(len(ms))]
-        jams = [i for i, o in enumerate(column) if o == "jam"]
+        jams = [i for i, o in enumerate(column) if o == stop]
         slides = [i for i, o in enumerate(column) if o == "slide" and (not jams or i < jams[0])]
         simulated = (ms[slides[-1]], ms[jams[0]]) if jams and slides else None
         exact = line.moment_ratio(lam)
@@ -188,6 +262,13 @@ def jamming_map(task: PegTask, depth: float, force_ratios: np.ndarray,
     found = [abs(e.deviation) for e in edges if e.deviation is not None and e.two_point]
     step = (ms[-1] - ms[0]) / max(len(ms) - 1, 1)
     largest = max(found) if found else None
+    below = sum(1 for i, m in enumerate(ms) for j, lam in enumerate(lams)
+                if grid[i][j] == stop and line.one_point_ratio < lam < line.tip_leaves_ratio
+                and m < line.moment_ratio(lam) - step / 2)
     return JammingMap(pose, line, tuple(lams), tuple(ms), tuple(tuple(r) for r in grid),
                       tuple(edges), largest, step,
-                      agrees=largest is not None and largest <= step)
+                      agrees=largest is not None and largest <= step,
+                      wedging=_pose_wedges(task, pose), held_when_released=held,
+                      wedging_depth=wedging_depth(task),
+                      small_angle_wedging_depth=task.geometry.friction * (
+                          task.peg_width + task.clearance), stops_below_line=below)

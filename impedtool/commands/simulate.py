@@ -387,13 +387,36 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
             else:
                 shown = "no edge found" if d.largest_deviation is None else (
                     f"up to {d.largest_deviation:.3g} outside the simulated brackets")
+                why = (f"the peg wedges in {d.stops_below_line} cells on the line's sliding "
+                       "side: at a wedging pose, moving in can squeeze the contacts into "
+                       "holding it where the quasi-static line says it slides"
+                       if d.held_when_released and d.stops_below_line else
+                       "the contact model (stiffness, step) does not resolve this two-point "
+                       "contact")
                 notes.append(f"{where}: the simulation does not agree with Whitney's exact "
-                             f"line ({shown}; step {d.moment_step:.3g}): the contact model "
-                             "(stiffness, step) does not resolve this two-point contact")
+                             f"line ({shown}; step {d.moment_step:.3g}): {why}")
+            notes.append(_wedging_note(where, d))
     return CommandResult("simulate", loaded.file, case,
                          SimulationReport(outcome, analytic, limits, sweep, monte_carlo,
                                           diagrams, trajectory),
                          passed, tuple(notes), tuple(findings))
+
+
+def _wedging_note(where: str, d: JammingMap) -> str:
+    """What the exact wedging condition says of the pose, and whether the simulation agrees."""
+    bound = ("at no depth" if d.wedging_depth is None else
+             f"down to {d.wedging_depth * 1e3:.4g} mm")
+    exact = (f"Whitney's exact wedging condition holds {bound} (the small-angle form mu (w + c) "
+             f"says {d.small_angle_wedging_depth * 1e3:.4g} mm)")
+    simulated = ("pushed into a jam and released with no load, the simulated peg stays squeezed "
+                 "in two-point contact, so its stops are marked W" if d.held_when_released else
+                 "pushed into a jam and released with no load, the simulated peg springs free")
+    if d.wedging == d.held_when_released:
+        return (f"{where}: the pose {'wedges' if d.wedging else 'does not wedge'}: {exact}; "
+                f"{simulated}")
+    return (f"{where}: the simulation does not agree with the exact wedging condition "
+            f"({exact}; here it {'holds' if d.wedging else 'does not hold'}, but {simulated}): "
+            "the contact model (stiffness, step) does not resolve this pose")
 
 
 def _monte_carlo(loaded: LoadedSpec, case: Case, base: InsertionGeometry,
@@ -605,7 +628,7 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
         print_notes(result, console)
 
 
-MAP_CELLS = {"slide": "s", "jam": "J", "one-point": "1", "undecided": "?"}
+MAP_CELLS = {"slide": "s", "jam": "J", "wedge": "W", "one-point": "1", "undecided": "?"}
 
 
 def _render_jamming(d: JammingMap, console: Console) -> None:
@@ -623,10 +646,17 @@ def _render_jamming(d: JammingMap, console: Console) -> None:
             ("jamming ratio |F_l|/F_a at M = 0", line.jamming_ratio),
             ("one-point contact below F_l/F_a", line.one_point_ratio),
             ("simulated edges agree with the line", d.agrees),
+            ("the pose wedges (exact condition)", d.wedging),
+            ("held with no load after a jam (simulated)", d.held_when_released),
+            ("wedging down to [mm] (exact; small-angle mu (w + c))",
+             f"{'none' if d.wedging_depth is None else fmt(d.wedging_depth * 1e3)}; "
+             f"{fmt(d.small_angle_wedging_depth * 1e3)}"),
             ("line outside the simulated brackets, at most", d.largest_deviation),
             ("grid step in M/(r F_a)", d.moment_step),
+            ("stopped where the line says slide [cells]", d.stops_below_line),
         ], console))
-    lines = ["  M/(r F_a) | s slides in, J jams, 1 one-point contact, ? undecided; * the line"]
+    lines = ["  M/(r F_a) | s slides in, J jams, W wedges, 1 one-point contact, ? undecided; "
+             "* the line"]
     for i in range(len(d.moment_ratios) - 1, -1, -1):
         m = d.moment_ratios[i]
         cells = []
@@ -683,6 +713,7 @@ def draw(result: SimulateResult, path: Path) -> None:
 
 
 JAMMING_STYLE = {"slide": ("o", "tab:green", "slides in"), "jam": ("s", "tab:red", "jams"),
+                 "wedge": ("D", "tab:purple", "wedges (held with no load)"),
                  "one-point": ("^", "tab:blue", "one-point contact"),
                  "undecided": ("x", "0.5", "undecided")}
 

@@ -300,6 +300,26 @@ def test_the_jamming_diagram_from_the_command_line(cli, tmp_path):
     assert bad.exit_code == 2 and "--jamming-diagram" in bad.stderr
 
 
+def test_the_jamming_diagram_marks_wedges_at_a_wedging_depth(cli, tmp_path):
+    # 3 mm into the slot the two-point pose wedges (test_insertion derives the exact condition
+    # and holds the simulation to it): the map's stops are W, the JSON and a note say why,
+    # and the line's disagreement is put down to wedging, not to the contact model.
+    spec = tmp_path / "plain.yaml"
+    spec.write_text(WHITNEY)
+    run = cli("simulate", spec, "--duration", "0.1", "--jamming-diagram", "3 mm", "--json", "-")
+    (diagram,) = run.json()["results"]["jamming_diagrams"]
+    assert diagram["wedging"] and diagram["held_when_released"]
+    assert 4.9e-3 < diagram["wedging_depth"] < 5.0e-3
+    assert diagram["small_angle_wedging_depth"] == pytest.approx(0.3 * 0.0205)
+    cells = [c for row in diagram["outcomes"] for c in row]
+    assert "wedge" in cells and "jam" not in cells
+    notes = run.json()["notes"]
+    assert any("the pose wedges" in n for n in notes)
+    assert diagram["agrees"] or any("wedges in" in n and "cells" in n for n in notes)
+    text = cli("simulate", spec, "--duration", "0.1", "--jamming-diagram", "3 mm").stdout
+    assert "W wedges" in text and " W " in text
+
+
 def test_a_step_loop_run_as_python_is_said(cli, tmp_path, monkeypatch):
     # Where neither the C step loop nor numba is installed, the run is slow: the note says why
     # and how to fix it (the results are the same: test_insertion's runner tests).

@@ -7,6 +7,7 @@ determinism properties of the integrator.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -209,6 +210,65 @@ def test_two_point_contact_jams_where_the_exact_force_balance_says(depth, factor
         assert traj.depth[-1] - pose[1] > 5e-4 and speed > 1e-3
     else:
         assert traj.depth[-1] - pose[1] < 5e-5 and abs(speed) < 1e-4
+
+
+WEDGE_TASK = PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
+                        chamfer_end_depth=0.002, slot_end_depth=0.06, reference_final_depth=0.07,
+                        clearance=0.0005, contact_stiffness=1e6, contact_damping=50.0,
+                        hold_time=0.0)
+
+
+def _cones_hold_each_other(depth: float, mu: float = 0.3, w: float = 0.02,
+                           c: float = 0.0005) -> bool:
+    """This file's own form of Whitney's wedging condition: at the exact two-point pose, the
+    line between the contacts lies inside the friction cone at each (angles by dot products).
+    A: the tip's left corner on the left wall (normal (1, 0)); B: the right entrance corner on
+    the peg's side (the force on the peg along -(cos, sin))."""
+    (lateral, _, theta), _ = exact_two_point(depth, w, c, mu, 0.002)
+    a = (lateral - math.cos(theta) * w / 2, depth - math.sin(theta) * w / 2)
+    b = ((w + c) / 2, 0.0)
+    ab = (b[0] - a[0], b[1] - a[1])
+    length = math.hypot(*ab)
+    at_a = math.acos(ab[0] / length)
+    at_b = math.acos((ab[0] * math.cos(theta) + ab[1] * math.sin(theta)) / length)
+    return a[1] > 0 and at_a < math.atan(mu) and at_b < math.atan(mu)
+
+
+@pytest.mark.parametrize("depth_mm", [3.0, 4.0, 4.9, 5.0, 6.0, 10.0])
+def test_a_wedging_pose_holds_the_released_peg(depth_mm):
+    # Whitney's wedging, exact, against the simulator: pushed into a jam and then released with
+    # no load at all, the peg stays squeezed in two-point contact exactly where the line
+    # between its contacts lies inside both friction cones. Here that is above 4.97 mm.
+    # Whitney's small-angle form, depth < mu (w + c) = 6.15 mm, calls 5 and 6 mm wedged too:
+    # there the simulated peg springs free (measured: it moves 22 and 155 um back out).
+    from impedtool import jamming
+    from impedtool.insertion import wedges
+
+    depth = depth_mm * 1e-3
+    expected = _cones_hold_each_other(depth)
+    assert expected is (depth_mm < 4.97)
+    pose = jamming.two_point_pose(WEDGE_TASK, depth)
+    assert wedges(WEDGE_TASK, pose.depth, pose.tilt) is expected
+    assert jamming._held_when_released(WEDGE_TASK, pose, jamming.sliding_line(WEDGE_TASK, pose)) \
+        is expected
+
+
+def test_the_wedging_depth_is_where_the_condition_changes():
+    # The library's bisection against this file's condition on a 0.01 mm grid from 2.5 to
+    # 8 mm: it changes once, within a grid step of the library's depth.
+    from impedtool.jamming import wedging_depth
+
+    found = wedging_depth(WEDGE_TASK)
+    assert found is not None and 4.9e-3 < found < 5.0e-3
+    grid = np.arange(250, 800) * 1e-5
+    flags = [_cones_hold_each_other(float(d)) for d in grid]
+    assert sum(a != b for a, b in itertools.pairwise(flags)) == 1
+    assert abs(grid[flags.index(False)] - found) <= 1e-5
+    # With no clearance to tilt in (c -> 0) the exact depth tends to Whitney's mu w.
+    from dataclasses import replace
+
+    tight = replace(WEDGE_TASK, clearance=1e-7)
+    assert wedging_depth(tight) == pytest.approx(0.3 * 0.02, rel=0.01)
 
 
 def test_the_small_angle_jamming_ratio_is_off_the_exact_one():
