@@ -120,19 +120,23 @@ def _pint_parse(text: str) -> Parsed:
     return Parsed(float(base.magnitude), dimensions, float(angle), not units)
 
 
-class _ParseCache:
-    """pint's readings of unit texts, kept on disk between runs.
+class _UnitCache:
+    """pint's readings of unit expressions ('N/cm', 'lbf/in'), kept on disk between runs.
 
     Importing pint and loading its registry take 0.1 to 0.4 s, more than anything else a
-    command does at start. What pint makes of a text depends only on the text, pint's version
-    and :func:`registry`'s definitions, so each text's reading is kept in a JSON file named
-    after all three, under the user's cache folder (``IMPEDTOOL_CACHE_DIR`` overrides it; an
-    empty value turns the cache off). A run whose texts are all there never imports pint.
-    Only successful readings are kept (a bad text goes to pint every time, for its message);
-    a file that is not exactly what this class writes is ignored, never half-read.
+    command does at start. A text that is a number and a plain unit (names, powers, '*', '/'
+    and spaces) reads as the number times the unit's reading at 1, which is what pint
+    computes (the magnitude times the unit's conversion factor: equal to the last bit, a test
+    checks). What pint makes of a unit depends only on the unit, pint's version and
+    :func:`registry`'s definitions, so each reading is kept in a JSON file named after all
+    three, under the user's cache folder (``IMPEDTOOL_CACHE_DIR`` overrides it; an empty value
+    turns the cache off). A run whose units have all been read before never imports pint,
+    whatever its numbers. Other texts ('2*3 N', offset units such as degC, an unknown unit, for
+    its message) go to pint whole, every time. A file that is not exactly what this class
+    writes is ignored, never half-read.
     """
 
-    FORMAT = 1
+    FORMAT = 2
     """Bumped whenever :func:`registry` or :class:`Parsed` changes what a reading means."""
     MAX_ENTRIES = 20000
 
@@ -169,26 +173,28 @@ class _ParseCache:
         path = self.path()
         try:
             raw = json.loads(path.read_text(encoding="utf-8")) if path is not None else {}
-            for text, (magnitude, dims, angle, unitless) in raw.items():
-                if not (isinstance(text, str) and type(magnitude) is float
+            for unit, (magnitude, dims, angle) in raw.items():
+                if not (isinstance(unit, str) and type(magnitude) is float
                         and isinstance(dims, list) and type(angle) is float
-                        and type(unitless) is bool
                         and all(isinstance(n, str) and type(v) is float for n, v in dims)):
                     return {}
-                entries[text] = Parsed(magnitude, tuple((n, v) for n, v in dims), angle,
-                                       unitless)
+                entries[unit] = Parsed(magnitude, tuple((n, v) for n, v in dims), angle, False)
         except (OSError, ValueError, TypeError, AttributeError):
             return {}
         return entries
 
-    def get(self, text: str) -> Parsed:
+    def reading(self, unit: str) -> Parsed | None:
+        """What 1 ``unit`` is in SI, or None where a number of it is not that number times
+        it (an offset unit, such as degC)."""
         if self._entries is None:
             self._entries = self._load()
-        found = self._entries.get(text)
+        found = self._entries.get(unit)
         if found is None:
-            found = _pint_parse(text)
+            found = _pint_parse(f"1 {unit}")
+            if found.unitless or _pint_parse(f"0 {unit}").magnitude != 0.0:
+                return None
             if len(self._entries) < self.MAX_ENTRIES:
-                self._entries[text] = found
+                self._entries[unit] = found
                 if not self._new:
                     import atexit
 
@@ -206,8 +212,8 @@ class _ParseCache:
         path = self.path()
         if not self._new or self._entries is None or path is None:
             return
-        payload = {text: [p.magnitude, [list(d) for d in p.dimensions], p.angle_power,
-                          p.unitless] for text, p in self._entries.items()}
+        payload = {unit: [p.magnitude, [list(d) for d in p.dimensions], p.angle_power]
+                   for unit, p in self._entries.items()}
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             write_atomic(path, json.dumps(payload), "IMPEDTOOL_CACHE_DIR")
@@ -216,12 +222,31 @@ class _ParseCache:
         self._new = False
 
 
-_CACHE = _ParseCache()
+_CACHE = _UnitCache()
+
+_UNIT_NAME = r"[A-Za-z_][A-Za-z_0-9]*(?:\s*(?:\*\*|\^)\s*[-+]?\d+)?"
+_NUMBER_AND_UNIT = re.compile(
+    rf"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*((?:{_UNIT_NAME}"
+    rf"(?:\s*[*/]\s*{_UNIT_NAME}|\s+{_UNIT_NAME})*)?)\s*$")
+"""A number, then nothing or a plain unit: names with integer powers, joined by '*', '/' or
+spaces (pint's product). Anything else ('2*3 N', 'm + 3 cm', '1/s') is read by pint whole."""
 
 
 @lru_cache(maxsize=4096)
 def _parse(text: str) -> Parsed:
-    return _CACHE.get(text)
+    plain = _NUMBER_AND_UNIT.match(text)
+    if plain is None:
+        return _pint_parse(text)
+    number, unit = float(plain.group(1)), plain.group(2)
+    if not unit:
+        return Parsed(number, (), 0.0, True)
+    try:
+        reading = _CACHE.reading(unit)
+    except Exception:  # noqa: BLE001 - pint raises many types; the whole text says which
+        reading = None
+    if reading is None:
+        return _pint_parse(text)
+    return Parsed(number * reading.magnitude, reading.dimensions, reading.angle_power, False)
 
 
 @lru_cache(maxsize=64)

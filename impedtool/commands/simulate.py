@@ -450,6 +450,22 @@ def _monte_carlo(loaded: LoadedSpec, case: Case, base: InsertionGeometry,
     return montecarlo.summarise(trials, seed, spans)
 
 
+def _refused(address: str) -> None:
+    """A TCP scheduler address where nothing listens is refused at once, instead of after the
+    Dask client's 10 s of retries (other schemes are left to the client)."""
+    import socket
+
+    scheme, _, rest = address.rpartition("://")
+    host, _, port = rest.rpartition(":")
+    if scheme not in ("", "tcp") or not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=5.0).close()
+    except OSError as exc:
+        raise UsageError("--scheduler", f"could not reach a Dask scheduler at {address!r}: "
+                                        f"{exc.strerror or exc}") from None
+
+
 def _on_cluster(address: str, tasks: list[tuple[Case, float | None]],
                 progress: Progress | None) -> list[InsertionOutcome]:
     """The trials on the Dask cluster at ``address`` (dask.distributed, an optional extra)."""
@@ -462,6 +478,7 @@ def _on_cluster(address: str, tasks: list[tuple[Case, float | None]],
     except ImportError:
         raise UsageError("--scheduler", "needs dask.distributed, which is not installed: "
                                         "pip install 'impedtool[dask]'") from None
+    _refused(address)
     try:
         client = distributed.Client(address, timeout="10s")
     except (OSError, TimeoutError) as exc:
