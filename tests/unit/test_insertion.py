@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from impedtool.commands.simulate import SimulateRequest, run
 from impedtool.insertion import PegTask, simulate
@@ -339,6 +341,50 @@ def test_each_compiled_step_loop_is_the_python_one(runner, case):
     assert np.allclose(rec[:, 6:11], rec_c[:, 6:11], rtol=0, atol=1e-9)
     assert np.array_equal(rec[:, 11], rec_c[:, 11])
     assert dissipated_c == pytest.approx(dissipated, rel=1e-12)
+    assert np.allclose(final, final_c, rtol=0, atol=1e-12)
+
+
+@given(friction=st.floats(0.05, 0.8), chamfer_deg=st.floats(20.0, 70.0),
+       misalignment=st.floats(0.0, 0.01), k=st.floats(0.0, 2000.0), b=st.floats(0.0, 500.0),
+       k_rot=st.floats(0.0, 50.0), arm=st.one_of(st.none(), st.tuples(
+           st.floats(1.0, 20.0), st.floats(100.0, 1000.0), st.floats(1000.0, 2e4),
+           st.floats(0.0, 0.02))),
+       start_depth=st.one_of(st.none(), st.floats(0.004, 0.03)),
+       load=st.tuples(st.floats(-2.0, 2.0), st.floats(0.0, 5.0), st.floats(-0.02, 0.02)))
+@settings(max_examples=25)
+def test_the_c_step_loop_is_the_python_one_on_random_tasks(friction, chamfer_deg, misalignment,
+                                                           k, b, k_rot, arm, start_depth, load):
+    # The C port against the reference over the model's branches: chamfer and slot contacts,
+    # sticking and sliding, the manipulator loop's filters and delay line, applied loads, and
+    # starts in two-point contact. 0.3 s each; held to 1e-12 m and 1e-9 N as above.
+    import unittest.mock
+
+    from impedtool import _insertion_kernel as kernel
+    from impedtool import insertion as ins
+    from impedtool.jamming import two_point_pose
+
+    task = PegTask.of(chamfer_angle=math.radians(chamfer_deg), friction=friction,
+                      lateral_misalignment=misalignment, chamfer_end_depth=0.005,
+                      slot_end_depth=0.05, reference_final_depth=0.052, hold_time=0.0,
+                      insertion_speed=0.02, start_height=0.001)
+    pose = None
+    if start_depth is not None:
+        found = two_point_pose(task, start_depth)
+        pose = (found.lateral, task.geometry.chamfer_end_depth + found.depth, found.tilt)
+    calls: list[tuple] = []
+    with unittest.mock.patch.object(kernel, "integrate",
+                                    lambda *a: calls.append(a) or kernel._kernel(*a)):
+        ins.simulate(task, Impedance(k, b), Impedance(k, b), Impedance(k_rot, 0.1 * k_rot),
+                     loop=None if arm is None else ArmDynamics(*arm), duration=0.3,
+                     initial_pose=pose, applied=load)
+    (args,) = calls
+    rec, dissipated, final = kernel._kernel(*args)
+    rec_c, dissipated_c, final_c = kernel._c_integrate(*args)
+    assert rec.shape == rec_c.shape
+    assert np.allclose(rec[:, 1:4], rec_c[:, 1:4], rtol=0, atol=1e-12)
+    assert np.allclose(rec[:, 6:11], rec_c[:, 6:11], rtol=0, atol=1e-9)
+    assert np.array_equal(rec[:, 11], rec_c[:, 11])
+    assert dissipated_c == pytest.approx(dissipated, rel=1e-12, abs=1e-15)
     assert np.allclose(final, final_c, rtol=0, atol=1e-12)
 
 
