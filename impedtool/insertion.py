@@ -29,7 +29,7 @@ manipulator) springs and dampers, and the contacts' normal springs and sticking 
 linearised at the current pose, so the stiff contact is stable at any step; a bristle whose
 force leaves the friction cone is switched to sliding and the step solved again, so
 stick-slip switching happens through the bristle state and does not chatter. The step loop
-is :mod:`impedtool._insertion_kernel`, compiled by numba where it is installed.
+is :mod:`impedtool._insertion_kernel`, run by its C port where it was built at install.
 Deterministic: no randomness, fixed step.
 """
 
