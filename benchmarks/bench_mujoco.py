@@ -26,8 +26,10 @@ the experiment (the ramp and a 10 s hold). Measured, in the same run:
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -153,9 +155,6 @@ def main() -> None:
               f"{depth * 1e3:.2f} mm")
     here = str(Path(__file__).resolve())
     cli = str(Path(sys.executable).with_name("impedtool"))
-    import os
-    import tempfile
-
     with tempfile.TemporaryDirectory() as cache:
         warm = {**os.environ, "IMPEDTOOL_CACHE_DIR": cache}
         subprocess.run([cli, "simulate", str(SPEC)], capture_output=True, env=warm, check=False)

@@ -318,5 +318,5 @@ def _backend() -> tuple[Callable[..., tuple[FloatArray, float, FloatArray]], str
 
 
 integrate, BACKEND = _backend()
-"""The integration kernel, and what runs it: ``"c"``, ``"numba"`` or ``"python"`` (about 200
-times slower than either)."""
+"""The integration kernel, and what runs it: ``"c"``, ``"numba"`` or ``"python"`` (about 500
+times slower than either: 12.4 s against 23 ms for experiment 1)."""

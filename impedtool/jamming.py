@@ -190,10 +190,6 @@ def _classify(task: PegTask, pose: TwoPointPose, lam: float, m: float) -> str:
     return "undecided"
 
 
-def _pose_wedges(task: PegTask, pose: TwoPointPose) -> bool:
-    return wedges(task, pose.depth, pose.tilt)
-
-
 def wedging_depth(task: PegTask) -> float | None:
     """The deepest two-point pose (its tip's centre below the entrance, m) that wedges, by
     bisection: the condition holds from the shallowest pose whose tip corner is in the slot
@@ -203,19 +199,23 @@ def wedging_depth(task: PegTask) -> float | None:
     def corner_in_slot(depth: float) -> bool:
         return depth - r * math.sin(two_point_pose(task, depth).tilt) > 0
 
+    def wedges_at(depth: float) -> bool:
+        pose = two_point_pose(task, depth)
+        return wedges(task, pose.depth, pose.tilt)
+
     lo, hi = 1e-7, task.peg_width
     for _ in range(100):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if corner_in_slot(mid) else (mid, hi)
     shallow = hi * (1 + 1e-9)
-    if not _pose_wedges(task, two_point_pose(task, shallow)):
+    if not wedges_at(shallow):
         return None
     lo, hi = shallow, 10.0 * task.peg_width
-    if _pose_wedges(task, two_point_pose(task, hi)):
+    if wedges_at(hi):
         return hi
     for _ in range(100):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _pose_wedges(task, two_point_pose(task, mid)) else (lo, mid)
+        lo, hi = (mid, hi) if wedges_at(mid) else (lo, mid)
     return 0.5 * (lo + hi)
 
 
@@ -268,7 +268,7 @@ def jamming_map(task: PegTask, depth: float, force_ratios: np.ndarray,
     return JammingMap(pose, line, tuple(lams), tuple(ms), tuple(tuple(r) for r in grid),
                       tuple(edges), largest, step,
                       agrees=largest is not None and largest <= step,
-                      wedging=_pose_wedges(task, pose), held_when_released=held,
+                      wedging=wedges(task, pose.depth, pose.tilt), held_when_released=held,
                       wedging_depth=wedging_depth(task),
                       small_angle_wedging_depth=task.geometry.friction * (
                           task.peg_width + task.clearance), stops_below_line=below)

@@ -143,8 +143,16 @@ class _UnitCache:
     def __init__(self) -> None:
         self._entries: dict[str, Parsed] | None = None
         self._new = False
+        self._path: Any = False  # not yet looked up (None: no cache)
 
     def path(self) -> Any:
+        """The cache file, looked up once (at first use: the environment may be set after
+        import), or None where there is none."""
+        if self._path is False:
+            self._path = self._find_path()
+        return self._path
+
+    def _find_path(self) -> Any:
         import os
         from pathlib import Path
 
