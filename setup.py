@@ -12,5 +12,5 @@ from setuptools import Extension, setup
 # reference the C port is tested to; MSVC does not contract under its default /fp:precise.
 FLAGS = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off"]
 
-setup(ext_modules=[Extension("impedtool._insertion_c", ["impedtool/_insertion_c.c"],
+setup(ext_modules=[Extension("impedtool._insertion_c", ["src/impedtool/_insertion_c.c"],
                              extra_compile_args=FLAGS, optional=True)])

@@ -75,7 +75,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as cache:
         paths = make_specs(Path(tmp))
         args = [str(p) for p in paths]
-        # The unit cache (impedtool.units) warm, as from the second run on, and off.
+        # The unit cache (impedtool.core.units) warm, as from the second run on, and off.
         warm = {**os.environ, "IMPEDTOOL_CACHE_DIR": cache}
         cold = {**os.environ, "IMPEDTOOL_CACHE_DIR": ""}
         subprocess.run([*exe, "derive", *args], capture_output=True, env=warm, check=False)

@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from impedtool import design as design_module
-from impedtool.commands.design import build_problem
+from impedtool.analysis import design as design_module
+from impedtool.evaluation.design import build_problem
 from impedtool.spec import load_spec
 
 SPEC = Path(__file__).resolve().parent / "six_axis_design.yaml"

@@ -115,7 +115,7 @@ def mujoco_run(every: int = 1) -> tuple[float, float | None, float]:
 
 def impedtool_run() -> tuple[float, float | None, float]:
     sys.path.insert(0, str(ROOT))
-    from impedtool.commands.simulate import _run, build_case
+    from impedtool.evaluation.simulate import _run, build_case
     from impedtool.spec.loader import load_spec
 
     case = build_case(load_spec(SPEC))

@@ -6,7 +6,7 @@ Cartesian controller sampled every 30 ms (report section 3) with the 0.09 s dela
 samples, backward-Euler impedance filter. Compared in the same run:
 
 - impedtool: the characteristic polynomial in z, exact unit-circle crossings, one root count
-  per gap (`impedtool.stability.sampled.damping_slices`);
+  per gap (`impedtool.analysis.stability.sampled.damping_slices`);
 - what a user would otherwise write: for each B, bisection on K (40 steps on [0, 2e4] N/m)
   over python-control's discrete-time closed-loop poles (`control.c2d` with a zero-order
   hold, the delay as z^-3, `control.feedback`, `control.poles`).
@@ -23,8 +23,8 @@ from _bisect import bisect_stiffness_min
 
 import numpy as np
 
-from impedtool.records import ArmDynamics, ContactLoop, Controller, Environment
-from impedtool.stability import sampled
+from impedtool.analysis.stability import sampled
+from impedtool.core.records import ArmDynamics, ContactLoop, Controller, Environment
 
 ARM = ArmDynamics(10.0, 600.0, 8000.0, 0.09)
 ENV = Environment(stiffness=8756.35)

@@ -10,7 +10,7 @@ Compares, in the same run and on the same systems:
    `control.feedback`, `control.poles`), 40 bisection steps on [0, 2e4] N/m. Accuracy is the
    largest relative error of K_min against an independent reference: Brent's method on the
    rightmost root's real part from the spectral discretisation of the exact delay equation
-   (`impedtool.stability.spectral`).
+   (`impedtool.analysis.stability.spectral`).
 2. Issue 14's scale: the testbed arm against a 5000 N/m spring, T = 0.05 s, B from 1 to 500
    N*s/m at 10 and at 20010 points: the marginal cost per point of impedtool (one
    D-subdivision per loop, every damping a sorted search on its monotone pieces) against the
@@ -28,10 +28,10 @@ from _bisect import bisect_stiffness_min
 import numpy as np
 from scipy.optimize import brentq
 
-from impedtool.stability.boundary import damping_slices
-from impedtool.stability.models import ArmDynamics, Environment, single_arm
-from impedtool.stability.quasipoly import compose
-from impedtool.stability.spectral import count_unstable
+from impedtool.analysis.stability.boundary import damping_slices
+from impedtool.analysis.stability.models import ArmDynamics, Environment, single_arm
+from impedtool.analysis.stability.quasipoly import compose
+from impedtool.analysis.stability.spectral import count_unstable
 
 ARM = ArmDynamics(10.0, 600.0, 8000.0, 0.09)
 ENV = Environment(stiffness=8756.35)

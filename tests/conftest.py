@@ -3,8 +3,6 @@ at a desk) with a fixed example budget, and no deadline (a 2-core CI machine und
 
 from __future__ import annotations
 
-import os
-
 import pytest
 from hypothesis import HealthCheck, settings
 from typer.testing import CliRunner
@@ -16,9 +14,6 @@ settings.register_profile("impedtool", derandomize=True, max_examples=40, deadli
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("impedtool")
 
-# pint reads every unit text itself in the tests (and in the processes they start); the
-# on-disk cache of its readings has its own tests, with their own folders (test_units.py).
-os.environ["IMPEDTOOL_CACHE_DIR"] = ""
 
 
 @pytest.fixture

@@ -83,7 +83,7 @@ def test_rank_orders_trials_by_the_reports_criteria(cli, tmp_path):
 
 
 def test_rank_ties_are_broken_by_smoothness(tmp_path):
-    from impedtool.ranking import rank, trial_metrics
+    from impedtool.analysis.ranking import rank, trial_metrics
 
     t = np.linspace(0, 10, 1001)
     ref = np.minimum(t * 0.01, 0.06)
@@ -323,7 +323,7 @@ def test_the_jamming_diagram_marks_wedges_at_a_wedging_depth(cli, tmp_path):
 def test_a_step_loop_run_as_python_is_said(cli, tmp_path, monkeypatch):
     # Where neither the C step loop nor numba is installed, the run is slow: the note says why
     # and how to fix it (the results are the same: test_insertion's runner tests).
-    from impedtool import _insertion_kernel as kernel
+    from impedtool.analysis import insertion_kernel as kernel
 
     spec = tmp_path / "q.yaml"
     spec.write_text(QUASI_STATIC)

@@ -173,8 +173,8 @@ def test_every_delay_given_is_judged(cli):
 
 def test_a_sweep_runs_at_the_delay_given(cli):
     # At T = 0 K_min is the Routh closed form (eq. 5-11), an independent reference.
-    from impedtool.records import ArmDynamics, Environment
-    from impedtool.stability.models import routh_min_stiffness
+    from impedtool.analysis.stability.models import routh_min_stiffness
+    from impedtool.core.records import ArmDynamics, Environment
 
     run = cli("stability", "--delay", "0", "--damping", "20",
               "--sweep", "environment_stiffness=1000:2000:2", "--json", "-")
@@ -317,9 +317,9 @@ def test_dual_arm_sweeps_of_delay_and_coupling(cli, tmp_path):
     # Issue 14: sweeps for the dual arm. The coupling is the environment (no `environment`
     # section needed). At each swept delay (arm 2's twice arm 1's) the K_min found is where the
     # spectral count changes.
-    from impedtool.records import ArmDynamics
-    from impedtool.stability.boundary import root_count
-    from impedtool.stability.models import dual_arm
+    from impedtool.analysis.stability.boundary import root_count
+    from impedtool.analysis.stability.models import dual_arm
+    from impedtool.core.records import ArmDynamics
 
     spec = tmp_path / "dual.yaml"
     spec.write_text(UNEQUAL_DUAL)

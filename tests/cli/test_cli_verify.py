@@ -202,9 +202,9 @@ def test_a_passive_spring_is_fitted_without_negative_damping(cli, tmp_path):
 
 def test_the_b_t_tradeoff_of_a_free_fit_is_named():
     # The same record, fitted with B free: the sanity checks name both problems.
+    from impedtool.analysis.identification import fit_impedance, impedance_response
+    from impedtool.analysis.verification import coherent_band, fit_findings
     from impedtool.data.measurements import load_measurement
-    from impedtool.identification import fit_impedance, impedance_response
-    from impedtool.verification import coherent_band, fit_findings
 
     m = load_measurement(SPECS / "measurements" / "spring_fixture_position.csv")
     response = impedance_response([m.columns["x"]], [m.columns["fx"]], m.sample_rate,
@@ -263,8 +263,8 @@ def test_the_segments_are_long_enough_to_resolve_the_corner(cli, tmp_path):
     # Issue 12: K/B = 2 rad/s (corner 0.32 Hz); the default 10.24 s segments leave 3
     # frequencies of the band below the corner, where K is read. Longer segments (20.48 s)
     # give 6, and the note says so; K comes out within its interval and closer.
-    from impedtool.identification import fit_impedance, impedance_response
-    from impedtool.verification import coherent_band
+    from impedtool.analysis.identification import fit_impedance, impedance_response
+    from impedtool.analysis.verification import coherent_band
 
     t, x, f = record(200.0, 100.0, fs=100.0, duration=100.0, cutoff=5.0, seed=3)
     path = tmp_path / "c.csv"
@@ -347,8 +347,8 @@ def test_per_axis_fits_use_the_diagonal_of_the_matrix(cli, tmp_path):
     # Issue 12: with multi-axis excitation the per-axis fit of y's own F/X is biased by the
     # coupling; the diagonal of the identified matrix is not. Truth: K = [[1200, 300],
     # [300, 800]] N/m, B = 0.
+    from impedtool.analysis.identification import coherent_band, fit_impedance, impedance_response
     from impedtool.data.measurements import load_measurement
-    from impedtool.identification import coherent_band, fit_impedance, impedance_response
     from tests.synthetic import two_axis_runs
 
     paths = two_axis_runs(tmp_path, np.array([[1200.0, 300.0], [300.0, 800.0]]), 100.0,

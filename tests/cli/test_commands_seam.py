@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from impedtool.stability.boundary import damping_slices
-from impedtool.stability.models import dual_arm_model
+from impedtool.analysis.stability.boundary import damping_slices
+from impedtool.analysis.stability.models import dual_arm_model
 
 DUAL_UNEQUAL = """\
 name: dual-unequal
@@ -73,13 +73,13 @@ def test_check_internal_error_exits_3_not_1(cli, monkeypatch):
 
 
 def test_simulate_refuses_an_unknown_sweep_before_simulating(cli, monkeypatch):
-    import impedtool.commands.simulate as command
+    import impedtool.evaluation.simulate as evaluation
     from tests.support import SPECS
 
     def never(*args, **kwargs):
         raise AssertionError("simulated before checking the options")
 
-    monkeypatch.setattr(command, "simulate", never)
+    monkeypatch.setattr(evaluation, "simulate", never)
     run = cli("simulate", str(SPECS / "planar_insertion.yaml"), "--sweep", "mass=1:2:3")
     assert run.exit_code == 2
     assert "--sweep" in run.stderr and "stiffness_ratio" in run.stderr
@@ -92,8 +92,8 @@ DUAL_DESIGN = DUAL_UNEQUAL.replace(
 
 
 def test_dual_arm_unequal_delays_get_an_exact_margin_and_each_arms_excess(cli, tmp_path):
-    from impedtool.records import ArmDynamics, DualArmLoop, Environment
-    from impedtool.stability.boundary import root_count
+    from impedtool.analysis.stability.boundary import root_count
+    from impedtool.core.records import ArmDynamics, DualArmLoop, Environment
 
     spec = tmp_path / "dual.yaml"
     spec.write_text(DUAL_DESIGN)
@@ -138,7 +138,7 @@ def test_incommensurate_dual_arm_delays_finish_and_never_claim_an_infinite_margi
         cli, tmp_path, monkeypatch):
     import time
 
-    from impedtool.stability import boundary
+    from impedtool.analysis.stability import boundary
     from tests.support import SPECS
 
     # The scan's time limit, shortened from 20 s: what is tested is that it stops and says so.
@@ -159,8 +159,8 @@ def test_incommensurate_dual_arm_delays_finish_and_never_claim_an_infinite_margi
     searched = design["delay_margin_searched_to"]
     assert searched > 0  # how far depends on the machine's speed within the time limit
     # What it did search is stable: a spectral count at the delays it reached (independent).
-    from impedtool.records import ArmDynamics, DualArmLoop, Environment
-    from impedtool.stability.boundary import root_count
+    from impedtool.analysis.stability.boundary import root_count
+    from impedtool.core.records import ArmDynamics, DualArmLoop, Environment
 
     model = dual_arm_model(DualArmLoop(ArmDynamics(10, 600, 8000, 0.09),
                                        ArmDynamics(10, 600, 8000, 0.5),

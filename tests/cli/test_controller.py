@@ -9,7 +9,7 @@ import math
 import pytest
 import yaml
 
-from impedtool.export import ROS2_REQUIRED
+from impedtool.analysis.export_targets import ROS2_REQUIRED
 from tests.support import SPECS
 
 # The testbed against the spring fixture at B = 20 N*s/m: the continuous K_min at 0.09 s is

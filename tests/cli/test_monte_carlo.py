@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 from scipy.stats import binomtest
 
-from impedtool.montecarlo import samples, wilson
-from impedtool.records import InsertionGeometry, Span
-from impedtool.requirements import chamfer_max_friction
+from impedtool.analysis.montecarlo import samples, wilson
+from impedtool.analysis.requirements import chamfer_max_friction
+from impedtool.core.records import InsertionGeometry, Span
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"
 # Experiment 3's design, K_y/K_z = 1.8 (eq. 4-22: it passes the chamfer up to friction 0.44),

@@ -1,5 +1,5 @@
 """The architecture, checked: dependencies run one way, results are typed records, and the JSON
-report is generated from them by the rules of `impedtool.jsonfields`."""
+report is generated from them by the rules of `impedtool.core.jsonfields`."""
 
 from __future__ import annotations
 
@@ -10,15 +10,20 @@ from pathlib import Path
 
 import pytest
 
-from impedtool.jsonfields import figure_data, flattened, omitted_when_none, renamed
+import impedtool
+from impedtool.core.jsonfields import figure_data, flattened, omitted_when_none
 from impedtool.report.json_report import jsonable
 
-PACKAGE = Path(__file__).resolve().parents[2] / "impedtool"
-ANALYSES = ["requirements.py", "stability", "identification.py", "insertion.py", "ranking.py",
-            "export.py", "verification.py", "parallel.py"]
-BOTTOM = ["records.py", "jsonfields.py", "errors.py", "units.py", "files.py"]
-INPUT = ["spec", "data"]
-UPPER = ("impedtool.cli", "impedtool.commands", "impedtool.check", "impedtool.report")
+PACKAGE = Path(impedtool.__file__).resolve().parent
+"""The installed package (the tests import it, not the checkout: the source is under src/)."""
+LAYERS = ("core", "spec", "data", "analysis", "evaluation", "report", "check", "commands", "cli")
+"""impedtool's packages, lowest first: a module imports from its own package and those below
+it, never above. core: records, errors, files, units, JSON rules; spec and data: the input
+boundary; analysis: the pure analyses on records; evaluation: a loaded spec judged by them
+(what the commands and check share); report: text, JSON and figures; check: the CI gate;
+commands: options, run and rendering; cli: the command line."""
+NO_CONSOLE = ("core", "spec", "data", "analysis", "evaluation", "check")
+"""Layers that print nothing: no typer or rich."""
 
 
 def _imports(path: Path) -> set[str]:
@@ -31,25 +36,35 @@ def _imports(path: Path) -> set[str]:
     return out
 
 
-def _files(names: list[str]) -> list[Path]:
-    files = []
-    for name in names:
-        p = PACKAGE / name
-        files.extend(sorted(p.rglob("*.py")) if p.is_dir() else [p])
-    return files
+def _layer(module_path: Path) -> str:
+    first = module_path.relative_to(PACKAGE).parts[0]
+    return first.removesuffix(".py")
 
 
-@pytest.mark.parametrize("path", _files(ANALYSES + INPUT + BOTTOM), ids=lambda p: p.name)
-def test_lower_layers_import_nothing_above_them(path):
-    imported = _imports(path)
-    assert not {m for m in imported if m.split(".")[0] in ("typer", "rich")}, path
-    assert not {m for m in imported if m.startswith(UPPER)}, path
+MODULES = sorted(p for p in PACKAGE.rglob("*.py") if _layer(p) not in ("__init__", "__main__"))
 
 
-@pytest.mark.parametrize("path", _files(INPUT + BOTTOM), ids=lambda p: p.name)
-def test_spec_data_and_records_do_not_import_the_analyses(path):
-    analyses = tuple("impedtool." + n.removesuffix(".py") for n in ANALYSES)
-    assert not {m for m in _imports(path) if m.startswith(analyses)}, path
+def test_every_module_is_in_a_layer():
+    assert {_layer(p) for p in MODULES} == set(LAYERS)
+
+
+def _above(layer: str, imported: set[str]) -> set[str]:
+    """The imports of impedtool's own modules that lie above ``layer``."""
+    return {m for m in imported if m.startswith("impedtool.") and m != "impedtool.__version__"
+            and LAYERS.index(m.split(".")[1]) > LAYERS.index(layer)}
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_a_module_imports_nothing_above_its_layer(path):
+    above = _above(_layer(path), _imports(path))
+    assert not above, f"{path.relative_to(PACKAGE)} imports from above its layer: {above}"
+    if _layer(path) in NO_CONSOLE:
+        assert not {m for m in _imports(path) if m.split(".")[0] in ("typer", "rich")}, path
+
+
+def test_the_contract_sees_an_upward_import():
+    imported = {"impedtool.commands.stability", "impedtool.spec", "impedtool.check.context"}
+    assert _above("check", imported) == {"impedtool.commands.stability"}
 
 
 def test_spec_models_need_no_type_ignore():
@@ -60,7 +75,7 @@ def test_spec_models_need_no_type_ignore():
 def test_every_command_result_is_made_of_records(module):
     import importlib
 
-    from impedtool.commands.result import CommandResult
+    from impedtool.core.result import CommandResult
 
     command = importlib.import_module(f"impedtool.commands.{module}")
     aliases = [v for v in vars(command).values() if typing.get_origin(v) is CommandResult]
@@ -78,7 +93,7 @@ class _Inner:
 
 @dataclasses.dataclass(frozen=True)
 class _Outer:
-    passed: bool = renamed("pass")
+    passed: bool
     inner: _Inner = flattened()
     maybe: float | None = omitted_when_none()
     present: float | None = None

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from impedtool.design import AxisProblem, DesignProblem, JammingProblem, solve
-from impedtool.records import (
+from impedtool.analysis.design import AxisProblem, DesignProblem, JammingProblem, solve
+from impedtool.analysis.stability.models import routh_min_stiffness
+from impedtool.core.records import (
     ArmDynamics,
     Axis,
     AxisTask,
@@ -26,7 +27,6 @@ from impedtool.records import (
     InsertionGeometry,
     Span,
 )
-from impedtool.stability.models import routh_min_stiffness
 
 CM = 0.01
 GEOMETRY = InsertionGeometry(

@@ -10,7 +10,7 @@ import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from impedtool.export import AxisDesign, franka, iiwa, ros2_admittance, ros_float
+from impedtool.analysis.export_targets import AxisDesign, franka, iiwa, ros2_admittance, ros_float
 from tests.support import SPECS
 
 SPEC = """\
@@ -170,7 +170,7 @@ def test_the_old_minimum_mass_diverges_at_500_hz():
     # matrix's eigenvalues by numpy, as an independent check of the closed form.
     import numpy as np
 
-    from impedtool.export import admittance_step, min_stable_mass, spectral_radius
+    from impedtool.analysis.export_targets import admittance_step, min_stable_mass, spectral_radius
 
     step = admittance_step(62.0, 150.0, 0.1, 1 / 500)
     assert spectral_radius(step) == pytest.approx(max(abs(np.linalg.eigvals(step))), rel=1e-12)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from impedtool.identification import (
+from impedtool.analysis.identification import (
     coherent_band,
     cross_coupling,
     fit_impedance,
@@ -49,9 +49,9 @@ def _coverage(case: str) -> tuple[list[bool], list[float]]:
     """Over 30 seeds, through the whole `verify` analysis (band, segment length, model
     selection): whether each 95 % interval holds the truth, and each error in half-widths/1.96.
     A fit with a finding is inconclusive (no verdict) and is left out."""
+    from impedtool.analysis.verification import VerifyOptions, verify
+    from impedtool.core.records import Tolerances
     from impedtool.data.measurements import REFERENCE, Measurement
-    from impedtool.records import Tolerances
-    from impedtool.verification import VerifyOptions, verify
     from tests.synthetic import closed_loop_record
 
     hits, scores = [], []
@@ -135,7 +135,7 @@ def test_environment_stiffness_from_position_excitation():
     t, x, f = record(ke, 0.0, excitation="position", seed=9)
     _, band, fit = identify(t, x, f, excitation="position")
     assert fit.stiffness == pytest.approx(ke, rel=0.01)
-    from impedtool.identification import mean_magnitude_db
+    from impedtool.analysis.identification import mean_magnitude_db
 
     r = impedance_response([x], [f], 1000.0, "position")
     db_lbf_in = mean_magnitude_db(r, band) - 20 * np.log10(LBF_IN)
@@ -205,7 +205,7 @@ def test_segment_spectra_are_scipys_stft_without_its_scale():
     # the reference is scipy.signal.stft with the same segments, window and detrend.
     from scipy import signal
 
-    from impedtool.identification import _detrend_linear, _segment_spectra
+    from impedtool.analysis.identification import _detrend_linear, _segment_spectra
 
     rng = np.random.default_rng(5)
     data = rng.standard_normal((3, 5000)).cumsum(axis=1)
@@ -222,7 +222,7 @@ def test_segment_spectra_are_scipys_stft_without_its_scale():
 def test_f_survival_is_scipy_stats(statistic, dfn, dfd):
     from scipy.stats import f
 
-    from impedtool.verification import f_survival
+    from impedtool.analysis.verification import f_survival
 
     assert f_survival(statistic, dfn, dfd) == pytest.approx(float(f.sf(statistic, dfn, dfd)),
                                                            rel=1e-12)
@@ -231,7 +231,7 @@ def test_f_survival_is_scipy_stats(statistic, dfn, dfd):
 def test_golden_section_finds_scipys_bounded_minimum():
     from scipy.optimize import minimize_scalar
 
-    from impedtool.identification import _golden_minimum
+    from impedtool.analysis.identification import _golden_minimum
 
     def cost(t: float) -> float:
         return (t - 0.0123) ** 2 + 0.1 * (t - 0.0123) ** 4

@@ -15,10 +15,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from impedtool.analysis.insertion import PegTask, simulate
+from impedtool.analysis.requirements import min_stiffness_ratio
 from impedtool.commands.simulate import SimulateRequest, run
-from impedtool.insertion import PegTask, simulate
-from impedtool.records import ArmDynamics, Impedance
-from impedtool.requirements import min_stiffness_ratio
+from impedtool.core.records import ArmDynamics, Impedance
 from tests.support import SPECS
 
 STIFF_ROTATION = Impedance(1000.0, 10.0)
@@ -243,8 +243,8 @@ def test_a_wedging_pose_holds_the_released_peg(depth_mm):
     # between its contacts lies inside both friction cones. Here that is above 4.97 mm.
     # Whitney's small-angle form, depth < mu (w + c) = 6.15 mm, calls 5 and 6 mm wedged too:
     # there the simulated peg springs free (measured: it moves 22 and 155 um back out).
-    from impedtool import jamming
-    from impedtool.insertion import wedges
+    from impedtool.analysis import jamming
+    from impedtool.analysis.insertion import wedges
 
     depth = depth_mm * 1e-3
     expected = _cones_hold_each_other(depth)
@@ -258,7 +258,7 @@ def test_a_wedging_pose_holds_the_released_peg(depth_mm):
 def test_the_wedging_depth_is_where_the_condition_changes():
     # The library's bisection against this file's condition on a 0.01 mm grid from 2.5 to
     # 8 mm: it changes once, within a grid step of the library's depth.
-    from impedtool.jamming import wedging_depth
+    from impedtool.analysis.jamming import wedging_depth
 
     found = wedging_depth(WEDGE_TASK)
     assert found is not None and 4.9e-3 < found < 5.0e-3
@@ -287,8 +287,8 @@ def _kernel_calls(case: str) -> list[tuple]:
     jamming ratio (two contacts, sticking and sliding)."""
     import unittest.mock
 
-    from impedtool import _insertion_kernel as kernel
-    from impedtool import insertion as ins
+    from impedtool.analysis import insertion as ins
+    from impedtool.analysis import insertion_kernel as kernel
 
     calls: list[tuple] = []
 
@@ -323,7 +323,7 @@ def test_each_compiled_step_loop_is_the_python_one(runner, case):
     # must give the same trajectory. Measured: bit-identical (difference 0) for both; held here
     # to 1e-12 m on positions and 1e-9 N on forces. The C port is not optional in the test
     # environment: an install that failed to build it fails here instead of testing nothing.
-    from impedtool import _insertion_kernel as kernel
+    from impedtool.analysis import insertion_kernel as kernel
 
     if runner == "c":
         assert kernel.BACKEND == "c", "the C step loop was not built at install"
@@ -359,9 +359,9 @@ def test_the_c_step_loop_is_the_python_one_on_random_tasks(friction, chamfer_deg
     # starts in two-point contact. 0.3 s each; held to 1e-12 m and 1e-9 N as above.
     import unittest.mock
 
-    from impedtool import _insertion_kernel as kernel
-    from impedtool import insertion as ins
-    from impedtool.jamming import two_point_pose
+    from impedtool.analysis import insertion as ins
+    from impedtool.analysis import insertion_kernel as kernel
+    from impedtool.analysis.jamming import two_point_pose
 
     task = PegTask.of(chamfer_angle=math.radians(chamfer_deg), friction=friction,
                       lateral_misalignment=misalignment, chamfer_end_depth=0.005,
@@ -394,7 +394,7 @@ def test_the_step_loop_falls_back_to_numba_then_to_python(monkeypatch):
     import importlib
     import sys
 
-    from impedtool import _insertion_kernel as kernel
+    from impedtool.analysis import insertion_kernel as kernel
 
     monkeypatch.setitem(sys.modules, "impedtool._insertion_c", None)
     try:
@@ -412,7 +412,7 @@ def test_the_step_loop_falls_back_to_numba_then_to_python(monkeypatch):
 def test_whitneys_exact_sliding_line_is_the_tests_force_balance():
     # The library's sliding line at M = 0 against this file's own derivation of the exact
     # jamming ratio (exact_two_point), and its pose against the pose found there.
-    from impedtool.jamming import sliding_line, two_point_pose
+    from impedtool.analysis.jamming import sliding_line, two_point_pose
 
     task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
                       chamfer_end_depth=0.002, slot_end_depth=0.06, reference_final_depth=0.07,
@@ -431,7 +431,7 @@ def test_the_simulated_jamming_diagram_follows_whitneys_exact_line(depth):
     # Issue 15: from the exact two-point pose, over 15 force ratios x 33 moment ratios, the
     # simulated slide-to-jam edge of every column brackets the exact sliding line (measured:
     # the line inside every bracket, at 1 and 3 cm, with a 1e6 N/m contact at the 1 ms step).
-    from impedtool.commands.simulate import _jamming_diagram
+    from impedtool.evaluation.simulate import _jamming_diagram
 
     task = PegTask.of(chamfer_angle=math.radians(45), friction=0.3, lateral_misalignment=0.0,
                       chamfer_end_depth=0.002, slot_end_depth=0.06, reference_final_depth=0.07,

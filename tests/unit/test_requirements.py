@@ -11,8 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from impedtool.records import AxisTask, Impedance, InsertionGeometry
-from impedtool.requirements import (
+from impedtool.analysis.requirements import (
     axis_bounds,
     chamfer_max_friction,
     insertion_analysis,
@@ -20,6 +19,7 @@ from impedtool.requirements import (
     min_stiffness_ratio,
     stiffness_budget,
 )
+from impedtool.core.records import AxisTask, Impedance, InsertionGeometry
 
 CM = 0.01
 NCM = 100.0  # N/cm in N/m

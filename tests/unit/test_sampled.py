@@ -1,6 +1,6 @@
 """Sampled-data stability against an independent method.
 
-The reference here is written separately from :mod:`impedtool.stability.sampled`: the closed
+The reference here is written separately from :mod:`impedtool.analysis.stability.sampled`: the closed
 loop as one state matrix in the physical states (x, xdot), the delay line and the filter state,
 built step by step from the controller's update, its spectral radius computed by
 ``numpy.linalg.eigvals``, and K_min (or the upper edge) found by bisection on K. The tool
@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from impedtool.records import ArmDynamics, ContactLoop, Controller, Environment
-from impedtool.stability import sampled
-from impedtool.stability.boundary import damping_slices
-from impedtool.stability.models import contact_model
+from impedtool.analysis.stability import sampled
+from impedtool.analysis.stability.boundary import damping_slices
+from impedtool.analysis.stability.models import contact_model
+from impedtool.core.records import ArmDynamics, ContactLoop, Controller, Environment
 
 
 def _hold(A: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:

@@ -17,14 +17,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from impedtool.stability.boundary import (
+from impedtool.analysis.stability.boundary import (
     argument_counts,
     damping_slices,
     delay_margin,
     frequency_grid,
     root_count,
 )
-from impedtool.stability.models import (
+from impedtool.analysis.stability.models import (
     ArmDynamics,
     Environment,
     dual_arm,
@@ -32,8 +32,8 @@ from impedtool.stability.models import (
     routh_unconditionally_stable,
     single_arm,
 )
-from impedtool.stability.quasipoly import compose
-from impedtool.stability.spectral import count_unstable
+from impedtool.analysis.stability.quasipoly import compose
+from impedtool.analysis.stability.spectral import count_unstable
 
 TESTBED = ArmDynamics(10.0, 600.0, 8000.0, 0.0)
 SPRING = Environment(stiffness=8756.35)  # 50 lbf/in
@@ -302,8 +302,8 @@ def test_multiple_stable_intervals_are_reported():
 def test_stiffness_margin_is_two_sided():
     # A design 10 % below the upper edge of its stable interval [100, 1000) N/m: the margin is
     # K_hi/K = 1.11 (closed form), not K/K_lo = 9 or "inf", and a required 1.5 fails.
-    from impedtool.stability.analysis import PlanePoint, StabilityOptions, design_margins
-    from impedtool.stability.boundary import DampingSlice
+    from impedtool.analysis.stability.analysis import PlanePoint, StabilityOptions, design_margins
+    from impedtool.analysis.stability.boundary import DampingSlice
 
     model = single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.0), SPRING)
     at_design = DampingSlice(300.0, (), ((100.0, 1000.0),), (1, 0, 1))
@@ -409,7 +409,7 @@ def _random_loop(arm, env, delay, series, added, second):
 
 def _fast_slices(model, dampings):
     """The one-subdivision path itself, asserting that it did not fall back."""
-    from impedtool.stability import boundary
+    from impedtool.analysis.stability import boundary
 
     omega = boundary._phase_resolved(model, boundary.frequency_grid(
         model, float(dampings.min()), damping_max=float(dampings.max())))
@@ -428,7 +428,7 @@ def test_carried_counts_are_the_argument_principle_counts(arm, env, delay, serie
     # count per interval of B below the lowest crossing, against a count of every gap by the
     # argument principle (where it is reliable), on random loops: plain, series compliance,
     # added inertia, dual arm with unequal arms and delays. The fast path must hold.
-    from impedtool.stability import boundary
+    from impedtool.analysis.stability import boundary
 
     model = _random_loop(arm, env, delay, series, added, second)
     dampings = np.geomspace(5.0, 3000.0, 12)
@@ -465,7 +465,7 @@ def test_one_subdivision_per_loop_against_the_spectral_count(loop):
     # stable interval to 1e-7 (the count differs at K (1 - 1e-7) and K (1 + 1e-7)). The third
     # loop is the one where the line-by-line method missed a crossing (at B = 31.1 N*s/m it
     # called every K unstable; K above 23.86 N/m is stable).
-    from impedtool.stability import boundary
+    from impedtool.analysis.stability import boundary
 
     arm, env, series, added, second = loop
     model = (single_arm(arm, env, series_stiffness=series, added_inertia=added) if second is None
@@ -491,7 +491,7 @@ def _coupled_rightmost(arm1, arm2, kc, b1, k1, b2, k2, nodes=40):
     """The rightmost root of figure 5-7's coupled loop from its own 6-state delay equation
     (x1, v1, x2, v2 and the two impedance filters' outputs c1, c2), not from impedtool's
     characteristic quasi-polynomial: Chebyshev collocation of the generator on [-tau_max, 0]
-    (Breda, Maset & Vermiglio 2005), written here independently of impedtool.stability.spectral.
+    (Breda, Maset & Vermiglio 2005), written here independently of impedtool.analysis.stability.spectral.
 
     Arm i: Jm_i x_i'' + Bm_i x_i' + Km_i x_i = Km_i c_i -+ f, f = Kc (x1 - x2) the coupling's
     force; filter i: B_i c_i' + K_i c_i = -+ f(t - T_i) (the sensed force, delayed)."""
@@ -579,7 +579,7 @@ def test_dual_arm_against_the_coupled_delay_equation(case):
 def test_the_bounded_scan_finds_the_same_window_as_the_exact_method():
     # The scan that incommensurate delays fall back on looks both ways from the nominal delay:
     # on the window case it finds the exact method's ends, to the 30 bisections' 1e-8.
-    from impedtool.stability.boundary import _scanned_delay_margin
+    from impedtool.analysis.stability.boundary import _scanned_delay_margin
 
     arm = ArmDynamics(14.665, 35.67, 15280.0, 0.07)
     model = single_arm(arm, Environment(inertia=1.3216, damping=46.455, stiffness=10303.9))

@@ -1,0 +1,1 @@
+"""The pure analyses, on typed records in SI units: no spec files, no printing."""

@@ -1,0 +1,382 @@
+"""Sampled-data stability: the impedance loop as a digital controller runs it.
+
+The continuous part of the loop (arm, load, sensor) is driven through a zero-order hold and
+read at the sampling instants t_k = k h (h the sample period). Its input is delayed by the
+loop's delay T = m h + tau, 0 <= tau < h, the fraction handled exactly: over one period the
+held input switches at kh + tau, so (Astrom & Wittenmark, *Computer-Controlled Systems*,
+section 2.3, "systems with time delay")
+
+    x[k+1] = Phi x[k] + Gamma_0 u[k-m] + Gamma_1 u[k-m-1],
+    Phi = e^{A h},  Gamma_0 = int_0^{h-tau} e^{A s} ds b,  Gamma_1 = e^{A (h-tau)} int_0^{tau} e^{A s} ds b,
+
+each from one matrix exponential of [[A, b], [0, 0]] (Van Loan). A signal with direct
+feedthrough (a sensed force with inertia in the load) is read just before the held input
+switches, so that it sees u[k-m-1]: the sensor is read, then the command is computed.
+
+Position-based loop (the report's testbed): the sensed force F[k] is filtered by
+B delta(y) + K y = F[k], delta the backward difference (1 - z^-1)/h or Tustin's
+(2/h)(z - 1)/(z + 1), and x_cmd = x_ref - y. Torque-based loop: u[k] = -(K x[k] + D v[k]) with
+position and velocity sampled (the arm's measured joint state). Either way the closed loop's
+characteristic polynomial is linear in the impedance:
+
+    p(z) = P0(z) + B P_B(z) + K P_K(z),
+
+so on the unit circle z = e^{j theta} the boundary is traced as in the continuous case. At a
+fixed B the stiffnesses where a root crosses |z| = 1 are K = -q(z)/P_K(z), q = P0 + B P_B, at
+the z on the unit circle where q/P_K is real: the unit-circle roots of the polynomial
+q(z) P_K~(z) - P_K(z) q~(z) (~ the reversed coefficients), which also has z = +-1 (the real
+crossings). Between consecutive crossings the number of roots with |z| >= 1 is constant and is
+counted from the roots of p at one point: exact, and cheap, since p has degree m + a few.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+from impedtool.analysis.stability.boundary import Crossing, DampingSlice, DelayMargin
+from impedtool.analysis.stability.models import limit_at, torque_stiffness_limit
+from impedtool.core.arrays import FloatArray
+from impedtool.core.records import ContactLoop
+
+MAX_DELAY_SAMPLES = 400
+"""The largest delay, in samples, analysed: the polynomial's degree grows with it (and its
+root finding with the cube); beyond it the analysis refuses rather than run for minutes."""
+MARGIN_STEPS_PER_SAMPLE = 8
+"""The delay-margin scan's resolution: this many delays per sample period (then bisection)."""
+MARGIN_MAX_STEPS = 500
+MARGIN_SECONDS = 20.0
+UNIT_CIRCLE_TOLERANCE = 1e-4
+"""A root of the crossing polynomial this close to |z| = 1 is a candidate crossing; a spurious
+candidate only splits a stable interval in two (they are merged again), a missed one would be
+a wrong verdict, so the tolerance is generous."""
+
+
+MAX_STIFFNESS = 1e15
+"""Crossings beyond this K are not candidates: no input may be larger (`impedtool.core.units`), and
+where P_K has a root on the circle (Tustin's z = -1, the limit of K -> inf) rounding puts a
+spurious crossing near 1e20."""
+
+
+@dataclass(frozen=True)
+class SampledRootCount:
+    """Roots of the characteristic polynomial in z with |z| >= 1, and the rightmost root as
+    its continuous-time equivalent s = ln(z) / h (rad/s)."""
+
+    unstable: int
+    rightmost: complex
+
+
+@dataclass(frozen=True)
+class SampledPolynomials:
+    """p(z) = p0 + B pb + K pk (coefficients, highest power first) of one loop and delay."""
+
+    p0: FloatArray
+    pb: FloatArray
+    pk: FloatArray
+    sample_period: float
+    stiffness_limit: tuple[float, float] | None = None
+    """As the continuous model's (:attr:`LoopModel.stiffness_limit`): the largest K analysed
+    at damping B is K_0 + k_B B."""
+
+    def limit_at(self, damping: float) -> float | None:
+        return limit_at(self.stiffness_limit, damping)
+
+    def at(self, damping: float, stiffness: float) -> FloatArray:
+        return self.p0 + damping * self.pb + stiffness * self.pk
+
+    def stable(self, damping: float, stiffness: float) -> bool:
+        """Every root inside the unit circle, by the Schur-Cohn-Jury recursion: O(n^2) where
+        the roots cost O(n^3), for the delay-margin scan's many evaluations."""
+        return schur_stable(self.at(damping, stiffness))
+
+    def count(self, damping: float, stiffness: float) -> SampledRootCount:
+        roots = np.roots(np.trim_zeros(self.at(damping, stiffness), "f"))
+        if roots.size == 0:
+            return SampledRootCount(0, complex(-math.inf, 0.0))
+        mags = np.abs(roots)
+        top = roots[int(np.argmax(mags))]
+        with np.errstate(divide="ignore"):
+            s = complex(np.log(complex(top))) / self.sample_period
+        return SampledRootCount(int(np.sum(mags >= 1.0)), s)
+
+
+def schur_stable(coefficients: FloatArray) -> bool:
+    """Whether every root of the real polynomial (highest power first) lies in |z| < 1.
+
+    Schur-Cohn-Jury: with a(z) = sum a_i z^i of degree n, all roots are inside iff
+    |a_0| < |a_n| and b(z) = (a_n a(z) - a_0 z^n a(1/z)) / z, of degree n - 1, has all its roots
+    inside (Jury, *Theory and Application of the z-Transform Method*, 1964).
+    """
+    a = np.trim_zeros(np.asarray(coefficients, dtype=float), "f")[::-1]  # lowest power first
+    if a.size == 0 or not np.all(np.isfinite(a)):
+        return False
+    a = a / a[-1]
+    while a.size > 1:
+        lead, last = a[-1], a[0]
+        if not abs(last) < abs(lead):
+            return False
+        b = lead * a[1:] - last * a[-2::-1]
+        top = b[-1]  # lead^2 - last^2 > 0 when lead = 1
+        if not (np.isfinite(top) and top > 0):
+            return False
+        a = b / top
+    return True
+
+
+def _ascending(values: Sequence[float]) -> FloatArray:
+    return P.polytrim(np.asarray(values, dtype=float), 0.0)
+
+
+def _plant(loop: ContactLoop) -> tuple[FloatArray, list[FloatArray]]:
+    """The continuous part as a denominator and one numerator per sampled signal (s-polynomials,
+    lowest power first): the sensed force for the position-based loop, position and velocity
+    for the torque-based one."""
+    arm, env, end = loop.arm, loop.environment, loop.end_effector
+    ze = _ascending([env.stiffness, env.damping, env.inertia])
+    ja = _ascending([0.0, 0.0, end.added_inertia])
+    n_load: FloatArray
+    d_load: FloatArray
+    if end.series_stiffness is None:
+        n_load, d_load = P.polyadd(ja, ze), np.array([1.0])
+    else:
+        ks = np.array([end.series_stiffness])
+        d_load = P.polyadd(ks, ze)
+        n_load = P.polyadd(P.polymul(ja, d_load), P.polymul(ks, ze))
+    if loop.controller.torque_based:
+        body = _ascending([0.0, arm.damping, arm.inertia])
+        den = P.polyadd(P.polymul(body, d_load), n_load)
+        return den, [d_load, P.polymul([0.0, 1.0], d_load)]
+    pm = _ascending([arm.stiffness, arm.damping, arm.inertia])
+    den = P.polyadd(P.polymul(pm, d_load), n_load)
+    return den, [arm.stiffness * n_load]
+
+
+def _state_space(den: FloatArray, nums: list[FloatArray]
+                 ) -> tuple[FloatArray, FloatArray, list[tuple[FloatArray, float]]]:
+    """Controllable canonical form (A, b) and per output (c, d) of nums[i] / den."""
+    den = np.asarray(den, dtype=float)
+    n = den.size - 1
+    lead = den[-1]
+    a = den[:-1] / lead
+    A = np.zeros((n, n))
+    A[:-1, 1:] = np.eye(n - 1)
+    A[-1, :] = -a
+    b = np.zeros(n)
+    b[-1] = 1.0
+    outputs = []
+    for num in nums:
+        num = np.asarray(num, dtype=float) / lead
+        full = np.zeros(n + 1)
+        full[: num.size] = num
+        d = full[n]
+        c = full[:n] - d * a
+        outputs.append((c, float(d)))
+    return A, b, outputs
+
+
+def _place(coefficients: FloatArray, size: int, shift: int = 0) -> FloatArray:
+    """``coefficients`` (highest power first) times z^shift, in an array of ``size``."""
+    out = np.zeros(size)
+    end = size - shift
+    out[end - coefficients.size:end] = coefficients
+    return out
+
+
+def _charpoly(matrix: FloatArray) -> FloatArray:
+    """det(zI - M), highest power first, by Faddeev-LeVerrier: exact arithmetic on the small
+    (2 to 4 state) matrices of a loop, and many times cheaper than numpy's eigenvalue route
+    over the thousands of evaluations of a delay scan."""
+    n = matrix.shape[0]
+    coefficients = np.empty(n + 1)
+    coefficients[0] = 1.0
+    work = np.zeros_like(matrix)
+    identity = np.eye(n)
+    for k in range(1, n + 1):
+        work = matrix @ work + coefficients[k - 1] * identity
+        coefficients[k] = -np.trace(matrix @ work) / k
+    return coefficients
+
+
+@lru_cache(maxsize=64)
+def _loop_state_space(loop: ContactLoop
+                      ) -> tuple[FloatArray, FloatArray, list[tuple[FloatArray, float]]]:
+    """The continuous part of ``loop`` in state space (cached: a delay scan asks many times)."""
+    return _state_space(*_plant(loop))
+
+
+def _hold_integrals(A: FloatArray, b: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
+    """Phi(t) = e^{A t} and Gamma(t) = int_0^t e^{A s} ds b, from one matrix exponential."""
+    from scipy.linalg import expm
+
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A * t
+    M[:n, n] = b * t
+    E = expm(M)
+    return E[:n, :n], E[:n, n]
+
+
+def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
+    """The characteristic polynomial p(z) = P0 + B P_B + K P_K of the loop sampled as its
+    controller says (``loop.controller.sample_period`` and ``.filter``) at delay ``delay``."""
+    h = loop.controller.sample_period
+    if h is None or not h > 0:
+        raise ValueError("the sample period must be positive")
+    whole = math.floor(delay / h + 1e-12)
+    frac = max(delay - whole * h, 0.0)
+    if frac < 1e-12 * h:
+        frac = 0.0
+    A, b, outputs = _loop_state_space(loop)
+    phi_a, gamma_a = _hold_integrals(A, b, h - frac)
+    if frac > 0:
+        phi_b, gamma_b = _hold_integrals(A, b, frac)
+        gamma0, gamma1 = gamma_a, phi_a @ gamma_b
+        phi = phi_a @ phi_b
+    else:
+        gamma0, gamma1, phi = gamma_a, np.zeros_like(gamma_a), phi_a
+    den = _charpoly(phi)
+    # Coefficient arrays highest power first, all of one length: z^(m+1) det(zI - Phi) has
+    # degree n + m + 1, and every polynomial below fits in n + m + 3 coefficients.
+    size = den.size + whole + 2
+    full_den = _place(den, size, shift=whole + 1)
+    numerators = []
+    for c, d in outputs:
+        # c (zI - Phi)^-1 g = (det(zI - Phi) - det(zI - Phi - g c)) / det(zI - Phi).
+        n0 = den - _charpoly(phi + np.outer(gamma0, c))
+        n1 = den - _charpoly(phi + np.outer(gamma1, c))
+        numerators.append(_place(n0, size, 1) + _place(n1, size) + d * _place(den, size))
+    if loop.controller.torque_based:
+        nx, nv = numerators
+        p0, pb, pk = full_den, nv, nx
+    else:
+        (nf,) = numerators
+        up = np.roll(full_den, -1)  # z times, exact: full_den's leading slot is free
+        if loop.controller.filter == "tustin":
+            pb = 2.0 * (up - full_den)
+            pk = h * (up + full_den)
+            p0 = h * (np.roll(nf, -1) + nf)
+        else:
+            pb = up - full_den
+            pk = h * up
+            p0 = h * np.roll(nf, -1)
+    # The torque-based loop crosses at every K however large, like its continuous model; the
+    # same limit applies.
+    return SampledPolynomials(p0, pb, pk, h, torque_stiffness_limit(loop, delay))
+
+
+def _crossing_stiffnesses(poly: SampledPolynomials, damping: float) -> list[float]:
+    """Every K > 0 at which a root of p crosses |z| = 1 at this B (see the module's note)."""
+    q = poly.p0 + damping * poly.pb
+    pk = poly.pk
+    r = np.polysub(np.polymul(q, pk[::-1]), np.polymul(pk, q[::-1]))
+    r = np.trim_zeros(r, "f")
+    candidates: list[complex] = [1.0 + 0j, -1.0 + 0j]
+    if r.size > 1:
+        roots = np.roots(r)
+        near = roots[np.abs(np.abs(roots) - 1.0) < UNIT_CIRCLE_TOLERANCE]
+        candidates += [complex(z) / abs(z) for z in near if z.imag >= 0]
+    out = []
+    for z in candidates:
+        den = np.polyval(pk, z)
+        if den == 0:
+            continue
+        k = -np.polyval(q, z) / den
+        limit = poly.limit_at(damping)
+        top = MAX_STIFFNESS if limit is None else limit
+        if np.isfinite(k) and 0 < k.real < top:
+            out.append(float(k.real))
+    return sorted(set(out))
+
+
+def damping_slices(poly: SampledPolynomials, dampings: Sequence[float] | FloatArray
+                   ) -> list[DampingSlice]:
+    """The stable stiffness intervals at each damping B > 0 (exact crossings, counted gaps)."""
+    out = []
+    for damping in dampings:
+        ks = _crossing_stiffnesses(poly, float(damping))
+        limit = poly.limit_at(float(damping))
+        top = math.inf if limit is None else limit
+        edges = [0.0, *ks, top]
+        counts: list[int] = []
+        intervals: list[tuple[float, float]] = []
+        for lo, hi in itertools.pairwise(edges):
+            sample = (2.0 * lo if lo > 0 else 1.0) if math.isinf(hi) else (
+                0.5 * hi if lo == 0 else math.sqrt(lo * hi))
+            n = poly.count(float(damping), sample).unstable
+            counts.append(n)
+            if n == 0:
+                if intervals and intervals[-1][1] == lo:
+                    intervals[-1] = (intervals[-1][0], hi)
+                else:
+                    intervals.append((lo, hi))
+        crossings = tuple(Crossing(math.nan, k, 0) for k in ks)
+        out.append(DampingSlice(float(damping), crossings, tuple(intervals), tuple(counts)))
+    return out
+
+
+def delay_margin(loop: ContactLoop, damping: float, stiffness: float, top: float
+                 ) -> DelayMargin:
+    """The smallest delay (s) at which the sampled design is unstable, the delay growing from 0.
+
+    A scan of MARGIN_STEPS_PER_SAMPLE delays per period (at most MARGIN_MAX_STEPS) up to
+    ``top``, then bisection on the first unstable step; bounded by MARGIN_SECONDS. Where no
+    instability is found, the margin is not determined beyond the last delay reached
+    (``searched_to``), never infinite.
+    """
+    h = loop.controller.sample_period
+    assert h is not None
+    top = min(top, MAX_DELAY_SAMPLES * h)
+
+    def unstable(t: float) -> bool:
+        return not polynomials(loop, t).stable(damping, stiffness)
+
+    if unstable(0.0):
+        return DelayMargin(0.0, None, False, (0.0,))
+    step = max(h / MARGIN_STEPS_PER_SAMPLE, top / MARGIN_MAX_STEPS)
+    deadline = time.monotonic() + MARGIN_SECONDS
+    t = step
+    while t <= top + 1e-12 * top:
+        if time.monotonic() > deadline:
+            return DelayMargin(math.nan, None, False, (math.nan,), searched_to=t - step)
+        if unstable(t):
+            lo, hi = t - step, t
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+            return DelayMargin(hi, None, False, (hi,))
+        t += step
+    return DelayMargin(math.nan, None, False, (math.nan,), searched_to=top)
+
+
+def crossing_curves(poly: SampledPolynomials, points: int = 4000
+                    ) -> list[tuple[FloatArray, FloatArray]]:
+    """The crossing curve (B(theta), K(theta)) for theta in (0, pi), where p(e^{j theta}) = 0
+    is two real equations linear in (B, K) (for plotting)."""
+    theta = np.linspace(0.0, math.pi, points + 2)[1:-1]
+    z = np.exp(1j * theta)
+    v0, vb, vk = (np.polyval(c, z) for c in (poly.p0, poly.pb, poly.pk))
+    det = vb.real * vk.imag - vk.real * vb.imag
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b = (-v0.real * vk.imag + vk.real * v0.imag) / det
+        k = (-vb.real * v0.imag + v0.real * vb.imag) / det
+    keep = np.isfinite(b) & np.isfinite(k) & (b > 0)
+    return [(np.where(keep, b, np.nan), np.where(keep, k, np.nan))]
+
+
+__all__ = [
+    "MAX_DELAY_SAMPLES",
+    "SampledPolynomials",
+    "SampledRootCount",
+    "crossing_curves",
+    "damping_slices",
+    "delay_margin",
+    "polynomials",
+]

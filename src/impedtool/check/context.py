@@ -1,0 +1,71 @@
+"""What a rule sees: one loaded spec and its analyses, each computed at most once and shared
+by every rule that needs it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+from impedtool.analysis.requirements import RequirementsReport, analyse
+from impedtool.analysis.stability.analysis import StabilityOptions, StabilityReport
+from impedtool.core.errors import BoundError, SpecError
+from impedtool.core.records import TaskDesign
+from impedtool.spec import LoadedSpec, resolve
+from impedtool.spec.models import Spec
+from impedtool.spec.yamlpos import KeyPath
+
+
+@dataclass(frozen=True)
+class RuleFinding:
+    """A rule's finding, located at a key path of the spec."""
+
+    path: KeyPath
+    message: str
+
+
+@dataclass
+class RuleContext:
+    loaded: LoadedSpec
+    allowed_paths: tuple[Path, ...] = ()
+    """Directories outside the project that specs may name files in (`--allow-path`)."""
+
+    @property
+    def spec(self) -> Spec:
+        return self.loaded.spec
+
+    @cached_property
+    def task_design(self) -> TaskDesign:
+        return resolve.task_design(self.loaded)
+
+    @cached_property
+    def requirements(self) -> RequirementsReport:
+        """The `derive` analyses of the spec."""
+        return analyse(self.task_design)
+
+    @cached_property
+    def stability(self) -> StabilityReport | SpecError | BoundError | None:
+        """The stability analysis at the spec's own delay and the design's dampings; None when
+        the spec has no manipulator and design to analyse, the SpecError when its models are
+        incomplete."""
+        from impedtool.evaluation.stability import spec_analysis
+
+        spec = self.spec
+        if spec.manipulator is None or spec.manipulator.axes is None or spec.impedance is None:
+            return None
+        designs = resolve.designs(self.loaded)
+        dampings = sorted({v.damping for v in designs.values()
+                           if v.damping and v.stiffness is not None})
+        if not dampings:
+            return None
+        try:
+            return spec_analysis(self.loaded, None, StabilityOptions(dampings=tuple(dampings)))[1]
+        except (SpecError, BoundError) as exc:
+            return exc
+
+    def impedance_path(self, axis: str, name: str) -> KeyPath:
+        """Where the design's ``name`` on ``axis`` was set (the axis or its group key)."""
+        from impedtool.core.records import Axis
+
+        assert self.spec.impedance is not None
+        return ("impedance", *self.spec.impedance.source(Axis(axis), name))

@@ -1,0 +1,1 @@
+"""A loaded spec judged by the analyses: what the commands and `check` share."""

@@ -1,0 +1,326 @@
+"""A spec's design problem (force limits, tracking, jamming, loops, export caps at the worst end
+of every range) solved by :mod:`impedtool.analysis.design`, with remedies and simulations."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from impedtool.analysis.design import (
+    AxisProblem,
+    DesignProblem,
+    JammingProblem,
+    Solution,
+    solve,
+)
+from impedtool.analysis.remedies import BUDGET, TOTAL_BUDGET, Remedy, remedies
+from impedtool.core.errors import ImpedtoolError, UsageError
+from impedtool.core.jsonfields import flattened
+from impedtool.core.parallel import parallel_map
+from impedtool.core.records import (
+    ROTATION_OF_PLANE,
+    Axis,
+    AxisTask,
+    ContactLoop,
+    Impedance,
+    Span,
+    span_corners,
+)
+from impedtool.core.result import CommandResult, Finding
+from impedtool.spec import LoadedSpec, resolve
+
+if TYPE_CHECKING:
+
+    from impedtool.analysis.insertion import InsertionOutcome
+    from impedtool.evaluation.simulate import Case
+
+
+REGION_DAMPINGS = 24
+"""Log-spaced dampings of a free axis's table (with the spec's own)."""
+
+
+@dataclass(frozen=True)
+class DesignInputs:
+    """What the design was judged with (SI)."""
+
+    axes: dict[Axis, AxisTask]
+    damping_tables: dict[Axis, tuple[float, ...]]
+    environment_ranges: dict[Axis, dict[str, Span]]
+    insertion_ranges: dict[str, Span]
+    controller: str
+    delay: float | None
+    required_stiffness_margin: float | None
+    required_delay_margin: float | None
+    export_target: str | None
+
+
+@dataclass(frozen=True)
+class DesignSimulation:
+    """The recommended design simulated at one end of the friction range."""
+
+    friction: float
+    success: bool
+    outcome: str
+    final_depth: float
+    peaks: dict[str, float]
+    """Peak interface force (N) or torque (N*m) per simulated axis."""
+    limits: dict[str, float]
+    within_limits: bool
+    passed: bool
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    solution: Solution = flattened()
+    remedies: tuple[Remedy, ...] = ()
+    simulations: tuple[DesignSimulation, ...] = ()
+
+
+DesignResult = CommandResult[DesignInputs, DesignReport]
+
+
+def _dampings(loaded: LoadedSpec, design: Impedance | None, task: AxisTask,
+              free: bool) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(the dampings the recommendation chooses from, the region's table)."""
+    b0 = design.damping if design is not None and design.damping else None
+    if not free:
+        if b0 is None:
+            return (0.0,), (0.0,)
+        return (b0,), tuple(sorted({b0, *np.geomspace(b0 / 10, b0 * 10, 13).tolist()}))
+    listed = list(loaded.spec.stability.damping or []) if loaded.spec.stability else []
+    base = sorted({*listed, *([b0] if b0 else [])})
+    if base and base[0] < base[-1]:
+        lo, hi = base[0], base[-1]
+    elif base:
+        lo, hi = base[0] / 10, base[0] * 10
+    elif task.force_limit is not None and task.max_velocity_error:
+        hi = task.force_limit / task.max_velocity_error
+        lo = hi / 1000
+    else:
+        lo, hi = 20.0, 5000.0
+    table = tuple(sorted({*base, *np.geomspace(lo, hi, REGION_DAMPINGS).tolist()}))
+    return table, table
+
+
+def _export_cap(loaded: LoadedSpec, axis: Axis) -> tuple[float | None, str | None]:
+    from impedtool.analysis.export_targets import FRANKA_LIMITS, IIWA_LIMITS
+
+    target = loaded.spec.export.target if loaded.spec.export else None
+    group = "rotational" if axis.rotational else "translational"
+    if target == "iiwa":
+        return IIWA_LIMITS[group][1], "iiwa"
+    if target == "franka":
+        return FRANKA_LIMITS[group], "franka"
+    return None, None
+
+
+def build_problem(loaded: LoadedSpec, only: Axis | None = None
+                  ) -> tuple[DesignProblem, DesignInputs, list[str]]:
+    """The spec's design problem: every axis with a constraint, every end of its ranges."""
+    from impedtool.analysis.stability.analysis import MAX_DELAY_PHASE
+    from impedtool.analysis.stability.models import contact_model
+
+    spec = loaded.spec
+    notes: list[str] = []
+    inputs = resolve.task_design(loaded)
+    envs = resolve.environment_ranges(loaded)
+    arms = resolve.manipulator_axes(loaded) if spec.manipulator is not None else {}
+    loop_axes = [a for a in arms if a in envs]
+    base_loops: dict[Axis, ContactLoop] = {}
+    if loop_axes:
+        base_loops = resolve.contact_loops(
+            loaded, None, environments={a: envs[a][0] for a in loop_axes})
+    elif spec.manipulator is not None:
+        notes.append("the manipulator has no axis with an environment model: stability is not "
+                     "judged")
+    ranged_insertion = resolve.insertion_ranges(loaded)
+    jamming = None
+    if ranged_insertion is not None:
+        geometry, spans, which = ranged_insertion
+        jamming = JammingProblem(which, geometry, spans)
+    names = set(inputs.task) | set(base_loops)
+    if jamming is not None:
+        names |= {jamming.axes.insertion, jamming.axes.lateral}
+    if only is not None:
+        if only not in names:
+            raise UsageError("--axis", f"axis {only} has no task, loop or insertion in the spec; "
+                             f"expected one of {' '.join(sorted(names)) or 'none'}")
+        names = {only}
+        if jamming is not None and only not in (jamming.axes.insertion, jamming.axes.lateral):
+            jamming = None
+        elif jamming is not None:
+            names |= {jamming.axes.insertion, jamming.axes.lateral}
+    stab = spec.stability
+    required_k = stab.required_stiffness_margin if stab else None
+    required_t = stab.required_delay_margin if stab else None
+    axes: dict[Axis, AxisProblem] = {}
+    tables: dict[Axis, tuple[float, ...]] = {}
+    held = []
+    pair = (jamming.axes.insertion, jamming.axes.lateral) if jamming is not None else ()
+    skipped = []
+    for axis in sorted(names, key=lambda a: list(Axis).index(a)):
+        task = inputs.task.get(axis, AxisTask(None))
+        limited = task.force_limit is not None and any(
+            e is not None for e in (task.max_position_error, task.max_velocity_error,
+                                    task.max_acceleration_error))
+        if not (limited or axis in base_loops or axis in pair):
+            skipped.append(axis)
+            continue
+        design = inputs.impedance.get(axis)
+        loop = base_loops.get(axis)
+        loops: tuple[ContactLoop, ...] = ()
+        corners: tuple[dict[str, str], ...] = ()
+        if loop is not None:
+            env, spans = envs[axis]
+            found = span_corners(env, spans)
+            loops = tuple(replace(loop, environment=e) for e, _ in found)
+            corners = tuple({f"environment.{n}": end for n, end in c.items()} for _, c in found)
+        elif design is not None and design.damping:
+            held.append(axis)
+        choose, region = _dampings(loaded, design, task, loop is not None)
+        cap, source = _export_cap(loaded, axis)
+        top = (MAX_DELAY_PHASE / contact_model(loop).frequency_scale) if loop else 2.0
+        axes[axis] = AxisProblem(
+            axis, task, design.j if design is not None else 0.0, choose, region, loops,
+            corners, required_k or 1.0, required_t or 0.0, top, cap, source)
+        tables[axis] = region
+    if skipped:
+        notes.append(f"{' '.join(skipped)}: no force limit with an error bound, no stability "
+                     "loop and no insertion: nothing to design there")
+    if held:
+        notes.append(f"{' '.join(held)}: damping held at the design's (no stability loop on "
+                     "these axes to trade it against; force and tracking both favour less)")
+    if spec.dual_arm is not None and base_loops:
+        notes.append("dual arm: stability is judged for arm 1 against the coupling as its "
+                     "environment (the single-arm loop); the coupled two-arm loop of figure 5-7 "
+                     "is `impedtool stability`'s and is not judged here")
+    control = resolve.controller(loaded)
+    design_inputs = DesignInputs(
+        axes={a: p.task for a, p in axes.items()}, damping_tables=tables,
+        environment_ranges={a: envs[a][1] for a in axes if a in envs and envs[a][1]},
+        insertion_ranges=jamming.spans if jamming is not None else {},
+        controller=(f"{control.architecture}, "
+                    + (f"sampled every {control.sample_period:g} s" if control.sampled
+                       else "continuous")) if base_loops else "none",
+        delay=spec.manipulator.delay if spec.manipulator is not None else None,
+        required_stiffness_margin=required_k, required_delay_margin=required_t,
+        export_target=spec.export.target if spec.export else None)
+    return DesignProblem(axes, jamming), design_inputs, notes
+
+
+def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs,
+                notes: list[str], simulate: bool = False, jobs: int | None = None
+                ) -> DesignResult:
+    if not problem.axes:
+        return CommandResult("design", loaded.file, inputs, DesignReport(solve(problem)), None,
+                             ("nothing to design: the spec has no task, stability loop or "
+                              "insertion",))
+    solution = solve(problem)
+    findings: list[Finding] = []
+    for axis, d in solution.axes.items():
+        if d.unbounded:
+            notes.append(f"{axis}: no recommendation: {d.unbounded}")
+        if d.delay_margin_searched and d.margins is not None and d.margins.delay is not None:
+            notes.append(f"{axis}: the sampled loop's delay margin is at least "
+                         f"{d.delay_margin:.4g} s (a bounded scan found no instability up to "
+                         "there): its delay margin is that lower bound")
+        if d.passed is False:
+            assert d.margins is not None
+            failed = ", ".join(f"{n} {v:.3g}" for n, v in d.margins.present().items() if v < 0)
+            notes.append(f"{axis}: infeasible: the best design leaves {failed} (normalised "
+                         "margins below 0)")
+            findings.append(Finding(f"results.axes.{axis}.margins", notes[-1]))
+    jam = solution.jamming
+    if jam is not None and jam.required_stiffness_ratio is None:
+        notes.append(f"every design jams on the chamfer at the worst end of the ranges "
+                     f"(friction >= cot(chamfer angle) = {jam.friction_limit:.4g})")
+        findings.append(Finding("results.jamming", notes[-1]))
+    found: tuple[Remedy, ...] = ()
+    if solution.feasible is False:
+        found, timed_out = remedies(problem, solution, jobs)
+        for option in timed_out:
+            notes.append(f"remedy {option}: not searched to the end within its time budget "
+                         f"({BUDGET:g} s, {TOTAL_BUDGET:g} s for all): each stability solve "
+                         "there is slow; whether it would help is not known")
+        if not found:
+            notes.append("no single change of delay, force limit, series compliance, added "
+                         "inertia or friction that this tool searches makes the task feasible")
+    sims: tuple[DesignSimulation, ...] = ()
+    if simulate:
+        sims, sim_notes = _simulate(loaded, problem, solution, jobs)
+        notes.extend(sim_notes)
+        for i, s in enumerate(sims):
+            if not s.passed:
+                findings.append(Finding(f"results.simulations[{i}]",
+                                        f"simulated at friction {s.friction:g}: {s.outcome}"
+                                        + ("" if s.within_limits else ", peak above the limit")))
+    passed = solution.feasible
+    if passed and simulate and any(not s.passed for s in sims):
+        passed = False
+    if passed and loaded.spec.dual_arm is not None and any(p.loops for p in problem.axes.values()):
+        passed = None
+    if solution.feasible is None:
+        notes.append("nothing judged: no axis has a bounded design")
+    return CommandResult("design", loaded.file, inputs, DesignReport(solution, found, sims),
+                         passed, tuple(notes), tuple(findings))
+
+
+def _simulate(loaded: LoadedSpec, problem: DesignProblem, solution: Solution,
+              jobs: int | None) -> tuple[tuple[DesignSimulation, ...], list[str]]:
+    """The recommended design through `simulate` at both ends of the friction range."""
+    from impedtool.evaluation.simulate import build_case, limit_checks
+
+    jam = problem.jamming
+    if jam is None:
+        return (), ["--simulate: the spec has no insertion to simulate"]
+    ins, lat = jam.axes.insertion, jam.axes.lateral
+    rec_ins, rec_lat = solution.axes[ins].recommended, solution.axes[lat].recommended
+    if rec_ins is None or rec_lat is None:
+        return (), ["--simulate: no recommended design on the insertion axes"]
+    try:
+        case = build_case(_with_design(loaded, {ins: rec_ins, lat: rec_lat}))
+    except ImpedtoolError as exc:  # a spec the simulation cannot take: say why, judge nothing
+        return (), [f"--simulate: {exc.message()}"]
+    rotation = solution.axes.get(ROTATION_OF_PLANE[frozenset((ins, lat))])
+    if rotation is not None and rotation.recommended is not None:
+        case = replace(case, rotation=rotation.recommended.filled())
+    friction = jam.spans.get("friction")
+    ends = friction.ends() if friction is not None else (jam.geometry.friction,)
+    cases = [case.with_parameter("friction", mu) for mu in dict.fromkeys(ends)]
+    outcomes = parallel_map(_simulated, cases, jobs, threshold=2)
+    out = []
+    for mu, outcome in zip(dict.fromkeys(ends), outcomes, strict=True):
+        checks = limit_checks(loaded, outcome)
+        within = all(c.passed for c in checks)
+        text = ("inserted" if outcome.success else
+                ("undecided" if outcome.undecided else f"jammed ({outcome.jam_location})"))
+        peaks = {**outcome.peak_force, **outcome.peak_torque}
+        out.append(DesignSimulation(mu, outcome.success, text, outcome.final_depth, peaks,
+                                    {str(c.axis): c.limit for c in checks}, within,
+                                    outcome.success and within))
+    notes = [] if friction is not None else [
+        "--simulate: friction is one value, so one simulation (a range LO..HI gives both ends)"]
+    return tuple(out), notes
+
+
+def _simulated(case: Case) -> InsertionOutcome:
+    from impedtool.evaluation.simulate import _run
+
+    return _run(case)[0]
+
+
+def _with_design(loaded: LoadedSpec, designs: dict[Axis, Impedance]) -> LoadedSpec:
+    """The spec with its impedance replaced on the given axes (for the simulation)."""
+    from impedtool.spec.models import ImpedanceAxes, SecondOrderTranslational
+
+    spec = loaded.spec
+    current = spec.impedance or ImpedanceAxes()
+    changes = {a.value: SecondOrderTranslational(stiffness=d.stiffness, damping=d.damping,
+                                                 inertia=d.inertia)
+               for a, d in designs.items()}
+    impedance = current.model_copy(update=changes)
+    return replace(loaded, spec=spec.model_copy(update={"impedance": impedance}))
+
+

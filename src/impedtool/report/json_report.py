@@ -1,0 +1,125 @@
+"""JSON reports, generated from the result records and written atomically."""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from impedtool import __version__
+from impedtool.core.files import write_atomic
+from impedtool.core.jsonfields import FLATTEN, OMIT_NONE, SKIP
+from impedtool.core.records import Axis
+from impedtool.core.result import CommandResult, overall
+
+
+def _record(value: Any) -> dict[str, Any]:
+    """A record's JSON object with its ``json_properties`` (a class attribute naming computed
+    properties; a flattened record's land in the record it is flattened into)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(value):
+        how = f.metadata.get("json")
+        if how == SKIP:
+            continue
+        item = getattr(value, f.name)
+        if how == FLATTEN:
+            if item is not None:
+                out.update(_record(item))
+            continue
+        if how == OMIT_NONE and item is None:
+            continue
+        out[f.metadata.get("json_name", _key(f.name))] = jsonable(item)
+    for name in getattr(value, "json_properties", ()):
+        out[_key(name)] = jsonable(getattr(value, name))
+    return out
+
+
+def _key(name: str) -> str:
+    """A field's or property's JSON key: its name, except ``passed``, written ``pass`` (a
+    Python keyword, so no attribute can have that name)."""
+    return "pass" if name == "passed" else name
+
+
+def jsonable(value: Any) -> Any:
+    """Plain JSON data from result records: dataclasses to objects (their fields' JSON rules
+    applied), axes to their names, numpy to lists, non-finite floats to strings.
+
+    JSON has no infinity; ``"inf"``, ``"-inf"`` and ``"nan"`` stand for them.
+    """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _record(value)
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, Mapping):
+        return {(k.value if isinstance(k, enum.Enum) else str(k)):
+                _torque_names(jsonable(v)) if isinstance(k, Axis) and k.rotational
+                else jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if hasattr(value, "tolist"):
+        return jsonable(value.tolist())
+    if isinstance(value, complex):
+        return [jsonable(value.real), jsonable(value.imag)]
+    if isinstance(value, bool) or value is None or isinstance(value, (int, str)):
+        return value
+    if isinstance(value, float):
+        if math.isfinite(value):
+            return value
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return str(value)
+
+
+def _torque_names(value: Any) -> Any:
+    """Below a rotational axis, a force is a torque: ``force_limit`` is written ``torque_limit``,
+    ``peak_force`` ``peak_torque``, and so on (the analyses' records name them once)."""
+    if isinstance(value, dict):
+        return {k.replace("force", "torque"): _torque_names(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_torque_names(v) for v in value]
+    return value
+
+
+def _one(r: CommandResult[Any, Any]) -> dict[str, Any]:
+    return {
+        "tool": "impedtool",
+        "version": __version__,
+        "command": r.command,
+        "spec": r.spec,
+        "inputs": jsonable(r.inputs),
+        "results": jsonable(r.results),
+        "notes": list(r.notes),
+        "pass": r.passed,
+        "findings": jsonable(r.findings),
+    }
+
+
+def envelope(results: Sequence[CommandResult[Any, Any]]) -> dict[str, Any]:
+    """The report for one or more results: a single spec gives the flat envelope."""
+    if len(results) == 1:
+        return _one(results[0])
+    return {
+        "tool": "impedtool",
+        "version": __version__,
+        "command": results[0].command if results else None,
+        "reports": [_one(r) for r in results],
+        "pass": overall([r.passed for r in results]),
+        "findings": [{"spec": r.spec, **f} for r in results for f in jsonable(r.findings)],
+    }
+
+
+def write_json(document: dict[str, Any], target: str) -> None:
+    """Write ``document`` to ``target`` ('-' for stdout) atomically: a reader sees the old
+    file or the whole new one, never half of it."""
+    text = json.dumps(document, indent=2, allow_nan=False) + "\n"
+    if target == "-":
+        sys.stdout.write(text)
+        sys.stdout.flush()
+        return
+    write_atomic(Path(target), text, option="--json")
+
+

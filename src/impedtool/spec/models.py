@@ -1,0 +1,589 @@
+"""The spec file format as static pydantic models.
+
+Every quantity is converted to an SI float during validation (see :mod:`impedtool.core.units`);
+unknown keys are rejected. Per-axis sections take the axes ``x y z rx ry rz`` and two group
+keys, ``translational`` (x, y, z) and ``rotational`` (rx, ry, rz), that set those axes at once;
+a named axis overrides its group field by field. Rotational axes take rotational units
+(N*m/rad, N*m*s/rad, kg*m^2, N*m, rad). :meth:`Axes.resolved` turns a per-axis section into
+the records of :mod:`impedtool.core.records`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from typing import Annotated, Generic, Literal, TypeVar, cast
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
+from pydantic_core import PydanticCustomError
+
+from impedtool.core.records import AXIS_GROUPS, Axis, AxisTask, Impedance, Span
+from impedtool.core.units import KINDS, MAX_MAGNITUDE, QuantityError, to_si
+
+Sign = Literal["any", "nonneg", "pos"]
+
+
+def _convert(kind_name: str, sign: Sign) -> BeforeValidator:
+    """A validator that reads a number (SI) or a string with units as ``kind_name``."""
+    kind = KINDS[kind_name]
+
+    def convert(value: object) -> float:
+        try:
+            si = to_si(value, kind)
+        except QuantityError as exc:
+            raise PydanticCustomError("quantity", str(exc)) from None
+        if sign == "nonneg" and si < 0:
+            raise PydanticCustomError(
+                "quantity", f"expected {kind.describe()}, got {value!r} (must not be negative)")
+        if sign == "pos" and si <= 0:
+            raise PydanticCustomError(
+                "quantity", f"expected {kind.describe()}, got {value!r} (must be positive)")
+        return si
+
+    return BeforeValidator(convert, json_schema_input_type=float | str)
+
+
+# No leading zero before a digit ('017' is refused: YAML 1.1 reads it as octal).
+_NUMBER = r"((0|[1-9]\d*)(\.\d*)?|\.\d+)([eE][+-]?\d+)?"
+_RATIO_KINDS = {"stiffness", "damping", "velocity", "acceleration", "rot_stiffness",
+                "rot_damping", "angular_velocity", "angular_acceleration"}
+
+
+def _quantity_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
+    """What JSON Schema can say of a quantity: a number within the tool's bounds (SI, the
+    sign the field allows), or a string of a number and a unit; for the kinds that are a
+    ratio of units (N/m, rad/s) the unit must be one. The unit's dimension itself is the
+    tool's to check (pint), not a pattern's."""
+    kind = KINDS[kind_name]
+    number: dict[str, object] = {"type": "number", "maximum": MAX_MAGNITUDE,
+                                 "minimum": -MAX_MAGNITUDE}
+    if sign == "pos":
+        number = {"type": "number", "exclusiveMinimum": 0, "maximum": MAX_MAGNITUDE}
+    elif sign == "nonneg":
+        number = {"type": "number", "minimum": 0, "maximum": MAX_MAGNITUDE}
+    lead = r"^\s*" + ("[+-]?" if sign == "any" else r"\+?")
+    if sign == "pos":
+        # Not a zero, however written (0, 0.0, .0, 0e5).
+        lead += r"(?!0*\.?0*([eE][+-]?\d+)?(\s|$|[^\d.eE]))"
+    if kind_name == "dimensionless":
+        unit = r"(\s*(percent|%))?\s*$"
+    elif kind_name in _RATIO_KINDS:
+        unit = r"\s*[^\s/][^/]*(/|\*\*-|\^-).*$"
+    else:
+        unit = r"\s*[^\s\d.+-].*$"
+    text = {"type": "string", "pattern": lead + _NUMBER + unit,
+            "description": f"a number and a unit of {kind.describe()}, e.g. "
+                           f"'1 {kind.si_unit}'"}
+    return WithJsonSchema({"anyOf": [number, text], "x-unit": kind.si_unit,
+                           "description": f"{kind.describe()}: a number in {kind.si_unit} "
+                                          "or a string with units"})
+
+
+_LEADING_NUMBER = re.compile(r"^\s*([+-]?" + _NUMBER + r")\s*(.*?)\s*$")
+
+
+def _convert_span(kind_name: str, sign: Sign) -> BeforeValidator:
+    """A validator that reads one value (as :func:`_convert`) or a range of them, a `Span`:
+    ``LO..HI`` (``0.2..0.5``, ``41..49 deg``, ``3 cm..3.5 cm``) or ``{min: LO, max: HI}``."""
+    single = cast("Callable[[object], float]", _convert(kind_name, sign).func)
+
+    def one(value: object) -> float:
+        return float(single(value))
+
+    def convert(value: object) -> float | Span:
+        if isinstance(value, dict):
+            if set(value) != {"min", "max"}:
+                keys = ", ".join(map(str, value)) or "none"
+                raise PydanticCustomError(
+                    "range", f"expected a range {{min: LO, max: HI}}, got the keys {keys}")
+            low, high = one(value["min"]), one(value["max"])
+        elif isinstance(value, str) and ".." in value:
+            if value.count("..") > 1:
+                raise PydanticCustomError(
+                    "range", f"expected a range LO..HI (one '..'), got {value!r}")
+            left, right = (part.strip() for part in value.split("..", 1))
+            high_unit = _LEADING_NUMBER.match(right)
+            low_unit = _LEADING_NUMBER.match(left)
+            if high_unit and high_unit.group(6) and low_unit and not low_unit.group(6):
+                # '41..49 deg': the unit written once, after the high end, is both ends'.
+                left = f"{left} {high_unit.group(6)}"
+            try:
+                low, high = one(left), one(right)
+            except PydanticCustomError as exc:
+                raise PydanticCustomError(
+                    "range", f"in the range {value!r}: {exc.message()}") from None
+        else:
+            return float(one(value))
+        if low > high:
+            raise PydanticCustomError(
+                "range", f"expected a range LO..HI with LO <= HI, got {value!r}")
+        return Span(low, high)
+
+    return BeforeValidator(convert, json_schema_input_type=float | str | dict[str, float | str])
+
+
+def _span_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
+    """One value (as :func:`_quantity_schema`), a string range ``LO..HI`` or ``{min, max}``."""
+    single = _quantity_schema(kind_name, sign).json_schema
+    assert single is not None
+    kind = KINDS[kind_name]
+    return WithJsonSchema({
+        "anyOf": [*single["anyOf"],
+                  {"type": "string", "pattern": r"^.*[0-9][^.]*\.\.\s*\+?\.?[0-9].*$",
+                   "description": f"a range LO..HI of {kind.describe()}, e.g. '1..2 "
+                                  f"{kind.si_unit}'"},
+                  {"type": "object", "properties": {"min": single, "max": single},
+                   "required": ["min", "max"], "additionalProperties": False,
+                   "description": "a range {min: LO, max: HI}"}],
+        "x-unit": kind.si_unit,
+        "description": f"{kind.describe()}: a number in {kind.si_unit} or a string with "
+                       "units, or a range of it (LO..HI or {min, max}) when it is known only "
+                       "roughly: `design` meets every constraint at the worst end"})
+
+
+# One annotated type per kind of quantity and sign: the field's type says what it reads.
+Stiffness = Annotated[float, _convert("stiffness", "nonneg"),
+                      _quantity_schema("stiffness", "nonneg")]
+PositiveStiffness = Annotated[float, _convert("stiffness", "pos"),
+                              _quantity_schema("stiffness", "pos")]
+Damping = Annotated[float, _convert("damping", "nonneg"),
+                    _quantity_schema("damping", "nonneg")]
+PositiveDamping = Annotated[float, _convert("damping", "pos"),
+                            _quantity_schema("damping", "pos")]
+Inertia = Annotated[float, _convert("inertia", "nonneg"),
+                    _quantity_schema("inertia", "nonneg")]
+RotStiffness = Annotated[float, _convert("rot_stiffness", "nonneg"),
+                         _quantity_schema("rot_stiffness", "nonneg")]
+PositiveRotStiffness = Annotated[float, _convert("rot_stiffness", "pos"),
+                                 _quantity_schema("rot_stiffness", "pos")]
+RotDamping = Annotated[float, _convert("rot_damping", "nonneg"),
+                       _quantity_schema("rot_damping", "nonneg")]
+RotInertia = Annotated[float, _convert("rot_inertia", "nonneg"),
+                       _quantity_schema("rot_inertia", "nonneg")]
+PositiveRotInertia = Annotated[float, _convert("rot_inertia", "pos"),
+                               _quantity_schema("rot_inertia", "pos")]
+PositiveForce = Annotated[float, _convert("force", "pos"),
+                          _quantity_schema("force", "pos")]
+PositiveTorque = Annotated[float, _convert("torque", "pos"),
+                           _quantity_schema("torque", "pos")]
+Position = Annotated[float, _convert("position", "nonneg"),
+                     _quantity_schema("position", "nonneg")]
+Velocity = Annotated[float, _convert("velocity", "nonneg"),
+                     _quantity_schema("velocity", "nonneg")]
+PositiveVelocity = Annotated[float, _convert("velocity", "pos"),
+                             _quantity_schema("velocity", "pos")]
+Acceleration = Annotated[float, _convert("acceleration", "nonneg"),
+                         _quantity_schema("acceleration", "nonneg")]
+AngleError = Annotated[float, _convert("angle", "nonneg"),
+                       _quantity_schema("angle", "nonneg")]
+AngularVelocity = Annotated[float, _convert("angular_velocity", "nonneg"),
+                            _quantity_schema("angular_velocity", "nonneg")]
+AngularAcceleration = Annotated[float, _convert("angular_acceleration", "nonneg"),
+                                _quantity_schema("angular_acceleration", "nonneg")]
+Angle = Annotated[float, _convert("angle", "nonneg"),
+                  _quantity_schema("angle", "nonneg")]
+PositiveAngle = Annotated[float, _convert("angle", "pos"),
+                          _quantity_schema("angle", "pos")]
+SignedForce = Annotated[float, _convert("force", "any"), _quantity_schema("force", "any")]
+SignedTorque = Annotated[float, _convert("torque", "any"), _quantity_schema("torque", "any")]
+SignedLength = Annotated[float, _convert("length", "any"), _quantity_schema("length", "any")]
+SignedAngle = Annotated[float, _convert("angle", "any"),
+                        _quantity_schema("angle", "any")]
+Length = Annotated[float, _convert("length", "nonneg"),
+                   _quantity_schema("length", "nonneg")]
+PositiveLength = Annotated[float, _convert("length", "pos"),
+                           _quantity_schema("length", "pos")]
+Mass = Annotated[float, _convert("mass", "pos"),
+                 _quantity_schema("mass", "pos")]
+Time = Annotated[float, _convert("time", "nonneg"),
+                 _quantity_schema("time", "nonneg")]
+PositiveTime = Annotated[float, _convert("time", "pos"),
+                         _quantity_schema("time", "pos")]
+PositiveFrequency = Annotated[float, _convert("frequency", "pos"),
+                              _quantity_schema("frequency", "pos")]
+StiffnessSpan = Annotated[float | Span, _convert_span("stiffness", "nonneg"),
+                          _span_schema("stiffness", "nonneg")]
+DampingSpan = Annotated[float | Span, _convert_span("damping", "nonneg"),
+                        _span_schema("damping", "nonneg")]
+InertiaSpan = Annotated[float | Span, _convert_span("inertia", "nonneg"),
+                        _span_schema("inertia", "nonneg")]
+RotStiffnessSpan = Annotated[float | Span, _convert_span("rot_stiffness", "nonneg"),
+                             _span_schema("rot_stiffness", "nonneg")]
+RotDampingSpan = Annotated[float | Span, _convert_span("rot_damping", "nonneg"),
+                           _span_schema("rot_damping", "nonneg")]
+RotInertiaSpan = Annotated[float | Span, _convert_span("rot_inertia", "nonneg"),
+                           _span_schema("rot_inertia", "nonneg")]
+PositiveAngleSpan = Annotated[float | Span, _convert_span("angle", "pos"),
+                              _span_schema("angle", "pos")]
+LengthSpan = Annotated[float | Span, _convert_span("length", "nonneg"),
+                       _span_schema("length", "nonneg")]
+NumberSpan = Annotated[float | Span, _convert_span("dimensionless", "nonneg"),
+                       _span_schema("dimensionless", "nonneg")]
+Number = Annotated[float, _convert("dimensionless", "nonneg"),
+                   _quantity_schema("dimensionless", "nonneg")]
+PositiveNumber = Annotated[float, _convert("dimensionless", "pos"),
+                           _quantity_schema("dimensionless", "pos")]
+
+
+class StrictModel(BaseModel):
+    # A field's docstring is its description in the JSON Schema (`impedtool schema`). The
+    # schema takes it from this file's source (spec.schema), not pydantic's
+    # use_attribute_docstrings: that inspects each class's source as it is built, 0.1 s of
+    # every command's start for what only `impedtool schema` shows.
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# Per-axis models, each in a translational and a rotational variant (other units), each able
+# to say which record of the shared vocabulary it is.
+
+class TaskAxisTranslational(StrictModel):
+    """Task bounds on a translational axis: force limit and error bounds (eqs. 4-3 to 4-6)."""
+
+    max_position_error: Position | None = None
+    max_velocity_error: Velocity | None = None
+    max_acceleration_error: Acceleration | None = None
+    force_limit: PositiveForce | None = None
+
+    def record(self) -> AxisTask:
+        return AxisTask(self.force_limit, self.max_position_error, self.max_velocity_error,
+                        self.max_acceleration_error)
+
+
+class TaskAxisRotational(StrictModel):
+    """Task bounds on a rotational axis: torque limit and angular error bounds."""
+
+    max_position_error: AngleError | None = None
+    max_velocity_error: AngularVelocity | None = None
+    max_acceleration_error: AngularAcceleration | None = None
+    force_limit: PositiveTorque | None = None
+
+    def record(self) -> AxisTask:
+        return AxisTask(self.force_limit, self.max_position_error, self.max_velocity_error,
+                        self.max_acceleration_error)
+
+
+class SecondOrderTranslational(StrictModel):
+    """K, B, J of one axis: an impedance design, a manipulator's or an environment's."""
+
+    stiffness: Stiffness | None = None
+    damping: Damping | None = None
+    inertia: Inertia | None = None
+
+    def record(self) -> Impedance:
+        return Impedance(self.stiffness, self.damping, self.inertia)
+
+
+class SecondOrderRotational(StrictModel):
+    """K, B, J of one rotational axis (N*m/rad, N*m*s/rad, kg*m^2)."""
+
+    stiffness: RotStiffness | None = None
+    damping: RotDamping | None = None
+    inertia: RotInertia | None = None
+
+    def record(self) -> Impedance:
+        return Impedance(self.stiffness, self.damping, self.inertia)
+
+
+class EndEffectorAxisTranslational(StrictModel):
+    """Design options on a translational axis: a compliant element between force sensor and
+    environment, and inertia added outboard of the sensor."""
+
+    series_stiffness: PositiveStiffness | None = None
+    added_inertia: Inertia | None = None
+
+
+class EndEffectorAxisRotational(StrictModel):
+    """Design options on a rotational axis: series compliance and added inertia."""
+
+    series_stiffness: PositiveRotStiffness | None = None
+    added_inertia: RotInertia | None = None
+
+
+T = TypeVar("T", bound=StrictModel)
+R = TypeVar("R", bound=StrictModel)
+Rec = TypeVar("Rec")
+
+
+class Axes(StrictModel, Generic[T, R]):
+    """Per-axis values with group keys; :meth:`resolved` applies the groups."""
+
+    x: T | None = None
+    y: T | None = None
+    z: T | None = None
+    rx: R | None = None
+    ry: R | None = None
+    rz: R | None = None
+    translational: T | None = None
+    rotational: R | None = None
+
+    def resolved(self) -> dict[Axis, T | R]:
+        """Each axis that has any value, its group's values overridden by its own."""
+        out: dict[Axis, T | R] = {}
+        for group, members in AXIS_GROUPS.items():
+            base: T | R | None = getattr(self, group)
+            for axis in members:
+                own: T | R | None = getattr(self, axis.value)
+                if own is None:
+                    if base is not None:
+                        out[axis] = base
+                    continue
+                if base is None:
+                    out[axis] = own
+                    continue
+                # Attributes, not model_dump(): a Span must stay a Span, not become a dict.
+                set_here = {k: getattr(own, k) for k in type(own).model_fields
+                            if getattr(own, k) is not None}
+                out[axis] = base.model_copy(update=set_here)
+        return out
+
+    def records(self, convert: Callable[[T | R], Rec]) -> dict[Axis, Rec]:
+        return {axis: convert(values) for axis, values in self.resolved().items()}
+
+    def source(self, axis: Axis, field_name: str) -> tuple[str, ...]:
+        """The key path, below this section, that set ``axis``'s ``field_name``."""
+        own = getattr(self, axis.value)
+        if own is not None and getattr(own, field_name) is not None:
+            return (axis.value, field_name)
+        return ("rotational" if axis.rotational else "translational", field_name)
+
+
+class TaskAxes(Axes[TaskAxisTranslational, TaskAxisRotational]):
+    """Per-axis task bounds: force limit and the largest position, velocity and acceleration errors."""
+
+    def tasks(self) -> dict[Axis, AxisTask]:
+        return self.records(lambda v: v.record())
+
+
+class SecondOrderAxes(Axes[SecondOrderTranslational, SecondOrderRotational]):
+    def impedances(self) -> dict[Axis, Impedance]:
+        return self.records(lambda v: v.record())
+
+
+class ImpedanceAxes(SecondOrderAxes):
+    """The impedance design Z = K + B s + J s^2 per axis."""
+
+
+class ManipulatorAxes(SecondOrderAxes):
+    """Closed-loop position dynamics Km/(Jm s^2 + Bm s + Km) per axis."""
+
+
+class EnvironmentTranslational(StrictModel):
+    """Ke, Be, Je of one axis of the environment; each may be a range (LO..HI) where it is
+    known only roughly: `design` judges every end."""
+
+    stiffness: StiffnessSpan | None = None
+    damping: DampingSpan | None = None
+    inertia: InertiaSpan | None = None
+
+
+class EnvironmentRotational(StrictModel):
+    """Ke, Be, Je of one rotational axis of the environment (N*m/rad, N*m*s/rad, kg*m^2),
+    each a value or a range."""
+
+    stiffness: RotStiffnessSpan | None = None
+    damping: RotDampingSpan | None = None
+    inertia: RotInertiaSpan | None = None
+
+
+class EnvironmentAxes(Axes[EnvironmentTranslational, EnvironmentRotational]):
+    """Environment impedance Ze = Je s^2 + Be s + Ke per axis, values or ranges."""
+
+    def values(self) -> dict[Axis, dict[str, float | Span]]:
+        """Each axis's given stiffness, damping and inertia (a float, or a Span)."""
+        return self.records(lambda v: {k: getattr(v, k) for k in type(v).model_fields
+                                       if getattr(v, k) is not None})
+
+
+class EndEffectorAxes(Axes[EndEffectorAxisTranslational, EndEffectorAxisRotational]):
+    """Design options at the end-effector, per axis."""
+
+    pass
+
+
+class Insertion(StrictModel):
+    """Chamfered planar insertion (report section 4.1.2, figure 4-2)."""
+
+    insertion_axis: Literal["x", "y", "z"] = "z"
+    lateral_axis: Literal["x", "y", "z"] = "y"
+    chamfer_angle: PositiveAngleSpan
+    """Angle between the chamfer face and the insertion axis (a value, or a range LO..HI)."""
+    friction: NumberSpan = 0.0
+    """Coulomb friction between peg and chamfer (a value, or a range such as 0.2..0.5)."""
+    lateral_misalignment: LengthSpan
+    chamfer_end_depth: LengthSpan
+    slot_end_depth: LengthSpan
+    reference_final_depth: LengthSpan
+
+
+class Task(StrictModel):
+    """The task: force and torque limits, per-axis error bounds, and the insertion geometry."""
+
+    force_limit: PositiveForce | None = None
+    torque_limit: PositiveTorque | None = None
+    axes: TaskAxes | None = None
+    insertion: Insertion | None = None
+
+
+class Manipulator(StrictModel):
+    """Closed-loop position dynamics Km/(Jm s^2 + Bm s + Km) per axis, and the delay."""
+
+    delay: Time = 0.0
+    axes: ManipulatorAxes | None = None
+
+
+class Environment(StrictModel):
+    """Environment impedance Ze = Je s^2 + Be s + Ke per axis."""
+
+    axes: EnvironmentAxes | None = None
+
+
+class EndEffector(StrictModel):
+    """Design options at the end-effector: a compliant element between force sensor and
+    environment (series stiffness) and inertia added outboard of the force sensor."""
+
+    axes: EndEffectorAxes | None = None
+
+
+class StabilityRequirements(StrictModel):
+    """What `stability` and `check` require of the design: margins, and the dampings of the table."""
+
+    required_stiffness_margin: PositiveNumber | None = None
+    required_delay_margin: Time | None = None
+    damping: list[PositiveDamping] | None = None
+
+
+class Coupling(StrictModel):
+    """The structure joining the two arms: its stiffness and damping (figure 5-7)."""
+
+    stiffness: PositiveStiffness
+    damping: Damping = 0.0
+
+
+class SecondArm(StrictModel):
+    """The dual arm's second arm: its manipulator model and, to fix it, its impedance."""
+
+    manipulator: Manipulator | None = None
+    impedance: ImpedanceAxes | None = None
+
+
+class DualArm(StrictModel):
+    """Two arms holding one object (section 5.1.2): the coupling and the second arm."""
+
+    coupling: Coupling
+    second_arm: SecondArm = Field(default_factory=SecondArm)
+
+
+class Controller(StrictModel):
+    """The impedance controller as it runs. ``architecture``: position-based (the report's
+    loop: the sensed force drives the impedance filter 1/(B s + K), whose output offsets a
+    position servo) or torque-based (franka, KUKA iiwa: a commanded wrench K (x_ref - x) - D v
+    on the arm's Cartesian inertia, ``manipulator.axes.<axis>.inertia``). ``sample_period``:
+    the digital controller's period (absent: continuous time). ``filter``: how the
+    position-based filter is discretised, backward-euler (default) or tustin."""
+
+    architecture: Literal["position-based", "torque-based"] = "position-based"
+    sample_period: PositiveTime | None = None
+    filter: Literal["backward-euler", "tustin"] | None = None
+    """How the position-based impedance filter is discretised: backward-euler (the default) or
+    tustin."""
+
+
+class ExportTarget(StrictModel):
+    """The controller the design is exported to, and its update rate: `check` judges the
+    exported parameters at that rate."""
+
+    target: Literal["ros2-admittance", "iiwa", "franka"]
+    rate: PositiveFrequency | None = None
+
+
+class Verification(StrictModel):
+    """How closely a measured impedance must match the spec's (`verify`, `check`)."""
+
+    magnitude_tolerance_db: float | None = Field(default=3.0, ge=0, allow_inf_nan=False)
+    """Largest |Z| departure from the spec over the coherent band (dB)."""
+    phase_tolerance: Angle | None = None
+    parameter_tolerance_percent: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    """Largest departure of each fitted parameter from the spec's (percent)."""
+    coherence_threshold: float = Field(default=0.9, gt=0, lt=1, allow_inf_nan=False)
+    excitation: Literal["force", "position"] = "force"
+    measurements: list[str] | None = None
+    """Measurement files (CSV or NPZ), relative to the spec file."""
+
+
+class Peg(StrictModel):
+    """The simulated peg: width, length, mass and rotational inertia."""
+
+    width: PositiveLength = 0.02
+    length: PositiveLength = 0.08
+    mass: Mass = 0.5
+    rotational_inertia: PositiveRotInertia = 3e-4
+
+
+class Contact(StrictModel):
+    """The contact model of the simulated peg and hole: normal stiffness and damping."""
+
+    stiffness: PositiveStiffness = 1e5
+    damping: Damping = 20.0
+
+
+class AppliedLoad(StrictModel):
+    """A constant load on the peg at its tip, beside the impedance's: Whitney's setting of a peg
+    pushed by given forces (with a zero impedance, the loads alone)."""
+
+    lateral: SignedForce = 0.0
+    """Positive pushes the peg's tip along +lateral."""
+    insertion: SignedForce = 0.0
+    """Positive pushes the peg into the slot."""
+    moment: SignedTorque = 0.0
+    """Positive turns the lateral axis toward the insertion axis (the tilt's sense)."""
+
+
+class InitialPose(StrictModel):
+    """Where the peg starts instead of the reference's start: its tip's centre and its tilt."""
+
+    lateral: SignedLength
+    """From the slot's axis."""
+    depth: SignedLength
+    """Below the top of the chamfer (negative: above it)."""
+    tilt: SignedAngle = 0.0
+
+
+class Simulation(StrictModel):
+    """Planar peg-insertion simulation (`impedtool simulate`); the task geometry and friction
+    come from task.insertion."""
+
+    peg: Peg = Field(default_factory=Peg)
+    clearance: Length = 0.0005
+    chamfer_width: PositiveLength | None = None
+    insertion_speed: PositiveVelocity = 0.002
+    start_height: Length = 0.01
+    angular_misalignment: SignedAngle = 0.0
+    hold_time: Time = 10.0
+    contact: Contact = Field(default_factory=Contact)
+    compliance_point_height: Length = 0.0
+    """Where the impedance holds the peg, up its axis from the tip (0: at the tip)."""
+    manipulator_loop: bool = False
+    """Simulate the position-based impedance loop with the manipulator section's dynamics and
+    delay (chapter 5) instead of the ideal impedance."""
+    applied: AppliedLoad | None = None
+    initial_pose: InitialPose | None = None
+
+
+class Spec(StrictModel):
+    """One spec file: a task, a proposed impedance design, and the models it is judged with."""
+
+    name: str = Field(min_length=1)
+    """The spec's name, as reports show it."""
+    description: str | None = None
+    """Free text for people."""
+    task: Task | None = None
+    impedance: ImpedanceAxes | None = None
+    manipulator: Manipulator | None = None
+    environment: Environment | None = None
+    end_effector: EndEffector | None = None
+    stability: StabilityRequirements | None = None
+    controller: Controller | None = None
+    export: ExportTarget | None = None
+    dual_arm: DualArm | None = None
+    verification: Verification | None = None
+    simulation: Simulation | None = None
