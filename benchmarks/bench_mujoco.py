@@ -13,12 +13,12 @@ reference's speed folded into ctrl), the slot as boxes, contacts condim 3 with a
 cone and solref (-1e5, -20), impedtool's contact stiffness and damping. Each runs the 55 s of
 the experiment (the ramp and a 10 s hold). Measured, in the same run:
 
-- the integration alone (impedtool's C step loop; MuJoCo's Python loop of mj_step with the
+- the integration alone (impedtool's compiled step loop; MuJoCo's Python loop of mj_step with the
   reference set each step, as a user writes it, and the same with the ramp's control set once
   per 10 steps and mj_step(nstep=10));
 - each as a whole process (`/usr/bin/time`, best of 5 rounds taken in turn): for impedtool the command a user
   runs, `impedtool simulate specs/planar_insertion.yaml` (the spec read and validated, its
-  units converted, the report printed), with the unit cache warm and with it off; for MuJoCo
+  units converted, the report printed); for MuJoCo
   this script's run of the model above (interpreter, import, model from XML, run);
 - the outcome each gives: inserted or not, and when.
 """
@@ -26,10 +26,8 @@ the experiment (the ramp and a 10 s hold). Measured, in the same run:
 from __future__ import annotations
 
 import math
-import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -146,7 +144,7 @@ def main() -> None:
     theirs = mujoco_run()
     batched = mujoco_run(every=10)
     print(f"experiment 1, {DURATION:.0f} s simulated at a 1 ms step:")
-    for name, (seconds, inserted, depth) in (("impedtool (C step loop)", ours),
+    for name, (seconds, inserted, depth) in (("impedtool (compiled step loop)", ours),
                                              ("MuJoCo, ctrl each step", theirs),
                                              ("MuJoCo, ctrl each 10 steps", batched)):
         when = f"inserted at {inserted:.2f} s" if inserted is not None else "not inserted"
@@ -155,26 +153,22 @@ def main() -> None:
               f"{depth * 1e3:.2f} mm")
     here = str(Path(__file__).resolve())
     cli = str(Path(sys.executable).with_name("impedtool"))
-    with tempfile.TemporaryDirectory() as cache:
-        warm = {**os.environ, "IMPEDTOOL_CACHE_DIR": cache}
-        subprocess.run([cli, "simulate", str(SPEC)], capture_output=True, env=warm, check=False)
-        processes = (
-            ("`impedtool simulate SPEC` (spec, units, validation, report)", [cli, "simulate",
-             str(SPEC)], warm),
-            ("the same, no unit cache (a first run)", [cli, "simulate", str(SPEC)],
-             {**os.environ, "IMPEDTOOL_CACHE_DIR": ""}),
-            ("MuJoCo script, ctrl each step", [sys.executable, here, "mujoco"], None),
-            ("MuJoCo script, ctrl each 10 steps", [sys.executable, here, "mujoco", "10"], None),
-        )
-        best: dict[str, tuple[float, float]] = {}
-        for _ in range(ROUNDS):
-            for name, command, env in processes:
-                wall, peak = whole_process(command, env)
-                if name not in best or wall < best[name][0]:
-                    best[name] = (wall, peak)
-        print(f"whole processes (best of {ROUNDS}, in turn):")
-        for name, (wall, peak) in best.items():
-            print(f"  {name}: {wall:.2f} s, peak RSS {peak:.0f} MB")
+    subprocess.run([cli, "simulate", str(SPEC)], capture_output=True, check=False)  # pint's cache
+    processes = (
+        ("`impedtool simulate SPEC` (spec, units, validation, report)", [cli, "simulate",
+         str(SPEC)]),
+        ("MuJoCo script, ctrl each step", [sys.executable, here, "mujoco"]),
+        ("MuJoCo script, ctrl each 10 steps", [sys.executable, here, "mujoco", "10"]),
+    )
+    best: dict[str, tuple[float, float]] = {}
+    for _ in range(ROUNDS):
+        for name, command in processes:
+            wall, peak = whole_process(command, None)
+            if name not in best or wall < best[name][0]:
+                best[name] = (wall, peak)
+    print(f"whole processes (best of {ROUNDS}, in turn):")
+    for name, (wall, peak) in best.items():
+        print(f"  {name}: {wall:.2f} s, peak RSS {peak:.0f} MB")
 
 
 if __name__ == "__main__":

@@ -58,7 +58,11 @@ PlotOption = Annotated[str | None, typer.Option(
 
 def _version(value: bool) -> None:
     if value:
+        from impedtool.analysis.insertion_kernel import COMPILED, NOT_COMPILED
+
         typer.echo(f"impedtool {__version__}")
+        typer.echo("insertion step loop: " + ("compiled" if COMPILED else
+                                              f"run as Python: {NOT_COMPILED}"))
         raise typer.Exit(0)
 
 

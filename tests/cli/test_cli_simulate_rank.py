@@ -321,15 +321,18 @@ def test_the_jamming_diagram_marks_wedges_at_a_wedging_depth(cli, tmp_path):
 
 
 def test_a_step_loop_run_as_python_is_said(cli, tmp_path, monkeypatch):
-    # Where neither the C step loop nor numba is installed, the run is slow: the note says why
-    # and how to fix it (the results are the same: test_insertion's runner tests).
+    # Where the step loop was not compiled at install, the run is slow: the note says why and
+    # how to fix it (the results are the same: test_insertion's compiled-loop tests).
     from impedtool.analysis import insertion_kernel as kernel
 
     spec = tmp_path / "q.yaml"
     spec.write_text(QUASI_STATIC)
-    monkeypatch.setattr(kernel, "BACKEND", "python")
+    monkeypatch.setattr(kernel, "COMPILED", False)
     notes = cli("simulate", spec, "--duration", "0.2", "--json", "-").json()["notes"]
-    assert any("the step loop ran as Python" in n and "pip install numba" in n for n in notes)
-    monkeypatch.setattr(kernel, "BACKEND", "c")
+    assert any("runs as Python" in n and "install a C compiler" in n for n in notes)
+    run = cli("--version")
+    assert "insertion step loop: run as Python" in run.stdout
+    monkeypatch.setattr(kernel, "COMPILED", True)
+    assert "insertion step loop: compiled" in cli("--version").stdout
     notes = cli("simulate", spec, "--duration", "0.2", "--json", "-").json()["notes"]
     assert not any("step loop" in n for n in notes)

@@ -291,10 +291,11 @@ def _kernel_calls(case: str) -> list[tuple]:
     from impedtool.analysis import insertion_kernel as kernel
 
     calls: list[tuple] = []
+    compiled = kernel.integrate
 
     def record(*args):
         calls.append(args)
-        return kernel._kernel(*args)
+        return compiled(*args)
 
     with unittest.mock.patch.object(kernel, "integrate", record):
         if case == "two-point":
@@ -316,32 +317,37 @@ def _kernel_calls(case: str) -> list[tuple]:
     return calls
 
 
-@pytest.mark.parametrize("case", ["impedance", "loop", "two-point"])
-@pytest.mark.parametrize("runner", ["c", "numba"])
-def test_each_compiled_step_loop_is_the_python_one(runner, case):
-    # The Python function _kernel is the reference; the C port and numba's compilation of it
-    # must give the same trajectory. Measured: bit-identical (difference 0) for both; held here
-    # to 1e-12 m on positions and 1e-9 N on forces. The C port is not optional in the test
-    # environment: an install that failed to build it fails here instead of testing nothing.
+def _same_trajectory(args: tuple) -> np.ndarray:
+    """The compiled step loop and this same source run as Python, on one call's arguments:
+    held to 1e-12 m on positions, 1e-9 N on forces, the same contact counts; returns the
+    record."""
     from impedtool.analysis import insertion_kernel as kernel
 
-    if runner == "c":
-        assert kernel.BACKEND == "c", "the C step loop was not built at install"
-        compiled = kernel._c_integrate
-    else:
-        numba = pytest.importorskip("numba")
-        compiled = numba.njit(cache=True)(kernel._kernel)
-    (args,) = _kernel_calls(case)
-    rec, dissipated, final = kernel._kernel(*args)
-    rec_c, dissipated_c, final_c = compiled(*args)
+    rec, dissipated, final = kernel.reference().integrate(*args)
+    rec_c, dissipated_c, final_c = kernel.integrate(*args)
     assert rec.shape == rec_c.shape
-    if case == "two-point":
-        assert rec[:, 11].max() == 2  # the case reaches two contacts
     assert np.allclose(rec[:, 1:4], rec_c[:, 1:4], rtol=0, atol=1e-12)
     assert np.allclose(rec[:, 6:11], rec_c[:, 6:11], rtol=0, atol=1e-9)
     assert np.array_equal(rec[:, 11], rec_c[:, 11])
-    assert dissipated_c == pytest.approx(dissipated, rel=1e-12)
+    assert dissipated_c == pytest.approx(dissipated, rel=1e-12, abs=1e-15)
     assert np.allclose(final, final_c, rtol=0, atol=1e-12)
+    return rec
+
+
+@pytest.mark.parametrize("case", ["impedance", "loop", "two-point"])
+def test_the_compiled_step_loop_is_its_source_run_as_python(case):
+    # One source text: Cython compiles insertion_kernel.py at install, and the same file run as
+    # Python is the reference. Measured: bit-identical (difference 0). The compiled module is
+    # not optional in the test environment: an install that failed to build it fails here
+    # instead of comparing the interpreter with itself.
+    from impedtool.analysis import insertion_kernel as kernel
+
+    assert kernel.COMPILED, "the step loop was not compiled at install"
+    assert not kernel.reference().COMPILED
+    (args,) = _kernel_calls(case)
+    rec = _same_trajectory(args)
+    if case == "two-point":
+        assert rec[:, 11].max() == 2  # the case reaches two contacts
 
 
 @given(friction=st.floats(0.05, 0.8), chamfer_deg=st.floats(20.0, 70.0),
@@ -352,11 +358,12 @@ def test_each_compiled_step_loop_is_the_python_one(runner, case):
        start_depth=st.one_of(st.none(), st.floats(0.004, 0.03)),
        load=st.tuples(st.floats(-2.0, 2.0), st.floats(0.0, 5.0), st.floats(-0.02, 0.02)))
 @settings(max_examples=25)
-def test_the_c_step_loop_is_the_python_one_on_random_tasks(friction, chamfer_deg, misalignment,
-                                                           k, b, k_rot, arm, start_depth, load):
-    # The C port against the reference over the model's branches: chamfer and slot contacts,
-    # sticking and sliding, the manipulator loop's filters and delay line, applied loads, and
-    # starts in two-point contact. 0.3 s each; held to 1e-12 m and 1e-9 N as above.
+def test_the_compiled_step_loop_is_its_source_on_random_tasks(friction, chamfer_deg,
+                                                              misalignment, k, b, k_rot, arm,
+                                                              start_depth, load):
+    # Over the model's branches: chamfer and slot contacts, sticking and sliding, the
+    # manipulator loop's filters and delay line, applied loads, and starts in two-point
+    # contact. 0.3 s each; held as above.
     import unittest.mock
 
     from impedtool.analysis import insertion as ins
@@ -372,41 +379,14 @@ def test_the_c_step_loop_is_the_python_one_on_random_tasks(friction, chamfer_deg
         found = two_point_pose(task, start_depth)
         pose = (found.lateral, task.geometry.chamfer_end_depth + found.depth, found.tilt)
     calls: list[tuple] = []
+    compiled = kernel.integrate
     with unittest.mock.patch.object(kernel, "integrate",
-                                    lambda *a: calls.append(a) or kernel._kernel(*a)):
+                                    lambda *a: calls.append(a) or compiled(*a)):
         ins.simulate(task, Impedance(k, b), Impedance(k, b), Impedance(k_rot, 0.1 * k_rot),
                      loop=None if arm is None else ArmDynamics(*arm), duration=0.3,
                      initial_pose=pose, applied=load)
     (args,) = calls
-    rec, dissipated, final = kernel._kernel(*args)
-    rec_c, dissipated_c, final_c = kernel._c_integrate(*args)
-    assert rec.shape == rec_c.shape
-    assert np.allclose(rec[:, 1:4], rec_c[:, 1:4], rtol=0, atol=1e-12)
-    assert np.allclose(rec[:, 6:11], rec_c[:, 6:11], rtol=0, atol=1e-9)
-    assert np.array_equal(rec[:, 11], rec_c[:, 11])
-    assert dissipated_c == pytest.approx(dissipated, rel=1e-12, abs=1e-15)
-    assert np.allclose(final, final_c, rtol=0, atol=1e-12)
-
-
-def test_the_step_loop_falls_back_to_numba_then_to_python(monkeypatch):
-    # The README's promise: without the C port (no compiler at install) the same function runs
-    # compiled by numba, and without numba too, as Python (slower, the same results).
-    import importlib
-    import sys
-
-    from impedtool.analysis import insertion_kernel as kernel
-
-    monkeypatch.setitem(sys.modules, "impedtool._insertion_c", None)
-    try:
-        if importlib.util.find_spec("numba") is not None:
-            assert importlib.reload(kernel).BACKEND == "numba"
-        monkeypatch.setitem(sys.modules, "numba", None)  # import numba now raises ImportError
-        fallback = importlib.reload(kernel)
-        assert fallback.BACKEND == "python" and fallback.integrate is fallback._kernel
-    finally:
-        monkeypatch.undo()  # the modules already imported, not second copies of them
-        importlib.reload(kernel)
-    assert kernel.BACKEND == "c"
+    _same_trajectory(args)
 
 
 def test_whitneys_exact_sliding_line_is_the_tests_force_balance():

@@ -1,9 +1,13 @@
-"""The integration loop of :func:`impedtool.analysis.insertion.simulate`, on arrays and floats only.
+# cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False
+"""The integration loop of :func:`impedtool.analysis.insertion.simulate`, on arrays and floats.
 
-:func:`_kernel` is the reference. It runs as a C port built at install
-(``impedtool/_insertion_c.c``, held to this function by a test), else compiled by numba
-where numba is installed, else as Python. The model and its documentation are in
-:mod:`impedtool.analysis.insertion`.
+One source text, two ways to run it. This file is valid Python and is the reference; at install
+Cython compiles the same file (its pure-Python mode: the annotations below are C types to
+Cython and plain annotations to Python), and where the compiled module is there it is imported
+instead. :data:`COMPILED` says which runs; `simulate` notes when it is the interpreter (about
+500 times slower, with the same results) and `impedtool --version` says so too.
+:func:`reference` loads this file as Python whatever is installed, for the tests that hold the
+compiled loop to it. The model and its documentation are in :mod:`impedtool.analysis.insertion`.
 
 Contacts are numbered by key: corner c of the peg on boundary segment s is c * nseg + s, and
 the solid's corner k on the peg's edges is 4 * nseg + k. A contact's bristle (its elastic
@@ -14,21 +18,30 @@ ends.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING
 
+import cython
 import numpy as np
 
-from impedtool.core.arrays import FloatArray
+if TYPE_CHECKING:
+    from impedtool.core.arrays import FloatArray
 
 MAX_ATTEMPTS = 3
 """Solves a step may take while contacts switch from sticking to sliding."""
 
+COMPILED: bool = cython.compiled
+"""True where this module is the compiled extension, False where Python runs this file."""
+NOT_COMPILED = ("the step loop was not compiled at install (no C compiler was found), so it "
+                "runs as Python, about 500 times slower with the same results; install a C "
+                "compiler and reinstall impedtool to compile it")
+"""What a user is told where :data:`COMPILED` is False."""
 
-def _kernel(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
-            dynamics: FloatArray, reference: FloatArray, loop: FloatArray,
-            initial: FloatArray, steps: int, record_every: int,
-            delay_steps: int) -> tuple[FloatArray, float, FloatArray]:
+
+def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: FloatArray,
+              dynamics_in: FloatArray, reference_in: FloatArray, loop_in: FloatArray,
+              initial_in: FloatArray, steps: cython.Py_ssize_t, record_every: cython.Py_ssize_t,
+              delay_steps: cython.Py_ssize_t) -> tuple[FloatArray, float, FloatArray]:
     """Integrate; returns the record rows (t, l, d, theta, reference l and d, contact forces
     l and d, interface forces l and d, interface moment, contacts, energy dissipated), the
     energy dissipated and the final velocities.
@@ -40,116 +53,290 @@ def _kernel(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
     ``loop``: 1 for the position-based loop; the filters' B and K (l, d).
     ``initial``: l, d, theta, vl, vd, omega.
     """
-    w, length, kc, cc, mu, kt, ct, dt, h = (geometry[0], geometry[1], geometry[2], geometry[3],
-                                           geometry[4], geometry[5], geometry[6], geometry[7],
-                                           geometry[8])
-    m0, m1, k0, k1, b0, b1 = dynamics[0], dynamics[1], dynamics[2], dynamics[3], dynamics[4], \
-        dynamics[5]
-    m_rot, rot_k, rot_b = dynamics[6], dynamics[7], dynamics[8]
-    app0, app1, app2 = dynamics[9], dynamics[10], dynamics[11]
-    ref_l, ref_d0, ref_speed, ref_final, ref_t_end, ref_tilt = (
-        reference[0], reference[1], reference[2], reference[3], reference[4], reference[5])
-    has_loop = loop[0] > 0.5
-    filt_b0, filt_k0, filt_b1, filt_k1 = loop[1], loop[2], loop[3], loop[4]
-    nseg = segs.shape[0]
-    ncorner = env_corners.shape[0]
-    nkeys = 4 * nseg + ncorner
-    bristle = np.zeros(nkeys)
-    active = np.zeros(nkeys, dtype=np.bool_)
-    seen = np.zeros(nkeys, dtype=np.bool_)
-    # Per contact of the current step: key, delta, normal (l, d), lever (l, d), and the
-    # generalised normal and tangent directions.
-    c_key = np.zeros(nkeys, dtype=np.int64)
-    c_delta = np.zeros(nkeys)
-    c_gn = np.zeros((nkeys, 3))
-    c_gt = np.zeros((nkeys, 3))
-    c_n = np.zeros((nkeys, 2))
-    slip = np.zeros(nkeys)
-    slipping = np.zeros(nkeys, dtype=np.bool_)
-    history = np.zeros((delay_steps + 1, 2))
-    head = 0
-    filt0 = 0.0
-    filt1 = 0.0
-    n_rec = steps // record_every + 1
-    rec = np.zeros((n_rec, 13))
-    dissipated = 0.0
-    ri = 0
-    l, d, th = initial[0], initial[1], initial[2]
-    vl, vd, om = initial[3], initial[4], initial[5]
-    a = np.zeros((3, 3))
-    rhs = np.zeros(3)
-    corner_bl = np.array([w / 2, -w / 2, w / 2, -w / 2])
-    corner_bd = np.array([0.0, 0.0, -length, -length])
+    segs: cython.double[:, ::1] = np.ascontiguousarray(segs_in, dtype=np.float64)
+    env_corners: cython.double[:, ::1] = np.ascontiguousarray(env_corners_in, dtype=np.float64)
+    geometry: cython.double[::1] = np.ascontiguousarray(geometry_in, dtype=np.float64)
+    dynamics: cython.double[::1] = np.ascontiguousarray(dynamics_in, dtype=np.float64)
+    reference: cython.double[::1] = np.ascontiguousarray(reference_in, dtype=np.float64)
+    loop: cython.double[::1] = np.ascontiguousarray(loop_in, dtype=np.float64)
+    initial: cython.double[::1] = np.ascontiguousarray(initial_in, dtype=np.float64)
+    w: cython.double = geometry[0]
+    length: cython.double = geometry[1]
+    kc: cython.double = geometry[2]
+    cc: cython.double = geometry[3]
+    mu: cython.double = geometry[4]
+    kt: cython.double = geometry[5]
+    ct: cython.double = geometry[6]
+    dt: cython.double = geometry[7]
+    h: cython.double = geometry[8]
+    m0: cython.double = dynamics[0]
+    m1: cython.double = dynamics[1]
+    k0: cython.double = dynamics[2]
+    k1: cython.double = dynamics[3]
+    b0: cython.double = dynamics[4]
+    b1: cython.double = dynamics[5]
+    m_rot: cython.double = dynamics[6]
+    rot_k: cython.double = dynamics[7]
+    rot_b: cython.double = dynamics[8]
+    app0: cython.double = dynamics[9]
+    app1: cython.double = dynamics[10]
+    app2: cython.double = dynamics[11]
+    ref_l: cython.double = reference[0]
+    ref_d0: cython.double = reference[1]
+    ref_speed: cython.double = reference[2]
+    ref_final: cython.double = reference[3]
+    ref_t_end: cython.double = reference[4]
+    ref_tilt: cython.double = reference[5]
+    has_loop: cython.bint = loop[0] > 0.5
+    filt_b0: cython.double = loop[1]
+    filt_k0: cython.double = loop[2]
+    filt_b1: cython.double = loop[3]
+    filt_k1: cython.double = loop[4]
+    nseg: cython.Py_ssize_t = segs.shape[0]
+    ncorner: cython.Py_ssize_t = env_corners.shape[0]
+    nkeys: cython.Py_ssize_t = 4 * nseg + ncorner
+    bristle: cython.double[::1] = np.zeros(nkeys)
+    active: cython.uchar[::1] = np.zeros(nkeys, dtype=np.uint8)
+    seen: cython.uchar[::1] = np.zeros(nkeys, dtype=np.uint8)
+    # Per contact of the current step: key, delta, normal (l, d), and the generalised normal
+    # and tangent directions.
+    c_key: cython.Py_ssize_t[::1] = np.zeros(nkeys, dtype=np.intp)
+    c_delta: cython.double[::1] = np.zeros(nkeys)
+    c_gn: cython.double[:, ::1] = np.zeros((nkeys, 3))
+    c_gt: cython.double[:, ::1] = np.zeros((nkeys, 3))
+    c_n: cython.double[:, ::1] = np.zeros((nkeys, 2))
+    slip: cython.double[::1] = np.zeros(nkeys)
+    slipping: cython.uchar[::1] = np.zeros(nkeys, dtype=np.uint8)
+    history: cython.double[:, ::1] = np.zeros((delay_steps + 1, 2))
+    head: cython.Py_ssize_t = 0
+    filt0: cython.double = 0.0
+    filt1: cython.double = 0.0
+    n_rec: cython.Py_ssize_t = steps // record_every + 1
+    rec_array = np.zeros((n_rec, 13))
+    rec: cython.double[:, ::1] = rec_array
+    dissipated: cython.double = 0.0
+    ri: cython.Py_ssize_t = 0
+    l: cython.double = initial[0]
+    d: cython.double = initial[1]
+    th: cython.double = initial[2]
+    vl: cython.double = initial[3]
+    vd: cython.double = initial[4]
+    om: cython.double = initial[5]
+    a: cython.double[:, ::1] = np.zeros((3, 3))
+    rhs: cython.double[::1] = np.zeros(3)
+    corner_bl: cython.double[::1] = np.array([w / 2, -w / 2, w / 2, -w / 2])
+    corner_bd: cython.double[::1] = np.array([0.0, 0.0, -length, -length])
+    step: cython.Py_ssize_t
+    ci: cython.Py_ssize_t
+    si: cython.Py_ssize_t
+    ki: cython.Py_ssize_t
+    nc: cython.Py_ssize_t
+    c: cython.Py_ssize_t
+    i: cython.Py_ssize_t
+    j: cython.Py_ssize_t
+    key: cython.Py_ssize_t
+    _attempt: cython.Py_ssize_t
+    t: cython.double
+    lr: cython.double
+    dr: cython.double
+    vdr: cython.double
+    thr: cython.double
+    sensed0: cython.double
+    sensed1: cython.double
+    den: cython.double
+    c_th: cython.double
+    s_th: cython.double
+    bl: cython.double
+    bd: cython.double
+    pl: cython.double
+    pd: cython.double
+    al: cython.double
+    ad: cython.double
+    sl: cython.double
+    sd: cython.double
+    nl: cython.double
+    nd: cython.double
+    el: cython.double
+    ed: cython.double
+    u: cython.double
+    delta: cython.double
+    rl: cython.double
+    rd: cython.double
+    bl_: cython.double
+    bd_: cython.double
+    nbl: cython.double
+    nbd: cython.double
+    cl: cython.double
+    cd: cython.double
+    c_th_r: cython.double
+    s_th_r: cython.double
+    clr: cython.double
+    cdr: cython.double
+    g00: cython.double
+    g01: cython.double
+    g02: cython.double
+    g10: cython.double
+    g11: cython.double
+    g12: cython.double
+    e0: cython.double
+    e1: cython.double
+    v0: cython.double
+    v1: cython.double
+    v2: cython.double
+    gain: cython.double
+    f: cython.double
+    gi: cython.double
+    gj: cython.double
+    kn: cython.double
+    ks: cython.double
+    xi: cython.double
+    a00: cython.double
+    a01: cython.double
+    a02: cython.double
+    a10: cython.double
+    a11: cython.double
+    a12: cython.double
+    a20: cython.double
+    a21: cython.double
+    a22: cython.double
+    r0: cython.double
+    r1: cython.double
+    r2: cython.double
+    q0: cython.double
+    q1: cython.double
+    q2: cython.double
+    det: cython.double
+    changed: cython.bint
+    vn: cython.double
+    vt: cython.double
+    fn: cython.double
+    ft: cython.double
+    fl: cython.double
+    fd: cython.double
+    cvl: cython.double
+    cvd: cython.double
+    fil: cython.double
+    fid: cython.double
+    mi: cython.double
+    rl0: cython.double
+    rd0: cython.double
     for step in range(steps + 1):
         t = step * dt
         if t < ref_t_end:
-            lr, dr, vdr, thr = ref_l, ref_d0 + ref_speed * t, ref_speed, ref_tilt
+            lr = ref_l
+            dr = ref_d0 + ref_speed * t
+            vdr = ref_speed
+            thr = ref_tilt
         else:
-            lr, dr, vdr, thr = ref_l, ref_final, 0.0, ref_tilt
+            lr = ref_l
+            dr = ref_final
+            vdr = 0.0
+            thr = ref_tilt
         if has_loop:
-            sensed0, sensed1 = history[head, 0], history[head, 1]
+            sensed0 = history[head, 0]
+            sensed1 = history[head, 1]
             den = filt_b0 + dt * filt_k0
             filt0 = (filt_b0 * filt0 + dt * sensed0) / den if den > 0 else 0.0
             den = filt_b1 + dt * filt_k1
             filt1 = (filt_b1 * filt1 + dt * sensed1) / den if den > 0 else 0.0
-            lr, dr, vdr = lr - filt0, dr - filt1, 0.0
+            lr = lr - filt0
+            dr = dr - filt1
+            vdr = 0.0
         # Contact detection at the current pose.
-        c_th, s_th = math.cos(th), math.sin(th)
+        c_th = math.cos(th)
+        s_th = math.sin(th)
         nc = 0
         for ci in range(4):
-            bl, bd = corner_bl[ci], corner_bd[ci]
+            bl = corner_bl[ci]
+            bd = corner_bd[ci]
             pl = l + c_th * bl - s_th * bd
             pd = d + s_th * bl + c_th * bd
             for si in range(nseg):
-                al, ad, sl, sd, nl, nd = (segs[si, 0], segs[si, 1], segs[si, 2], segs[si, 3],
-                                          segs[si, 4], segs[si, 5])
-                el, ed = sl - al, sd - ad
+                al = segs[si, 0]
+                ad = segs[si, 1]
+                sl = segs[si, 2]
+                sd = segs[si, 3]
+                nl = segs[si, 4]
+                nd = segs[si, 5]
+                el = sl - al
+                ed = sd - ad
                 u = ((pl - al) * el + (pd - ad) * ed) / (el * el + ed * ed)
                 if u < 0.0 or u > 1.0:
                     continue
                 delta = -((pl - al) * nl + (pd - ad) * nd)
                 if 0.0 < delta <= 0.25 * w:
-                    rl, rd = pl - l, pd - d
+                    rl = pl - l
+                    rd = pd - d
                     c_key[nc] = ci * nseg + si
                     c_delta[nc] = delta
-                    c_n[nc, 0], c_n[nc, 1] = nl, nd
-                    c_gn[nc, 0], c_gn[nc, 1], c_gn[nc, 2] = nl, nd, -rd * nl + rl * nd
-                    c_gt[nc, 0], c_gt[nc, 1], c_gt[nc, 2] = -nd, nl, rd * nd + rl * nl
+                    c_n[nc, 0] = nl
+                    c_n[nc, 1] = nd
+                    c_gn[nc, 0] = nl
+                    c_gn[nc, 1] = nd
+                    c_gn[nc, 2] = -rd * nl + rl * nd
+                    c_gt[nc, 0] = -nd
+                    c_gt[nc, 1] = nl
+                    c_gt[nc, 2] = rd * nd + rl * nl
                     nc += 1
         for ki in range(ncorner):
-            rl, rd = env_corners[ki, 0] - l, env_corners[ki, 1] - d
+            rl = env_corners[ki, 0] - l
+            rd = env_corners[ki, 1] - d
             bl_ = c_th * rl + s_th * rd
             bd_ = -s_th * rl + c_th * rd
             if not (-length < bd_ < 0.0 and -w / 2 < bl_ < w / 2):
                 continue
             # The smallest of the three depths (right edge, left edge, tip), first on ties.
-            delta, nbl, nbd = w / 2 - bl_, 1.0, 0.0
+            delta = w / 2 - bl_
+            nbl = 1.0
+            nbd = 0.0
             if bl_ + w / 2 < delta:
-                delta, nbl, nbd = bl_ + w / 2, -1.0, 0.0
+                delta = bl_ + w / 2
+                nbl = -1.0
+                nbd = 0.0
             if -bd_ < delta:
-                delta, nbl, nbd = -bd_, 0.0, 1.0
+                delta = -bd_
+                nbl = 0.0
+                nbd = 1.0
             if delta <= 0.25 * w:
                 nl = -(c_th * nbl - s_th * nbd)
                 nd = -(s_th * nbl + c_th * nbd)
                 c_key[nc] = 4 * nseg + ki
                 c_delta[nc] = delta
-                c_n[nc, 0], c_n[nc, 1] = nl, nd
-                c_gn[nc, 0], c_gn[nc, 1], c_gn[nc, 2] = nl, nd, -rd * nl + rl * nd
-                c_gt[nc, 0], c_gt[nc, 1], c_gt[nc, 2] = -nd, nl, rd * nd + rl * nl
+                c_n[nc, 0] = nl
+                c_n[nc, 1] = nd
+                c_gn[nc, 0] = nl
+                c_gn[nc, 1] = nd
+                c_gn[nc, 2] = -rd * nl + rl * nd
+                c_gt[nc, 0] = -nd
+                c_gt[nc, 1] = nl
+                c_gt[nc, 2] = rd * nd + rl * nl
                 nc += 1
         # The impedance holds the compliance point c = tip + R(theta) (0, -h).
-        cl, cd = l + h * s_th, d - h * c_th
-        c_th_r, s_th_r = math.cos(thr), math.sin(thr)
-        clr, cdr = lr + h * s_th_r, dr - h * c_th_r
-        g00, g01, g02 = 1.0, 0.0, h * c_th
-        g10, g11, g12 = 0.0, 1.0, h * s_th
-        e0, e1 = cl - clr, cd - cdr
+        cl = l + h * s_th
+        cd = d - h * c_th
+        c_th_r = math.cos(thr)
+        s_th_r = math.sin(thr)
+        clr = lr + h * s_th_r
+        cdr = dr - h * c_th_r
+        g00 = 1.0
+        g01 = 0.0
+        g02 = h * c_th
+        g10 = 0.0
+        g11 = 1.0
+        g12 = h * s_th
+        e0 = cl - clr
+        e1 = cd - cdr
         for i in range(nc):
             slipping[i] = False
-        v0 = v1 = v2 = 0.0
+        v0 = 0.0
+        v1 = 0.0
+        v2 = 0.0
         for _attempt in range(MAX_ATTEMPTS):
-            a[:, :] = 0.0
-            a[0, 0], a[1, 1] = m0, m1
+            for i in range(3):
+                for j in range(3):
+                    a[i, j] = 0.0
+            a[0, 0] = m0
+            a[1, 1] = m1
             a[2, 2] = m_rot + dt * rot_b + dt * dt * rot_k
             rhs[0] = m0 * vl + dt * app0
             rhs[1] = m1 * vd + dt * app1
@@ -196,10 +383,18 @@ def _kernel(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
                         for j in range(3):
                             a[i, j] += ks * c_gt[c, i] * c_gt[c, j]
             # Cramer's rule, as insertion._solve3.
-            a00, a01, a02 = a[0, 0], a[0, 1], a[0, 2]
-            a10, a11, a12 = a[1, 0], a[1, 1], a[1, 2]
-            a20, a21, a22 = a[2, 0], a[2, 1], a[2, 2]
-            r0, r1, r2 = rhs[0], rhs[1], rhs[2]
+            a00 = a[0, 0]
+            a01 = a[0, 1]
+            a02 = a[0, 2]
+            a10 = a[1, 0]
+            a11 = a[1, 1]
+            a12 = a[1, 2]
+            a20 = a[2, 0]
+            a21 = a[2, 1]
+            a22 = a[2, 2]
+            r0 = rhs[0]
+            r1 = rhs[1]
+            r2 = rhs[2]
             q0 = a11 * a22 - a12 * a21
             q1 = a10 * a22 - a12 * a20
             q2 = a10 * a21 - a11 * a20
@@ -223,7 +418,8 @@ def _kernel(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
             if not changed:
                 break
         # Contact forces actually applied, bristle updates and the energy they dissipated.
-        fl = fd = 0.0
+        fl = 0.0
+        fd = 0.0
         for c in range(nc):
             key = c_key[c]
             vn = c_gn[c, 0] * v0 + c_gn[c, 1] * v1 + c_gn[c, 2] * v2
@@ -251,7 +447,8 @@ def _kernel(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
         if has_loop:
             # The force sensor reads what the peg pushes on the environment; the ring buffer
             # returns it delay_steps steps later.
-            history[head, 0], history[head, 1] = -fl, -fd
+            history[head, 0] = -fl
+            history[head, 1] = -fd
             head = (head + 1) % (delay_steps + 1)
         cvl = g00 * v0 + g01 * v1 + g02 * v2
         cvd = g10 * v0 + g11 * v1 + g12 * v2
@@ -260,62 +457,44 @@ def _kernel(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
         mi = -rot_k * (th + dt * v2 - thr) - rot_b * v2
         if step % record_every == 0 and ri < n_rec:
             if t < ref_t_end:
-                rl0, rd0 = ref_l, ref_d0 + ref_speed * t
+                rl0 = ref_l
+                rd0 = ref_d0 + ref_speed * t
             else:
-                rl0, rd0 = ref_l, ref_final
-            rec[ri, 0], rec[ri, 1], rec[ri, 2], rec[ri, 3] = t, l, d, th
-            rec[ri, 4], rec[ri, 5], rec[ri, 6], rec[ri, 7] = rl0, rd0, fl, fd
-            rec[ri, 8], rec[ri, 9], rec[ri, 10] = fil, fid, mi
-            rec[ri, 11], rec[ri, 12] = nc, dissipated
+                rl0 = ref_l
+                rd0 = ref_final
+            rec[ri, 0] = t
+            rec[ri, 1] = l
+            rec[ri, 2] = d
+            rec[ri, 3] = th
+            rec[ri, 4] = rl0
+            rec[ri, 5] = rd0
+            rec[ri, 6] = fl
+            rec[ri, 7] = fd
+            rec[ri, 8] = fil
+            rec[ri, 9] = fid
+            rec[ri, 10] = mi
+            rec[ri, 11] = nc
+            rec[ri, 12] = dissipated
             ri += 1
-        l, d, th = l + dt * v0, d + dt * v1, th + dt * v2
-        vl, vd, om = v0, v1, v2
-    final = np.array([vl, vd, om])
-    return rec[:ri], dissipated, final
+        l = l + dt * v0
+        d = d + dt * v1
+        th = th + dt * v2
+        vl = v0
+        vd = v1
+        om = v2
+    return rec_array[:ri], dissipated, np.array([vl, vd, om])
 
 
-def _c_integrate(segs: FloatArray, env_corners: FloatArray, geometry: FloatArray,
-                 dynamics: FloatArray, reference: FloatArray, loop: FloatArray,
-                 initial: FloatArray, steps: int, record_every: int,
-                 delay_steps: int) -> tuple[FloatArray, float, FloatArray]:
-    """:func:`_kernel` run by the C port (``impedtool/_insertion_c.c``), same arguments and
-    results."""
-    def c_array(values: FloatArray) -> FloatArray:
-        return np.ascontiguousarray(values, dtype=np.float64)
+def reference() -> ModuleType:
+    """This file run as Python (whether or not the compiled module is installed): the reference
+    the compiled loop is held to."""
+    import importlib.util
+    from pathlib import Path
 
-    buffer, rows, dissipated, final = _C_PORT.integrate(
-        c_array(segs), c_array(env_corners), c_array(geometry), c_array(dynamics),
-        c_array(reference), c_array(loop), c_array(initial), int(steps), int(record_every),
-        int(delay_steps))
-    rec = np.frombuffer(buffer, dtype=np.float64).reshape(-1, 13)[:rows]
-    return rec, float(dissipated), np.array(final)
-
-
-def _c_port() -> Any:
-    """The C port's module, or None where it was not built."""
-    import importlib
-
-    try:
-        return importlib.import_module("impedtool._insertion_c")
-    except ImportError:
-        return None
-
-
-_C_PORT = _c_port()
-
-
-def _backend() -> tuple[Callable[..., tuple[FloatArray, float, FloatArray]], str]:
-    """The fastest runner of :func:`_kernel` this installation has: the C port built at
-    install, else numba (its compiled code cached on disk), else the function as Python."""
-    if _C_PORT is not None:
-        return _c_integrate, "c"
-    try:
-        import numba
-    except ImportError:
-        return _kernel, "python"
-    return numba.njit(cache=True, nogil=True)(_kernel), "numba"
-
-
-integrate, BACKEND = _backend()
-"""The integration kernel, and what runs it: ``"c"``, ``"numba"`` or ``"python"`` (about 500
-times slower than either: 12.4 s against 23 ms for experiment 1)."""
+    source = Path(__file__).with_name("insertion_kernel.py")
+    spec = importlib.util.spec_from_file_location("impedtool.analysis._insertion_reference",
+                                                  source)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -159,10 +159,8 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     ranged = resolve.insertion_ranges(loaded)
     notes = [n.replace("jamming is judged", "the nominal simulation runs") for n in
              (range_notes(ranged[0], ranged[1]) if ranged else [])]
-    if _insertion_kernel.BACKEND == "python":
-        notes.append("the step loop ran as Python, several hundred times slower than compiled: "
-                     "the C step loop was not built at install (no C compiler) and numba is not "
-                     "installed (`pip install numba`); the results are the same")
+    if not _insertion_kernel.COMPILED:
+        notes.append(_insertion_kernel.NOT_COMPILED)
     if a.chamfer_ok is not None and bool(a.chamfer_ok and a.slot_ok) != outcome.success:
         notes.append("the simulation and the quasi-static analysis of `derive` disagree: "
                      "dynamics (damping forces, speed, tilt) decide this case")

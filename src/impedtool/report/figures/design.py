@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Any
 
 
-
 def draw(result: Any, path: Path) -> None:
     """One (B, K) panel per axis, like the report's figure 2-2: the force-limit bound, the
     tracking bound, the worst-case stability boundary with its required margin, the jamming
