@@ -250,7 +250,7 @@ def test_a_delay_beyond_the_bound_is_refused_at_once_not_run_for_minutes(cli, tm
     line = text.splitlines().index("  delay: 1e6 s") + 1
     check = cli("check", spec)
     assert check.exit_code == 1  # a finding at manipulator.delay, not an internal error
-    assert "not analysed" in check.stdout and f"{spec}:{line}:" in check.stdout
+    assert "bounded to" in check.stdout and f"{spec}:{line}:" in check.stdout
     assert time.monotonic() - started < 10
 
 

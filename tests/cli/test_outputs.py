@@ -76,7 +76,9 @@ def test_units_in_brackets_are_shown(cli):
 def test_nothing_judged_is_not_a_pass(cli, tmp_path):
     bare = tmp_path / "bare.yaml"
     bare.write_text("name: only-a-name\n")
-    for args in (["derive", bare], ["derive", SPECS / "testbed_spring.yaml"], ["stability"],
+    # (A spec with a loop and a design, as testbed_spring.yaml, is judged by derive: its
+    # stability; test_derive_judges_the_specs_own_design_on_its_loop.)
+    for args in (["derive", bare], ["stability"],
                  ["verify", SPECS / "measurements" / "testbed_x_force.csv"]):
         run = cli(*args, "--json", "-")
         assert run.exit_code == 0, args

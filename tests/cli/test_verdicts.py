@@ -4,6 +4,7 @@ on each judged item, and `findings` naming what failed and where; torques named 
 from __future__ import annotations
 
 import re
+import time
 from typing import Any
 
 import pytest
@@ -128,3 +129,88 @@ def test_rotational_tables_carry_torque_units(cli, simulated):
     assert "T_M [N*m]" in rotational and "[N*m/rad]" in rotational
     assert "[N/m]" not in rotational and "[N]" not in rotational
     assert "peak / RMS interface torque rx [N*m]" in simulated[1]
+
+
+# The new user's spec of issue 24: a 20 mm peg, a position-based loop sampled at 30 ms with a
+# 30 ms delay, against a 10 kN/m environment; the design B = 100 N*s/m, K_z = 500, K_x = 200 N/m.
+NEW_USER = """\
+name: new-user-peg
+task:
+  force_limit: 20 N
+  axes:
+    x: {max_position_error: 1 mm}
+    z: {max_position_error: 1 cm}
+  insertion:
+    insertion_axis: z
+    lateral_axis: x
+    chamfer_angle: 45 deg
+    friction: 0.3
+    lateral_misalignment: 1 mm
+    chamfer_end_depth: 2 mm
+    slot_end_depth: 3 cm
+    reference_final_depth: 4 cm
+controller:
+  sample_period: 30 ms
+manipulator:
+  delay: 30 ms
+  axes:
+    translational: {inertia: 8 kg, damping: 400 N*s/m, stiffness: 20 kN/m}
+environment:
+  axes:
+    translational: {stiffness: 10 kN/m}
+impedance:
+  translational: {damping: 100 N*s/m}
+  z: {stiffness: 500 N/m}
+  x: {stiffness: 200 N/m}
+"""
+
+
+def test_derive_judges_the_specs_own_design_on_its_loop(cli, tmp_path):
+    # derive used to PASS this spec on force limits and jamming while stability and check
+    # FAILed it: derive now judges the spec's design on its loop at the controller's rate, the
+    # same verdict stability gives (unstable: 2 roots outside the unit circle on x and z).
+    spec = tmp_path / "new.yaml"
+    spec.write_text(NEW_USER)
+    derived = cli("derive", spec, "--json", "-")
+    stability = cli("stability", spec, "--json", "-")
+    assert derived.exit_code == stability.exit_code == cli("check", spec).exit_code == 1
+    report = derived.json()["results"]
+    for axis in ("x", "z"):
+        mine = report["stability"]["axes"][axis]["design"]
+        theirs = stability.json()["results"]["axes"][axis]["design"]
+        assert mine["stable"] is theirs["stable"] is False
+        assert mine["stiffness_min"] == theirs["stiffness_min"]
+    assert any("the spec's design B = 100, K = 200 fails on the loop" in n
+               for n in derived.json()["notes"])
+    assert any(f["where"].startswith("results.stability") for f in derived.json()["findings"])
+    # The same spec with a design that holds on the loop passes derive.
+    held = NEW_USER.replace("translational: {damping: 100 N*s/m}",
+                            "translational: {damping: 1500 N*s/m}")
+    spec.write_text(held)
+    assert cli("stability", spec).exit_code == cli("derive", spec).exit_code
+
+
+@pytest.mark.parametrize("command", ["derive", "design", "stability", "simulate", "export",
+                                     "check"])
+def test_a_delay_without_its_unit_is_refused_by_every_command_at_once(cli, tmp_path, command):
+    # `delay: 30` (a forgotten ms) made derive run for minutes; every command now applies the
+    # stability analysis's bound before any work, at the value's position, with the hint.
+    spec = tmp_path / "d30.yaml"
+    text = NEW_USER.replace("  delay: 30 ms", "  delay: 30")
+    spec.write_text(text)
+    line = text.splitlines().index("  delay: 30") + 1
+    started = time.monotonic()
+    extra = ["--to", "franka"] if command == "export" else []
+    run = cli(command, spec, *extra)
+    assert time.monotonic() - started < 10  # refused before any work (seconds, not minutes)
+    assert run.exit_code == (1 if command == "check" else 2)
+    said = run.stdout if command == "check" else run.stderr
+    assert f"{spec}:{line}:" in said and "a unit missing?" in said, said
+
+
+def test_an_insertion_without_friction_is_refused_where_it_is_missing(cli, tmp_path):
+    spec = tmp_path / "nofriction.yaml"
+    spec.write_text(NEW_USER.replace("    friction: 0.3\n", ""))
+    run = cli("derive", spec)
+    assert run.exit_code == 2
+    assert f"{spec}:8:5: task.insertion.friction: missing required key 'friction'" in run.stderr

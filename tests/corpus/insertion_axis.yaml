@@ -4,6 +4,7 @@ task:
     insertion_axis: z
     lateral_axis: y
     chamfer_angle: 30 deg
+    friction: 0.3
     lateral_misalignment: 1 cm
     chamfer_end_depth: 1 cm
     slot_end_depth: 2 cm

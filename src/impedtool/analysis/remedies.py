@@ -10,12 +10,11 @@ series with the force sensor, inertia added outboard of it, and a lower bound on
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from impedtool.analysis.design import AxisProblem, DesignProblem, Solution, solve
-from impedtool.core.parallel import bounded_map
+from impedtool.core.parallel import parallel_map
 from impedtool.core.records import Axis, EndEffectorOptions, Span
 
 BISECTIONS = 10
@@ -24,18 +23,13 @@ SERIES_FACTORS = (100.0, 30.0, 10.0, 3.0, 1.0, 0.3, 0.1, 0.03, 0.01, 0.003, 0.00
 """Series stiffness as a multiple of the environment's, the mildest (stiffest) first."""
 INERTIA_FACTORS = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 """Added inertia as a multiple of the arm's, the mildest (smallest) first."""
-BUDGET = 10.0
-"""Seconds of solving one option's search may take (each solve is judged whole): a search
-that runs out says so instead of running on. Heavy added inertia makes each stability solve
-slow (many crossings to label)."""
+MAX_SOLVES = 2 * (len(SERIES_FACTORS) + BISECTIONS)
+"""Solves of the design problem one option's search may make: its bound by work, never by
+time, so that the same spec gives the same remedies on any machine. The longest search (a
+scan of the series factors, then a bisection) needs 21; one that would need more says so."""
 
 
-TOTAL_BUDGET = 30.0
-"""Seconds after which every search still running is stopped (its option reported as not
-searched): the bound on the whole of `design`'s remedies."""
-
-
-class _OutOfTimeError(Exception):
+class _OutOfWorkError(Exception):
     pass
 
 
@@ -61,22 +55,23 @@ regions are remembered from the first solve), the others label new ones."""
 def remedies(problem: DesignProblem, solution: Solution, jobs: int | None = None
              ) -> tuple[tuple[Remedy, ...], tuple[str, ...]]:
     """Every option whose change makes the problem feasible, each at its smallest change, and
-    the options whose search ran out of its time budget (searched on ``jobs`` processes)."""
+    the options whose search reached :data:`MAX_SOLVES` (searched on ``jobs`` processes)."""
     stability = bool([a for a, p in problem.axes.items() if p.loops])
     options = [o for o in OPTIONS
                if (o not in ("delay", "series_stiffness", "added_inertia") or stability)
                and (o != "friction" or problem.jamming is not None)]
-    found = bounded_map(_search, [(o, problem, solution) for o in options], TOTAL_BUDGET, jobs)
+    found = parallel_map(_search, [(o, problem, solution) for o in options], jobs, threshold=2)
     out = tuple(r for r in found if isinstance(r, Remedy))
-    timed_out = tuple(o for o, r in zip(options, found, strict=True) if r in ("timeout", None))
-    return out, timed_out
+    unfinished = tuple(o for o, r in zip(options, found, strict=True) if r == "bound")
+    return out, unfinished
 
 
 def _search(args: tuple[str, DesignProblem, Solution]) -> Remedy | str:
-    """One option's search: its remedy, 'none' when no change of it helps, or 'timeout'."""
+    """One option's search: its remedy, 'none' when no change of it helps, or 'bound' where it
+    reached :data:`MAX_SOLVES`."""
     option, problem, solution = args
-    global _deadline
-    _deadline = time.monotonic() + BUDGET
+    global _solves
+    _solves = 0
     axes = [a for a, p in problem.axes.items() if p.loops]
     try:
         if option == "delay":
@@ -89,17 +84,20 @@ def _search(args: tuple[str, DesignProblem, Solution]) -> Remedy | str:
             found = _force_limit(problem, solution)
         else:
             found = _friction(problem)
-    except _OutOfTimeError:
-        return "timeout"
+    except _OutOfWorkError:
+        return "bound"
     return "none" if found is None else found
 
 
-_deadline = math.inf
+_solves = 0
+"""Solves made by the search running in this process (each search runs in one process)."""
 
 
 def _margin(problem: DesignProblem) -> float:
-    if time.monotonic() > _deadline:
-        raise _OutOfTimeError
+    global _solves
+    if _solves >= MAX_SOLVES:
+        raise _OutOfWorkError
+    _solves += 1
     s = solve(problem, detail=False)
     if s.smallest_margin is None:
         return -math.inf

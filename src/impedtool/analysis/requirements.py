@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-from impedtool.core.jsonfields import flattened
+from impedtool.core.jsonfields import flattened, omitted_when_none
 from impedtool.core.records import (
     Axis,
     AxisTask,
@@ -33,6 +33,9 @@ from impedtool.core.records import (
     TaskDesign,
     span_corners,
 )
+
+if TYPE_CHECKING:
+    from impedtool.analysis.stability.analysis import StabilityReport
 
 
 @dataclass(frozen=True)
@@ -316,6 +319,9 @@ class RequirementsReport:
     insertion: InsertionReport | None
     recommended: dict[Axis, RecommendedAxis] | None = None
     """Filled by `derive` from `design` (None: no recommendation, or not asked for)."""
+    stability: StabilityReport | None = omitted_when_none()
+    """Filled by `derive` where the spec has a loop: the spec's own design on it, at the
+    controller's rate and delay, with the spec's required margins (what `stability` gives)."""
 
 
 def analyse(inputs: TaskDesign) -> RequirementsReport:

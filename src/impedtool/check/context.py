@@ -8,7 +8,7 @@ from functools import cached_property
 from pathlib import Path
 
 from impedtool.analysis.requirements import RequirementsReport, analyse
-from impedtool.analysis.stability.analysis import StabilityOptions, StabilityReport
+from impedtool.analysis.stability.analysis import StabilityReport
 from impedtool.core.errors import BoundError, SpecError
 from impedtool.core.records import TaskDesign
 from impedtool.spec import LoadedSpec, resolve
@@ -45,22 +45,13 @@ class RuleContext:
 
     @cached_property
     def stability(self) -> StabilityReport | SpecError | BoundError | None:
-        """The stability analysis at the spec's own delay and the design's dampings; None when
-        the spec has no manipulator and design to analyse, the SpecError when its models are
-        incomplete."""
-        from impedtool.evaluation.stability import spec_analysis
+        """:func:`impedtool.evaluation.stability.design_stability` of the spec, or the
+        BoundError of a delay beyond the analysable bound."""
+        from impedtool.evaluation.stability import design_stability
 
-        spec = self.spec
-        if spec.manipulator is None or spec.manipulator.axes is None or spec.impedance is None:
-            return None
-        designs = resolve.designs(self.loaded)
-        dampings = sorted({v.damping for v in designs.values()
-                           if v.damping and v.stiffness is not None})
-        if not dampings:
-            return None
         try:
-            return spec_analysis(self.loaded, None, StabilityOptions(dampings=tuple(dampings)))[1]
-        except (SpecError, BoundError) as exc:
+            return design_stability(self.loaded)
+        except BoundError as exc:
             return exc
 
     def impedance_path(self, axis: str, name: str) -> KeyPath:

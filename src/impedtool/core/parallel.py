@@ -54,31 +54,3 @@ def parallel_map(fn: Callable[[T], U], items: Sequence[T], jobs: int | None = No
             if progress is not None:
                 progress(len(out), total)
     return out
-
-
-def bounded_map(fn: Callable[[T], U], items: Sequence[T], seconds: float,
-                jobs: int | None = None) -> list[U | None]:
-    """``[fn(item) for item in items]`` on ``jobs`` processes, each result None where its work
-    did not finish within ``seconds`` of the start (its worker is then stopped): a hard bound
-    on work whose cost cannot be known in advance. With one job (or on Windows) the work runs
-    here, unbounded except by what ``fn`` bounds itself."""
-    import time
-
-    workers = min(jobs if jobs is not None else default_jobs(), len(items))
-    if workers <= 1 or sys.platform == "win32":
-        return [fn(item) for item in items]
-    context = multiprocessing.get_context("fork")
-    deadline = time.monotonic() + seconds
-    pool = context.Pool(processes=workers)
-    try:
-        pending = [pool.apply_async(fn, (item,)) for item in items]
-        out: list[U | None] = []
-        for job in pending:
-            try:
-                out.append(job.get(timeout=max(deadline - time.monotonic(), 0.0)))
-            except multiprocessing.TimeoutError:
-                out.append(None)
-        return out
-    finally:
-        pool.terminate()
-        pool.join()

@@ -4,7 +4,8 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 from impedtool.analysis.requirements import (
     RecommendedAxis,
@@ -13,12 +14,15 @@ from impedtool.analysis.requirements import (
     judged_geometry,
     range_notes,
 )
+from impedtool.analysis.stability.analysis import judged
+from impedtool.core.errors import SpecError
 from impedtool.core.records import Axis, TaskDesign
 from impedtool.core.result import CommandResult, Finding
+from impedtool.evaluation.stability import design_stability, require_analysable_delay
 from impedtool.spec import LoadedSpec, resolve
 
 if TYPE_CHECKING:
-    pass
+    from impedtool.analysis.stability.analysis import StabilityReport
 
 
 DeriveResult = CommandResult[TaskDesign, RequirementsReport]
@@ -26,6 +30,7 @@ DeriveResult = CommandResult[TaskDesign, RequirementsReport]
 
 def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     """Every derive analysis on one spec, with the verdict and the notes that explain it."""
+    require_analysable_delay(loaded)
     inputs = resolve.task_design(loaded)
     report = analyse(inputs)
     geometry = judged_geometry(inputs)
@@ -78,23 +83,50 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
         elif inputs.impedance:
             notes.append(f"the design needs stiffness on both {ins.insertion_axis} and "
                          f"{ins.lateral_axis} for the jamming checks")
-    report, design_notes = _recommendation(loaded, report)
+    stability, verdict = _design_stability(loaded, notes, findings)
+    if verdict is not None:
+        checks.append(verdict)
+    report, design_notes = _recommendation(loaded, replace(report, stability=stability))
     notes.extend(design_notes)
     if not checks:
-        notes.append("nothing judged: the spec gives no force limit with an error bound, and "
-                     "no insertion with a design on both of its axes")
+        notes.append("nothing judged: the spec gives no force limit with an error bound, no "
+                     "insertion with a design on both of its axes, and no loop with a design")
     if checks and not all(checks) and not findings:
         findings.append(Finding("results", "no design meets the jamming conditions"))
     return CommandResult("derive", loaded.file, inputs, report, all(checks) if checks else None,
                          tuple(notes), tuple(findings))
 
 
+def _design_stability(loaded: LoadedSpec, notes: list[str], findings: list[Finding]
+                      ) -> tuple[StabilityReport | None, bool | None]:
+    """The spec's own design on its loops (what `stability` and `check` judge), with a note and
+    a finding per failed requirement; (None, None) where the spec has no loop with a design."""
+    found = design_stability(loaded)
+    if found is None:
+        return None, None
+    if isinstance(found, SpecError):
+        # Models too incomplete for a loop (a manipulator with no environment): not a verdict
+        # either way; `stability` refuses such a spec, and `check` reports where.
+        notes += [f"stability not judged: {p.path}: {p.problem}" for p in found.problems]
+        return None, None
+    sections: list[tuple[str, Any]] = [(f"{a}", e) for a, e in found.axes.items()]
+    if found.dual_arm is not None:
+        sections += [(f"dual arm {a}", e) for a, e in found.dual_arm.axes.items()]
+    for where, entry in sections:
+        for design in judged(entry):
+            if not design.passed:
+                notes.append(f"{where}: the spec's design B = {design.damping:.4g}, K = "
+                             f"{design.stiffness:.4g} fails on the loop: "
+                             + ("; ".join(design.problems) or "unstable"))
+                findings.append(Finding(f"results.stability.{where.replace(' ', '_')}",
+                                        notes[-1]))
+    return found, found.passed
+
+
 def _recommendation(loaded: LoadedSpec, report: RequirementsReport
                     ) -> tuple[RequirementsReport, list[str]]:
     """`design`'s recommendation (the largest smallest margin over every constraint, at the
     worst end of the ranges), as derive shows it; with the notes on what it could not do."""
-    from dataclasses import replace
-
     from impedtool.analysis.design import solve
     from impedtool.evaluation.design import build_problem
 

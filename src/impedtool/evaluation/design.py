@@ -15,7 +15,7 @@ from impedtool.analysis.design import (
     Solution,
     solve,
 )
-from impedtool.analysis.remedies import BUDGET, TOTAL_BUDGET, Remedy, remedies
+from impedtool.analysis.remedies import MAX_SOLVES, Remedy, remedies
 from impedtool.core.errors import ImpedtoolError, UsageError
 from impedtool.core.jsonfields import flattened
 from impedtool.core.parallel import parallel_map
@@ -121,7 +121,9 @@ def build_problem(loaded: LoadedSpec, only: Axis | None = None
     """The spec's design problem: every axis with a constraint, every end of its ranges."""
     from impedtool.analysis.stability.analysis import MAX_DELAY_PHASE
     from impedtool.analysis.stability.models import contact_model
+    from impedtool.evaluation.stability import require_analysable_delay
 
+    require_analysable_delay(loaded)
     spec = loaded.spec
     notes: list[str] = []
     inputs = resolve.task_design(loaded)
@@ -241,9 +243,9 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
     if solution.feasible is False:
         found, timed_out = remedies(problem, solution, jobs)
         for option in timed_out:
-            notes.append(f"remedy {option}: not searched to the end within its time budget "
-                         f"({BUDGET:g} s, {TOTAL_BUDGET:g} s for all): each stability solve "
-                         "there is slow; whether it would help is not known")
+            notes.append(f"remedy {option}: not searched to the end: its search reached its "
+                         f"bound of {MAX_SOLVES} solves; whether a larger change would help is "
+                         "not known")
         if not found:
             notes.append("no single change of delay, force limit, series compliance, added "
                          "inertia or friction that this tool searches makes the task feasible")

@@ -227,6 +227,9 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
                 ) -> ExportResult:
     """:func:`run` on a loaded spec; ``judge_design`` False leaves out derive and stability
     (`check` judges them with its own rules)."""
+    from impedtool.evaluation.stability import require_analysable_delay
+
+    require_analysable_delay(loaded)
     designs = designs_of(loaded)
     target, rate, rate_source = _target_and_rate(request, loaded)
     update: tuple[UpdateCheck, ...] = ()

@@ -152,6 +152,9 @@ SimulateResult = CommandResult[Case, SimulationReport]
 
 
 def build_case(loaded: LoadedSpec) -> Case:
+    from impedtool.evaluation.stability import require_analysable_delay
+
+    require_analysable_delay(loaded)
     spec = loaded.spec
     found = resolve.insertion_ranges(loaded)
     if found is None:

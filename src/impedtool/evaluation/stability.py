@@ -14,6 +14,7 @@ from impedtool.analysis.stability.analysis import (
     StabilityReport,
     analyse,
 )
+from impedtool.core.errors import BoundError, SpecError
 from impedtool.core.parallel import Progress
 from impedtool.core.records import Axis, Controller
 from impedtool.core.result import CommandResult, Finding
@@ -26,12 +27,40 @@ if TYPE_CHECKING:
 StabilityResult = CommandResult[StabilityInputs, StabilityReport]
 
 
+def require_analysable_delay(loaded: LoadedSpec, control: Controller | None = None) -> None:
+    """Refuse, before any work and at `manipulator.delay`'s position, a delay beyond what the
+    stability analysis answers in bounded work (the bound `stability` applies): `derive`,
+    `design`, `simulate`, `export` and `check` apply it too, so that none runs for minutes on a
+    delay with a forgotten unit."""
+    from impedtool.analysis.stability.analysis import require_bounded
+    from impedtool.analysis.stability.models import contact_model
+
+    spec = loaded.spec
+    if spec.manipulator is None or spec.manipulator.axes is None or spec.environment is None:
+        return
+    control = resolve.controller(loaded) if control is None else control
+    try:
+        loops = resolve.contact_loops(loaded, None, control)
+    except SpecError:
+        return  # incomplete models: each command says so where it needs them
+    for axis, loop in loops.items():
+        try:
+            require_bounded(axis, contact_model(loop), (), control.sample_period)
+        except BoundError as exc:
+            delay = loop.arm.delay
+            hint = (f"; a unit missing? {delay:g} with no unit is {delay:g} s (write "
+                    f"'{delay:g} ms' for milliseconds)" if delay >= 1.0 else "")
+            raise SpecError([loaded.problem(("manipulator", "delay"),
+                                            f"{exc.message()}{hint}")]) from None
+
+
 def spec_analysis(loaded: LoadedSpec, axis: Axis | None, options: StabilityOptions,
                   progress: Progress | None = None, control: Controller | None = None
                   ) -> tuple[StabilityInputs, StabilityReport]:
     """The stability analysis of a spec's loops with its own requirements (also `check`'s),
     under ``control`` (default: the spec's controller section)."""
     control = resolve.controller(loaded) if control is None else control
+    require_analysable_delay(loaded, control)
     loops = resolve.contact_loops(loaded, axis, control)
     designs = {a: resolve.stability_design(loaded, a) for a in loops}
     st = loaded.spec.stability
@@ -74,3 +103,24 @@ def design_findings(report: StabilityReport) -> tuple[Finding, ...]:
     return tuple(out)
 
 
+
+
+def design_stability(loaded: LoadedSpec) -> StabilityReport | SpecError | None:
+    """The spec's own design on its loops, at its own delay, rate and required margins: the one
+    stability verdict `derive`, `check` and `export` give. None where the spec has no
+    manipulator and design to analyse; the SpecError where its models are incomplete. A delay
+    beyond the analysable bound raises its BoundError (bad input, refused before any work)."""
+    from impedtool.analysis.stability.analysis import StabilityOptions
+
+    spec = loaded.spec
+    if spec.manipulator is None or spec.manipulator.axes is None or spec.impedance is None:
+        return None
+    designs = resolve.designs(loaded)
+    dampings = sorted({v.damping for v in designs.values()
+                       if v.damping and v.stiffness is not None})
+    if not dampings:
+        return None
+    try:
+        return spec_analysis(loaded, None, StabilityOptions(dampings=tuple(dampings)))[1]
+    except SpecError as exc:
+        return exc

@@ -407,8 +407,9 @@ class Insertion(StrictModel):
     lateral_axis: Literal["x", "y", "z"] = "y"
     chamfer_angle: PositiveAngleSpan
     """Angle between the chamfer face and the insertion axis (a value, or a range LO..HI)."""
-    friction: NumberSpan = 0.0
-    """Coulomb friction between peg and chamfer (a value, or a range such as 0.2..0.5)."""
+    friction: NumberSpan
+    """Coulomb friction between peg and chamfer (a value, or a range such as 0.2..0.5). Required:
+    friction decides jamming, so it is never guessed; write 0 for a frictionless model."""
     lateral_misalignment: LengthSpan
     chamfer_end_depth: LengthSpan
     slot_end_depth: LengthSpan

@@ -500,8 +500,10 @@ about the cube of it (the testbed loop, w0 = 60 rad/s: 0.7 s of computing at 0.3
 minutes. At that bound the delay is already 6 periods of the loop's own frequency."""
 
 
-def _require_bounded(axis: Axis, model: LoopModel, delays: Sequence[float],
-                     sample_period: float | None = None) -> None:
+def require_bounded(axis: Axis, model: LoopModel, delays: Sequence[float],
+                    sample_period: float | None = None) -> None:
+    """Raise the BoundError of a delay (the loop's own or one of ``delays``) beyond what the
+    analysis answers in bounded work: every command applies it before any work."""
     worst = max((*delays, *model.delays), default=0.0)
     if sample_period is not None and worst / sample_period > sampled.MAX_DELAY_SAMPLES:
         raise BoundError(f"axis {axis}", (
@@ -524,9 +526,9 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
     point = _point(design)
     delays = options.delays if options.delays is not None else (loop.arm.delay,)
     period = loop.controller.sample_period
-    _require_bounded(axis, model, delays, period)
+    require_bounded(axis, model, delays, period)
     if options.sweep is not None and options.sweep.parameter == "delay":
-        _require_bounded(axis, model, (options.sweep.high,), period)
+        require_bounded(axis, model, (options.sweep.high,), period)
     dampings = _table_dampings(options, point)
     # Eq. 5-11 is the continuous position-based loop's, without a series compliance.
     plain = loop.end_effector.series_stiffness is None and not loop.controller.torque_based
@@ -616,7 +618,7 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
     delays = options.delays if options.delays is not None else (loop.arm1.delay,)
     dampings = _table_dampings(options, point, use_spec=False)
     delay_sets = [dual_delays(loop.arm1.delay, loop.arm2.delay, t) for t in delays]
-    _require_bounded(axis, model, [d for ds in delay_sets for d in ds])
+    require_bounded(axis, model, [d for ds in delay_sets for d in ds])
     boundaries = tuple(_boundary(model, ds, t, dampings, None)[0]
                        for ds, t in zip(delay_sets, delays, strict=True))
     every: list[DesignMargins] = []

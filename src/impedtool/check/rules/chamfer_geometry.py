@@ -3,11 +3,15 @@ insertion and lateral axes distinct, and Z_D <= Z_E < Z_R(t_f) (applied while lo
 
 Passes::
 
-    chamfer_end_depth: 3.25 cm, slot_end_depth: 5 cm, reference_final_depth: 8 cm
+    task:
+      insertion: {insertion_axis: y, lateral_axis: z, chamfer_angle: 45 deg, friction: 0.3,
+                  lateral_misalignment: 3.25 cm, chamfer_end_depth: 3.25 cm,
+                  slot_end_depth: 5 cm, reference_final_depth: 8 cm}
+    impedance: {y: {stiffness: 0.62 N/cm}, z: {stiffness: 0.035 N/cm}}
 
-Fails::
+Fails (the reference ends above the slot's end)::
 
-    chamfer_end_depth: 3.25 cm, slot_end_depth: 5 cm, reference_final_depth: 4 cm
+    task: {insertion: {reference_final_depth: 4 cm}}
 """
 
 ID = "chamfer-geometry"

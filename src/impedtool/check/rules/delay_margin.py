@@ -4,12 +4,15 @@ Reported at `manipulator.delay`.
 
 Passes::
 
-    manipulator: {delay: 0.09 s, ...}
-    stability: {required_delay_margin: 0.02 s}     # unstable only from 0.18 s
+    impedance: {x: {stiffness: 3 lbf/in, damping: 3 lbf*s/in}}
+    manipulator: {delay: 0.09 s, axes: {x: {inertia: 10 kg, damping: 600 N*s/m,
+                  stiffness: 8000 N/m}}}
+    environment: {axes: {x: {stiffness: 50 lbf/in}}}
+    stability: {required_delay_margin: 0.02 s}
 
-Fails::
+Fails (the same arm asked for more delay than it tolerates)::
 
-    stability: {required_delay_margin: 0.2 s}
+    stability: {required_delay_margin: 0.5 s}
 """
 
 from __future__ import annotations

@@ -11,10 +11,9 @@ Passes::
     impedance: {x: {stiffness: 180 N/m, damping: 126 N*s/m}}
     export: {target: ros2-admittance, rate: 500 Hz}
 
-Fails::
+Fails (no rate: the file's stability cannot be judged)::
 
-    impedance: {x: {stiffness: 180 N/m, damping: 126 N*s/m}}
-    export: {target: ros2-admittance}
+    export: {rate: null}
 """
 
 from __future__ import annotations

@@ -4,13 +4,15 @@ Without them the jamming conditions cannot be judged.
 
 Passes::
 
-    task: {insertion: {insertion_axis: z, lateral_axis: y, ...}}
-    impedance: {z: {stiffness: 1 N/cm}, y: {stiffness: 0.1 N/cm}}
+    task:
+      insertion: {insertion_axis: y, lateral_axis: z, chamfer_angle: 45 deg, friction: 0.3,
+                  lateral_misalignment: 3.25 cm, chamfer_end_depth: 3.25 cm,
+                  slot_end_depth: 5 cm, reference_final_depth: 8 cm}
+    impedance: {y: {stiffness: 0.62 N/cm}, z: {stiffness: 0.035 N/cm}}
 
-Fails::
+Fails (no stiffness on the insertion axis y)::
 
-    task: {insertion: {insertion_axis: z, lateral_axis: y, ...}}
-    impedance: {x: {stiffness: 1 N/cm}}
+    impedance: {y: {stiffness: null, damping: 1 N*s/m}}
 """
 
 from __future__ import annotations

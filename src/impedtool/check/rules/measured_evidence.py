@@ -3,16 +3,19 @@
 Runs the identification of `impedtool verify` on them; reported at the list entry of the
 failing measurement.
 
+A measurement must lie inside the spec's project (the directory of the nearest pyproject.toml,
+or the spec's own directory tree) unless `--allow-path DIR` allows its directory. The examples
+are beside `specs/testbed_spring.yaml`, whose record they name.
+
 Passes::
 
-    verification: {measurements: [measurements/testbed_x_force.csv]}
+    impedance: {x: {stiffness: 3 lbf/in, damping: 3 lbf*s/in}}
+    verification: {excitation: force, parameter_tolerance_percent: 10,
+                   measurements: [measurements/testbed_x_force.csv]}
 
-A measurement must lie inside the spec's project (the directory of the nearest pyproject.toml,
-or the spec's own directory tree) unless `--allow-path DIR` allows its directory.
+Fails (the record measures another impedance than the spec says)::
 
-Fails (a file that is missing, unreadable, outside the project, or measures another impedance)::
-
-    verification: {measurements: [measurements/other_arm.csv]}
+    impedance: {x: {stiffness: 10 lbf/in}}
 """
 
 from __future__ import annotations

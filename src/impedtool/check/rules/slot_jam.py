@@ -4,12 +4,15 @@ Reported at the friction.
 
 Passes::
 
-    ... slot_end_depth: 5 cm, reference_final_depth: 8 cm, friction: 0.3
+    task:
+      insertion: {insertion_axis: y, lateral_axis: z, chamfer_angle: 45 deg, friction: 0.3,
+                  lateral_misalignment: 3.25 cm, chamfer_end_depth: 3.25 cm,
+                  slot_end_depth: 5 cm, reference_final_depth: 8 cm}
     impedance: {y: {stiffness: 0.62 N/cm}, z: {stiffness: 0.035 N/cm}}
 
 Fails (the reference barely passes the slot end)::
 
-    ... slot_end_depth: 7.99 cm, reference_final_depth: 8 cm
+    task: {insertion: {slot_end_depth: 7.99 cm}}
 """
 
 from __future__ import annotations

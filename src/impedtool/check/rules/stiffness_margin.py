@@ -1,13 +1,17 @@
 """The stable design clears the boundary by `stability.required_stiffness_margin` on both sides:
 K/K_lo and K_hi/K, (K_lo, K_hi) the stable interval the design is in at its damping.
 
-Passes::
+Passes (K_min = 2910 N/m at B = 150 N*s/m, so K/K_lo = 2.06)::
 
-    stability: {required_stiffness_margin: 1.5}   # and K = 3 K_min at the design's B
+    impedance: {x: {stiffness: 6000 N/m, damping: 150 N*s/m}}
+    manipulator: {delay: 0.09 s, axes: {x: {inertia: 10 kg, damping: 600 N*s/m,
+                  stiffness: 8000 N/m}}}
+    environment: {axes: {x: {stiffness: 50 lbf/in}}}
+    stability: {required_stiffness_margin: 1.5}
 
-Fails::
+Fails (K/K_lo = 1.03: stable, but close to the boundary)::
 
-    stability: {required_stiffness_margin: 1.5}   # and K = 1.2 K_min
+    impedance: {x: {stiffness: 3000 N/m}}
 """
 
 from __future__ import annotations

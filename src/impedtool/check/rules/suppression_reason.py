@@ -3,11 +3,13 @@ suppression without one is itself reported, and does not suppress).
 
 Passes::
 
-    friction: 0.3  # impedtool: ignore[chamfer-jam] the report's experiment 4 jammed
+    impedance:
+      z: {stiffness: 0.0001}  # impedtool: ignore[plausible-units] a test fixture's spring
 
 Fails::
 
-    friction: 0.3  # impedtool: ignore[chamfer-jam]
+    impedance:
+      z: {stiffness: 0.0001}  # impedtool: ignore[plausible-units]
 """
 
 ID = "suppression-reason"
