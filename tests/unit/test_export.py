@@ -195,3 +195,18 @@ def test_franka_rotational_stiffness_stays_in_its_upstream_range():
     assert rx.stiffness_exported == 30.0
     assert rx.damping_exported == pytest.approx(2 * math.sqrt(30.0))
     assert any("0..30" in w for w in export.warnings)
+
+
+def test_franka_is_judged_at_its_1_khz_loop_not_the_specs_period(cli, tmp_path):
+    # Issue 24: a spec whose controller samples at 30 ms was judged at 33.3 Hz for franka,
+    # whose Control Interface runs at 1 kHz; --rate still overrides.
+    spec = tmp_path / "f.yaml"
+    spec.write_text("name: f\nimpedance: {x: {stiffness: 200 N/m, damping: 28 N*s/m}}\n"
+                    "controller: {sample_period: 30 ms}\n")
+    out = tmp_path / "franka.yaml"
+    run = cli("export", spec, "--to", "franka", "--output", out, "--json", "-")
+    inputs = run.json()["inputs"]
+    assert inputs["rate"] == 1000.0 and "1 kHz" in inputs["rate_source"]
+    run = cli("export", spec, "--to", "franka", "--rate", "500", "--output", out, "--json", "-")
+    assert run.json()["inputs"]["rate"] == 500.0
+    assert run.json()["inputs"]["rate_source"] == "--rate"

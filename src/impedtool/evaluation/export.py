@@ -113,11 +113,13 @@ def _target_and_rate(request: ExportOptions, loaded: LoadedSpec
         return target, request.rate, "--rate"
     if section is not None and section.rate is not None:
         return target, section.rate, "export.rate"
+    if target == "franka":
+        # The Franka Control Interface runs its loop at 1 kHz whatever the spec's controller
+        # section says: the file runs there.
+        return target, FRANKA_RATE, "the Franka Control Interface's 1 kHz loop"
     control = loaded.spec.controller
     if control is not None and control.sample_period is not None:
         return target, 1.0 / control.sample_period, "controller.sample_period"
-    if target == "franka":
-        return target, FRANKA_RATE, "the Franka Control Interface's 1 kHz loop"
     if target == "ros2-admittance":
         raise UsageError("--rate", "ros2-admittance needs the controller's update rate (--rate "
                                    "HZ, the spec's export.rate or controller.sample_period): "
