@@ -10,7 +10,6 @@ impedtool's so that the comparison is of equal work).
 from __future__ import annotations
 
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -72,18 +71,15 @@ def main() -> None:
     exe = [sys.executable, "-m", "impedtool"]
     help_time, _ = timed([*exe, "--help"], 15)
     version_time, _ = timed([*exe, "--version"], 15)
-    with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as cache:
+    with tempfile.TemporaryDirectory() as tmp:
         paths = make_specs(Path(tmp))
         args = [str(p) for p in paths]
-        # The unit cache (impedtool.core.units) warm, as from the second run on, and off.
-        warm = {**os.environ, "IMPEDTOOL_CACHE_DIR": cache}
-        cold = {**os.environ, "IMPEDTOOL_CACHE_DIR": ""}
-        subprocess.run([*exe, "derive", *args], capture_output=True, env=warm, check=False)
-        derive_time, proc = timed([*exe, "derive", *args, "--json", "-"], 5, warm)
+        # One run first: pint writes its own cache of its definitions, as any first run does.
+        subprocess.run([*exe, "derive", *args], capture_output=True, check=False)
+        derive_time, proc = timed([*exe, "derive", *args, "--json", "-"], 5)
         reports = json.loads(proc.stdout)["reports"]
         ours = [r["results"]["insertion"]["max_friction"] for r in reports]
-        one_time, _ = timed([*exe, "derive", args[0], "--json", "-"], 5, warm)
-        one_cold, _ = timed([*exe, "derive", args[0], "--json", "-"], 5, cold)
+        one_time, _ = timed([*exe, "derive", args[0], "--json", "-"], 5)
         base_time, base = timed([sys.executable, "-c", BASELINE, *args], 5)
         theirs = json.loads(base.stdout)
         worst = max(abs(a - b) for a, b in zip(ours, theirs, strict=True))
@@ -92,8 +88,7 @@ def main() -> None:
     print(f"python start-up (python -c pass):          {null_time * 1e3:7.1f} ms")
     print(f"impedtool --help:                          {help_time * 1e3:7.1f} ms")
     print(f"impedtool --version:                       {version_time * 1e3:7.1f} ms")
-    print(f"impedtool derive, 1 spec:                  {one_time * 1e3:7.1f} ms "
-          f"({one_cold * 1e3:.1f} ms without the unit cache, as a first run)")
+    print(f"impedtool derive, 1 spec:                  {one_time * 1e3:7.1f} ms")
     print(f"impedtool derive, {N_SPECS} specs, one process:   {derive_time * 1e3:7.1f} ms "
           f"({(derive_time - one_time) / (N_SPECS - 1) * 1e3:.2f} ms per extra spec)")
     print(f"baseline PyYAML script, {N_SPECS} specs:         {base_time * 1e3:7.1f} ms "

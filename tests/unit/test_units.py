@@ -37,8 +37,7 @@ def test_derive_and_check_write_nothing_of_impedtools_under_home(tmp_path):
     # definitions (pint/ under the cache folder), and nothing else.
     home = tmp_path / "home"
     home.mkdir()
-    env = {k: v for k, v in os.environ.items() if k not in ("XDG_CACHE_HOME",
-                                                          "IMPEDTOOL_CACHE_DIR")}
+    env = {k: v for k, v in os.environ.items() if k != "XDG_CACHE_HOME"}
     env["HOME"] = str(home)
     spec = SPECS / "planar_insertion.yaml"
     for command in (["derive", str(spec)], ["check", str(spec)]):

@@ -241,8 +241,8 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
         findings.append(Finding("results.jamming", notes[-1]))
     found: tuple[Remedy, ...] = ()
     if solution.feasible is False:
-        found, timed_out = remedies(problem, solution, jobs)
-        for option in timed_out:
+        found, unfinished = remedies(problem, solution, jobs)
+        for option in unfinished:
             notes.append(f"remedy {option}: not searched to the end: its search reached its "
                          f"bound of {MAX_SOLVES} solves; whether a larger change would help is "
                          "not known")

@@ -6,7 +6,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from impedtool.analysis.export_targets import (
     FRANKA_RATE,
@@ -29,9 +28,6 @@ from impedtool.core.jsonfields import figure_data, omitted_when_none
 from impedtool.core.records import Axis, Impedance
 from impedtool.core.result import CommandResult, Finding, overall
 from impedtool.spec import LoadedSpec, resolve
-
-if TYPE_CHECKING:
-    pass
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from impedtool.analysis.ranking import TrialMetrics
 from impedtool.core.jsonfields import flattened
@@ -14,9 +14,6 @@ from impedtool.core.records import InsertionGeometry, Span
 from impedtool.core.result import CommandResult
 from impedtool.data import load_each
 from impedtool.data.measurements import Trial, load_trial
-
-if TYPE_CHECKING:
-    pass
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -37,10 +37,6 @@ from impedtool.core.records import (
 from impedtool.core.result import CommandResult
 from impedtool.spec import LoadedSpec, resolve
 from impedtool.spec.models import Simulation
-
-if TYPE_CHECKING:
-    pass
-
 
 STIFF_ROTATION = Impedance(1000.0, 50.0, 0.0)
 """Rotation held 'very stiff' where the spec gives none, as in the report's experiments."""

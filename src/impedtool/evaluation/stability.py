@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from impedtool.analysis.stability.analysis import (
     Coupling,
@@ -19,10 +19,6 @@ from impedtool.core.parallel import Progress
 from impedtool.core.records import Axis, Controller
 from impedtool.core.result import CommandResult, Finding
 from impedtool.spec import LoadedSpec, resolve
-
-if TYPE_CHECKING:
-    pass
-
 
 StabilityResult = CommandResult[StabilityInputs, StabilityReport]
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from impedtool.analysis.verification import VerifyInputs, VerifyOptions, VerifyReport, summarise, verify
 from impedtool.core.errors import SpecError
@@ -12,10 +11,6 @@ from impedtool.core.result import CommandResult, Finding
 from impedtool.data import load_each
 from impedtool.data.measurements import Measurement, load_measurement
 from impedtool.spec import LoadedSpec, resolve
-
-if TYPE_CHECKING:
-    pass
-
 
 VerifyResult = CommandResult[VerifyInputs, VerifyReport]
 

@@ -5,14 +5,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from impedtool.analysis.jamming import JammingMap
-
-if TYPE_CHECKING:
-    pass
 from impedtool.evaluation.simulate import (
     SimulateResult,
 )

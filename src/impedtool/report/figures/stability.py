@@ -4,12 +4,10 @@ families and sweeps."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:
-    pass
 from impedtool.evaluation.stability import StabilityResult
 
 

@@ -4,12 +4,9 @@ and coherence, and the cross-impedance grid."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    pass
 from impedtool.evaluation.verify import (
     VerifyResult,
 )
