@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from impedtool.core.arrays import FloatArray
 from impedtool.core.jsonfields import flattened, renamed
-from impedtool.core.records import ArmDynamics, Axis, Impedance, InsertionGeometry
+from impedtool.core.records import ArmDynamics, Axis, Controller, Impedance, InsertionGeometry
 
 
 @dataclass(frozen=True)
@@ -207,7 +207,10 @@ class InsertionOutcome:
     """Not inserted, but still moving at the end of the run: neither inserted nor jammed."""
     decided_by: str = ""
     """Why the outcome is what it says: reached the slot end, stopped, or still moving."""
-    json_properties: ClassVar[tuple[str, ...]] = ("passed",)
+    json_properties: ClassVar[tuple[str, ...]] = ("passed", "outcome")
+    unstable: bool = False
+    """A sustained or growing oscillation of the interface force, or a peg driven through the
+    solid: the loop is unstable in contact, whatever depth it reached."""
     peak_torque: dict[str, float] = field(default_factory=dict)
     """Per rotational axis, the peak interface torque (N*m)."""
     rms_torque: dict[str, float] = field(default_factory=dict)
@@ -229,6 +232,24 @@ class InsertionOutcome:
         """The verdict: inserted (``success``)."""
         return self.success
 
+    @property
+    def outcome(self) -> str:
+        """inserted, unstable, undecided, wedged, or jammed (chamfer|slot)."""
+        return ("unstable" if self.unstable else "inserted" if self.success else
+                "undecided" if self.undecided else "wedged" if self.wedged else
+                f"jammed ({self.jam_location})")
+
+
+def loop_step(dt: float, controller: Controller | None) -> tuple[float, int]:
+    """The simulation's step (s) and the controller's sample period in steps: ``dt``, or the
+    largest step below it that divides the sample period, so that the command is computed
+    exactly at the controller's rate."""
+    period = controller.sample_period if controller is not None else None
+    if period is None:
+        return dt, 1
+    steps = max(1, math.ceil(period / dt - 1e-9))
+    return period / steps, steps
+
 
 def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
              rotation: Impedance, loop: ArmDynamics | None = None,
@@ -236,6 +257,8 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
              initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0),
              initial_pose: tuple[float, float, float] | None = None,
              applied: tuple[float, float, float] = (0.0, 0.0, 0.0),
+             controller: Controller | None = None,
+             lateral_loop: ArmDynamics | None = None,
              ) -> tuple[InsertionOutcome, Trajectory]:
     """Integrate one insertion; returns its outcome and the recorded time histories.
 
@@ -248,20 +271,32 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
     ``initial_pose`` (l, d, theta) replaces the reference's start, and ``applied`` adds a
     constant force (lateral, axial) and moment at the tip: with zero impedances this is
     Whitney's quasi-static setting of a peg pushed by given loads.
+
+    With ``loop`` (the insertion axis's arm; ``lateral_loop`` the lateral one's, default the
+    same), the arm runs the impedance as ``controller`` says: position-based (its position servo
+    commanded by the reference less the impedance filter's response to the sensed force) or
+    torque-based (a force on the arm's body from its sensed position and velocity), the command
+    computed every sample period (:func:`loop_step`) from sensor readings ``loop.delay`` old
+    and held between samples; without a controller, or a continuous one, every step.
     """
     from impedtool.analysis.insertion_kernel import integrate
 
+    asked = dt
+    dt, sample_steps = loop_step(dt, controller if loop is not None else None)
+    record_every = max(1, round(record_every * asked / dt))  # the same time between records
     t_end = duration if duration is not None else task.duration
-    steps = math.ceil(t_end / dt)
+    steps = math.ceil(t_end / dt - 1e-9)
     segs, env_corners = _environment(task)
+    torque = controller is not None and controller.torque_based
     if loop is None:
         masses = (task.peg_mass + lateral.j, task.peg_mass + insertion.j)
         springs = (lateral.k, insertion.k)
         dampers = (lateral.b, insertion.b)
     else:
-        masses = (task.peg_mass + loop.inertia,) * 2
-        springs = (loop.stiffness,) * 2
-        dampers = (loop.damping,) * 2
+        arms = (lateral_loop or loop, loop)
+        masses = (task.peg_mass + arms[0].inertia, task.peg_mass + arms[1].inertia)
+        springs = (0.0, 0.0) if torque else (arms[0].stiffness, arms[1].stiffness)
+        dampers = (arms[0].damping, arms[1].damping)
     l, d, _, th = task.reference(0.0)
     if initial_pose is not None:
         l, d, th = initial_pose
@@ -278,14 +313,15 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
                   applied[0], applied[1], applied[2]]),
         np.array([task.lateral_offset, d0, task.insertion_speed,
                   task.geometry.reference_final_depth, ramp_end, task.angular_misalignment]),
-        np.array([0.0 if loop is None else 1.0, lateral.b, lateral.k, insertion.b,
-                  insertion.k]),
+        np.array([0.0 if loop is None else 2.0 if torque else 1.0, lateral.b, lateral.k,
+                  insertion.b, insertion.k, sample_steps,
+                  1.0 if controller is not None and controller.filter == "tustin" else 0.0]),
         np.array([l, d, th, *initial_velocity], dtype=float),
         steps, record_every, round(loop.delay / dt) if loop is not None else 0)
     traj = Trajectory(rec[:, 0], rec[:, 1], rec[:, 2], rec[:, 3], rec[:, 4], rec[:, 5], rec[:, 6],
                       rec[:, 7], rec[:, 8], rec[:, 9], rec[:, 10], rec[:, 11].astype(int),
                       float(dissipated), (float(final[0]), float(final[1]), float(final[2])))
-    return _outcome(task, traj), traj
+    return _outcome(task, traj, loop is not None), traj
 
 
 def wedges(task: PegTask, depth: float, tilt: float) -> bool:
@@ -316,6 +352,10 @@ def completion_tolerance(task: PegTask) -> float:
 STALL_SPEED = 1e-5
 """m/s: a peg slower than this over the stall window has stopped (0.01 mm/s would take 100 s
 for the last millimetre)."""
+PATH_SPEED = 1e-4
+"""m/s: a peg whose mean speed along its path (sideways or in and out) is above this over the
+stall window is still moving, whatever its net speed into the slot (ten times STALL_SPEED: the
+contacts' settling under a steady load stays below it)."""
 STALL_WINDOW = 2.0
 """s: the window at the end of the run over which the peg's speed is judged."""
 
@@ -327,10 +367,73 @@ def _stall_speed(traj: Trajectory, window: float) -> float:
     return float(traj.depth[-1] - traj.depth[start]) / span if span > 0 else 0.0
 
 
-def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
+OSCILLATION_FLOOR = 0.05
+"""N: a force envelope below this (or below 5 % of the mean force) is at rest."""
+
+
+def _envelope(values: FloatArray) -> float:
+    """Half the peak-to-peak of a signal about its mean trend (its oscillation's amplitude)."""
+    if values.size < 3:
+        return 0.0
+    trend = np.linspace(values[0], values[-1], values.size)
+    swing = values - trend
+    return float((swing.max() - swing.min()) / 2)
+
+
+def oscillation(traj: Trajectory, window: float) -> tuple[float, float, float]:
+    """Over the last ``window`` seconds, split in halves: the interface force's oscillation
+    amplitude (N, the larger of the two axes) in the earlier half and in the later one, and the
+    mean force magnitude (N) in the later one."""
+    start = int(np.searchsorted(traj.t, traj.t[-1] - window))
+    middle = (start + traj.t.size) // 2
+    halves = []
+    for lo, hi in ((start, middle), (middle, traj.t.size)):
+        halves.append(max(_envelope(traj.interface_lateral[lo:hi]),
+                          _envelope(traj.interface_depth[lo:hi])))
+    late = np.hypot(traj.interface_lateral[middle:], traj.interface_depth[middle:])
+    return halves[0], halves[1], float(late.mean()) if late.size else 0.0
+
+
+def passed_through(task: PegTask, traj: Trajectory) -> tuple[float, float] | None:
+    """(time, penetration) of the first sample at which the peg's tip lies deeper in the solid
+    than the contact model resolves (a fifth of the peg's width): past the slot's bottom, or in
+    the slot beside its wall. Only a force far beyond any design's (an unstable loop) gets it
+    there; None where it never does."""
+    reach = 0.2 * task.peg_width
+    bottom = traj.depth - task.geometry.slot_end_depth
+    in_slot = traj.depth > task.geometry.chamfer_end_depth
+    beside = np.where(in_slot, np.abs(traj.lateral) - task.clearance / 2, 0.0)
+    beyond = np.maximum(bottom, beside)
+    hit = np.nonzero(beyond > reach)[0]
+    if not hit.size:
+        return None
+    return float(traj.t[hit[0]]), float(beyond[hit[0]])
+
+
+def _path_speed(traj: Trajectory, window: float) -> float:
+    """The tip's mean speed along its path (m/s) over the last ``window`` seconds: a peg that
+    oscillates in place has a small net speed but not a small path speed."""
+    start = int(np.searchsorted(traj.t, traj.t[-1] - window))
+    span = float(traj.t[-1] - traj.t[start])
+    if span <= 0:
+        return 0.0
+    path = np.hypot(np.diff(traj.lateral[start:]), np.diff(traj.depth[start:])).sum()
+    return float(path) / span
+
+
+def _outcome(task: PegTask, traj: Trajectory, active: bool) -> InsertionOutcome:
+    """The run's outcome. ``active``: a controller loop drove the peg (it can add energy, so
+    an oscillation that does not decay is an unstable loop); an ideal impedance is passive, and
+    its oscillations, however slow to decay, are not instability."""
     tol = completion_tolerance(task)
+    through = passed_through(task, traj)
+    window = min(STALL_WINDOW, max(task.hold_time / 4, traj.t[-1] / 10))
+    earlier, later, mean_force = oscillation(traj, 2.0 * window)
+    sustained = (active and later > max(OSCILLATION_FLOOR, 0.05 * mean_force)
+                 and later >= 0.5 * earlier)
+    unstable = through is not None or sustained
     reached = np.nonzero(traj.depth >= task.geometry.slot_end_depth - tol)[0]
-    success = bool(reached.size)
+    success = bool(reached.size) and not unstable
     final = float(traj.depth[-1])
     t_insert = float(traj.t[reached[0]]) if success else None
     contact = np.hypot(traj.contact_lateral, traj.contact_depth)
@@ -338,21 +441,34 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     tail = traj.interface_depth[hold]
     amplitude = float((tail.max() - tail.min()) / 2) if tail.size else 0.0
     jam_location = None
-    window = min(STALL_WINDOW, max(task.hold_time / 4, traj.t[-1] / 10))
     speed = _stall_speed(traj, window)
-    undecided = not success and speed > STALL_SPEED
-    if success:
+    moving = _path_speed(traj, window)
+    undecided = not success and not unstable and (abs(speed) > STALL_SPEED
+                                                  or moving > PATH_SPEED)
+    if through is not None:
+        decided_by = (f"unstable: the contact force grew until the peg passed "
+                      f"{through[1] * 1e3:.3g} mm into the solid at t = {through[0]:.4g} s, "
+                      "beyond what the contact model resolves")
+    elif sustained:
+        decided_by = (f"unstable: the interface force oscillates by +-{later:.3g} N over the "
+                      f"last {window:.3g} s of the run (+-{earlier:.3g} N over the "
+                      f"{window:.3g} s before; at rest it would be below "
+                      f"{max(OSCILLATION_FLOOR, 0.05 * mean_force):.3g} N)")
+    elif success:
         decided_by = (f"reached the slot end within {tol * 1e3:.3g} mm at "
                       f"t = {t_insert:.4g} s")
     elif undecided:
-        decided_by = (f"still moving in at {speed * 1e3:.3g} mm/s over the last {window:.3g} s of "
-                      f"the run (t = {traj.t[-1]:.4g} s, depth {final * 1e3:.4g} mm): neither "
+        decided_by = (f"still moving over the last {window:.3g} s of the run (mean "
+                      f"{speed * 1e3:.3g} mm/s in, {moving * 1e3:.3g} mm/s along its path; "
+                      f"t = {traj.t[-1]:.4g} s, depth {final * 1e3:.4g} mm): neither "
                       "inserted nor jammed; a longer run (--duration, simulation.hold_time) "
                       "decides it")
     else:
         jam_location = "chamfer" if final < task.geometry.chamfer_end_depth else "slot"
-        decided_by = (f"stopped: {abs(speed) * 1e3:.3g} mm/s over the last {window:.3g} s, "
-                      f"below {STALL_SPEED * 1e3:g} mm/s, with the reference still pushing")
+        decided_by = (f"stopped: {speed * 1e3:.3g} mm/s into the slot and {moving * 1e3:.3g} "
+                      f"mm/s along its path over the last {window:.3g} s, below "
+                      f"{STALL_SPEED * 1e3:g} and {PATH_SPEED * 1e3:g} mm/s, with the reference "
+                      "still pushing")
     in_slot = traj.depth > task.geometry.chamfer_end_depth
     two = np.nonzero(in_slot & (traj.contacts >= 2) & (np.abs(traj.tilt) > 1e-4))[0]
     two_point = float(traj.depth[two[0]] - task.geometry.chamfer_end_depth) if two.size else None
@@ -362,8 +478,8 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
     wedged = bool(not success and jam_location == "slot" and two_point is not None
                   and wedges(task, two_point, float(traj.tilt[two[0]])))
     return InsertionOutcome(
-        success=success, jammed=not success and not undecided, jam_location=jam_location,
-        wedged=wedged,
+        success=success, jammed=not success and not undecided and not unstable,
+        jam_location=jam_location, wedged=wedged,
         final_depth=final, time_to_insert=t_insert,
         peak_contact_force=float(contact.max()), rms_contact_force=float(np.sqrt(np.mean(contact**2))),
         peak_force={"lateral": float(np.max(np.abs(traj.interface_lateral))),
@@ -374,4 +490,5 @@ def _outcome(task: PegTask, traj: Trajectory) -> InsertionOutcome:
                    "rotation": float(np.sqrt(np.mean(traj.interface_moment**2)))},
         limit_cycle_amplitude=amplitude,
         two_point_depth=two_point, undecided=undecided, decided_by=decided_by,
+        unstable=unstable,
     )

@@ -50,7 +50,12 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
     ``dynamics``: masses (l, d), springs (l, d), dampers (l, d), rotational mass, rotational
     k and b, applied force (l, d) and moment.
     ``reference``: lateral offset, start depth, speed, final depth, time the ramp ends, tilt.
-    ``loop``: 1 for the position-based loop; the filters' B and K (l, d).
+    ``loop``: the controller: 0 the ideal impedance, 1 the position-based loop (the arm's
+    position servo commanded by the reference less the impedance filter's output driven by the
+    sensed force), 2 the torque-based loop (a force on the arm's body from the sampled position
+    and velocity); the impedance's B and K (l, d); the controller's sample period in steps (the
+    command is computed every that many steps and held between); 1 for Tustin's filter
+    (position-based), 0 for the backward difference.
     ``initial``: l, d, theta, vl, vd, omega.
     """
     segs: cython.double[:, ::1] = np.ascontiguousarray(segs_in, dtype=np.float64)
@@ -88,6 +93,10 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
     ref_t_end: cython.double = reference[4]
     ref_tilt: cython.double = reference[5]
     has_loop: cython.bint = loop[0] > 0.5
+    torque_loop: cython.bint = loop[0] > 1.5
+    sample_steps: cython.Py_ssize_t = max(int(loop[5]), 1)
+    tustin: cython.bint = loop[6] > 0.5
+    period: cython.double = sample_steps * dt
     filt_b0: cython.double = loop[1]
     filt_k0: cython.double = loop[2]
     filt_b1: cython.double = loop[3]
@@ -107,10 +116,23 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
     c_n: cython.double[:, ::1] = np.zeros((nkeys, 2))
     slip: cython.double[::1] = np.zeros(nkeys)
     slipping: cython.uchar[::1] = np.zeros(nkeys, dtype=np.uint8)
-    history: cython.double[:, ::1] = np.zeros((delay_steps + 1, 2))
+    # What the controller reads, delay_steps steps late: the sensed force (l, d), and the
+    # compliance point's position (l, d) and velocity (l, d).
+    history: cython.double[:, ::1] = np.zeros((delay_steps + 1, 6))
     head: cython.Py_ssize_t = 0
     filt0: cython.double = 0.0
     filt1: cython.double = 0.0
+    last0: cython.double = 0.0
+    last1: cython.double = 0.0
+    cmd_l: cython.double = 0.0
+    cmd_d: cython.double = 0.0
+    push0: cython.double = 0.0
+    push1: cython.double = 0.0
+    i: cython.Py_ssize_t
+    for i in range(delay_steps + 1):
+        # Before the first reading arrives the sensors read the start: at rest, no force.
+        history[i, 2] = initial[0] + geometry[8] * math.sin(initial[2])
+        history[i, 3] = initial[1] - geometry[8] * math.cos(initial[2])
     n_rec: cython.Py_ssize_t = steps // record_every + 1
     rec_array = np.zeros((n_rec, 13))
     rec: cython.double[:, ::1] = rec_array
@@ -132,7 +154,6 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
     ki: cython.Py_ssize_t
     nc: cython.Py_ssize_t
     c: cython.Py_ssize_t
-    i: cython.Py_ssize_t
     j: cython.Py_ssize_t
     key: cython.Py_ssize_t
     _attempt: cython.Py_ssize_t
@@ -220,6 +241,8 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
     mi: cython.double
     rl0: cython.double
     rd0: cython.double
+    ce0: cython.double
+    ce1: cython.double
     for step in range(steps + 1):
         t = step * dt
         if t < ref_t_end:
@@ -232,15 +255,42 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
             dr = ref_final
             vdr = 0.0
             thr = ref_tilt
-        if has_loop:
+        if has_loop and step % sample_steps == 0:
+            # A sample of the digital controller: read what the sensors gave delay_steps steps
+            # ago, compute the command, and hold it until the next sample.
             sensed0 = history[head, 0]
             sensed1 = history[head, 1]
-            den = filt_b0 + dt * filt_k0
-            filt0 = (filt_b0 * filt0 + dt * sensed0) / den if den > 0 else 0.0
-            den = filt_b1 + dt * filt_k1
-            filt1 = (filt_b1 * filt1 + dt * sensed1) / den if den > 0 else 0.0
-            lr = lr - filt0
-            dr = dr - filt1
+            if torque_loop:
+                c_th_r = math.cos(thr)
+                s_th_r = math.sin(thr)
+                ce0 = history[head, 2] - (lr + h * s_th_r)
+                ce1 = history[head, 3] - (dr - h * c_th_r)
+                push0 = -filt_k0 * ce0 - filt_b0 * history[head, 4]
+                push1 = -filt_k1 * ce1 - filt_b1 * (history[head, 5] - vdr)
+            else:
+                if tustin:
+                    den = 2.0 * filt_b0 / period + filt_k0
+                    filt0 = (((2.0 * filt_b0 / period - filt_k0) * filt0 + sensed0 + last0) / den
+                             if den > 0 else 0.0)
+                    den = 2.0 * filt_b1 / period + filt_k1
+                    filt1 = (((2.0 * filt_b1 / period - filt_k1) * filt1 + sensed1 + last1) / den
+                             if den > 0 else 0.0)
+                else:
+                    den = filt_b0 + period * filt_k0
+                    filt0 = (filt_b0 * filt0 + period * sensed0) / den if den > 0 else 0.0
+                    den = filt_b1 + period * filt_k1
+                    filt1 = (filt_b1 * filt1 + period * sensed1) / den if den > 0 else 0.0
+                last0 = sensed0
+                last1 = sensed1
+                cmd_l = lr - filt0
+                cmd_d = dr - filt1
+        if has_loop and not torque_loop:
+            lr = cmd_l
+            dr = cmd_d
+            vdr = 0.0
+        if torque_loop:
+            # The arm's body: its own damping to the ground (no servo spring), driven by the
+            # held command force.
             vdr = 0.0
         # Contact detection at the current pose.
         c_th = math.cos(th)
@@ -338,9 +388,9 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
             a[0, 0] = m0
             a[1, 1] = m1
             a[2, 2] = m_rot + dt * rot_b + dt * dt * rot_k
-            rhs[0] = m0 * vl + dt * app0
-            rhs[1] = m1 * vd + dt * app1
-            rhs[2] = m_rot * om + dt * (app2 - rot_k * (th - thr))
+            rhs[0] = m0 * vl + dt * (app0 + push0 * g00 + push1 * g10)
+            rhs[1] = m1 * vd + dt * (app1 + push0 * g01 + push1 * g11)
+            rhs[2] = m_rot * om + dt * (app2 + push0 * g02 + push1 * g12 - rot_k * (th - thr))
             # Lateral row (rate 0), then the insertion row (rate vdr).
             gain = dt * (k0 * dt + b0)
             f = dt * (-k0 * e0)
@@ -444,17 +494,22 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
                 active[key] = False
                 bristle[key] = 0.0
             seen[key] = False
-        if has_loop:
-            # The force sensor reads what the peg pushes on the environment; the ring buffer
-            # returns it delay_steps steps later.
-            history[head, 0] = -fl
-            history[head, 1] = -fd
-            head = (head + 1) % (delay_steps + 1)
         cvl = g00 * v0 + g01 * v1 + g02 * v2
         cvd = g10 * v0 + g11 * v1 + g12 * v2
-        fil = -k0 * (e0 + dt * cvl) - b0 * cvl
-        fid = -k1 * (e1 + dt * cvd) - b1 * (cvd - vdr)
+        fil = -k0 * (e0 + dt * cvl) - b0 * cvl + push0
+        fid = -k1 * (e1 + dt * cvd) - b1 * (cvd - vdr) + push1
         mi = -rot_k * (th + dt * v2 - thr) - rot_b * v2
+        if has_loop:
+            # The force sensor reads what the peg pushes on the environment, the joint sensors
+            # the compliance point's new position and velocity; the ring buffer returns them
+            # delay_steps steps later.
+            history[head, 0] = -fl
+            history[head, 1] = -fd
+            history[head, 2] = cl + dt * cvl
+            history[head, 3] = cd + dt * cvd
+            history[head, 4] = cvl
+            history[head, 5] = cvd
+            head = (head + 1) % (delay_steps + 1)
         if step % record_every == 0 and ri < n_rec:
             if t < ref_t_end:
                 rl0 = ref_l

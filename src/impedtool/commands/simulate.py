@@ -48,6 +48,7 @@ from impedtool.evaluation.simulate import (
     build_case,
     limit_checks,
 )
+from impedtool.evaluation.stability import judge_design_stability
 from impedtool.report.figures.simulate import draw
 
 MAX_SWEEP = 2000
@@ -159,15 +160,18 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     ranged = resolve.insertion_ranges(loaded)
     notes = [n.replace("jamming is judged", "the nominal simulation runs") for n in
              (range_notes(ranged[0], ranged[1]) if ranged else [])]
+    notes.extend(case.stated)
     if not _insertion_kernel.COMPILED:
         notes.append(_insertion_kernel.NOT_COMPILED)
-    if a.chamfer_ok is not None and bool(a.chamfer_ok and a.slot_ok) != outcome.success:
+    if (a.chamfer_ok is not None and not outcome.unstable
+            and bool(a.chamfer_ok and a.slot_ok) != outcome.success):
         notes.append("the simulation and the quasi-static analysis of `derive` disagree: "
                      "dynamics (damping forces, speed, tilt) decide this case")
     sweep = None
     if request.sweep is not None:
         sweep = _sweep(case, *request.sweep, request.duration, request.jobs, progress, geometry)
-    findings = []
+    findings: list[Finding] = []
+    stability, stable = judge_design_stability(loaded, notes, findings)
     monte_carlo = None
     if request.monte_carlo is not None:
         assert ranged is not None
@@ -179,7 +183,10 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
                          f"(probability of insertion {monte_carlo.probability:.3g}, 95 % "
                          f"interval {lo:.3g} to {hi:.3g}; {monte_carlo.undecided} undecided)")
             findings.append(Finding("results.monte_carlo", notes[-1]))
-    if outcome.undecided:
+    if outcome.unstable:
+        notes.append(outcome.decided_by)
+        findings.append(Finding("results", notes[-1]))
+    elif outcome.undecided:
         notes.append(f"undecided: {outcome.decided_by}")
         findings.append(Finding("results", notes[-1]))
     elif not outcome.success:
@@ -198,7 +205,7 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     if unlimited:
         notes.append(f"{' '.join(unlimited)}: no force or torque limit in the task, so the "
                      "simulated peak is not judged there")
-    passed = outcome.success and all(c.passed for c in limits) and (
+    passed = outcome.success and all(c.passed for c in limits) and stable is not False and (
         monte_carlo is None or monte_carlo.within_limits == monte_carlo.trials)
     diagrams = None
     if request.jamming_depths:
@@ -224,7 +231,7 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
             notes.append(_wedging_note(where, d))
     return CommandResult("simulate", loaded.file, case,
                          SimulationReport(outcome, analytic, limits, sweep, monte_carlo,
-                                          diagrams, trajectory),
+                                          diagrams, trajectory, stability),
                          passed, tuple(notes), tuple(findings))
 
 
@@ -258,8 +265,7 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
         o = r.outcome
         analytic = r.analytic
         pairs = [("success", o.success),
-                 ("outcome", "undecided" if o.undecided else "inserted" if o.success
-                  else "jammed"),
+                 ("outcome", o.outcome),
                  ("decided by", o.decided_by),
                  ("jam location", o.jam_location or "-"),
                  ("wedged", o.wedged), ("final depth [m]", o.final_depth),
@@ -278,12 +284,11 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
         console.print(pairs_table("Insertion outcome", pairs, console))
         sweep = r.sweep
         if sweep:
-            rows = [[fmt(v), fmt(s.success), "undecided" if s.undecided else
-                     s.jam_location or "-", fmt(s.final_depth),
+            rows = [[fmt(v), fmt(s.success), s.outcome, fmt(s.final_depth),
                      fmt(max(s.peak_force.values()))]
                     for v, s in zip(sweep.values, sweep.outcomes, strict=True)]
             console.print(table(f"sweep over {sweep.parameter}",
-                                [sweep.parameter, "success", "jam", "final depth [m]",
+                                [sweep.parameter, "success", "outcome", "final depth [m]",
                                  "peak force [N]"], rows, console))
             rb, fb = sweep.ratio_boundary, sweep.friction_boundary
             if rb is not None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
 
 from impedtool.analysis.requirements import (
     RecommendedAxis,
@@ -14,16 +13,10 @@ from impedtool.analysis.requirements import (
     judged_geometry,
     range_notes,
 )
-from impedtool.analysis.stability.analysis import judged
-from impedtool.core.errors import SpecError
 from impedtool.core.records import Axis, TaskDesign
 from impedtool.core.result import CommandResult, Finding
-from impedtool.evaluation.stability import design_stability, require_analysable_delay
+from impedtool.evaluation.stability import judge_design_stability, require_analysable_delay
 from impedtool.spec import LoadedSpec, resolve
-
-if TYPE_CHECKING:
-    from impedtool.analysis.stability.analysis import StabilityReport
-
 
 DeriveResult = CommandResult[TaskDesign, RequirementsReport]
 
@@ -83,7 +76,7 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
         elif inputs.impedance:
             notes.append(f"the design needs stiffness on both {ins.insertion_axis} and "
                          f"{ins.lateral_axis} for the jamming checks")
-    stability, verdict = _design_stability(loaded, notes, findings)
+    stability, verdict = judge_design_stability(loaded, notes, findings)
     if verdict is not None:
         checks.append(verdict)
     report, design_notes = _recommendation(loaded, replace(report, stability=stability))
@@ -95,32 +88,6 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
         findings.append(Finding("results", "no design meets the jamming conditions"))
     return CommandResult("derive", loaded.file, inputs, report, all(checks) if checks else None,
                          tuple(notes), tuple(findings))
-
-
-def _design_stability(loaded: LoadedSpec, notes: list[str], findings: list[Finding]
-                      ) -> tuple[StabilityReport | None, bool | None]:
-    """The spec's own design on its loops (what `stability` and `check` judge), with a note and
-    a finding per failed requirement; (None, None) where the spec has no loop with a design."""
-    found = design_stability(loaded)
-    if found is None:
-        return None, None
-    if isinstance(found, SpecError):
-        # Models too incomplete for a loop (a manipulator with no environment): not a verdict
-        # either way; `stability` refuses such a spec, and `check` reports where.
-        notes += [f"stability not judged: {p.path}: {p.problem}" for p in found.problems]
-        return None, None
-    sections: list[tuple[str, Any]] = [(f"{a}", e) for a, e in found.axes.items()]
-    if found.dual_arm is not None:
-        sections += [(f"dual arm {a}", e) for a, e in found.dual_arm.axes.items()]
-    for where, entry in sections:
-        for design in judged(entry):
-            if not design.passed:
-                notes.append(f"{where}: the spec's design B = {design.damping:.4g}, K = "
-                             f"{design.stiffness:.4g} fails on the loop: "
-                             + ("; ".join(design.problems) or "unstable"))
-                findings.append(Finding(f"results.stability.{where.replace(' ', '_')}",
-                                        notes[-1]))
-    return found, found.passed
 
 
 def _recommendation(loaded: LoadedSpec, report: RequirementsReport

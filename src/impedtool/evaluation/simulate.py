@@ -14,6 +14,7 @@ from impedtool.analysis.insertion import (
     InsertionOutcome,
     PegTask,
     Trajectory,
+    loop_step,
     simulate,
 )
 from impedtool.analysis.jamming import JammingMap, jamming_map, sliding_line, two_point_pose
@@ -23,12 +24,14 @@ from impedtool.analysis.requirements import (
     insertion_analysis,
     worst_jamming,
 )
+from impedtool.analysis.stability.analysis import StabilityReport
 from impedtool.core.errors import SpecError, UsageError
 from impedtool.core.jsonfields import figure_data, flattened, omitted_when_none
 from impedtool.core.parallel import Progress, parallel_map
 from impedtool.core.records import (
     ArmDynamics,
     Axis,
+    Controller,
     Impedance,
     InsertionAxes,
     InsertionGeometry,
@@ -64,6 +67,12 @@ class Case:
     """simulation.applied: (lateral, insertion) force (N) and moment (N*m) at the tip."""
     initial_pose: tuple[float, float, float] | None = None
     """simulation.initial_pose: (lateral, depth) of the tip (m) and tilt (rad)."""
+    controller: Controller | None = None
+    """How the loop runs the impedance (architecture, sample period, filter), with ``loop``."""
+    lateral_loop: ArmDynamics | None = None
+    """The lateral axis's arm, where ``loop`` is the insertion axis's."""
+    stated: tuple[str, ...] = ()
+    """What the simulation takes from the spec's models, or adds to them, in words."""
 
     def with_parameter(self, name: str, value: float) -> Case:
         if name == "stiffness_ratio":
@@ -142,6 +151,8 @@ class SimulationReport:
     jamming_diagrams: tuple[JammingMap, ...] | None = omitted_when_none()
     """--jamming-diagram: per depth, the simulated map against Whitney's exact sliding line."""
     trajectory: Trajectory | None = figure_data()
+    stability: StabilityReport | None = omitted_when_none()
+    """The spec's own design on its loops, as `stability` judges it, where it has one."""
 
 
 SimulateResult = CommandResult[Case, SimulationReport]
@@ -171,27 +182,111 @@ def build_case(loaded: LoadedSpec) -> Case:
 
     r = designs.get(which.rotation, Impedance())
     rotation = r.filled() if r.stiffness else STIFF_ROTATION
+    contact, stated = _contact(loaded, which, sim)
     task = PegTask(
         geometry=geometry, peg_width=sim.peg.width, peg_length=sim.peg.length,
         peg_mass=sim.peg.mass, peg_rotational_inertia=sim.peg.rotational_inertia,
         clearance=sim.clearance, chamfer_width=sim.chamfer_width,
         insertion_speed=sim.insertion_speed, start_height=sim.start_height,
         angular_misalignment=sim.angular_misalignment, hold_time=sim.hold_time,
-        contact_stiffness=sim.contact.stiffness, contact_damping=sim.contact.damping,
+        contact_stiffness=contact[0], contact_damping=contact[1],
         compliance_offset=sim.compliance_point_height)
-    loop = None
-    if sim.manipulator_loop:
-        arm = resolve.manipulator_axes(loaded).get(which.insertion)
-        if spec.manipulator is None or arm is None or not arm.inertia:
-            raise SpecError([loaded.problem(("simulation", "manipulator_loop"),
-                             f"expected manipulator.axes.{which.insertion} with a positive "
-                             "inertia for the manipulator loop")])
-        loop = ArmDynamics(arm.j, arm.b, arm.k, spec.manipulator.delay)
+    loop, lateral_loop, control, loop_stated = _loop(loaded, which, sim)
     applied = ((sim.applied.lateral, sim.applied.insertion, sim.applied.moment)
                if sim.applied is not None else (0.0, 0.0, 0.0))
     pose = ((sim.initial_pose.lateral, sim.initial_pose.depth, sim.initial_pose.tilt)
             if sim.initial_pose is not None else None)
-    return Case(task, axis("lateral"), axis("insertion"), rotation, loop, which, applied, pose)
+    return Case(task, axis("lateral"), axis("insertion"), rotation, loop, which, applied, pose,
+                control, lateral_loop, (*stated, *loop_stated))
+
+
+def _contact(loaded: LoadedSpec, which: InsertionAxes, sim: Simulation
+             ) -> tuple[tuple[float, float], list[str]]:
+    """The contact's (stiffness, damping): the spec's environment on the insertion axis, unless
+    simulation.contact is set; with what was taken from where."""
+    given = "contact" in sim.model_fields_set
+    envs = resolve.environment_ranges(loaded)
+    env = envs.get(which.insertion)
+    if given:
+        kc, cc = sim.contact.stiffness, sim.contact.damping
+        if env is not None and (env[0].stiffness, env[0].damping) != (kc, cc):
+            return (kc, cc), [
+                f"contact: simulation.contact ({kc:.4g} N/m, {cc:.4g} N*s/m) is simulated, not "
+                f"the environment on {which.insertion} ({env[0].stiffness:.4g} N/m, "
+                f"{env[0].damping:.4g} N*s/m) that `stability` and `derive` judge the loop on"]
+        return (kc, cc), []
+    if env is None:
+        default = Simulation().contact
+        return (default.stiffness, default.damping), [
+            f"contact: {default.stiffness:.4g} N/m, {default.damping:.4g} N*s/m, "
+            "simulation.contact's default (the spec gives no environment on "
+            f"{which.insertion})"]
+    environment, spans = env
+    # The seated peg rests on its two tip corners, each a contact spring: each is half the
+    # environment, so that the seat is the environment `stability` judges the loop on.
+    out = [f"contact: the environment on {which.insertion}, {environment.stiffness:.4g} N/m "
+           f"and {environment.damping:.4g} N*s/m, as the seat of the peg's two tip corners "
+           "(each a contact of half of it)"]
+    if spans:
+        out[0] += f" (the low end of its range{'s' if len(spans) > 1 else ''})"
+    if environment.inertia:
+        out.append(f"contact: the environment's inertia {environment.inertia:.4g} kg is not "
+                   "simulated (the slot is fixed)")
+    lateral = envs.get(which.lateral)
+    if lateral is not None and lateral[0].stiffness != environment.stiffness:
+        out.append(f"contact: one stiffness on every face; the environment on {which.lateral} "
+                   f"({lateral[0].stiffness:.4g} N/m) is not simulated")
+    return (environment.stiffness / 2, environment.damping / 2), out
+
+
+def _loop(loaded: LoadedSpec, which: InsertionAxes, sim: Simulation
+          ) -> tuple[ArmDynamics | None, ArmDynamics | None, Controller | None, list[str]]:
+    """The arm and controller that run the impedance: the spec's manipulator and controller
+    where it has them (unless simulation.manipulator_loop is false); None for the ideal
+    impedance."""
+    spec = loaded.spec
+    arms = resolve.manipulator_axes(loaded)
+    arm = arms.get(which.insertion)
+    usable = spec.manipulator is not None and arm is not None and arm.j > 0
+    if sim.manipulator_loop is False:
+        return None, None, None, ([
+            "the ideal impedance is simulated (simulation.manipulator_loop: false), not the "
+            "spec's manipulator loop; its stability is judged on the loop model"]
+            if usable else [])
+    if not usable:
+        if sim.manipulator_loop:
+            raise SpecError([loaded.problem(("simulation", "manipulator_loop"),
+                             f"expected manipulator.axes.{which.insertion} with a positive "
+                             "inertia for the manipulator loop")])
+        return None, None, None, []
+    assert spec.manipulator is not None and arm is not None
+    control = resolve.controller(loaded)
+    delay = spec.manipulator.delay
+    lateral = arms.get(which.lateral)
+    loop = ArmDynamics(arm.j, arm.b, arm.k, delay)
+    lateral_loop = (ArmDynamics(lateral.j, lateral.b, lateral.k, delay)
+                    if lateral is not None and lateral.j > 0 else loop)
+    if control.torque_based:
+        for name, values in ((which.insertion, arm), (which.lateral, lateral)):
+            if values is not None and values.k:
+                raise SpecError([loaded.problem(("manipulator", "axes"), (
+                    f"expected no manipulator stiffness Km with a torque-based controller (got "
+                    f"Km = {values.k:g} on axis {name})"))])
+    dt, per_sample = loop_step(STEP, control)
+    rate = ("in continuous time (every simulation step)" if control.sample_period is None else
+            f"sampled every {control.sample_period:.4g} s ({per_sample} step"
+            f"{'s' if per_sample > 1 else ''} of {dt * 1e3:.4g} ms)")
+    stated = [f"the spec's {control.architecture} loop is simulated: the arm on "
+              f"{which.insertion} (J {arm.j:.4g} kg, B {arm.b:.4g} N*s/m, K {arm.k:.4g} N/m) "
+              f"runs the impedance {rate}, its sensors read {delay:.4g} s late"]
+    simulated = round(delay / dt) * dt
+    if abs(simulated - delay) > 1e-9:
+        stated.append(f"the delay {delay:.4g} s is simulated as {simulated:.4g} s, a whole "
+                      f"number of {dt * 1e3:.4g} ms steps")
+    if lateral_loop is loop and which.lateral not in arms:
+        stated.append(f"the arm on {which.lateral} has no model; the {which.insertion} arm's is "
+                      "used there")
+    return loop, lateral_loop, control, stated
 
 
 DECIDE_LIMIT = 300.0
@@ -206,7 +301,8 @@ def _run(case: Case, duration: float | None = None) -> tuple[InsertionOutcome, T
     while True:
         outcome, trajectory = simulate(case.task, case.lateral, case.insertion, case.rotation,
                                        case.loop, length, initial_pose=case.initial_pose,
-                                       applied=case.applied)
+                                       applied=case.applied, controller=case.controller,
+                                       lateral_loop=case.lateral_loop)
         current = length if length is not None else case.task.duration
         if duration is not None or not outcome.undecided or current >= DECIDE_LIMIT:
             return outcome.named(case.names), trajectory
@@ -276,8 +372,7 @@ def _monte_carlo(loaded: LoadedSpec, case: Case, base: InsertionGeometry,
     for (_, values), o in zip(drawn, outcomes, strict=True):
         checks = limit_checks(loaded, o)
         ratios = [c.peak / c.limit for c in checks]
-        text = ("inserted" if o.success else "undecided" if o.undecided else
-                "wedged" if o.wedged else f"jammed ({o.jam_location})")
+        text = o.outcome
         trials.append(montecarlo.MonteCarloTrial(
             values, text, o.final_depth, max(ratios) if ratios else None,
             o.success and all(c.passed for c in checks)))

@@ -99,6 +99,17 @@ def design_findings(report: StabilityReport) -> tuple[Finding, ...]:
     return tuple(out)
 
 
+def _at(report: StabilityReport, where: str) -> Any:
+    """The design a :func:`design_findings` path names."""
+    parts = where.split(".")
+    section = report.dual_arm if parts[1] == "dual_arm" else report
+    assert section is not None
+    entry = section.axes[Axis(parts[-2])]
+    last = parts[-1]
+    if last.startswith("design_at_each_delay["):
+        assert entry.design_at_each_delay is not None
+        return entry.design_at_each_delay[int(last[len("design_at_each_delay["):-1])]
+    return entry.design
 
 
 def design_stability(loaded: LoadedSpec) -> StabilityReport | SpecError | None:
@@ -120,3 +131,28 @@ def design_stability(loaded: LoadedSpec) -> StabilityReport | SpecError | None:
         return spec_analysis(loaded, None, StabilityOptions(dampings=tuple(dampings)))[1]
     except SpecError as exc:
         return exc
+
+
+def judge_design_stability(loaded: LoadedSpec, notes: list[str], findings: list[Finding]
+                      ) -> tuple[StabilityReport | None, bool | None]:
+    """:func:`design_stability` as a command adds it to its verdict (`derive`, `simulate`,
+    `design`): the report and its verdict, with a note and a finding (at
+    its place under ``results.stability``) per failed requirement; (None, None) where the spec has no
+    loop with a design, or models too incomplete for one (then a note says so)."""
+    found = design_stability(loaded)
+    if found is None:
+        return None, None
+    if isinstance(found, SpecError):
+        # Models too incomplete for a loop (a manipulator with no environment): not a verdict
+        # either way; `stability` refuses such a spec, and `check` reports where.
+        notes += [f"stability not judged: {p.path}: {p.problem}" for p in found.problems]
+        return None, None
+    for failed in design_findings(found):
+        where, design = failed.where, _at(found, failed.where)
+        axis = where.split(".")[-2]
+        label = f"dual arm {axis}" if ".dual_arm." in where else axis
+        notes.append(f"{label}: the spec's design B = {design.damping:.4g}, K = "
+                     f"{design.stiffness:.4g} fails on the loop: "
+                     + ("; ".join(design.problems) or "unstable"))
+        findings.append(Finding(where.replace("results.", "results.stability.", 1), notes[-1]))
+    return found, found.passed

@@ -521,7 +521,8 @@ class Peg(StrictModel):
 
 
 class Contact(StrictModel):
-    """The contact model of the simulated peg and hole: normal stiffness and damping."""
+    """The contact model of the simulated peg and hole: normal stiffness and damping. Unset, the
+    spec's environment on the insertion axis is the contact (the defaults where it has none)."""
 
     stiffness: PositiveStiffness = 1e5
     damping: Damping = 20.0
@@ -563,9 +564,11 @@ class Simulation(StrictModel):
     contact: Contact = Field(default_factory=Contact)
     compliance_point_height: Length = 0.0
     """Where the impedance holds the peg, up its axis from the tip (0: at the tip)."""
-    manipulator_loop: bool = False
-    """Simulate the position-based impedance loop with the manipulator section's dynamics and
-    delay (chapter 5) instead of the ideal impedance."""
+    manipulator_loop: bool | None = None
+    """Simulate the impedance as the spec's manipulator and controller run it (the arm's
+    dynamics, the controller's architecture and sample period, the delay; chapter 5); false
+    simulates the ideal impedance instead. Unset: the loop wherever the spec has a manipulator
+    with an inertia on the insertion axis."""
     applied: AppliedLoad | None = None
     initial_pose: InitialPose | None = None
 
