@@ -31,6 +31,8 @@ def run_process(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str
 
 # One axis whose stiffest design within the force limit (4980 N/m at B = 20 N*s/m) the loop
 # cannot hold: K_min = 13163 N/m there, against the 1e5 N/m environment at a 0.09 s delay.
+# Its stability.damping holds `design`'s damping table to the decade either side of 20 N*s/m
+# (from the task alone it would reach 5000 N*s/m, where the loop holds a stiffer design).
 STIFF_LOOP_SPEC = """\
 name: recommended-but-unstable
 task:
@@ -45,4 +47,6 @@ manipulator:
 environment:
   axes:
     x: {stiffness: 1e5 N/m}
+stability:
+  damping: [2 N*s/m, 200 N*s/m]
 """

@@ -92,6 +92,10 @@ def _guarded(work: Callable[[], int], debug: bool) -> NoReturn:
     except ImpedtoolError as exc:
         _fail(exc, debug)
     except KeyboardInterrupt:
+        if debug:
+            import traceback
+
+            traceback.print_exc()
         typer.echo("interrupted", err=True)
         raise typer.Exit(130) from None
     except typer.Exit:

@@ -68,8 +68,9 @@ def test_every_shipped_spec_gets_a_design_or_a_reason(cli):
         results = report["results"]
         designed = [a for a in results["axes"].values() if a["recommended"] is not None]
         if not designed:
-            # No recommendation: the notes say why (nothing bounds K, say), and nothing passes.
-            assert report["pass"] is not True, path
+            # No recommendation: the notes say why (nothing bounds K, say), and nothing passes
+            # but the spec's own design, where it has one.
+            assert report["pass"] is not True or results["current"]["pass"] is True, path
             assert any("no recommendation" in n or "nothing" in n for n in report["notes"]), path
         if report["pass"] is False:
             assert report["findings"], path
@@ -122,8 +123,8 @@ def _remedies_make_it_feasible(cli, tmp_path: Path, text: str, expected: set[str
         fixed = tmp_path / f"fixed_{r['option']}.yaml"
         fixed.write_text(_apply(text, r["values"]))
         again = cli("design", fixed, "--json", "-")
-        assert again.exit_code == 0, (r, again.json()["notes"])
-        assert again.json()["results"]["feasible"] is True
+        # The recommendation is feasible; the verdict (the spec's design's) may still fail.
+        assert again.json()["results"]["feasible"] is True, (r, again.json()["notes"])
 
 
 def test_remedies_of_a_jamming_conflict_each_make_it_feasible(cli, tmp_path):

@@ -214,3 +214,126 @@ def test_an_insertion_without_friction_is_refused_where_it_is_missing(cli, tmp_p
     run = cli("derive", spec)
     assert run.exit_code == 2
     assert f"{spec}:8:5: task.insertion.friction: missing required key 'friction'" in run.stderr
+
+
+def test_design_judges_the_specs_own_design_beside_its_recommendation(cli, tmp_path):
+    # The new user's design (B = 100 N*s/m) is unstable on x and z at 30 ms (stability: K_min
+    # 5279 N/m at this B); design used to PASS the spec on its recommendation alone. Its
+    # verdict is now the spec's design's, with the recommendation beside it; the margins of
+    # results.current are the recommendation's constraints at the design: stability
+    # K/K_lo - 1 = 200/5279 - 1 = -0.962 on x (stability's K_min; 1e-3).
+    spec = tmp_path / "new.yaml"
+    spec.write_text(NEW_USER)
+    run = cli("design", spec, "--json", "-")
+    assert run.exit_code == 1
+    report = run.json()
+    current = report["results"]["current"]
+    assert report["pass"] is False and current["pass"] is False
+    assert report["results"]["feasible"] is True  # the recommendation meets every constraint
+    assert current["axes"]["x"]["margins"]["stability"] == pytest.approx(200 / 5279 - 1,
+                                                                         abs=1e-3)
+    assert {f["where"] for f in report["findings"]} == {"results.current.axes.x",
+                                                        "results.current.axes.z"}
+    text = cli("design", spec).stdout
+    assert "The spec's design, judged on the same constraints" in text
+    assert "the spec's design: smallest margin" in text and "the recommendation:" in text
+    # A design the loop holds (B = 300: stable on both axes per stability) passes.
+    spec.write_text(NEW_USER.replace("{damping: 100 N*s/m}", "{damping: 300 N*s/m}"))
+    assert cli("design", spec).exit_code == cli("stability", spec).exit_code == 0
+
+
+def test_designs_recommendation_written_back_is_recommended_again(cli, tmp_path):
+    # Issue 24: the damping table was centred on the spec's own damping, so writing the
+    # recommendation back moved it (K_x 2016 -> 1906 N/m). It is a fixed point now (1e-6).
+    spec = tmp_path / "new.yaml"
+    spec.write_text(NEW_USER)
+    first = cli("design", spec, "--json", "-").json()["results"]["axes"]["x"]["recommended"]
+    spec.write_text(NEW_USER.replace(
+        "x: {stiffness: 200 N/m}",
+        f"x: {{stiffness: {first['stiffness']!r} N/m, damping: {first['damping']!r} N*s/m}}"))
+    again = cli("design", spec, "--json", "-").json()
+    second = again["results"]["axes"]["x"]["recommended"]
+    assert second["stiffness"] == pytest.approx(first["stiffness"], rel=1e-6)
+    assert second["damping"] == pytest.approx(first["damping"], rel=1e-6)
+    # ... and the spec's design is now the recommendation, judged as it is.
+    assert again["results"]["current"]["axes"]["x"]["smallest_margin"] == pytest.approx(
+        again["results"]["axes"]["x"]["smallest_margin"], abs=1e-6)
+
+
+@pytest.mark.parametrize(("angle", "inserts"), [("40 deg", False), ("50 deg", True)])
+def test_the_chamfer_must_capture_the_peg_before_jamming_is_judged(cli, tmp_path, angle,
+                                                                   inserts):
+    # The report's planar task (Y_mis = Z_D = 3.25 cm): at 40 deg the chamfer is
+    # Z_D tan(40 deg) = 27.27 mm wide, so the corner lands on the flat face; derive and check
+    # used to PASS it while simulate jammed at the chamfer. At 50 deg (38.7 mm) all insert.
+    import math
+
+    spec = tmp_path / "p.yaml"
+    spec.write_text((SPECS / "planar_insertion.yaml").read_text().replace(
+        "chamfer_angle: 45 deg", f"chamfer_angle: {angle}"))
+    codes = {c: cli(c, spec).exit_code for c in ("derive", "check", "design", "simulate")}
+    assert codes == dict.fromkeys(codes, 0 if inserts else 1)
+    capture = cli("derive", spec, "--json", "-").json()["results"]["insertion"]["capture"]
+    assert capture["chamfer_width"] == pytest.approx(
+        0.0325 * math.tan(math.radians(float(angle.split()[0]))), rel=1e-12)
+    assert capture["pass"] is inserts
+    if not inserts:
+        assert "chamfer-capture" in cli("check", spec).stdout
+
+
+def test_verify_is_inconclusive_where_an_interval_straddles_its_tolerance(cli, tmp_path):
+    # Issue 24: a spec stating the truth (K = B = 525) and a closed-loop record read through
+    # its reference: the 95 % interval of K holds the spec but also values beyond its 10 %
+    # tolerance, so the evidence cannot decide. It was FAIL; it is INCONCLUSIVE (exit 1).
+    from tests.synthetic import closed_loop_record, write_csv
+
+    t, x, f, r = closed_loop_record(525.0, 525.0, 8000.0, 0.5, seed=1)
+    record = tmp_path / "loop.csv"
+    write_csv(record, {"t": t, "x": x, "fx": f, "x2": r})
+    spec = tmp_path / "truth.yaml"
+    spec.write_text("name: truth\nimpedance:\n  x: {stiffness: 525 N/m, damping: 525 N*s/m}\n"
+                    "verification:\n  parameter_tolerance_percent: 10\n")
+    run = cli("verify", record, "--spec", spec, "--reference", "x2", "--json", "-")
+    assert run.exit_code == 1
+    report = run.json()
+    axis = report["results"]["axes"]["x"]
+    lo, hi = axis["fit_ci"]["stiffness"]
+    # The straddle, from the interval itself: it holds 525 and reaches past 525 -+ 10 %.
+    assert lo <= 525.0 <= hi and (lo < 472.5 or hi > 577.5)
+    assert report["verdict"] == axis["verdict"] == "inconclusive"
+    assert report["pass"] is False and axis["pass"] is False
+    item = next(i for i in axis["comparison"]["items"] if i["name"] == "stiffness")
+    assert item["verdict"] == "inconclusive" and item["tolerance"] == pytest.approx([472.5, 577.5])
+    text = cli("verify", record, "--spec", spec, "--reference", "x2").stdout
+    assert "INCONCLUSIVE" in text and "a longer record" in text
+
+
+def test_verify_fails_an_axis_the_records_do_not_measure(cli, tmp_path):
+    # A renamed column used to turn the gate green (NOTHING JUDGED, exit 0).
+    spec = tmp_path / "y.yaml"
+    spec.write_text("name: y-only\nimpedance:\n  y: {stiffness: 3 lbf/in, damping: 3 lbf*s/in}\n")
+    run = cli("verify", SPECS / "measurements" / "testbed_x_force.csv", "--spec", spec,
+              "--json", "-")
+    assert run.exit_code == 1
+    report = run.json()
+    assert report["results"]["axes"]["y"]["verdict"] == "fail"
+    assert any("y: not verified: no y column" in n for n in report["notes"])
+    assert [f["where"] for f in report["findings"]] == ["results.axes.y"]
+
+
+@pytest.mark.parametrize("debug", [False, True])
+def test_ctrl_c_exits_130_with_interrupted(debug):
+    # A sweep of 2000 simulations (about a minute), interrupted after it has started.
+    import signal
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "impedtool", "simulate", str(SPECS / "planar_insertion.yaml"),
+            "--sweep", "friction=0.1:0.5:2000", "--jobs", "1", *(["--debug"] if debug else [])]
+    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert stderr.strip().endswith("interrupted")
+    assert ("Traceback" in stderr) is debug

@@ -41,11 +41,12 @@ import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from impedtool.analysis.requirements import worst_jamming
+from impedtool.analysis.requirements import ChamferCapture, chamfer_capture, worst_jamming
 from impedtool.analysis.stability.boundary import DelayMargin
 from impedtool.analysis.stability.loops import contact_delay_margin, contact_slices
 from impedtool.core.jsonfields import figure_data
@@ -214,6 +215,8 @@ class JammingResult:
     stiffness_ratio: float | None
     friction_limit: float
     """cot(theta) at the worst corner."""
+    capture: ChamferCapture | None = None
+    """Whether the chamfer captures the peg at all; where it does not, no design inserts."""
 
 
 @dataclass(frozen=True)
@@ -542,7 +545,8 @@ def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[floa
 
 def _jamming(problem: JammingProblem) -> JammingResult:
     geometry, ends, ratio = worst_jamming(problem.geometry, problem.spans)
-    return JammingResult(ratio, ends, None, 1.0 / math.tan(geometry.chamfer_angle))
+    return JammingResult(ratio, ends, None, 1.0 / math.tan(geometry.chamfer_angle),
+                         chamfer_capture(problem.geometry, problem.spans))
 
 
 # ----------------------------------------------------------------------------------------
@@ -694,7 +698,8 @@ def _assemble(problem: DesignProblem, searches: dict[Axis, _AxisSearch],
     else:
         smallest_all, binding_all = None, ()
         feasible_all = None if any_region else False
-    if jam is not None and jam.required_stiffness_ratio is None:
+    if jam is not None and (jam.required_stiffness_ratio is None
+                            or (jam.capture is not None and not jam.capture.passed)):
         feasible_all = False
     jam_out = replace(jam, stiffness_ratio=ratio) if jam is not None else None
     return Solution(designs, jam_out, smallest_all, feasible_all, binding_all, feasible_all)
@@ -730,3 +735,103 @@ def _figure(s: _AxisSearch, lows: list[float], highs: list[float], jam_min: floa
         smax = tuple(max((hi for _, hi in iv), default=math.nan) / m for iv in s.stable.intervals)
     return RegionFigure(tuple(float(v) for v in b), force, tracking, smin, smax, jam_min,
                         jam_max, p.stiffness_cap, tuple(lows), tuple(highs))
+
+
+# ----------------------------------------------------------------------------------------
+# A given design (the spec's own) judged on the same constraints
+
+
+@dataclass(frozen=True)
+class JudgedAxis:
+    """One axis of a given design: its margins on the problem's constraints (as the
+    recommendation's are computed), and whether every one is met."""
+
+    design: Impedance
+    margins: AxisMargins
+    smallest_margin: float | None
+    binding: tuple[str, ...]
+    peak_force: float | None
+    delay_margin: float | None
+    """The smallest delay (s) at which the design is unstable over the environment's ends."""
+    json_properties: ClassVar[tuple[str, ...]] = ("passed",)
+
+    @property
+    def passed(self) -> bool | None:
+        if self.smallest_margin is None:
+            return None
+        return self.smallest_margin >= 0
+
+
+@dataclass(frozen=True)
+class JudgedDesign:
+    """A given design on every axis of a problem it sets a stiffness on."""
+
+    axes: dict[Axis, JudgedAxis]
+    stiffness_ratio: float | None
+    """K_ins / K_lat of the design, where the problem has an insertion."""
+    unset: tuple[Axis, ...]
+    """Axes of the problem on which the design gives no stiffness: not judged."""
+    smallest_margin: float | None
+    binding: tuple[str, ...]
+    passed: bool | None
+
+
+def judge(problem: DesignProblem, designs: dict[Axis, Impedance]) -> JudgedDesign:
+    """The margins of ``designs`` (one impedance per axis, SI) on the requirements of
+    ``problem`` (force, jamming, stability, delay, export), at the same worst ends of the ranges
+    as :func:`solve` judges its recommendation.
+
+    Not ``tracking``: it is the recommendation's preference for a design that follows its
+    reference (without it nothing bounds K from below), not a requirement of the task; the
+    report's own planar design lags its reference by more than the position error on purpose
+    (the reference ends beyond the slot), and `derive` and `check` do not judge it either."""
+    jam = _jamming(problem.jamming) if problem.jamming is not None else None
+    pair = problem.jamming.axes if problem.jamming is not None else None
+    ratio = None
+    if pair is not None:
+        ins, lat = designs.get(pair.insertion), designs.get(pair.lateral)
+        if ins is not None and lat is not None and ins.stiffness is not None \
+                and lat.stiffness:
+            ratio = ins.k / lat.k
+    axes: dict[Axis, JudgedAxis] = {}
+    unset = []
+    for axis, p in problem.axes.items():
+        given = designs.get(axis)
+        if given is None or given.stiffness is None:
+            unset.append(axis)
+            continue
+        design = given.filled()
+        b, k = design.b, design.k
+        problem_here = replace(p, inertia=design.j)
+        stable = stable_sets(problem_here, [b])
+        values = _margins_at(problem_here, stable, np.array([b]), 0, k)
+        values.pop("tracking", None)
+        if pair is not None and jam is not None and axis in (pair.insertion, pair.lateral):
+            r = jam.required_stiffness_ratio
+            if r is None or (jam.capture is not None and not jam.capture.passed):
+                values["jamming"] = UNSTABLE
+            elif ratio is not None:
+                values["jamming"] = ratio / r - 1.0
+        delay_margin = None
+        if p.loops:
+            delay_margin, _ = _delay_margin(p, b, k)
+            normalised = _normalised_delay(p, delay_margin)
+            if normalised is not None:
+                values["delay"] = normalised
+        margins = AxisMargins(**values)
+        smallest = margins.smallest
+        binding = tuple(n for n, v in margins.present().items()
+                        if smallest is not None and v <= smallest + BINDING)
+        task = p.task
+        peak = None
+        if task.max_position_error is not None or task.max_velocity_error is not None:
+            peak = (design.j * (task.max_acceleration_error or 0.0)
+                    + b * (task.max_velocity_error or 0.0) + k * (task.max_position_error or 0.0))
+        axes[axis] = JudgedAxis(design, margins, smallest, binding, peak, delay_margin)
+    judged = {a: d.smallest_margin for a, d in axes.items() if d.smallest_margin is not None}
+    if not judged:
+        return JudgedDesign(axes, ratio, tuple(unset), None, (), None)
+    smallest_all = min(judged.values())
+    binding_all = tuple(f"{a}.{n}" for a, d in axes.items() if d.smallest_margin is not None
+                        and d.smallest_margin <= smallest_all + BINDING for n in d.binding)
+    return JudgedDesign(axes, ratio, tuple(unset), smallest_all, binding_all, smallest_all >= 0)

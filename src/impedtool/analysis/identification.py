@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -466,6 +466,38 @@ def model_impedance(frequency: FloatArray, stiffness: float, damping: float, ine
 
 
 @dataclass(frozen=True)
+class ItemVerdict:
+    """One judged quantity against its tolerance: ``pass`` where the 95 % interval (or, for a
+    quantity with none, the value) lies within the tolerance, ``fail`` where it lies wholly
+    outside, ``inconclusive`` where it straddles an end of it."""
+
+    name: str
+    verdict: str
+    value: float
+    interval: tuple[float, float] | None
+    tolerance: tuple[float, float]
+    """The allowed range, in the quantity's own unit (SI, dB or deg)."""
+    json_properties: ClassVar[tuple[str, ...]] = ("passed",)
+
+    @property
+    def passed(self) -> bool:
+        return self.verdict == "pass"
+
+
+def item_verdict(name: str, value: float, interval: tuple[float, float] | None,
+                 allowed: tuple[float, float]) -> ItemVerdict:
+    """:class:`ItemVerdict` of ``value`` (with its 95 % ``interval``, if any) in ``allowed``."""
+    lo, hi = interval if interval is not None else (value, value)
+    if allowed[0] <= lo and hi <= allowed[1]:
+        verdict = "pass"
+    elif hi < allowed[0] or lo > allowed[1]:
+        verdict = "fail"
+    else:
+        verdict = "inconclusive"
+    return ItemVerdict(name, verdict, value, interval, allowed)
+
+
+@dataclass(frozen=True)
 class SpecComparison:
     worst_magnitude_db: float
     worst_magnitude_frequency: float
@@ -474,14 +506,31 @@ class SpecComparison:
     parameter_errors: dict[str, float | None]
     """Fitted minus specified, relative to the specified value (None where it is 0)."""
     failures: list[str]
-    passed: bool
+    """What fails or cannot be decided, in words."""
+    items: tuple[ItemVerdict, ...] = ()
+    """Each judged quantity's verdict (magnitude and phase at their worst frequency, each
+    parameter with its 95 % interval)."""
+
+    @property
+    def verdict(self) -> str:
+        """fail if any item fails, else inconclusive if any straddles, else pass."""
+        kinds = {i.verdict for i in self.items}
+        return "fail" if "fail" in kinds else "inconclusive" if "inconclusive" in kinds else "pass"
+
+    @property
+    def passed(self) -> bool:
+        return self.verdict == "pass"
+
+    json_properties: ClassVar[tuple[str, ...]] = ("passed", "verdict")
 
 
 def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fit: ImpedanceFit,
                       stiffness: float, damping: float, inertia: float,
                       magnitude_db: float | None, phase_deg: float | None,
                       parameter_percent: float | None) -> SpecComparison:
-    """Measured Z against the specified K + B s + J s^2 over the coherent band."""
+    """Measured Z against the specified K + B s + J s^2 over the coherent band: magnitude and
+    phase at their worst frequency against their tolerances, each parameter's 95 % interval
+    (``fit.ci``) against the spec's value +- ``parameter_percent``."""
     sel = (response.frequency >= band[0]) & (response.frequency <= band[1])
     f = response.frequency[sel]
     measured = response.impedance[sel]
@@ -490,23 +539,42 @@ def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fi
     phase = np.degrees(np.angle(measured / spec))
     i_mag, i_phase = int(np.argmax(np.abs(mag))), int(np.argmax(np.abs(phase)))
     failures = []
-    if magnitude_db is not None and abs(mag[i_mag]) > magnitude_db:
-        failures.append(f"magnitude off by {mag[i_mag]:+.2f} dB at {f[i_mag]:.3g} Hz "
-                        f"(tolerance {magnitude_db:g} dB)")
-    if phase_deg is not None and abs(phase[i_phase]) > phase_deg:
-        failures.append(f"phase off by {phase[i_phase]:+.1f} deg at {f[i_phase]:.3g} Hz "
-                        f"(tolerance {phase_deg:g} deg)")
+    items = []
+    if magnitude_db is not None:
+        items.append(item_verdict("magnitude", float(mag[i_mag]), None,
+                                  (-magnitude_db, magnitude_db)))
+        if items[-1].verdict != "pass":
+            failures.append(f"magnitude off by {mag[i_mag]:+.2f} dB at {f[i_mag]:.3g} Hz "
+                            f"(tolerance {magnitude_db:g} dB)")
+    if phase_deg is not None:
+        items.append(item_verdict("phase", float(phase[i_phase]), None, (-phase_deg, phase_deg)))
+        if items[-1].verdict != "pass":
+            failures.append(f"phase off by {phase[i_phase]:+.1f} deg at {f[i_phase]:.3g} Hz "
+                            f"(tolerance {phase_deg:g} deg)")
     errors: dict[str, float | None] = {}
     for name, specified, fitted in (("stiffness", stiffness, fit.stiffness),
                                     ("damping", damping, fit.damping),
                                     ("inertia", inertia, fit.inertia)):
         error = None if specified == 0 else (fitted - specified) / specified
         errors[name] = error
-        if parameter_percent is not None and error is not None and abs(error) * 100 > parameter_percent:
-            failures.append(f"{name} {fitted:.4g} differs from the spec {specified:.4g} by "
-                            f"{error * 100:+.1f} % (tolerance {parameter_percent:g} %)")
+        if parameter_percent is None or error is None:
+            continue
+        share = parameter_percent / 100.0
+        allowed = (specified * (1 - share), specified * (1 + share))
+        item = item_verdict(name, fitted, fit.ci.get(name), (min(allowed), max(allowed)))
+        items.append(item)
+        where = (f" (95 % interval {item.interval[0]:.4g} to {item.interval[1]:.4g})"
+                 if item.interval is not None else "")
+        if item.verdict == "fail":
+            failures.append(f"{name} {fitted:.4g}{where} differs from the spec {specified:.4g} "
+                            f"by {error * 100:+.1f} % (tolerance {parameter_percent:g} %)")
+        elif item.verdict == "inconclusive":
+            failures.append(f"{name}: inconclusive: {fitted:.4g}{where} straddles the spec's "
+                            f"{specified:.4g} +- {parameter_percent:g} % ({item.tolerance[0]:.4g}"
+                            f" to {item.tolerance[1]:.4g}); a longer record (a narrower "
+                            "interval) or a band where the estimate is better would decide it")
     return SpecComparison(float(mag[i_mag]), float(f[i_mag]), float(phase[i_phase]),
-                          float(f[i_phase]), errors, failures, passed=not failures)
+                          float(f[i_phase]), errors, failures, tuple(items))
 
 
 def mean_magnitude_db(response: FrequencyResponse, band: tuple[float, float]) -> float:

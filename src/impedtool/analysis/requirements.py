@@ -305,10 +305,52 @@ class RecommendedAxis:
 
 
 @dataclass(frozen=True)
+class ChamferCapture:
+    """Whether the chamfer captures the peg (figure 4-2): the peg's leading corner, Y_mis to the
+    side of the slot's entrance, lands on the chamfer face only where the chamfer's lateral
+    width Z_D tan(theta) is at least Y_mis; beyond it the corner meets the flat face around the
+    chamfer and no impedance guides it in. Judged at the end of the ranges that leaves the
+    least width to spare (largest Y_mis, smallest Z_D and theta), before any jamming ratio."""
+
+    chamfer_width: float
+    """Z_D tan(theta) (m) at the worst end."""
+    lateral_misalignment: float
+    """Y_mis (m) at the worst end."""
+    margin: float
+    """chamfer_width - lateral_misalignment (m): >= 0 where the chamfer captures the peg."""
+    worst_case: dict[str, str]
+    json_properties: ClassVar[tuple[str, ...]] = ("passed",)
+
+    @property
+    def passed(self) -> bool:
+        # Equality (the corner at the chamfer's outer edge) is captured, to rounding.
+        return self.margin >= -1e-9 * max(self.chamfer_width, self.lateral_misalignment)
+
+
+def chamfer_capture(base: InsertionGeometry, spans: dict[str, Span] | None = None
+                    ) -> ChamferCapture:
+    """:class:`ChamferCapture` of the insertion at the worst corner of its ranges."""
+    worst = None
+    for geometry, ends in span_corners(base, spans or {}):
+        width = geometry.chamfer_end_depth * math.tan(geometry.chamfer_angle)
+        found = ChamferCapture(width, geometry.lateral_misalignment,
+                               width - geometry.lateral_misalignment,
+                               {n: e for n, e in ends.items()
+                                if n in ("chamfer_angle", "chamfer_end_depth",
+                                         "lateral_misalignment")})
+        if worst is None or found.margin < worst.margin:
+            worst = found
+    assert worst is not None
+    return worst
+
+
+@dataclass(frozen=True)
 class InsertionReport:
     insertion_axis: Axis
     lateral_axis: Axis
     analysis: InsertionResult = flattened()
+    capture: ChamferCapture | None = None
+    """Whether the chamfer captures the peg at all, judged before the jamming ratios."""
 
 
 @dataclass(frozen=True)
@@ -336,5 +378,7 @@ def analyse(inputs: TaskDesign) -> RequirementsReport:
         k_ins = inputs.impedance.get(which.insertion, Impedance()).stiffness
         k_lat = inputs.impedance.get(which.lateral, Impedance()).stiffness
         analysis = insertion_analysis(geometry, k_ins, k_lat)
-        insertion = InsertionReport(which.insertion, which.lateral, analysis)
+        assert inputs.insertion is not None
+        insertion = InsertionReport(which.insertion, which.lateral, analysis,
+                                    chamfer_capture(inputs.insertion, inputs.insertion_ranges))
     return RequirementsReport(axes, insertion)

@@ -97,7 +97,11 @@ class AxisVerification:
     coherent_band: tuple[float, float] | None
     coherence_threshold: float
     passed: bool | None
-    """None: identified only, with no design to compare with."""
+    """True where the verdict is pass, False where it is fail or inconclusive, None: identified
+    only, with no design to compare with."""
+    verdict: str = "not-judged"
+    """pass, fail, inconclusive (the evidence cannot decide: an interval straddles its
+    tolerance, a doubtful fit, no coherent band) or not-judged."""
     fit: FittedParameters | None = omitted_when_none()
     fit_ci: FitIntervals | None = omitted_when_none()
     inertia_fitted: bool | None = omitted_when_none()
@@ -176,6 +180,12 @@ class VerifyReport:
         if any(v is False for v in verdicts):
             return False
         return True if any(v is True for v in verdicts) else None
+
+    @property
+    def inconclusive(self) -> bool:
+        """No axis failed, but one's evidence cannot decide."""
+        kinds = {e.verdict for e in self.axes.values()}
+        return "fail" not in kinds and "inconclusive" in kinds
 
 
 def summarise(measurements: Sequence[Measurement], excitation: str,
@@ -458,6 +468,16 @@ def verify(measurements: Sequence[Measurement], designs: dict[Axis, Impedance],
         entry, axis_notes = _verify_axis(axis, source, designs.get(axis), tolerances, compare)
         axes[axis] = entry
         notes.extend(axis_notes)
+    if compare and options.axis is None:
+        # An axis the spec designs that no record measures is not verified: a renamed or
+        # missing column fails, it does not pass by default.
+        for axis, design in designs.items():
+            if axis not in axes and design.stiffness is not None:
+                axes[axis] = AxisVerification((), None, tolerances.coherence_threshold,
+                                              passed=False, verdict="fail")
+                notes.append(f"{axis}: not verified: no {axis} column (position and force) in "
+                             f"the records; measured: {', '.join(measured) or 'none'} (--axis "
+                             "narrows the verification to one axis)")
     if source.singular:
         notes.append("cross-impedances: the runs do not excite every axis independently "
                      "(singular excitation spectrum); each axis fitted on its own F/X, which "
@@ -478,10 +498,13 @@ def _verify_axis(axis: Axis, source: _Responses, design: Impedance | None,
     band = options.band or coherent_band(response, threshold)
     files = tuple(m.file for m in runs)
     if band is None:
-        # Nothing identified is a failure only where there was a design to verify.
+        # Nothing identified cannot pass a design to verify, nor show it wrong.
         judged = compare and design is not None and design.stiffness is not None
-        return (AxisVerification(files, None, threshold, passed=False if judged else None),
-                [f"{axis}: no band with coherence >= {threshold:g}; nothing identified"])
+        return (AxisVerification(files, None, threshold, passed=False if judged else None,
+                                 verdict="inconclusive" if judged else "not-judged"),
+                [f"{axis}: no band with coherence >= {threshold:g}; nothing identified"
+                 + ("; inconclusive: a record with more excitation, or a lower "
+                    "verification.coherence_threshold, would decide it" if judged else "")])
     # J and the delay trade over a low band (exp(j w T) ~ 1 + j w T - w^2 T^2/2 against B and
     # J), and a missing J biases K and B: the model is chosen by an F-test among K B, K B T,
     # K B J and K B J T, the design's J (or --fit-inertia) a prior, not a constraint.
@@ -531,14 +554,17 @@ def _verify_axis(axis: Axis, source: _Responses, design: Impedance | None,
             notes.append(f"{axis}: {held}")
     comparison = spec = None
     passed: bool | None = None
+    verdict = "not-judged"
     doubts = fit_findings(fit, band, fit_j)
     if design is not None and design.stiffness is not None:
         comparison = compare_with_spec(response, band, fit, design.k, design.b, design.j,
                                        tolerances.magnitude_db, tolerances.phase_deg,
                                        tolerances.parameter_percent)
         spec = design.filled()
-        # A fit that cannot be trusted earns no pass, however close its numbers.
-        passed = comparison.passed and not doubts
+        # A fit that cannot be trusted earns no pass, however close its numbers, and shows no
+        # failure either: inconclusive.
+        verdict = "inconclusive" if doubts else comparison.verdict
+        passed = verdict == "pass"
         notes.extend(f"{axis}: {f}" for f in comparison.failures)
     elif compare:
         notes.append(f"{axis}: the spec has no impedance stiffness for this axis; identified "
@@ -551,7 +577,7 @@ def _verify_axis(axis: Axis, source: _Responses, design: Impedance | None,
 
     return AxisVerification(
         runs=files, coherent_band=band, coherence_threshold=threshold, passed=passed,
-        fit=FittedParameters(fit.stiffness, fit.damping, fit.inertia, fit.delay),
+        verdict=verdict, fit=FittedParameters(fit.stiffness, fit.damping, fit.inertia, fit.delay),
         fit_ci=FitIntervals(interval("stiffness"), interval("damping"), interval("inertia"),
                             interval("delay")),
         inertia_fitted=fit_j, fit_quality=FitQuality(fit.points, fit.residual_rms),

@@ -85,6 +85,19 @@ def render(results: Sequence[DesignResult], console: Console) -> None:
             "Recommended design: the largest smallest margin (normalised margins, >= 0 met)",
             ["axis", "K", "B", "J", "force", "tracking", "jamming", "stability", "delay",
              "export", "binding", "ok"], rows, console))
+        current = result.results.current
+        if current is not None and current.axes:
+            console.print(table(
+                "The spec's design, judged on the same constraints (what the verdict is about)",
+                ["axis", "K", "B", "J", "force", "tracking", "jamming", "stability", "delay",
+                 "export", "binding", "ok"],
+                ([axis, f"{fmt(c.design.k)} {axis.units.stiffness}",
+                  f"{fmt(c.design.b)} {axis.units.damping}",
+                  f"{fmt(c.design.j)} {axis.units.inertia}",
+                  *("-" if (v := getattr(c.margins, n)) is None else fmt(v)
+                    for n in ("force", "tracking", "jamming", "stability", "delay", "export")),
+                  ", ".join(c.binding) or "-", fmt(c.passed)]
+                 for axis, c in current.axes.items()), console))
         for axis, d in sol.axes.items():
             u = axis.units
             shown = [s for s in d.feasible if s.stiffness is not None]
@@ -113,7 +126,11 @@ def render(results: Sequence[DesignResult], console: Console) -> None:
             console.print(f"simulated at friction {s.friction:g}: {s.outcome}, depth "
                           f"{s.final_depth:.4g} m, peaks {peaks}: "
                           f"{'PASS' if s.passed else 'FAIL'}", markup=False)
-        console.print(f"smallest margin {fmt(sol.smallest_margin)} ("
+        if current is not None:
+            console.print(f"the spec's design: smallest margin {fmt(current.smallest_margin)} "
+                          f"({', '.join(current.binding) or 'none binding'}); meets every "
+                          f"constraint: {fmt(current.passed)}", markup=False)
+        console.print(f"the recommendation: smallest margin {fmt(sol.smallest_margin)} ("
                       f"{', '.join(sol.binding) or 'none binding'}); feasible: "
                       f"{fmt(sol.feasible)}", markup=False)
         print_notes(result, console)

@@ -39,6 +39,18 @@ class CommandResult(Generic[InputsT, ResultsT]):
     notes: tuple[str, ...] = ()
     findings: tuple[Finding, ...] = ()
     """Every requirement judged and not met (empty when nothing failed)."""
+    inconclusive: bool = False
+    """With ``passed`` False: nothing was shown to fail, but the evidence cannot show that
+    every requirement holds (an interval straddles its tolerance)."""
+
+    @property
+    def verdict(self) -> str:
+        """pass, fail, inconclusive or not-judged."""
+        if self.passed is None:
+            return "not-judged"
+        if self.passed:
+            return "pass"
+        return "inconclusive" if self.inconclusive else "fail"
 
     @property
     def exit_code(self) -> int:

@@ -12,12 +12,14 @@ from impedtool.analysis.design import (
     AxisProblem,
     DesignProblem,
     JammingProblem,
+    JudgedDesign,
     Solution,
+    judge,
     solve,
 )
 from impedtool.analysis.remedies import MAX_SOLVES, Remedy, remedies
 from impedtool.core.errors import ImpedtoolError, UsageError
-from impedtool.core.jsonfields import flattened
+from impedtool.core.jsonfields import flattened, omitted_when_none
 from impedtool.core.parallel import parallel_map
 from impedtool.core.records import (
     ROTATION_OF_PLANE,
@@ -76,6 +78,9 @@ class DesignReport:
     solution: Solution = flattened()
     remedies: tuple[Remedy, ...] = ()
     simulations: tuple[DesignSimulation, ...] = ()
+    current: JudgedDesign | None = omitted_when_none()
+    """The spec's own design on the same constraints: what the verdict is about, where the
+    spec has one."""
 
 
 DesignResult = CommandResult[DesignInputs, DesignReport]
@@ -89,15 +94,17 @@ def _dampings(loaded: LoadedSpec, design: Impedance | None, task: AxisTask,
         if b0 is None:
             return (0.0,), (0.0,)
         return (b0,), tuple(sorted({b0, *np.geomspace(b0 / 10, b0 * 10, 13).tolist()}))
+    # Not the design's own damping: a recommendation written back into the spec must be
+    # recommended again (the spec's design is judged on its own, `results.current`).
     listed = list(loaded.spec.stability.damping or []) if loaded.spec.stability else []
-    base = sorted({*listed, *([b0] if b0 else [])})
+    base = sorted(set(listed))
     if base and base[0] < base[-1]:
         lo, hi = base[0], base[-1]
     elif base:
         lo, hi = base[0] / 10, base[0] * 10
     elif task.force_limit is not None and task.max_velocity_error:
         hi = task.force_limit / task.max_velocity_error
-        lo = hi / 1000
+        lo = hi / 100  # two decades below the damping that alone would use the force limit
     else:
         lo, hi = 20.0, 5000.0
     table = tuple(sorted({*base, *np.geomspace(lo, hi, REGION_DAMPINGS).tolist()}))
@@ -221,6 +228,7 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
                               "insertion",))
     solution = solve(problem)
     findings: list[Finding] = []
+    """The recommendation's failures: the verdict's only where the spec gives no design."""
     for axis, d in solution.axes.items():
         if d.unbounded:
             notes.append(f"{axis}: no recommendation: {d.unbounded}")
@@ -235,12 +243,22 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
                          "margins below 0)")
             findings.append(Finding(f"results.axes.{axis}.margins", notes[-1]))
     jam = solution.jamming
+    if jam is not None and jam.capture is not None and not jam.capture.passed:
+        notes.append(f"no design inserts: the misalignment {jam.capture.lateral_misalignment * 1e3:.4g}"
+                     f" mm is beyond the chamfer's lateral width Z_D tan(theta) = "
+                     f"{jam.capture.chamfer_width * 1e3:.4g} mm, so the peg lands on the flat "
+                     "face beside it (figure 4-2)")
+        findings.append(Finding("results.jamming.capture", notes[-1]))
     if jam is not None and jam.required_stiffness_ratio is None:
         notes.append(f"every design jams on the chamfer at the worst end of the ranges "
                      f"(friction >= cot(chamfer angle) = {jam.friction_limit:.4g})")
         findings.append(Finding("results.jamming", notes[-1]))
     found: tuple[Remedy, ...] = ()
-    if solution.feasible is False:
+    uncaptured = jam is not None and jam.capture is not None and not jam.capture.passed
+    if uncaptured:
+        notes.append("no remedy searched: a wider chamfer or a smaller misalignment, not the "
+                     "impedance, decides whether the peg is captured")
+    elif solution.feasible is False:
         found, unfinished = remedies(problem, solution, jobs)
         for option in unfinished:
             notes.append(f"remedy {option}: not searched to the end: its search reached its "
@@ -258,15 +276,56 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
                 findings.append(Finding(f"results.simulations[{i}]",
                                         f"simulated at friction {s.friction:g}: {s.outcome}"
                                         + ("" if s.within_limits else ", peak above the limit")))
-    passed = solution.feasible
-    if passed and simulate and any(not s.passed for s in sims):
-        passed = False
-    if passed and loaded.spec.dual_arm is not None and any(p.loops for p in problem.axes.values()):
-        passed = None
+    usable = solution.feasible
+    if usable and simulate and any(not s.passed for s in sims):
+        usable = False
+        failed = "; ".join(f"at friction {s.friction:g} {s.outcome}"
+                           + ("" if s.within_limits else ", peak above the limit")
+                           for s in sims if not s.passed)
+        notes.append(f"the recommendation is not usable: its own simulation fails ({failed}); "
+                     "the margins above judge the quasi-static constraints and the loop's "
+                     "linear stability, which this simulation does not bear out")
+    if usable and loaded.spec.dual_arm is not None and any(p.loops for p in problem.axes.values()):
+        usable = None
     if solution.feasible is None:
         notes.append("nothing judged: no axis has a bounded design")
-    return CommandResult("design", loaded.file, inputs, DesignReport(solution, found, sims),
+    solution = replace(solution, feasible=usable, passed=usable)
+    judged: list[Finding] = []
+    current = _current(loaded, problem, notes, judged)
+    passed = usable if current is None else current.passed
+    if current is not None:
+        findings = judged
+    if current is not None and current.passed is not None and loaded.spec.dual_arm is not None \
+            and any(p.loops for p in problem.axes.values()):
+        passed = None if current.passed else False
+    return CommandResult("design", loaded.file, inputs,
+                         DesignReport(solution, found, sims, current),
                          passed, tuple(notes), tuple(findings))
+
+
+def _current(loaded: LoadedSpec, problem: DesignProblem, notes: list[str],
+             findings: list[Finding]) -> JudgedDesign | None:
+    """The spec's own design judged on the problem (None where the spec gives none), with a
+    note and a finding per axis that fails, and a note on what the verdict is about."""
+    designs = resolve.designs(loaded)
+    if not any(d.stiffness is not None for d in designs.values()):
+        notes.append("the spec gives no design (impedance with a stiffness): the verdict is "
+                     "the recommendation's")
+        return None
+    current = judge(problem, designs)
+    for axis, d in current.axes.items():
+        if d.passed is False:
+            failed = ", ".join(f"{n} {v:.3g}" for n, v in d.margins.present().items() if v < 0)
+            notes.append(f"{axis}: the spec's design (B = {d.design.b:.4g}, K = "
+                         f"{d.design.k:.4g}) fails: {failed} (normalised margins below 0)")
+            findings.append(Finding(f"results.current.axes.{axis}", notes[-1]))
+    if current.unset:
+        notes.append(f"{' '.join(current.unset)}: the spec's design gives no stiffness there, "
+                     "so it is not judged there")
+    if current.passed is not None:
+        notes.append("the verdict is the spec's design's (results.current); the recommendation "
+                     "is beside it")
+    return current
 
 
 def _simulate(loaded: LoadedSpec, problem: DesignProblem, solution: Solution,

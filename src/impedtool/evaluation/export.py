@@ -128,13 +128,20 @@ def designs_of(loaded: LoadedSpec) -> dict[Axis, AxisDesign]:
         raise SpecError([loaded.problem(("impedance",), "expected an 'impedance' section to "
                                                         "export")])
     arms = resolve.manipulator_axes(loaded)
+    # An axis whose stiffness the spec does not give (a group's damping reaching it, say) is
+    # not selected in the export; a stiffness written as 0 is exported, or refused, as such.
     out = {axis: AxisDesign(v.filled(), arms.get(axis, Impedance()).inertia)
-           for axis, v in resolve.designs(loaded).items()
-           if v.stiffness is not None or v.damping is not None}
+           for axis, v in resolve.designs(loaded).items() if v.stiffness is not None}
     if not out:
-        raise SpecError([loaded.problem(("impedance",), "expected stiffness or damping on at "
-                                                        "least one axis")])
+        raise SpecError([loaded.problem(("impedance",), "expected a stiffness on at least one "
+                                                        "axis to export")])
     return out
+
+
+def unexported_axes(loaded: LoadedSpec) -> list[Axis]:
+    """Axes the spec's impedance reaches with no stiffness: not selected in the export."""
+    return [a for a, v in resolve.designs(loaded).items()
+            if v.stiffness is None and v.damping is not None]
 
 
 def _design_verdicts(loaded: LoadedSpec) -> list[DesignVerdict]:
@@ -237,7 +244,7 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
         if target == "ros2-admittance":
             assert rate is not None
             export, update = ros2_admittance(
-                designs, loaded.file, rate, min_mass=request.min_mass,
+                designs, loaded.file, rate, rate_source=rate_source, min_mass=request.min_mass,
                 controller=request.controller_name or "admittance_controller")
         elif target == "iiwa":
             export = iiwa(designs, loaded.file)
@@ -264,6 +271,11 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
     comment = "//" if target == "iiwa" else "#"
     text = _header(verdicts, comment) + text
     notes = list(export.warnings)
+    skipped = unexported_axes(loaded)
+    if skipped:
+        notes.append(f"{' '.join(skipped)}: the spec gives no stiffness there, so the export "
+                     f"leaves {'them' if len(skipped) > 1 else 'it'} unselected (the controller's "
+                     "own value stays)")
     if target == "franka":
         notes.append(FRANKA_ROS2_NOTE)
     if rate_source is not None:

@@ -5,8 +5,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from impedtool.analysis.verification import VerifyInputs, VerifyOptions, VerifyReport, summarise, verify
+from impedtool.analysis.verification import (
+    AxisVerification,
+    VerifyInputs,
+    VerifyOptions,
+    VerifyReport,
+    summarise,
+    verify,
+)
 from impedtool.core.errors import SpecError
+from impedtool.core.records import Axis
 from impedtool.core.result import CommandResult, Finding
 from impedtool.data import load_each
 from impedtool.data.measurements import Measurement, load_measurement
@@ -45,12 +53,22 @@ def verify_records(records: Sequence[Measurement], loaded: LoadedSpec | None,
         notes.append("nothing judged: identified only" + (
             "; give --spec with an impedance to compare with" if loaded is None else
             "; the spec has no impedance stiffness on the measured axes"))
-    findings = tuple(Finding(f"results.axes.{axis}", "; ".join(entry.comparison.failures)
-                             if entry.comparison is not None and entry.comparison.failures
-                             else "nothing identified: no band with enough coherence")
+    findings = tuple(Finding(f"results.axes.{axis}", _why(axis, entry))
                      for axis, entry in report.axes.items() if entry.passed is False)
     return CommandResult("verify", loaded.file if loaded else None,
                          summarise(records, options.excitation, options.band), report,
-                         report.passed, tuple(notes), findings)
+                         report.passed, tuple(notes), findings,
+                         inconclusive=report.inconclusive)
+
+
+def _why(axis: Axis, entry: AxisVerification) -> str:
+    """What a failed or inconclusive axis's finding says."""
+    if entry.comparison is not None and entry.comparison.failures:
+        return f"{entry.verdict}: " + "; ".join(entry.comparison.failures)
+    if not entry.runs:
+        return f"fail: not verified: no {axis} column in the records"
+    if entry.fit_findings:
+        return "inconclusive: " + "; ".join(entry.fit_findings)
+    return "inconclusive: nothing identified: no band with enough coherence"
 
 

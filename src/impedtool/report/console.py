@@ -111,7 +111,9 @@ def pairs_table(title: str, pairs: Iterable[tuple[str, Any]], console: Console
 def verdict(result: AnyResult) -> str:
     if result.passed is None:
         return "NOTHING JUDGED"
-    return "PASS" if result.passed else "FAIL"
+    if result.passed:
+        return "PASS"
+    return "INCONCLUSIVE" if result.inconclusive else "FAIL"
 
 
 def print_header(result: AnyResult, console: Console) -> None:

@@ -94,6 +94,7 @@ def _one(r: CommandResult[Any, Any]) -> dict[str, Any]:
         "results": jsonable(r.results),
         "notes": list(r.notes),
         "pass": r.passed,
+        "verdict": r.verdict,
         "findings": jsonable(r.findings),
     }
 

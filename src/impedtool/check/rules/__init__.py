@@ -14,6 +14,7 @@ from types import ModuleType
 
 from impedtool.check.context import RuleContext, RuleFinding
 from impedtool.check.rules import (
+    chamfer_capture,
     chamfer_geometry,
     chamfer_jam,
     delay_margin,
@@ -46,6 +47,6 @@ def _rule(module: ModuleType) -> Rule:
 
 
 RULES: dict[str, Rule] = {r.id: r for r in map(_rule, (
-    schema, chamfer_geometry, force_limit, chamfer_jam, slot_jam, insertion_axis_impedance,
+    schema, chamfer_geometry, force_limit, chamfer_capture, chamfer_jam, slot_jam, insertion_axis_impedance,
     plausible_units, stability, stiffness_margin, delay_margin, export_target,
     measured_evidence, suppression_reason))}

@@ -64,6 +64,15 @@ def draw(result: Any, path: Path) -> None:
             ax.plot([d.recommended.damping], [d.recommended.stiffness], marker="*",
                     markersize=14, color="black", ls="none",
                     label=f"recommended (smallest margin {d.smallest_margin:.3g})")
+        current = result.results.current
+        mine = current.axes.get(axis) if current is not None else None
+        if mine is not None and mine.design.b > 0 and mine.design.k > 0:
+            verdict = {True: "meets every constraint", False: "fails",
+                       None: "not judged"}[mine.passed]
+            ax.plot([mine.design.b], [mine.design.k], marker="o", markersize=9,
+                    markerfacecolor="none", markeredgecolor="tab:red" if mine.passed is False
+                    else "tab:green", markeredgewidth=2, ls="none",
+                    label=f"the spec's design ({verdict})")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(f"damping B [{u.damping}]")
