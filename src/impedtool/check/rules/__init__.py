@@ -24,6 +24,7 @@ from impedtool.check.rules import (
     measured_evidence,
     plausible_units,
     schema,
+    simulation,
     slot_jam,
     stability,
     stiffness_margin,
@@ -49,4 +50,4 @@ def _rule(module: ModuleType) -> Rule:
 RULES: dict[str, Rule] = {r.id: r for r in map(_rule, (
     schema, chamfer_geometry, force_limit, chamfer_capture, chamfer_jam, slot_jam, insertion_axis_impedance,
     plausible_units, stability, stiffness_margin, delay_margin, export_target,
-    measured_evidence, suppression_reason))}
+    measured_evidence, simulation, suppression_reason))}
