@@ -337,3 +337,26 @@ def test_ctrl_c_exits_130_with_interrupted(debug):
     assert process.returncode == 130
     assert stderr.strip().endswith("interrupted")
     assert ("Traceback" in stderr) is debug
+
+
+def test_design_never_calls_feasible_a_recommendation_its_simulation_fails(cli, tmp_path):
+    # The new user's task with velocity errors (so z has a recommendation) simulated against a
+    # 2e5 N/m contact the spec sets apart from its 10 kN/m environment: the recommendation
+    # meets every margin on the environment, but its own simulation is unstable, so it is not
+    # usable and results.feasible is false.
+    text = NEW_USER.replace("x: {max_position_error: 1 mm}",
+                            "x: {max_position_error: 1 mm, max_velocity_error: 2 mm/s}").replace(
+        "z: {max_position_error: 1 cm}", "z: {max_position_error: 1 cm, max_velocity_error: 2 mm/s}")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text + "simulation:\n  contact: {stiffness: 2e5 N/m, damping: 0 N*s/m}\n")
+    report = cli("design", spec, "--simulate", "--json", "-").json()
+    (simulated,) = report["results"]["simulations"]
+    assert simulated["pass"] is False and simulated["outcome"] == "unstable"
+    assert report["results"]["feasible"] is False and report["pass"] is False
+    assert any("the recommendation is not usable" in n for n in report["notes"])
+    assert any("--simulate: contact: simulation.contact" in n for n in report["notes"])
+    # With the spec's own environment as the contact the same recommendation inserts.
+    spec.write_text(text)
+    report = cli("design", spec, "--simulate", "--json", "-").json()
+    assert report["results"]["feasible"] is True
+    assert all(s["pass"] for s in report["results"]["simulations"])

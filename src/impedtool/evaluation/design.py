@@ -355,14 +355,15 @@ def _simulate(loaded: LoadedSpec, problem: DesignProblem, solution: Solution,
     for mu, outcome in zip(dict.fromkeys(ends), outcomes, strict=True):
         checks = limit_checks(loaded, outcome)
         within = all(c.passed for c in checks)
-        text = ("inserted" if outcome.success else
-                ("undecided" if outcome.undecided else f"jammed ({outcome.jam_location})"))
+        text = outcome.outcome
         peaks = {**outcome.peak_force, **outcome.peak_torque}
         out.append(DesignSimulation(mu, outcome.success, text, outcome.final_depth, peaks,
                                     {str(c.axis): c.limit for c in checks}, within,
                                     outcome.success and within))
-    notes = [] if friction is not None else [
-        "--simulate: friction is one value, so one simulation (a range LO..HI gives both ends)"]
+    notes = [f"--simulate: {n}" for n in case.stated]
+    if friction is None:
+        notes.append("--simulate: friction is one value, so one simulation (a range LO..HI "
+                     "gives both ends)")
     return tuple(out), notes
 
 
