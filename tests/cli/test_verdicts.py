@@ -306,6 +306,17 @@ def test_verify_is_inconclusive_where_an_interval_straddles_its_tolerance(cli, t
     assert item["verdict"] == "inconclusive" and item["tolerance"] == pytest.approx([472.5, 577.5])
     text = cli("verify", record, "--spec", spec, "--reference", "x2").stdout
     assert "INCONCLUSIVE" in text and "a longer record" in text
+    # A band reaching noisier bins (coherence >= 0.8, to 2 Hz): one bin's |Z| is 3.56 dB off
+    # against the 3 dB tolerance, but its own 95 % interval (relative error
+    # 1.96 sqrt((1 - g) / (2 n_d g)), Bendat & Piersol eq. 9.90) reaches back inside it: the
+    # truth is not failed on one noisy bin (it was: FAIL, "magnitude off by +3.56 dB").
+    spec.write_text(spec.read_text() + "  coherence_threshold: 0.8\n")
+    wide = cli("verify", record, "--spec", spec, "--reference", "x2", "--json", "-").json()
+    (magnitude,) = [i for i in wide["results"]["axes"]["x"]["comparison"]["items"]
+                    if i["name"] == "magnitude"]
+    lo, hi = magnitude["interval"]
+    assert abs(magnitude["value"]) > 3.0 and lo < 3.0 < hi
+    assert magnitude["verdict"] == wide["verdict"] == "inconclusive"
 
 
 def test_verify_fails_an_axis_the_records_do_not_measure(cli, tmp_path):

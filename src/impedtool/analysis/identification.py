@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -540,17 +540,38 @@ def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fi
     i_mag, i_phase = int(np.argmax(np.abs(mag))), int(np.argmax(np.abs(phase)))
     failures = []
     items = []
-    if magnitude_db is not None:
-        items.append(item_verdict("magnitude", float(mag[i_mag]), None,
-                                  (-magnitude_db, magnitude_db)))
-        if items[-1].verdict != "pass":
-            failures.append(f"magnitude off by {mag[i_mag]:+.2f} dB at {f[i_mag]:.3g} Hz "
-                            f"(tolerance {magnitude_db:g} dB)")
-    if phase_deg is not None:
-        items.append(item_verdict("phase", float(phase[i_phase]), None, (-phase_deg, phase_deg)))
-        if items[-1].verdict != "pass":
-            failures.append(f"phase off by {phase[i_phase]:+.1f} deg at {f[i_phase]:.3g} Hz "
-                            f"(tolerance {phase_deg:g} deg)")
+    # Each bin's 95 % interval from the estimate's own random error (Bendat & Piersol, eq.
+    # 9.90: relative standard error sqrt((1 - g) / (2 n_d g)) of |Z|, the same in radians of
+    # phase): a bin that lies outside the tolerance only by its noise does not fail the design.
+    g = np.clip(response.coherence[sel], 1e-12, 1.0)
+    spread = 1.96 * np.sqrt((1.0 - g) / (2.0 * response.averages * g))
+    mag_lo = mag + 20 * np.log10(np.clip(1.0 - spread, 1e-6, None))
+    mag_hi = mag + 20 * np.log10(1.0 + spread)
+    phase_half = np.degrees(np.minimum(spread, np.pi))
+    for name, values, lows, highs, tol, unit, digits in (
+            ("magnitude", mag, mag_lo, mag_hi, magnitude_db, "dB", ".2f"),
+            ("phase", phase, phase - phase_half, phase + phase_half, phase_deg, "deg", ".1f")):
+        if tol is None:
+            continue
+        verdicts = [item_verdict(name, float(v), (float(lo), float(hi)), (-tol, tol))
+                    for v, lo, hi in zip(values, lows, highs, strict=True)]
+        kinds = [v.verdict for v in verdicts]
+        kind = "fail" if "fail" in kinds else "inconclusive" if "inconclusive" in kinds else "pass"
+        # The bin shown: the largest departure among those with the verdict.
+        worst = max((i for i, k in enumerate(kinds) if k == kind),
+                    key=lambda i: abs(float(values[i])))
+        w = verdicts[worst]
+        items.append(replace(w, verdict=kind))
+        assert w.interval is not None
+        if kind == "fail":
+            failures.append(f"{name} off by {w.value:+{digits}} {unit} at {f[worst]:.3g} Hz "
+                            f"(95 % interval {w.interval[0]:+{digits}} to "
+                            f"{w.interval[1]:+{digits}}; tolerance {tol:g} {unit})")
+        elif kind == "inconclusive":
+            failures.append(f"{name}: inconclusive: off by {w.value:+{digits}} {unit} at "
+                            f"{f[worst]:.3g} Hz, its 95 % interval {w.interval[0]:+{digits}} to "
+                            f"{w.interval[1]:+{digits}} straddling the tolerance {tol:g} {unit}; "
+                            "a longer record (more averages) would decide it")
     errors: dict[str, float | None] = {}
     for name, specified, fitted in (("stiffness", stiffness, fit.stiffness),
                                     ("damping", damping, fit.damping),
