@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import time
 
 import pytest
@@ -317,3 +318,47 @@ def test_more_nearly_valid_cases(cli, tmp_path):
         f"{i / 10},{i / 100},1\n" for i in range(12)))
     run = cli("rank", null_target)
     assert run.exit_code == 2 and "as numbers, got y: None" in run.stderr
+
+
+def test_a_nan_after_comment_lines_is_reported_at_its_file_line(cli, tmp_path):
+    # Issue 26: a NaN after '#' comment lines was reported on another line than its own.
+    lines = ["# impedtool simulate trial", "# target: {y: 0.05}", "# a note", "t,y,y_ref,fy"]
+    lines += [f"{i * 0.1},{i * 0.001},{i * 0.001},0.1" for i in range(20)]
+    lines[4 + 8] = "0.8,nan,0.008,0.1"  # the file's 13th line
+    trial = tmp_path / "trial.csv"
+    trial.write_text("\n".join(lines) + "\n")
+    run = cli("rank", trial)
+    assert run.exit_code == 2 and "row 13:" in run.stderr, run.stderr
+    measured = tmp_path / "m.csv"
+    rows = ["# a measurement", "# of x", "t,x,fx"] + [f"{i / 100},{i * 1e-4},{(i % 7) * 0.1}"
+                                                     for i in range(400)]
+    rows[3 + 10] = "0.1,nan,0.3"  # the 14th line
+    measured.write_text("\n".join(rows) + "\n")
+    run = cli("verify", measured)
+    assert run.exit_code == 2 and "row 14:" in run.stderr, run.stderr
+
+
+def test_a_simulated_loop_delay_beyond_the_step_bound_is_refused_at_its_position(cli, tmp_path):
+    # Issue 26: a manipulator-loop delay of 1e7 s (no environment, so no stability bound)
+    # asked for 447 GiB of sensor history: exit 3. It is refused before any work, exit 2.
+    from tests.cli.test_verdicts import NEW_USER
+
+    text = NEW_USER.replace("delay: 30 ms", "delay: 1e7 s").replace(
+        "environment:\n  axes:\n    translational: {stiffness: 10 kN/m}\n", "")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text + "simulation:\n  manipulator_loop: true\n")
+    run = cli("simulate", spec)
+    assert run.exit_code == 2
+    assert re.search(r"s\.yaml:\d+:\d+: manipulator\.delay: a delay of 1e\+07 s", run.stderr)
+
+
+@pytest.mark.parametrize("command", ["derive", "design", "stability", "check"])
+def test_a_dual_arm_whose_manipulator_is_a_group_gets_an_answer(cli, tmp_path, command):
+    # Issue 26: manipulator.axes.x renamed translational gave every arm axis the coupling as its
+    # environment, and derive and design looked up a y environment the spec never had:
+    # KeyError, exit 3.
+    spec = tmp_path / "d.yaml"
+    spec.write_text((SPECS / "dual_arm_spring.yaml").read_text().replace(
+        "    x: {inertia: 10 kg", "    translational: {inertia: 10 kg"))
+    run = cli(command, spec)
+    assert run.exit_code in (0, 1), run.stderr

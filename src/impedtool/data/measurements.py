@@ -102,10 +102,17 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
     p = Path(path)
     _require_regular(file, p)
     mapping = dict(mapping or {})
-    if p.suffix.lower() == ".npz":
+    leading: list[str] = []
+    csv = p.suffix.lower() != ".npz"
+    if not csv:
         names, data = _read_npz(file, p)
     else:
-        names, data = _read_csv(file, p)
+        names, data = _read_csv(file, p, leading)
+
+    def line_of(data_row: int) -> int | None:
+        """The file line of a data row as an editor shows it (None in an NPZ)."""
+        return _file_line(p, len(leading), data_row) if csv else data_row + 1
+
     parsed = _parse_header(file, names, mapping)
     columns: dict[str, NDArray[Any]] = {}
     raw_names: dict[str, str] = {}
@@ -135,7 +142,7 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
             raise DataError(file, "expected a number, got NaN or an empty cell",
-                            column=raw_names[name], row=int(bad[0]) + 2)
+                            column=raw_names[name], row=line_of(int(bad[0])))
     n = columns["t"].size
     if n < MIN_SAMPLES:
         raise DataError(file, f"expected at least {MIN_SAMPLES} samples, got {n}")
@@ -144,7 +151,8 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
     bad = np.flatnonzero(dt <= 0)
     if bad.size:
         raise DataError(file, f"expected increasing time, got t = {t[bad[0] + 1]:g} s after "
-                              f"{t[bad[0]]:g} s", column=raw_names["t"], row=int(bad[0]) + 3)
+                              f"{t[bad[0]]:g} s", column=raw_names["t"],
+                        row=line_of(int(bad[0]) + 1))
     step = float(np.median(dt))
     notes = []
     # Nothing read is dropped silently: a column impedtool does not use is named.
@@ -352,7 +360,8 @@ def load_trial(path: str | Path) -> Trial:
                 raise DataError(file, f"unit '{unit}' in the header: {exc}", column=raw) from None
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
-            raise DataError(file, "expected a number, got NaN", column=raw, row=int(bad[0]) + 2)
+            raise DataError(file, "expected a number, got NaN", column=raw,
+                            row=_file_line(p, len(comments), int(bad[0])))
         if base in columns:
             raise DataError(file, f"column '{base}' appears twice (as '{excerpt(raw)}' too)",
                             column=raw)
@@ -363,7 +372,7 @@ def load_trial(path: str | Path) -> Trial:
         raise DataError(file, f"expected at least {MIN_TRIAL_SAMPLES} samples in a trial, got "
                         f"{columns['t'].size}")
     if np.any(np.diff(columns["t"]) <= 0):
-        row = int(np.flatnonzero(np.diff(columns["t"]) <= 0)[0]) + 3 + len(comments)
+        row = _file_line(p, len(comments), int(np.flatnonzero(np.diff(columns["t"]) <= 0)[0]) + 1)
         raise DataError(file, "expected increasing time", column="t", row=row)
     impedance = meta.get("impedance") or {}
     target = meta.get("target") or {}

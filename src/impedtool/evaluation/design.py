@@ -182,7 +182,9 @@ def build_problem(loaded: LoadedSpec, only: Axis | None = None
         loops: tuple[ContactLoop, ...] = ()
         corners: tuple[dict[str, str], ...] = ()
         if loop is not None:
-            env, spans = envs[axis]
+            # A dual arm gives every arm axis the coupling as its environment where the spec
+            # names none there.
+            env, spans = envs.get(axis, (loop.environment, {}))
             found = span_corners(env, spans)
             loops = tuple(replace(loop, environment=e) for e, _ in found)
             corners = tuple({f"environment.{n}": end for n, end in c.items()} for _, c in found)

@@ -273,6 +273,11 @@ def _loop(loaded: LoadedSpec, which: InsertionAxes, sim: Simulation
                     f"expected no manipulator stiffness Km with a torque-based controller (got "
                     f"Km = {values.k:g} on axis {name})"))])
     dt, per_sample = loop_step(STEP, control)
+    if delay / dt > MAX_STEPS:
+        # The sensors' readings are held for the delay: refused before any memory is taken.
+        raise SpecError([loaded.problem(("manipulator", "delay"), (
+            f"a delay of {delay:g} s is {delay / dt:.3g} simulation steps of {dt * 1e3:.4g} ms; "
+            f"at most {MAX_STEPS:g} are simulated"))])
     rate = ("in continuous time (every simulation step)" if control.sample_period is None else
             f"sampled every {control.sample_period:.4g} s ({per_sample} step"
             f"{'s' if per_sample > 1 else ''} of {dt * 1e3:.4g} ms)")
