@@ -46,7 +46,12 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from impedtool.analysis.requirements import ChamferCapture, chamfer_capture, worst_jamming
+from impedtool.analysis.requirements import (
+    ChamferCapture,
+    chamfer_capture,
+    peak_force,
+    worst_jamming,
+)
 from impedtool.analysis.stability.boundary import DelayMargin
 from impedtool.analysis.stability.loops import contact_delay_margin, contact_slices
 from impedtool.core.jsonfields import figure_data
@@ -217,6 +222,13 @@ class JammingResult:
     """cot(theta) at the worst corner."""
     capture: ChamferCapture | None = None
     """Whether the chamfer captures the peg at all; where it does not, no design inserts."""
+
+    @property
+    def impossible(self) -> bool:
+        """No design inserts: every one jams on the chamfer (mu >= cot theta), or the chamfer
+        does not capture the peg."""
+        return self.required_stiffness_ratio is None or (
+            self.capture is not None and not self.capture.passed)
 
 
 @dataclass(frozen=True)
@@ -698,8 +710,7 @@ def _assemble(problem: DesignProblem, searches: dict[Axis, _AxisSearch],
     else:
         smallest_all, binding_all = None, ()
         feasible_all = None if any_region else False
-    if jam is not None and (jam.required_stiffness_ratio is None
-                            or (jam.capture is not None and not jam.capture.passed)):
+    if jam is not None and jam.impossible:
         feasible_all = False
     jam_out = replace(jam, stiffness_ratio=ratio) if jam is not None else None
     return Solution(designs, jam_out, smallest_all, feasible_all, binding_all, feasible_all)
@@ -808,7 +819,7 @@ def judge(problem: DesignProblem, designs: dict[Axis, Impedance]) -> JudgedDesig
         values.pop("tracking", None)
         if pair is not None and jam is not None and axis in (pair.insertion, pair.lateral):
             r = jam.required_stiffness_ratio
-            if r is None or (jam.capture is not None and not jam.capture.passed):
+            if jam.impossible or r is None:
                 values["jamming"] = UNSTABLE
             elif ratio is not None:
                 values["jamming"] = ratio / r - 1.0
@@ -822,12 +833,8 @@ def judge(problem: DesignProblem, designs: dict[Axis, Impedance]) -> JudgedDesig
         smallest = margins.smallest
         binding = tuple(n for n, v in margins.present().items()
                         if smallest is not None and v <= smallest + BINDING)
-        task = p.task
-        peak = None
-        if task.max_position_error is not None or task.max_velocity_error is not None:
-            peak = (design.j * (task.max_acceleration_error or 0.0)
-                    + b * (task.max_velocity_error or 0.0) + k * (task.max_position_error or 0.0))
-        axes[axis] = JudgedAxis(design, margins, smallest, binding, peak, delay_margin)
+        axes[axis] = JudgedAxis(design, margins, smallest, binding, peak_force(p.task, design),
+                                delay_margin)
     judged = {a: d.smallest_margin for a, d in axes.items() if d.smallest_margin is not None}
     if not judged:
         return JudgedDesign(axes, ratio, tuple(unset), None, (), None)

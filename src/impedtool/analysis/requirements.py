@@ -326,6 +326,13 @@ class ChamferCapture:
         # Equality (the corner at the chamfer's outer edge) is captured, to rounding.
         return self.margin >= -1e-9 * max(self.chamfer_width, self.lateral_misalignment)
 
+    def shortfall(self) -> str:
+        """The failure in words: the misalignment against the width, at which ends."""
+        ends = ", ".join(f"{n} at its {e}" for n, e in sorted(self.worst_case.items()))
+        return (f"the misalignment {self.lateral_misalignment * 1e3:.4g} mm is beyond the "
+                f"chamfer's lateral width Z_D tan(theta) = {self.chamfer_width * 1e3:.4g} mm"
+                + (f" ({ends})" if ends else ""))
+
 
 def chamfer_capture(base: InsertionGeometry, spans: dict[str, Span] | None = None
                     ) -> ChamferCapture:

@@ -51,14 +51,9 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
         capture = report.insertion.capture
         checks.append(capture.passed)
         if not capture.passed:
-            ends = ", ".join(f"{n} at its {e}" for n, e in sorted(capture.worst_case.items()))
-            notes.append(
-                f"the chamfer does not capture the peg: the misalignment "
-                f"{capture.lateral_misalignment * 1e3:.4g} mm is beyond the chamfer's lateral "
-                f"width Z_D tan(theta) = {capture.chamfer_width * 1e3:.4g} mm"
-                + (f" ({ends})" if ends else "")
-                + ": the peg's corner lands on the flat face beside it, and no impedance "
-                "guides it in (figure 4-2); the jamming ratios below assume it is captured")
+            notes.append(f"the chamfer does not capture the peg: {capture.shortfall()}: the "
+                         "peg's corner lands on the flat face beside it, and no impedance guides "
+                         "it in (figure 4-2); the jamming ratios below assume it is captured")
             findings.append(Finding("results.insertion.capture", notes[-1]))
     if report.insertion is not None and geometry is not None:
         ins = report.insertion

@@ -245,18 +245,17 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
                          "margins below 0)")
             findings.append(Finding(f"results.axes.{axis}.margins", notes[-1]))
     jam = solution.jamming
-    if jam is not None and jam.capture is not None and not jam.capture.passed:
-        notes.append(f"no design inserts: the misalignment {jam.capture.lateral_misalignment * 1e3:.4g}"
-                     f" mm is beyond the chamfer's lateral width Z_D tan(theta) = "
-                     f"{jam.capture.chamfer_width * 1e3:.4g} mm, so the peg lands on the flat "
-                     "face beside it (figure 4-2)")
+    uncaptured = jam is not None and jam.capture is not None and not jam.capture.passed
+    if uncaptured:
+        assert jam is not None and jam.capture is not None
+        notes.append(f"no design inserts: {jam.capture.shortfall()}, so the peg lands on the "
+                     "flat face beside it (figure 4-2)")
         findings.append(Finding("results.jamming.capture", notes[-1]))
     if jam is not None and jam.required_stiffness_ratio is None:
         notes.append(f"every design jams on the chamfer at the worst end of the ranges "
                      f"(friction >= cot(chamfer angle) = {jam.friction_limit:.4g})")
         findings.append(Finding("results.jamming", notes[-1]))
     found: tuple[Remedy, ...] = ()
-    uncaptured = jam is not None and jam.capture is not None and not jam.capture.passed
     if uncaptured:
         notes.append("no remedy searched: a wider chamfer or a smaller misalignment, not the "
                      "impedance, decides whether the peg is captured")

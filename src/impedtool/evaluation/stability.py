@@ -84,32 +84,27 @@ def _dual_arm_unjudged(control: Controller) -> str | None:
     return None
 
 
-def design_findings(report: StabilityReport) -> tuple[Finding, ...]:
-    """Every design that failed, at its place in the JSON report."""
+def _failed_designs(report: StabilityReport) -> list[tuple[str, str, Any]]:
+    """Every design that failed: its place in the JSON report, its axis as a reader names it
+    ("x", "dual arm x"), and the design."""
     out = []
-    sections: list[tuple[str, Any]] = [(f"results.axes.{a}", e) for a, e in report.axes.items()]
+    sections: list[tuple[str, str, Any]] = [(f"results.axes.{a}", str(a), e)
+                                            for a, e in report.axes.items()]
     if report.dual_arm is not None:
-        sections += [(f"results.dual_arm.axes.{a}", e) for a, e in report.dual_arm.axes.items()]
-    for where, entry in sections:
+        sections += [(f"results.dual_arm.axes.{a}", f"dual arm {a}", e)
+                     for a, e in report.dual_arm.axes.items()]
+    for where, label, entry in sections:
         each = entry.design_at_each_delay
         designs = ([(f"{where}.design_at_each_delay[{i}]", d) for i, d in enumerate(each)]
                    if each is not None else [(f"{where}.design", entry.design)])
-        out += [Finding(path, "; ".join(d.problems) or "the design fails")
-                for path, d in designs if d is not None and not d.passed]
-    return tuple(out)
+        out += [(path, label, d) for path, d in designs if d is not None and not d.passed]
+    return out
 
 
-def _at(report: StabilityReport, where: str) -> Any:
-    """The design a :func:`design_findings` path names."""
-    parts = where.split(".")
-    section = report.dual_arm if parts[1] == "dual_arm" else report
-    assert section is not None
-    entry = section.axes[Axis(parts[-2])]
-    last = parts[-1]
-    if last.startswith("design_at_each_delay["):
-        assert entry.design_at_each_delay is not None
-        return entry.design_at_each_delay[int(last[len("design_at_each_delay["):-1])]
-    return entry.design
+def design_findings(report: StabilityReport) -> tuple[Finding, ...]:
+    """Every design that failed, at its place in the JSON report."""
+    return tuple(Finding(path, "; ".join(d.problems) or "the design fails")
+                 for path, _, d in _failed_designs(report))
 
 
 def design_stability(loaded: LoadedSpec) -> StabilityReport | SpecError | None:
@@ -136,9 +131,9 @@ def design_stability(loaded: LoadedSpec) -> StabilityReport | SpecError | None:
 def judge_design_stability(loaded: LoadedSpec, notes: list[str], findings: list[Finding]
                       ) -> tuple[StabilityReport | None, bool | None]:
     """:func:`design_stability` as a command adds it to its verdict (`derive`, `simulate`,
-    `design`): the report and its verdict, with a note and a finding (at
-    its place under ``results.stability``) per failed requirement; (None, None) where the spec has no
-    loop with a design, or models too incomplete for one (then a note says so)."""
+    `design`): the report and its verdict, with a note and a finding (at its place under
+    ``results.stability``) per failed requirement; (None, None) where the spec has no loop
+    with a design, or models too incomplete for one (then a note says so)."""
     found = design_stability(loaded)
     if found is None:
         return None, None
@@ -147,10 +142,7 @@ def judge_design_stability(loaded: LoadedSpec, notes: list[str], findings: list[
         # either way; `stability` refuses such a spec, and `check` reports where.
         notes += [f"stability not judged: {p.path}: {p.problem}" for p in found.problems]
         return None, None
-    for failed in design_findings(found):
-        where, design = failed.where, _at(found, failed.where)
-        axis = where.split(".")[-2]
-        label = f"dual arm {axis}" if ".dual_arm." in where else axis
+    for where, label, design in _failed_designs(found):
         notes.append(f"{label}: the spec's design B = {design.damping:.4g}, K = "
                      f"{design.stiffness:.4g} fails on the loop: "
                      + ("; ".join(design.problems) or "unstable"))

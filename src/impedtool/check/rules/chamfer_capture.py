@@ -31,9 +31,6 @@ def check(ctx: RuleContext) -> Iterator[RuleFinding]:
     ins = ctx.requirements.insertion
     if ins is None or ins.capture is None or ins.capture.passed:
         return
-    c = ins.capture
-    ends = ", ".join(f"{n} at its {e}" for n, e in sorted(c.worst_case.items()))
-    yield RuleFinding(("task", "insertion", "lateral_misalignment"), (
-        f"the misalignment {c.lateral_misalignment * 1e3:.4g} mm is beyond the chamfer's "
-        f"lateral width Z_D tan(theta) = {c.chamfer_width * 1e3:.4g} mm"
-        + (f" ({ends})" if ends else "") + ": the peg lands on the flat face, not the chamfer"))
+    yield RuleFinding(("task", "insertion", "lateral_misalignment"),
+                      f"{ins.capture.shortfall()}: the peg lands on the flat face, not the "
+                      "chamfer")
