@@ -20,6 +20,7 @@ nav:
   - Spec files: spec.md
   - Commands:
       - derive: commands/derive.md
+      - transient requirements: commands/responses.md
       - design: commands/design.md
       - stability: commands/stability.md
       - verify: commands/verify.md

@@ -163,15 +163,27 @@ def _progress_bar(label: str, total: int) -> Iterator[Progress | None]:
 @app.command()
 def derive(
     specs: Annotated[list[Path], typer.Argument(help="Spec files (YAML).", metavar="SPEC.yaml...")],
+    plot: Annotated[str | None, typer.Option(
+        help="Draw the design's step responses with their bounds to PATH.png|.svg|.pdf (one "
+             "spec).", metavar="PATH")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:
     """Force-limit bounds (K <= F/dx, B <= F/dv, J <= F/da, J da + B dv + K dx <= F), chamfer
-    and slot jamming (report section 4.1), and `design`'s recommended design."""
+    and slot jamming (report section 4.1), the design's step responses against the task's
+    transient bounds (section 2.2.1), and `design`'s recommended design."""
     from impedtool.commands import derive as command
 
-    _drive(lambda: command.run(command.DeriveRequest(tuple(specs))), json_target, debug,
-           command.render, inputs=specs)
+    def run() -> Any:
+        request = command.DeriveRequest.from_options(specs, plot)
+        results = command.run(request)
+        if request.plot is not None:
+            from impedtool.report.figures import derive as figure
+
+            figure.draw(results[0], request.plot)
+        return results
+
+    _drive(run, json_target, debug, command.render, inputs=specs)
 
 
 @app.command()

@@ -25,14 +25,26 @@ delay      ``(T_margin - T - T_req) / T``: the delay margin beyond the nominal d
            required ``required_delay_margin`` T_req, per nominal delay (T_req where T = 0; not
            applicable where both are 0)
 export     ``1 - K / K_cap``, K_cap the largest stiffness of the export target named in the spec
+settling   ``1 - t_s / t_s,max`` of the task's step responses (`task.axes.<axis>.response`, on
+           the spec's loop as it runs: :mod:`impedtool.analysis.response`), the smallest over
+           its cases and the environment's ends; ``rise`` likewise of the 10-90 % rise time
+overshoot  ``1 - (1 + OS) / (1 + OS_max)``, OS in percent (0 % allowed as a bound)
+oscillat.  ``(n_max - n) / (n_max + 1)`` of the crossings of the final value beyond the band
+transient  ``1 - |F_peak| / F``: the contact case's transient peak against the force limit
 ========== ====================================================================================
+
+The transient margins (settling to transient) cost a simulation each, so they are evaluated as
+the delay margin is: at each damping's best stiffness on the other margins, capping that
+damping's smallest margin (best dampings first, until no other can win), and at the final
+design; the feasible region's slices are those of the other margins.
 
 The recommendation maximises the smallest of them (over the dampings of the table and
 continuous K; the inertia is the design's): per axis, or over both axes of an insertion at once,
 where the jamming margin couples them. Where the smallest margin is the same over a range of K,
 the stiffest is taken (the report's "highest stiffness values possible", section 4.3.2).
-Where the spec has no stability loop on an axis, its damping is the design's: nothing else would
-trade against it (force and tracking both favour B -> 0).
+Where the spec has no stability loop and no transient bound on an axis, its damping is the
+design's: nothing else would trade against it (force and tracking both favour B -> 0); a
+transient bound (an overshoot, a settling time) bounds it from below.
 """
 
 from __future__ import annotations
@@ -59,13 +71,16 @@ from impedtool.core.records import (
     Axis,
     AxisTask,
     ContactLoop,
+    Environment,
     Impedance,
     InsertionAxes,
     InsertionGeometry,
+    ResponseRequirement,
     Span,
 )
 
-CONSTRAINTS = ("force", "tracking", "jamming", "stability", "delay", "export")
+CONSTRAINTS = ("force", "tracking", "jamming", "stability", "delay", "export", "settling",
+               "rise", "overshoot", "oscillations", "transient_force")
 GRID = 241
 """Log-spaced stiffnesses of the first search, per axis (30 a decade over 8 decades)."""
 REFINE = 41
@@ -108,6 +123,10 @@ class AxisProblem:
     stiffness_cap: float | None = None
     cap_source: str | None = None
     """Which export target sets ``stiffness_cap``."""
+    responses: tuple[ResponseRequirement, ...] = ()
+    """The task's transient bounds, each with its step resolved."""
+    response_environments: tuple[tuple[Environment, dict[str, str]], ...] = ()
+    """The contact case's environments where the axis has no loop (the loops' otherwise)."""
 
     @property
     def damping_free(self) -> bool:
@@ -145,6 +164,11 @@ class AxisMargins:
     stability: float | None = None
     delay: float | None = None
     export: float | None = None
+    settling: float | None = None
+    rise: float | None = None
+    overshoot: float | None = None
+    oscillations: float | None = None
+    transient_force: float | None = None
 
     def present(self) -> dict[str, float]:
         return {name: v for name in CONSTRAINTS if (v := getattr(self, name)) is not None}
@@ -366,6 +390,15 @@ class _AxisSearch:
     delay_margins: dict[tuple[float, float], tuple[float, bool]] = field(default_factory=dict)
     """(B, K) -> :func:`_delay_margin`, remembered: the final design is usually a point the
     search already evaluated."""
+    transient_cap: dict[int, float] = field(default_factory=dict)
+    """Per row: the smallest transient margin at that damping's best K, as a cap."""
+    transient_margins: dict[tuple[float, float], dict[str, float]] = field(default_factory=dict)
+
+    def transients(self, b: float, k: float) -> dict[str, float]:
+        key = (float(b), float(k))
+        if key not in self.transient_margins:
+            self.transient_margins[key] = _transient_margins(self.problem, b, k)
+        return self.transient_margins[key]
 
     def delay_margin(self, b: float, k: float) -> tuple[float, bool]:
         key = (float(b), float(k))
@@ -380,6 +413,8 @@ class _AxisSearch:
         for j, r in enumerate(self.rows):
             if r in self.delay_cap:
                 values[j] = np.minimum(values[j], self.delay_cap[r])
+            if r in self.transient_cap:
+                values[j] = np.minimum(values[j], self.transient_cap[r])
         return values
 
     def best_margin(self, k: Array) -> Array:
@@ -447,11 +482,14 @@ def solve(problem: DesignProblem, detail: bool = True) -> Solution:
     chosen: dict[Axis, tuple[float, int]] = {}
     pair = problem.jamming.axes if problem.jamming is not None else None
     coupled = pair is not None and pair.insertion in searches and pair.lateral in searches
-    for _ in range(2):
-        # Second pass only where the delay margin binds: its value at each damping's best K
-        # caps that damping's smallest margin.
+    for _ in range(3):
+        # Further passes only where the delay or a transient margin binds: its value at each
+        # damping's best K caps that damping's smallest margin.
         for axis, s in searches.items():
             if coupled and axis in (pair.insertion, pair.lateral):  # type: ignore[union-attr]
+                continue
+            if s.problem.responses:
+                chosen[axis] = _transient_search(s)
                 continue
             k = s.k_grid
             prof, _ = s.profile(k)
@@ -462,7 +500,8 @@ def solve(problem: DesignProblem, detail: bool = True) -> Solution:
             assert pair is not None and jam is not None
             chosen.update(_pair(searches[pair.insertion], searches[pair.lateral],
                                 jam.required_stiffness_ratio))
-        if not _cap_delays(searches, chosen):
+        paired = {pair.insertion, pair.lateral} if coupled and pair is not None else set()
+        if not (_cap_delays(searches, chosen) | _cap_transients(searches, chosen, paired)):
             break
     return _assemble(problem, searches, chosen, jam, pair if coupled else None, detail)
 
@@ -522,6 +561,24 @@ def _normalised_delay(problem: AxisProblem, margin: float) -> float | None:
     return (margin - problem.delay - problem.required_delay_margin) / scale
 
 
+def _cap_rows(s: _AxisSearch, caps: dict[int, float],
+              margin_at: Callable[[float, float], float]) -> None:
+    """Cap each damping row's smallest margin by ``margin_at(B, K)`` at its best K, best rows
+    first, stopping at the first whose other margins are no better than the best capped value
+    found: no row after it can win (a cap can only lower it)."""
+    grid = s.k_grid
+    values = s.grid(grid)
+    tops = values.max(axis=1)
+    best = -math.inf
+    for j in np.argsort(-tops):
+        if tops[j] <= best:
+            break
+        r = s.rows[j]
+        kr = float(grid[_stiffest_best(values[j])])
+        caps[r] = margin_at(float(s.table[r]), kr)
+        best = max(best, min(float(tops[j]), caps[r]))
+
+
 def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[float, int]]
                 ) -> bool:
     """Where the delay margin of the chosen design is below its other margins, evaluate it at
@@ -539,18 +596,110 @@ def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[floa
         margin = _normalised_delay(s.problem, s.delay_margin(s.table[row], k)[0])
         if margin is None or margin >= value:
             continue
-        grid = s.k_grid
-        values = s.grid(grid)
-        tops = values.max(axis=1)
-        best = -math.inf
-        for j in np.argsort(-tops):
-            if tops[j] <= best:
+
+        def delay_at(b: float, k: float, s: _AxisSearch = s) -> float:
+            d = _normalised_delay(s.problem, s.delay_margin(b, k)[0])
+            return -math.inf if d is None else d
+
+        _cap_rows(s, s.delay_cap, delay_at)
+        added = True
+    return added
+
+
+def _transient_margins(problem: AxisProblem, b: float, k: float) -> dict[str, float]:
+    """The transient margins of (B, K): per margin the smallest over the task's cases and
+    the environment's ends (see the module's table)."""
+    from impedtool.analysis.response import case_response
+
+    if not problem.responses:
+        return {}
+    loop = problem.loops[0] if problem.loops else None
+    if loop is not None and not b > 0:
+        return {"settling": UNSTABLE}
+    design = Impedance(k, b) if loop is not None else Impedance(k, b, problem.inertia)
+    contact = (tuple(zip((lp.environment for lp in problem.loops), problem.corners,
+                         strict=True)) if problem.loops else problem.response_environments)
+    out: dict[str, float] = {}
+    for req in problem.responses:
+        environments = contact if req.case == "contact" else ((Environment(), {}),)
+        assert req.step is not None
+        try:
+            found = case_response(loop, design, req, req.step, "", environments,
+                                  problem.task.force_limit, "", "")
+        except ValueError:  # no dynamics at all (K = B = J = 0)
+            out["settling"] = UNSTABLE
+            continue
+        for name, value in found.margins.items():
+            out[name] = min(out.get(name, math.inf), value)
+    return out
+
+
+TRANSIENT_COARSE = 9
+"""Stiffnesses per damping of the transient search's first grid (log-spaced over the K that
+meet the other margins); then TRANSIENT_REFINE points, twice, around the best of the
+TRANSIENT_ROWS best dampings."""
+TRANSIENT_REFINE = 7
+TRANSIENT_ROWS = 2
+
+
+def _transient_search(s: _AxisSearch) -> tuple[float, int]:
+    """The (K, damping row) with the largest smallest margin, the transient margins included:
+    each costs a simulation, so they are evaluated on a coarse grid of K per damping (over the
+    stiffnesses that meet the other margins, or where they are best), then refined around the
+    best dampings' best K. Bounded: len(rows) * 9 + 2 * 2 * 7 evaluations."""
+    grid = s.k_grid
+    static = s.grid(grid)
+
+    def objective(j: int, ks: Array) -> Array:
+        others = s.grid(ks)[j]
+        b = float(s.table[s.rows[j]])
+        transient = np.array([min(s.transients(b, float(k)).values(), default=math.inf)
+                              for k in ks])
+        return np.asarray(np.minimum(others, transient), dtype=float)
+
+    found = []
+    for j in range(len(s.rows)):
+        row = static[j]
+        inside = np.nonzero(row >= min(0.0, float(row.max())) - TIE)[0]
+        lo, hi = float(grid[inside[0]]), float(grid[inside[-1]])
+        ks = np.geomspace(lo, hi, TRANSIENT_COARSE) if hi > lo else np.array([lo])
+        values = objective(j, ks)
+        i = _stiffest_best(values)
+        found.append((float(values[i]), j, ks, i))
+    best_value, best_k, best_row = -math.inf, float(grid[0]), s.rows[0]
+    for value, j, ks, i in sorted(found, key=lambda f: -f[0])[:TRANSIENT_ROWS]:
+        k_best = float(ks[i])
+        lo, hi = float(ks[max(i - 1, 0)]), float(ks[min(i + 1, ks.size - 1)])
+        for _ in range(2):
+            if hi <= lo:
                 break
-            r = s.rows[j]
-            kr = float(grid[_stiffest_best(values[j])])
-            d = _normalised_delay(s.problem, s.delay_margin(s.table[r], kr)[0])
-            s.delay_cap[r] = -math.inf if d is None else d
-            best = max(best, min(float(tops[j]), s.delay_cap[r]))
+            fine = np.geomspace(lo, hi, TRANSIENT_REFINE)
+            values = objective(j, fine)
+            c = _stiffest_best(values)
+            if values[c] >= value - TIE * max(1.0, abs(value)):
+                value, k_best = float(values[c]), float(fine[c])
+            lo, hi = float(fine[max(c - 1, 0)]), float(fine[min(c + 1, fine.size - 1)])
+        if value > best_value + TIE * max(1.0, abs(best_value)) or (
+                abs(value - best_value) <= TIE * max(1.0, abs(best_value)) and k_best > best_k):
+            best_value, best_k, best_row = value, k_best, s.rows[j]
+    return best_k, best_row
+
+
+def _cap_transients(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[float, int]],
+                    paired: set[Axis]) -> bool:
+    """For the two axes of an insertion (searched together, on the other margins): the
+    transient margins evaluated at each damping's best K as a cap on that damping, best
+    dampings first, until no damping left can win; True when any cap was added."""
+    added = False
+    for axis, s in searches.items():
+        if axis not in chosen or not s.problem.responses or s.transient_cap \
+                or axis not in paired:
+            continue
+
+        def transient_at(b: float, k: float, s: _AxisSearch = s) -> float:
+            return min(s.transients(b, k).values(), default=math.inf)
+
+        _cap_rows(s, s.transient_cap, transient_at)
         added = True
     return added
 
@@ -668,6 +817,7 @@ def _assemble(problem: DesignProblem, searches: dict[Axis, _AxisSearch],
             normalised = _normalised_delay(p, delay_margin)
             if normalised is not None:
                 values["delay"] = normalised
+        values.update(s.transients(b, k))
         margins = AxisMargins(**values)
         smallest = margins.smallest
         feasible, lows, highs = _feasible(s, jam_bound) if detail else ((), [], [])
@@ -829,6 +979,7 @@ def judge(problem: DesignProblem, designs: dict[Axis, Impedance]) -> JudgedDesig
             normalised = _normalised_delay(p, delay_margin)
             if normalised is not None:
                 values["delay"] = normalised
+        values.update(_transient_margins(problem_here, b, k))
         margins = AxisMargins(**values)
         smallest = margins.smallest
         binding = tuple(n for n, v in margins.present().items()

@@ -35,6 +35,7 @@ from impedtool.core.records import (
 )
 
 if TYPE_CHECKING:
+    from impedtool.analysis.response import CaseResponse
     from impedtool.analysis.stability.analysis import StabilityReport
 
 
@@ -49,12 +50,18 @@ class AxisBounds:
     within_force_limit: bool | None
     force_margin: float | None
     """F_M minus the design's peak force (N); negative when the limit is exceeded."""
+    response: dict[str, CaseResponse] | None = omitted_when_none()
+    """The design's step responses against the axis's transient bounds
+    (:mod:`impedtool.analysis.response`), where the task states any."""
     json_properties: ClassVar[tuple[str, ...]] = ("passed",)
 
     @property
     def passed(self) -> bool | None:
-        """The verdict on this axis: within its force limit (None: not judged)."""
-        return self.within_force_limit
+        """The verdict on this axis: within its force limit and its transient bounds (None:
+        nothing judged; False also where a transient bound is undecided)."""
+        verdicts = [self.within_force_limit] if self.within_force_limit is not None else []
+        verdicts += [r.passed is True for r in (self.response or {}).values()]
+        return all(verdicts) if verdicts else None
 
 
 def _ratio(force: float | None, error: float | None) -> float | None:
@@ -103,7 +110,8 @@ def axis_bounds(task: AxisTask, design: Impedance | None) -> AxisBounds:
     if peak is not None and task.force_limit is not None:
         margin = task.force_limit - peak
         within = peak <= task.force_limit
-    return AxisBounds(**bounds, peak_force=peak, within_force_limit=within, force_margin=margin)
+    return AxisBounds(bounds["stiffness_max"], bounds["damping_max"], bounds["inertia_max"],
+                      peak_force=peak, within_force_limit=within, force_margin=margin)
 
 
 def stiffness_budget(task: AxisTask, damping: float = 0.0, inertia: float = 0.0) -> float | None:

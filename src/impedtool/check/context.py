@@ -11,6 +11,7 @@ from impedtool.analysis.requirements import RequirementsReport, analyse
 from impedtool.analysis.stability.analysis import StabilityReport
 from impedtool.core.errors import BoundError, SpecError
 from impedtool.core.records import TaskDesign
+from impedtool.evaluation.response import SpecResponses
 from impedtool.spec import LoadedSpec, resolve
 from impedtool.spec.models import Spec
 from impedtool.spec.yamlpos import KeyPath
@@ -52,6 +53,17 @@ class RuleContext:
         try:
             return design_stability(self.loaded)
         except BoundError as exc:
+            return exc
+
+    @cached_property
+    def responses(self) -> SpecResponses | SpecError:
+        """:func:`impedtool.evaluation.response.spec_responses` of the spec's design, or why
+        its models cannot give them."""
+        from impedtool.evaluation.response import spec_responses
+
+        try:
+            return spec_responses(self.loaded)
+        except SpecError as exc:
             return exc
 
     def impedance_path(self, axis: str, name: str) -> KeyPath:

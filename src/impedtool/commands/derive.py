@@ -20,6 +20,18 @@ from impedtool.evaluation.derive import DeriveResult, derive_spec
 @dataclass(frozen=True)
 class DeriveRequest:
     specs: tuple[Path, ...]
+    plot: Path | None = None
+    """The step-response figure (one spec only)."""
+
+    @classmethod
+    def from_options(cls, specs: Sequence[Path], plot: str | None = None) -> DeriveRequest:
+        from impedtool.commands import options as opt
+        from impedtool.core.errors import UsageError
+
+        if plot is not None and len(specs) != 1:
+            raise UsageError("--plot", f"expected one spec with --plot, got {len(specs)}")
+        return cls(tuple(specs), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES,
+                                                 inputs=list(specs)))
 
 
 def run(request: DeriveRequest) -> list[DeriveResult]:
@@ -86,6 +98,7 @@ def _render_one(result: DeriveResult, console: Console) -> None:
              f"B [{u.damping}]", f"J [{u.inertia}]", f"peak [{u.force}]",
              f"margin [{u.force}]", "ok"],
             rows, console))
+    _render_responses(report.axes, console)
     if report.insertion is not None:
         ins, a = report.insertion, report.insertion.analysis
         console.print(pairs_table("Chamfered insertion (section 4.1.2)", [
@@ -117,3 +130,39 @@ def _render_one(result: DeriveResult, console: Console) -> None:
     elif rec is None:
         console.print("Recommended design: none (no stiffness ratio avoids jamming)")
     print_notes(result, console)
+
+
+def _render_responses(axes: dict[Any, Any], console: Console) -> None:
+    """The design's step responses, each value with its unit and the bound it is held to."""
+    from impedtool.report.console import fmt, table
+
+    rows = []
+    for axis, bounds in axes.items():
+        for case, r in (bounds.response or {}).items():
+            u = axis.units
+            unit = u.force if r.output == "force" else u.position
+            step_unit = u.force if case == "disturbance" else u.position
+            req = r.requirement
+
+            def held(value: Any, bound: Any, suffix: str) -> str:
+                text = f"{fmt(value)} {suffix}".rstrip() if value is not None else "-"
+                return text if bound is None else f"{text} (<= {fmt(bound)})"
+
+            rows.append([
+                str(axis), case, f"{fmt(r.step)} {step_unit}",
+                held(r.rise_time, req.rise_time, "s"),
+                held(r.settling_time, req.settling_time, f"s, {fmt(req.band)} %"),
+                held(r.overshoot, req.overshoot, "%"),
+                held(r.peak, r.force_limit, unit) + (f" at {fmt(r.peak_time)} s"
+                                                     if r.peak_time is not None else ""),
+                f"{fmt(r.final_value)} {unit}" if r.final_value is not None else "-",
+                held(r.oscillations, req.oscillations, ""),
+                "undecided" if r.passed is None else fmt(r.passed)])
+    if rows:
+        console.print(table(
+            "Step responses of the spec's design on its loop (report section 2.2.1)",
+            ["axis", "case", "step", "rise 10-90 %", "settling", "overshoot", "peak",
+             "final", "oscillations", "ok"], rows, console))
+        models = sorted({r.model for b in axes.values() for r in (b.response or {}).values()})
+        for model in models:
+            console.print(f"responses computed on: {model}")

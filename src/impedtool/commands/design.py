@@ -57,11 +57,19 @@ def run(request: DesignRequest) -> DesignResult:
 
 
 def render(results: Sequence[DesignResult], console: Console) -> None:
+    from impedtool.analysis.design import CONSTRAINTS
     from impedtool.report.console import fmt, pairs_table, print_header, print_notes, table
 
+    static = ("force", "tracking", "jamming", "stability", "delay", "export")
     for result in results:
         print_header(result, console)
         sol = result.results.solution
+        current_axes = result.results.current.axes if result.results.current else {}
+        # The transient margins get a column only where some axis has them.
+        transient = [n for n in CONSTRAINTS if n not in static and any(
+            getattr(m, n) is not None for m in [d.margins for d in sol.axes.values()]
+            + [c.margins for c in current_axes.values()] if m is not None)]
+        names = (*static, *transient)
         rows = []
         for axis, d in sol.axes.items():
             u = axis.units
@@ -78,24 +86,20 @@ def render(results: Sequence[DesignResult], console: Console) -> None:
                 f"{fmt(rec.damping)} {u.damping}" + (" (held)" if d.damping_held else "")
                 if rec else "-",
                 f"{fmt(rec.inertia)} {u.inertia}" if rec else "-",
-                *(margin(n) for n in ("force", "tracking", "jamming", "stability", "delay",
-                                      "export")),
+                *(margin(n) for n in names),
                 ", ".join(d.binding) or "-", fmt(d.passed)])
         console.print(table(
             "Recommended design: the largest smallest margin (normalised margins, >= 0 met)",
-            ["axis", "K", "B", "J", "force", "tracking", "jamming", "stability", "delay",
-             "export", "binding", "ok"], rows, console))
+            ["axis", "K", "B", "J", *names, "binding", "ok"], rows, console))
         current = result.results.current
         if current is not None and current.axes:
             console.print(table(
                 "The spec's design, judged on the same constraints (what the verdict is about)",
-                ["axis", "K", "B", "J", "force", "tracking", "jamming", "stability", "delay",
-                 "export", "binding", "ok"],
+                ["axis", "K", "B", "J", *names, "binding", "ok"],
                 ([axis, f"{fmt(c.design.k)} {axis.units.stiffness}",
                   f"{fmt(c.design.b)} {axis.units.damping}",
                   f"{fmt(c.design.j)} {axis.units.inertia}",
-                  *("-" if (v := getattr(c.margins, n)) is None else fmt(v)
-                    for n in ("force", "tracking", "jamming", "stability", "delay", "export")),
+                  *("-" if (v := getattr(c.margins, n)) is None else fmt(v) for n in names),
                   ", ".join(c.binding) or "-", fmt(c.passed)]
                  for axis, c in current.axes.items()), console))
         for axis, d in sol.axes.items():
@@ -104,8 +108,9 @@ def render(results: Sequence[DesignResult], console: Console) -> None:
             if not d.feasible:
                 continue
             console.print(table(
-                f"{axis}: feasible stiffness at each damping (every constraint but the delay, "
-                "which is judged at the recommended design)",
+                f"{axis}: feasible stiffness at each damping (every constraint but the delay"
+                + (" and the transient margins, which are" if transient else ", which is")
+                + " judged at the recommended design)",
                 [f"B [{u.damping}]", f"K low [{u.stiffness}]", f"K high [{u.stiffness}]"],
                 ([fmt(s.damping), fmt(s.stiffness[0]) if s.stiffness else "none",
                   fmt(s.stiffness[1]) if s.stiffness else "none"]

@@ -130,6 +130,34 @@ def span_corners(base: RecordT, spans: dict[str, Span]) -> list[tuple[RecordT, d
     return out
 
 
+RESPONSE_CASES: tuple[str, ...] = ("motion", "disturbance", "contact")
+"""The step responses a task can bound (report section 2.2.1's dynamic requirements):
+motion, the end-effector position after a step of the commanded position in free space;
+disturbance, the position after a step of external force in free space; contact, the contact
+force after a step of the commanded position into the environment."""
+
+
+@dataclass(frozen=True)
+class ResponseRequirement:
+    """Bounds on one step response of one axis (SI, the overshoot and band in percent; None
+    where not bounded)."""
+
+    case: str
+    settling_time: float | None = None
+    overshoot: float | None = None
+    """Percent of the final value."""
+    rise_time: float | None = None
+    """10 % to 90 % of the final value."""
+    oscillations: int | None = None
+    """The most crossings of the final value, from outside the band on one side to outside it
+    on the other, after the peak."""
+    band: float = 2.0
+    """The settling band, percent of the final value."""
+    step: float | None = None
+    """The step's size: m or rad (motion, contact), N or N*m (disturbance); None: the case's
+    default (see `impedtool.analysis.response`)."""
+
+
 @dataclass(frozen=True)
 class AxisTask:
     """Force limit and worst-case errors along one axis (SI; None where not given)."""
@@ -138,6 +166,8 @@ class AxisTask:
     max_position_error: float | None = None
     max_velocity_error: float | None = None
     max_acceleration_error: float | None = None
+    response: tuple[ResponseRequirement, ...] = field(default=(), metadata={"json": "skip"})
+    """The transient bounds (judged and reported by `impedtool.analysis.response`)."""
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from impedtool.analysis.requirements import (
 )
 from impedtool.core.records import Axis, TaskDesign
 from impedtool.core.result import CommandResult, Finding
+from impedtool.evaluation.response import spec_responses
 from impedtool.evaluation.stability import judge_design_stability, require_analysable_delay
 from impedtool.spec import LoadedSpec, resolve
 
@@ -87,6 +88,27 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     stability, verdict = judge_design_stability(loaded, notes, findings)
     if verdict is not None:
         checks.append(verdict)
+    responses = spec_responses(loaded)
+    undecided = False
+    if responses.axes or responses.unjudged:
+        notes.extend(responses.notes)
+        axes = dict(report.axes)
+        for axis, cases in responses.axes.items():
+            axes[axis] = replace(axes[axis], response=cases)
+            for case, judged in cases.items():
+                checks.append(judged.passed is True)
+                undecided = undecided or judged.passed is None
+                if judged.passed is not True:
+                    verdict_word = "undecided" if judged.passed is None else "not met"
+                    notes.append(f"{axis} {case} response {verdict_word}: "
+                                 + "; ".join(judged.problems))
+                    if judged.passed is False:
+                        findings.append(Finding(f"results.axes.{axis}.response.{case}",
+                                                notes[-1]))
+        if responses.unjudged:
+            checks.append(False)
+            undecided = True
+        report = replace(report, axes=axes)
     report, design_notes = _recommendation(loaded, replace(report, stability=stability))
     notes.extend(design_notes)
     if not checks:
@@ -95,7 +117,8 @@ def derive_spec(loaded: LoadedSpec) -> DeriveResult:
     if checks and not all(checks) and not findings:
         findings.append(Finding("results", "no design meets the jamming conditions"))
     return CommandResult("derive", loaded.file, inputs, report, all(checks) if checks else None,
-                         tuple(notes), tuple(findings))
+                         tuple(notes), tuple(findings),
+                         inconclusive=undecided and not findings and not all(checks))
 
 
 def _recommendation(loaded: LoadedSpec, report: RequirementsReport

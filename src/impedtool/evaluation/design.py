@@ -26,7 +26,9 @@ from impedtool.core.records import (
     Axis,
     AxisTask,
     ContactLoop,
+    Environment,
     Impedance,
+    ResponseRequirement,
     Span,
     span_corners,
 )
@@ -123,6 +125,23 @@ def _export_cap(loaded: LoadedSpec, axis: Axis) -> tuple[float | None, str | Non
     return None, None
 
 
+def _responses(loaded: LoadedSpec, axis: Axis, task: AxisTask,
+               envs: dict[Axis, tuple[Environment, dict[str, Span]]]
+               ) -> tuple[tuple[ResponseRequirement, ...],
+                          tuple[tuple[Environment, dict[str, str]], ...]]:
+    """The axis's transient bounds with their steps resolved, and the contact case's
+    environments (every end of the ranges); none on a dual arm (not judged there)."""
+    from impedtool.evaluation.response import case_step, contact_environments
+
+    if not task.response or loaded.spec.dual_arm is not None:
+        return (), ()
+    out = tuple(replace(r, step=case_step(loaded, axis, task, r)[0]) for r in task.response)
+    contact: tuple[tuple[Environment, dict[str, str]], ...] = ()
+    if any(r.case == "contact" for r in out):
+        contact = contact_environments(loaded, axis, envs)
+    return out, contact
+
+
 def build_problem(loaded: LoadedSpec, only: Axis | None = None
                   ) -> tuple[DesignProblem, DesignInputs, list[str]]:
     """The spec's design problem: every axis with a constraint, every end of its ranges."""
@@ -188,14 +207,16 @@ def build_problem(loaded: LoadedSpec, only: Axis | None = None
             found = span_corners(env, spans)
             loops = tuple(replace(loop, environment=e) for e, _ in found)
             corners = tuple({f"environment.{n}": end for n, end in c.items()} for _, c in found)
-        elif design is not None and design.damping:
+        elif design is not None and design.damping and not task.response:
             held.append(axis)
-        choose, region = _dampings(loaded, design, task, loop is not None)
+        responses, response_envs = _responses(loaded, axis, task, envs)
+        choose, region = _dampings(loaded, design, task, loop is not None or bool(responses))
         cap, source = _export_cap(loaded, axis)
         top = (MAX_DELAY_PHASE / contact_model(loop).frequency_scale) if loop else 2.0
         axes[axis] = AxisProblem(
             axis, task, design.j if design is not None else 0.0, choose, region, loops,
-            corners, required_k or 1.0, required_t or 0.0, top, cap, source)
+            corners, required_k or 1.0, required_t or 0.0, top, cap, source, responses,
+            response_envs)
         tables[axis] = region
     if skipped:
         notes.append(f"{' '.join(skipped)}: no force limit with an error bound, no stability "

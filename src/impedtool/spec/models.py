@@ -17,7 +17,15 @@ from typing import Annotated, Generic, Literal, TypeVar, cast
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
 from pydantic_core import PydanticCustomError
 
-from impedtool.core.records import AXIS_GROUPS, Axis, AxisTask, Impedance, Span
+from impedtool.core.records import (
+    AXIS_GROUPS,
+    RESPONSE_CASES,
+    Axis,
+    AxisTask,
+    Impedance,
+    ResponseRequirement,
+    Span,
+)
 from impedtool.core.units import KINDS, MAX_MAGNITUDE, QuantityError, to_si
 
 Sign = Literal["any", "nonneg", "pos"]
@@ -236,6 +244,126 @@ class StrictModel(BaseModel):
 # Per-axis models, each in a translational and a rotational variant (other units), each able
 # to say which record of the shared vocabulary it is.
 
+def _percent(value: object) -> float:
+    """A percentage: a plain number is percent (``10``), a string may say so (``'10 %'``)."""
+    if isinstance(value, bool):
+        raise PydanticCustomError("quantity", f"expected a percentage, got {value!r}")
+    if isinstance(value, int | float):
+        number = float(value)
+    elif isinstance(value, str):
+        found = _PERCENT.match(value)
+        if found is None:
+            raise PydanticCustomError(
+                "quantity", f"expected a percentage (10 or '10 %'), got {value!r}")
+        number = float(found.group(1))
+    else:
+        raise PydanticCustomError("quantity", f"expected a percentage, got {value!r}")
+    if not (number >= 0 and number < 1e6):
+        raise PydanticCustomError(
+            "quantity", f"expected a percentage from 0 up, got {value!r}")
+    return number
+
+
+_PERCENT = re.compile(r"^\s*\+?(" + _NUMBER + r")\s*(%|percent)?\s*$")
+Percent = Annotated[float, BeforeValidator(_percent, json_schema_input_type=float | str),
+                    WithJsonSchema({"anyOf": [
+                        {"type": "number", "minimum": 0, "exclusiveMaximum": 1e6},
+                        {"type": "string", "pattern": _PERCENT.pattern}],
+                        "x-unit": "%",
+                        "description": "percent: a number (10) or a string ('10 %')"})]
+
+
+class ResponseCaseBase(StrictModel):
+    """Bounds on one step response: its settling time (into ``band`` of the final value), its
+    overshoot (percent of the final value), its 10 to 90 % rise time, and how many times it
+    may cross the final value from outside the band on one side to outside it on the other
+    after its peak. Each is optional; an unbounded one is reported, not judged."""
+
+    settling_time: PositiveTime | None = None
+    """The latest time after the step from which the response stays within ``band``."""
+    overshoot: Percent | None = None
+    """The largest overshoot of the final value, in percent of it."""
+    rise_time: PositiveTime | None = None
+    """The longest time from 10 % to 90 % of the final value."""
+    oscillations: Annotated[int, Field(ge=0, le=10_000, strict=True)] | None = None
+    """The most crossings of the final value after the peak, each from outside the band on
+    one side to outside it on the other."""
+    band: Annotated[Percent, Field(gt=0, lt=100)] = 2.0
+    """The settling band, in percent of the final value (2 % by default)."""
+
+    def requirement(self, case: str) -> ResponseRequirement:
+        step = getattr(self, "step", None)
+        return ResponseRequirement(case, self.settling_time, self.overshoot, self.rise_time,
+                                   self.oscillations, self.band, step)
+
+
+class MotionCaseTranslational(ResponseCaseBase):
+    """A step of the commanded position (``step``: its size; the axis's position error by
+    default, else 1 m)."""
+
+    step: Annotated[float, _convert("position", "pos"),
+                    _quantity_schema("position", "pos")] | None = None
+    """The step of the commanded position."""
+
+
+class MotionCaseRotational(ResponseCaseBase):
+    """A step of the commanded angle (``step``: its size; the axis's position error by
+    default, else 1 rad)."""
+
+    step: PositiveAngle | None = None
+    """The step of the commanded angle."""
+
+
+class DisturbanceCaseTranslational(ResponseCaseBase):
+    """A step of external force on the end-effector (``step``: its size; the axis's force
+    limit by default, else 1 N)."""
+
+    step: PositiveForce | None = None
+    """The step of external force."""
+
+
+class DisturbanceCaseRotational(ResponseCaseBase):
+    """A step of external torque on the end-effector (``step``: its size; the axis's torque
+    limit by default, else 1 N*m)."""
+
+    step: PositiveTorque | None = None
+    """The step of external torque."""
+
+
+class ResponseTranslational(StrictModel):
+    """The transient a translational axis needs (report section 2.2.1): ``motion`` (the
+    position after a step of the commanded position, free space), ``disturbance`` (the
+    position after a step of external force, free space), ``contact`` (the contact force after
+    a step of the commanded position into the spec's environment; its peak is also judged
+    against the axis's force limit)."""
+
+    motion: MotionCaseTranslational | None = None
+    """The position after a step of the commanded position, in free space."""
+    disturbance: DisturbanceCaseTranslational | None = None
+    """The position after a step of external force, in free space."""
+    contact: MotionCaseTranslational | None = None
+    """The contact force after a step of the commanded position into the environment."""
+
+    def requirements(self) -> tuple[ResponseRequirement, ...]:
+        return tuple(getattr(self, c).requirement(c) for c in RESPONSE_CASES
+                     if getattr(self, c) is not None)
+
+
+class ResponseRotational(StrictModel):
+    """As :class:`ResponseTranslational`, in angles and torques."""
+
+    motion: MotionCaseRotational | None = None
+    """The angle after a step of the commanded angle, in free space."""
+    disturbance: DisturbanceCaseRotational | None = None
+    """The angle after a step of external torque, in free space."""
+    contact: MotionCaseRotational | None = None
+    """The contact torque after a step of the commanded angle into the environment."""
+
+    def requirements(self) -> tuple[ResponseRequirement, ...]:
+        return tuple(getattr(self, c).requirement(c) for c in RESPONSE_CASES
+                     if getattr(self, c) is not None)
+
+
 class TaskAxisTranslational(StrictModel):
     """Task bounds on a translational axis: force limit and error bounds (eqs. 4-3 to 4-6)."""
 
@@ -243,10 +371,13 @@ class TaskAxisTranslational(StrictModel):
     max_velocity_error: Velocity | None = None
     max_acceleration_error: Acceleration | None = None
     force_limit: PositiveForce | None = None
+    response: ResponseTranslational | None = None
+    """Transient bounds: step responses the design must meet on its loop."""
 
     def record(self) -> AxisTask:
         return AxisTask(self.force_limit, self.max_position_error, self.max_velocity_error,
-                        self.max_acceleration_error)
+                        self.max_acceleration_error,
+                        self.response.requirements() if self.response else ())
 
 
 class TaskAxisRotational(StrictModel):
@@ -256,10 +387,13 @@ class TaskAxisRotational(StrictModel):
     max_velocity_error: AngularVelocity | None = None
     max_acceleration_error: AngularAcceleration | None = None
     force_limit: PositiveTorque | None = None
+    response: ResponseRotational | None = None
+    """Transient bounds: step responses the design must meet on its loop."""
 
     def record(self) -> AxisTask:
         return AxisTask(self.force_limit, self.max_position_error, self.max_velocity_error,
-                        self.max_acceleration_error)
+                        self.max_acceleration_error,
+                        self.response.requirements() if self.response else ())
 
 
 class SecondOrderTranslational(StrictModel):

@@ -97,7 +97,7 @@ def task_design(loaded: LoadedSpec) -> TaskDesign:
                 inferred[f"{axis}.max_position_error"] = (
                     "task.insertion.reference_final_depth - task.insertion.chamfer_end_depth")
         tasks[axis] = AxisTask(force_limit, position_error, given.max_velocity_error,
-                               given.max_acceleration_error)
+                               given.max_acceleration_error, given.response)
     return TaskDesign(tasks, design, geometry, inferred, which, spans)
 
 

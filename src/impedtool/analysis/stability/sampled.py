@@ -135,28 +135,64 @@ def _ascending(values: Sequence[float]) -> FloatArray:
     return P.polytrim(np.asarray(values, dtype=float), 0.0)
 
 
+def _load_polynomials(loop: ContactLoop) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(n_load, d_load, Z_e): the load impedance Z_L = n_load / d_load at the end-effector
+    (added inertia, series compliance, environment) and the environment's own, s-polynomials
+    lowest power first."""
+    env, end = loop.environment, loop.end_effector
+    ze = _ascending([env.stiffness, env.damping, env.inertia])
+    ja = _ascending([0.0, 0.0, end.added_inertia])
+    if end.series_stiffness is None:
+        return P.polyadd(ja, ze), np.array([1.0]), ze
+    ks = np.array([end.series_stiffness])
+    d_load = P.polyadd(ks, ze)
+    return P.polyadd(P.polymul(ja, d_load), P.polymul(ks, ze)), d_load, ze
+
+
+def _plant_denominator(loop: ContactLoop, n_load: FloatArray, d_load: FloatArray
+                       ) -> FloatArray:
+    arm = loop.arm
+    if loop.controller.torque_based:
+        body = _ascending([0.0, arm.damping, arm.inertia])
+        return P.polyadd(P.polymul(body, d_load), n_load)
+    pm = _ascending([arm.stiffness, arm.damping, arm.inertia])
+    return P.polyadd(P.polymul(pm, d_load), n_load)
+
+
 def _plant(loop: ContactLoop) -> tuple[FloatArray, list[FloatArray]]:
     """The continuous part as a denominator and one numerator per sampled signal (s-polynomials,
     lowest power first): the sensed force for the position-based loop, position and velocity
     for the torque-based one."""
-    arm, env, end = loop.arm, loop.environment, loop.end_effector
-    ze = _ascending([env.stiffness, env.damping, env.inertia])
-    ja = _ascending([0.0, 0.0, end.added_inertia])
-    n_load: FloatArray
-    d_load: FloatArray
-    if end.series_stiffness is None:
-        n_load, d_load = P.polyadd(ja, ze), np.array([1.0])
-    else:
-        ks = np.array([end.series_stiffness])
-        d_load = P.polyadd(ks, ze)
-        n_load = P.polyadd(P.polymul(ja, d_load), P.polymul(ks, ze))
+    n_load, d_load, _ = _load_polynomials(loop)
+    den = _plant_denominator(loop, n_load, d_load)
     if loop.controller.torque_based:
-        body = _ascending([0.0, arm.damping, arm.inertia])
-        den = P.polyadd(P.polymul(body, d_load), n_load)
         return den, [d_load, P.polymul([0.0, 1.0], d_load)]
-    pm = _ascending([arm.stiffness, arm.damping, arm.inertia])
-    den = P.polyadd(P.polymul(pm, d_load), n_load)
-    return den, [arm.stiffness * n_load]
+    return den, [loop.arm.stiffness * n_load]
+
+
+def plant_outputs(loop: ContactLoop
+                  ) -> tuple[FloatArray, FloatArray, dict[str, tuple[FloatArray, float]]]:
+    """The continuous part of ``loop`` driven by the force w on the arm (the servo's Km x_cmd,
+    or the commanded wrench; an external force on the end-effector adds to it): (A, b) and per
+    output (c, d): ``position`` and ``velocity`` of the end-effector, ``sensed`` the load's
+    force on the sensor Z_L x (the external force not included), ``force`` the contact force
+    on the environment."""
+    n_load, d_load, ze = _load_polynomials(loop)
+    den = _plant_denominator(loop, n_load, d_load)
+    series = loop.end_effector.series_stiffness
+    contact = P.polymul(ze, d_load) if series is None else series * ze
+    names = ("position", "velocity", "sensed", "force")
+    A, b, outputs = _state_space(den, [d_load, P.polymul([0.0, 1.0], d_load), n_load, contact])
+    return A, b, dict(zip(names, outputs, strict=True))
+
+
+def split_delay(delay: float, period: float) -> tuple[int, float]:
+    """The delay T = m h + tau as (m, tau), 0 <= tau < h (a tau below 1e-12 h is 0)."""
+    whole = math.floor(delay / period + 1e-12)
+    frac = max(delay - whole * period, 0.0)
+    if frac < 1e-12 * period:
+        frac = 0.0
+    return whole, frac
 
 
 def _state_space(den: FloatArray, nums: list[FloatArray]
@@ -230,10 +266,7 @@ def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
     h = loop.controller.sample_period
     if h is None or not h > 0:
         raise ValueError("the sample period must be positive")
-    whole = math.floor(delay / h + 1e-12)
-    frac = max(delay - whole * h, 0.0)
-    if frac < 1e-12 * h:
-        frac = 0.0
+    whole, frac = split_delay(delay, h)
     A, b, outputs = _loop_state_space(loop)
     phi_a, gamma_a = _hold_integrals(A, b, h - frac)
     if frac > 0:

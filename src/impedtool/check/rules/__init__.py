@@ -23,6 +23,9 @@ from impedtool.check.rules import (
     insertion_axis_impedance,
     measured_evidence,
     plausible_units,
+    response_contact,
+    response_disturbance,
+    response_motion,
     schema,
     simulation,
     slot_jam,
@@ -50,4 +53,5 @@ def _rule(module: ModuleType) -> Rule:
 RULES: dict[str, Rule] = {r.id: r for r in map(_rule, (
     schema, chamfer_geometry, force_limit, chamfer_capture, chamfer_jam, slot_jam, insertion_axis_impedance,
     plausible_units, stability, stiffness_margin, delay_margin, export_target,
-    measured_evidence, simulation, suppression_reason))}
+    response_motion, response_disturbance, response_contact, measured_evidence, simulation,
+    suppression_reason))}
