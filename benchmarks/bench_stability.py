@@ -1,6 +1,6 @@
 """Benchmark: (B, K) stability boundaries with computational delay, per boundary point.
 
-Run:  python benchmarks/bench_stability.py   (about 40 s)
+Run:  python benchmarks/bench_stability.py   (about 45 s)
 Compares, in the same run and on the same systems:
 
 1. The report's testbed arm (Jm 10 kg, Bm 600 N*s/m, Km 8000 N/m) against a 50 lbf/in spring
@@ -15,7 +15,9 @@ Compares, in the same run and on the same systems:
    N*s/m at 10 and at 20010 points: the marginal cost per point of impedtool (one
    D-subdivision per loop, every damping a sorted search on its monotone pieces) against the
    Pade(10) + python-control bisection's cost per point (measured at 10 and 60 points: it has
-   no set-up to share), and impedtool's peak memory (tracemalloc) at 20010 points.
+   no set-up to share), and impedtool's peak memory (tracemalloc) at 20010 points; then the
+   whole command at 20010 dampings as a new process, JSON report written, per point against
+   the same Pade cost.
 """
 
 from __future__ import annotations
@@ -137,6 +139,44 @@ def per_point() -> None:
     print(f"  python-control Pade(10) + poles, 40 bisection steps: {p_10:.2f} s at 10 points, "
           f"{p_60:.2f} s at 60; {theirs * 1e3:.2f} ms per point")
     print(f"  per point, impedtool is {theirs / ours:.0f} times faster")
+    whole, start = whole_process(20010), whole_process(10)
+    print(f"  the whole command (`impedtool stability --damping-range 1:500:N --json -`, a new "
+          f"process, best of 3): {start:.2f} s at N = 10, {whole:.2f} s at N = 20010")
+    print(f"    whole process per point: {whole / 20010 * 1e6:.1f} us, "
+          f"{theirs / (whole / 20010):.0f} times faster per point than the Pade(10) bisection")
+    marginal = (whole - start) / 20000
+    print(f"    its marginal cost per point (JSON encoding included): {marginal * 1e6:.1f} us, "
+          f"{theirs / marginal:.0f} times faster")
+
+
+ISSUE_SPEC = """\
+name: issue-14-scale
+impedance: {x: {stiffness: 1000 N/m, damping: 100 N*s/m}}
+manipulator:
+  delay: 0.05 s
+  axes: {x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}}
+environment: {axes: {x: {stiffness: 5000 N/m}}}
+"""
+
+
+def whole_process(points: int) -> float:
+    """The wall time of the whole command, JSON report written, as a user runs it."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = Path(tmp) / "issue.yaml"
+        spec.write_text(ISSUE_SPEC)
+        args = [sys.executable, "-m", "impedtool", "stability", str(spec), "--damping-range",
+                f"1:500:{points}", "--json", "-"]
+        times = []
+        for _ in range(3):
+            start = time.perf_counter()
+            subprocess.run(args, check=False, capture_output=True)
+            times.append(time.perf_counter() - start)
+        return min(times)
 
 
 def main() -> None:

@@ -37,12 +37,24 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 app = typer.Typer(
     name="impedtool",
     help="End-effector impedance requirements for manipulators that push, insert and assemble.\n\n"
-    "Exit codes: 0 requirements met, 1 a requirement failed, 2 bad input or usage.",
+    "Exit codes: 0 requirements met, 1 a requirement failed or is inconclusive, 2 bad input or "
+    "usage, 3 an internal error (impedtool's own bug; --debug shows its traceback), 130 "
+    "interrupted.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
+
+def _choices(*values: str) -> Callable[[str], list[str]]:
+    """Shell completion of an option's values (the options stay strings, so that a wrong value
+    gets impedtool's own message, naming what was expected)."""
+
+    def complete(incomplete: str) -> list[str]:
+        return [v for v in values if v.startswith(incomplete)]
+
+    return complete
+
 
 JsonOption = Annotated[
     str | None,
@@ -51,7 +63,7 @@ JsonOption = Annotated[
 ]
 DebugOption = Annotated[bool, typer.Option("--debug", help="Show a traceback on errors.")]
 JobsOption = Annotated[int | None, typer.Option(
-    help="Worker processes for sweeps (default: all cores).")]
+    help="Worker processes for sweeps (default: all cores).", metavar="N")]
 PlotOption = Annotated[str | None, typer.Option(
     help="Draw the figure to PATH.png|.svg|.pdf.", metavar="PATH")]
 
@@ -190,7 +202,7 @@ def derive(
 def design(
     spec: Annotated[Path, typer.Argument(help="Spec file (YAML).", metavar="SPEC.yaml")],
     axis: Annotated[str | None, typer.Option(help="Design only this axis (and the other "
-                                                "axis of its insertion).")] = None,
+                                                "axis of its insertion).", metavar="AXIS")] = None,
     simulate: Annotated[bool, typer.Option("--simulate", help="Simulate the recommended design "
                                            "at both ends of the friction range.")] = False,
     jobs: JobsOption = None,
@@ -220,16 +232,18 @@ def stability(
         help="Spec file; without it a built-in testbed-like default (Jm 10 kg, Bm 600 N*s/m, "
              "Km 8000 N/m, 4.5 Hz; spring environment 50 lbf/in; delay 0.09 s).",
         metavar="[SPEC.yaml]")] = None,
-    axis: Annotated[str | None, typer.Option(help="Analyse only this axis.")] = None,
+    axis: Annotated[str | None, typer.Option(help="Analyse only this axis.", metavar="AXIS")] = None,
     delay: Annotated[str | None, typer.Option(
-        help="Delays T[,T2,...] (s, or with units); default the spec's manipulator.delay.")] = None,
+        help="Delays T[,T2,...] (s, or with units); default the spec's manipulator.delay.",
+            metavar="T[,T2,...]")] = None,
     damping: Annotated[str | None, typer.Option(
-        help="Dampings B1,B2,... for the table (N*s/m, or with units).")] = None,
+        help="Dampings B1,B2,... for the table (N*s/m, or with units).", metavar="B[,B2,...]")] = None,
     damping_range: Annotated[str | None, typer.Option(
-        "--damping-range", help="Dampings LO:HI:N, log-spaced.")] = None,
+        "--damping-range", help="Dampings LO:HI:N, log-spaced.", metavar="LO:HI:N")] = None,
     sweep: Annotated[str | None, typer.Option(
         help="Trade-off sweep PARAM=LO:HI:N; PARAM is delay, environment_stiffness, "
-             "environment_inertia, environment_damping, series_stiffness or added_inertia.")] = None,
+             "environment_inertia, environment_damping, series_stiffness or added_inertia.",
+                 metavar="PARAM=LO:HI:N")] = None,
     observed: Annotated[Path | None, typer.Option(
         "--observed", help="A CSV of measured points (columns damping, stiffness, stable, "
                            "optionally axis; SI) compared with the boundary and drawn on the "
@@ -237,10 +251,12 @@ def stability(
     sample_period: Annotated[str | None, typer.Option(
         "--sample-period", help="A digital controller's period (s, or with units, e.g. 30ms): "
                                 "the sampled-data loop; overrides the spec's "
-                                "controller.sample_period.")] = None,
+                                "controller.sample_period.", metavar="T")] = None,
     filter_name: Annotated[str | None, typer.Option(
-        "--filter", help="Discretisation of the impedance filter of a sampled position-based "
-                         "loop: backward-euler or tustin; overrides controller.filter.")] = None,
+        "--filter", autocompletion=_choices("backward-euler", "tustin"),
+        help="Discretisation of the impedance filter of a sampled position-based loop: "
+             "backward-euler or tustin; overrides controller.filter.",
+        metavar="[backward-euler|tustin]")] = None,
     jobs: JobsOption = None,
     plot: PlotOption = None,
     full: Annotated[bool, typer.Option("--full", help="Print every row of long tables at a "
@@ -257,9 +273,15 @@ def stability(
         request = command.StabilityRequest.from_options(spec, axis, delay, damping,
                                                         damping_range, sweep, jobs, plot,
                                                         sample_period, filter_name, observed)
+        from impedtool.analysis.stability.analysis import BOUNDARY_CHUNK
+
         sweep_spec = request.options.sweep
-        total = sweep_spec.count if sweep_spec is not None else 0
-        with _progress_bar(f"sweep {sweep_spec.parameter if sweep_spec else ''}", total) as bar:
+        table = len(request.options.dampings or ())
+        # A bar for a sweep, or for a boundary table long enough to take seconds (its pieces).
+        total = (sweep_spec.count if sweep_spec is not None
+                 else (table // BOUNDARY_CHUNK if table >= 4 * BOUNDARY_CHUNK else 0))
+        label = f"sweep {sweep_spec.parameter}" if sweep_spec else "boundary"
+        with _progress_bar(label, max(total, 16) if total else 0) as bar:
             result = command.run(request, bar)
         if request.plot is not None:
             figure.draw(result, request.plot)
@@ -275,15 +297,16 @@ def verify(
              "Default: the spec's verification.measurements.",
         metavar="[MEASUREMENT.csv...]")] = None,
     spec: Annotated[Path | None, typer.Option(
-        help="Spec whose impedance (and verification tolerances) to compare with.")] = None,
-    axis: Annotated[str | None, typer.Option(help="Identify only this axis.")] = None,
+        help="Spec whose impedance (and verification tolerances) to compare with.",
+            metavar="SPEC.yaml")] = None,
+    axis: Annotated[str | None, typer.Option(help="Identify only this axis.", metavar="AXIS")] = None,
     excitation: Annotated[str | None, typer.Option(
         help="Which signal was excited: 'force' (identifies the manipulator) or 'position' "
-             "(the environment). Default: the spec's, else force.")] = None,
+             "(the environment). Default: the spec's, else force.", metavar="[force|position]")] = None,
     band: Annotated[str | None, typer.Option(
-        help="Fit band LO:HI in Hz instead of the automatic coherent band.")] = None,
+        help="Fit band LO:HI in Hz instead of the automatic coherent band.", metavar="LO:HI")] = None,
     column: Annotated[list[str] | None, typer.Option(
-        help="Map a column: NAME=HEADER, e.g. fx=Force_X (repeatable).")] = None,
+        help="Map a column: NAME=HEADER, e.g. fx=Force_X (repeatable).", metavar="NAME=HEADER")] = None,
     fit_inertia: Annotated[bool | None, typer.Option(
         "--fit-inertia/--no-fit-inertia",
         help="Only the models with (or without) the inertia J (default: the models K B, K B T, "
@@ -295,7 +318,7 @@ def verify(
     plot: PlotOption = None,
     allow_path: Annotated[list[Path] | None, typer.Option(
         "--allow-path", help="A directory outside the spec's project whose files the spec may "
-                             "name (repeatable).")] = None,
+                             "name (repeatable).", metavar="DIR")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:
@@ -323,22 +346,32 @@ def check(
         help="Spec files or directories (every *.yaml / *.yml below); default from "
              "[tool.impedtool] paths in pyproject.toml, else specs/.", metavar="[PATH...]")] = None,
     output_format: Annotated[str | None, typer.Option(
-        "--format", help="text, json, github (workflow annotations) or sarif; default github "
-                         "under GitHub Actions, else text.")] = None,
+        "--format", autocompletion=_choices("text", "json", "github", "sarif"),
+        help="text, json, github (workflow annotations) or sarif; default github "
+                         "under GitHub Actions, else text.", metavar="[text|json|github|sarif]")] = None,
     strict: Annotated[bool | None, typer.Option(
         "--strict/--no-strict", help="Fail (exit 1) on warnings too.")] = None,
-    select: Annotated[str | None, typer.Option(help="Only these rules (comma list).")] = None,
-    ignore: Annotated[str | None, typer.Option(help="Skip these rules (comma list).")] = None,
+    select: Annotated[str | None, typer.Option(help="Only these rules (comma list).",
+        metavar="RULES")] = None,
+    ignore: Annotated[str | None, typer.Option(help="Skip these rules (comma list).",
+        metavar="RULES")] = None,
     list_rules: Annotated[bool, typer.Option("--list-rules", help="Print every rule's "
                                              "documentation and exit.")] = False,
     jobs: Annotated[int | None, typer.Option(help="Worker processes (default: all "
-                                                     "cores, for 32 files or more).")] = None,
+                                                     "cores, for 32 files or more).", metavar="N")] = None,
     allow_path: Annotated[list[Path] | None, typer.Option(
         "--allow-path", help="A directory outside a spec's project whose files specs may name "
-                             "(repeatable).")] = None,
-    file_budget: Annotated[float, typer.Option(
-        "--file-budget", help="Seconds one file's analyses may take; a file over budget is an "
-                              "error, not checked.")] = 60.0,
+                             "(repeatable).", metavar="DIR")] = None,
+    file_budget: Annotated[float | None, typer.Option(
+        "--file-budget", help="Seconds one file's analyses may take (default: no wall-clock "
+                              "limit; every analysis is bounded by counts); a file over budget "
+                              "is an error, not checked.", metavar="SECONDS")] = None,
+    exclude: Annotated[list[str] | None, typer.Option(
+        "--exclude", help="A glob of files not to check under the paths (repeatable; adds to "
+                          "[tool.impedtool] exclude).", metavar="GLOB")] = None,
+    sarif_root: Annotated[Path | None, typer.Option(
+        "--sarif-root", help="The directory SARIF URIs are relative to (default: git's top "
+                             "level).", metavar="DIR")] = None,
     debug: DebugOption = False,
 ) -> None:
     """The CI gate: check spec files against force limits, jamming, stability margins and
@@ -354,9 +387,16 @@ def check(
             typer.echo(command.rule_documentation(), nl=False)
             return 0
         request = command.CheckRequest.from_options(paths, output_format, strict, select,
-                                                    ignore, jobs, allow_path or [], file_budget)
+                                                    ignore, jobs, allow_path or [], file_budget,
+                                                    exclude or [], sarif_root)
         report = command.run(request)
         sys.stdout.write(command.render(report, request))
+        summary_file = os.environ.get("GITHUB_STEP_SUMMARY")
+        text = command.job_summary(report, request)
+        if summary_file and text is not None:
+            # Appended, as the runner expects: other steps write the same file.
+            with open(summary_file, "a", encoding="utf-8") as handle:
+                handle.write(text)
         if debug and report.exit_code(request.strict) == EXIT_INTERNAL:
             # --debug: the traceback of the first file that failed, rerun in this process.
             from impedtool.check.engine import INTERNAL, _check_file
@@ -373,24 +413,26 @@ def export(
     spec: Annotated[Path, typer.Argument(help="Spec with the design to export.",
                                          metavar="SPEC.yaml")],
     to: Annotated[str | None, typer.Option(
-        "--to", help="ros2-admittance, iiwa or franka; default the spec's export.target.")] = None,
+        "--to", autocompletion=_choices("ros2-admittance", "iiwa", "franka"),
+        help="ros2-admittance, iiwa or franka; default the spec's export.target.",
+            metavar="[ros2-admittance|iiwa|franka]")] = None,
     output: Annotated[str | None, typer.Option(
         help="Write the parameters to PATH (atomically); default stdout.", metavar="PATH")] = None,
     tolerance: Annotated[float, typer.Option(
-        help="Largest relative departure of exported K or B from the spec that still passes.")
+        help="Largest relative departure of exported K or B from the spec that still passes.", metavar="TOL")
     ] = 0.01,
     min_mass: Annotated[float, typer.Option(
-        help="ros2-admittance: the smallest mass (kg) written where the spec's J is 0.")] = 0.1,
+        help="ros2-admittance: the smallest mass (kg) written where the spec's J is 0.", metavar="KG")] = 0.1,
     rate: Annotated[float | None, typer.Option(
         help="The controller's update rate in Hz; default the spec's export.rate, else "
              "1/controller.sample_period (franka: 1000). ros2-admittance needs one: its "
-             "integration step is checked there.")] = None,
+             "integration step is checked there.", metavar="HZ")] = None,
     base: Annotated[Path | None, typer.Option(
         help="ros2-admittance: your controller's parameter file; the admittance block is merged "
              "into it, everything else kept.", metavar="FILE")] = None,
     controller_name: Annotated[str | None, typer.Option(
         "--controller-name", help="ros2-admittance: the controller's node name (default "
-                                  "admittance_controller, or the --base file's).")] = None,
+                                  "admittance_controller, or the --base file's).", metavar="NAME")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:
@@ -435,10 +477,12 @@ def simulate(
     spec: Annotated[Path, typer.Argument(help="Spec with task.insertion and an impedance.",
                                          metavar="SPEC.yaml")],
     duration: Annotated[float | None, typer.Option(
-        help="Simulated time (s); default: until the reference ends plus the hold time.")] = None,
+        help="Simulated time (s); default: until the reference ends plus the hold time.",
+            metavar="SECONDS")] = None,
     sweep: Annotated[str | None, typer.Option(
         help="PARAM=LO:HI:N with PARAM stiffness_ratio (K_ins/K_lat), friction, "
-             "lateral_misalignment, insertion_speed or angular_misalignment (SI).")] = None,
+             "lateral_misalignment, insertion_speed or angular_misalignment (SI).",
+                 metavar="PARAM=LO:HI:N")] = None,
     jobs: JobsOption = None,
     csv: Annotated[str | None, typer.Option(
         help="Write the time histories (the trial format `rank` reads).", metavar="PATH")] = None,
@@ -447,7 +491,7 @@ def simulate(
                               "uniformly: the probability of insertion and the worst cases.",
         metavar="N")] = None,
     seed: Annotated[int | None, typer.Option(
-        help="The Monte-Carlo samples' seed (default: a new one, reported).")] = None,
+        help="The Monte-Carlo samples' seed (default: a new one, reported).", metavar="N")] = None,
     scheduler: Annotated[str | None, typer.Option(
         help="Run the Monte-Carlo trials on the Dask cluster at ADDRESS (tcp://host:8786; "
              "needs impedtool[dask]); default: this machine's cores.", metavar="ADDRESS")
@@ -495,15 +539,17 @@ def rank(
     trials: Annotated[list[Path], typer.Argument(help="Trial CSV files (time histories).",
                                                  metavar="TRIAL.csv...")],
     spec: Annotated[Path | None, typer.Option(
-        help="Spec whose task.insertion gives the insertion axis and target depth.")] = None,
+        help="Spec whose task.insertion gives the insertion axis and target depth.",
+            metavar="SPEC.yaml")] = None,
     insertion_axis: Annotated[str | None, typer.Option(
-        help="Column of the insertion axis (default: the trial's target header, or the spec).")
+        help="Column of the insertion axis (default: the trial's target header, or the spec).",
+            metavar="AXIS")
     ] = None,
     target: Annotated[float | None, typer.Option(
-        help="Depth (m) at which the insertion counts as complete.")] = None,
+        help="Depth (m) at which the insertion counts as complete.", metavar="DEPTH")] = None,
     tolerance: Annotated[float | None, typer.Option(
         help="Completion tolerance (m); default the trial's own (simulate writes it), else "
-             "1 mm.")] = None,
+             "1 mm.", metavar="TOL")] = None,
     json_target: JsonOption = None,
     debug: DebugOption = False,
 ) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -89,7 +90,9 @@ def test_sarif_format(in_root):
     sarif = json.loads(run("tests/corpus", "--format", "sarif").stdout)
     assert sarif["version"] == "2.1.0"
     run0 = sarif["runs"][0]
-    assert {r["id"] for r in run0["tool"]["driver"]["rules"]} == set(RULES)
+    from impedtool.check.formats import PSEUDO_RULES
+
+    assert {r["id"] for r in run0["tool"]["driver"]["rules"]} == set(RULES) | set(PSEUDO_RULES)
     result = next(r for r in run0["results"] if r["ruleId"] == "chamfer-jam")
     region = result["locations"][0]["physicalLocation"]["region"]
     assert (region["startLine"], region["startColumn"]) == (7, 15)
@@ -195,3 +198,123 @@ def test_sarif_validates_against_the_sarif_2_1_0_object_model(in_root):
                                         "properties"}
     rules = sarif.runs[0].tool.driver.rules
     assert rules and all(r.help is not None and r.short_description is not None for r in rules)
+
+
+def _monorepo(tmp_path):
+    """A repository whose project lives in a subdirectory (robots/pyproject.toml), with a spec
+    whose name has a space and a '#', and a trial's side-car beside its CSV."""
+    repo = tmp_path / "mono"
+    (repo / ".git").mkdir(parents=True)
+    project = repo / "robots"
+    (project / "specs" / "trials").mkdir(parents=True)
+    (project / "pyproject.toml").write_text("[project]\nname = 'robots'\n")
+    (project / "specs" / "bad jam #2.yaml").write_text((CORPUS / "force_limit.yaml").read_text())
+    (project / "specs" / "trials" / "t01.csv").write_text("t,y\n0,0\n")
+    (project / "specs" / "trials" / "t01.yaml").write_text("impedance: {y: {stiffness: 1}}\n")
+    return repo, project
+
+
+def test_sarif_in_a_monorepo_points_at_the_repository_path_percent_encoded(tmp_path):
+    # Run from the project's directory: the URI is relative to git's top level, not to the
+    # nearest pyproject.toml, and percent-encoded (RFC 3986 uri-reference, checked by
+    # rfc3986-validator through jsonschema's format checker); every result's rule is in
+    # `rules`; the fingerprint does not change when a value in the message does.
+    import jsonschema
+
+    from tests.support import run_process
+
+    repo, project = _monorepo(tmp_path)
+    out = run_process("check", "specs", "--format", "sarif", cwd=project)
+    document = json.loads(out.stdout)
+    run0 = document["runs"][0]
+    assert run0["originalUriBaseIds"]["%SRCROOT%"]["uri"] == repo.resolve().as_uri() + "/"
+    uris = {r["locations"][0]["physicalLocation"]["artifactLocation"]["uri"]
+            for r in run0["results"]}
+    assert uris == {"robots/specs/bad%20jam%20%232.yaml"}  # the side-car is not checked
+    checker = jsonschema.FormatChecker()
+    assert "uri-reference" in checker.checkers
+    for uri in uris:
+        jsonschema.validate(uri, {"type": "string", "format": "uri-reference"},
+                            format_checker=checker)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate("robots/specs/bad jam #2.yaml#x",
+                            {"type": "string", "format": "uri-reference"}, format_checker=checker)
+    described = {r["id"] for r in run0["tool"]["driver"]["rules"]}
+    assert {"yaml-syntax", "unreadable", "internal-error"} <= described
+    assert {r["ruleId"] for r in run0["results"]} <= described
+    fingerprint = run0["results"][0]["partialFingerprints"]["impedtoolFinding/v1"]
+    spec = project / "specs" / "bad jam #2.yaml"
+    spec.write_text(spec.read_text().replace("20 N/cm", "25 N/cm"))
+    again = json.loads(run_process("check", "specs", "--format", "sarif", cwd=project).stdout)
+    changed = again["runs"][0]["results"][0]
+    assert changed["message"]["text"] != run0["results"][0]["message"]["text"]
+    assert changed["partialFingerprints"]["impedtoolFinding/v1"] == fingerprint
+    # --sarif-root overrides git's top level.
+    rooted = json.loads(run_process("check", "specs", "--format", "sarif", "--sarif-root",
+                                    str(project), cwd=project).stdout)
+    assert rooted["runs"][0]["results"][0]["locations"][0]["physicalLocation"][
+        "artifactLocation"]["uri"] == "specs/bad%20jam%20%232.yaml"
+
+
+def test_github_annotations_attach_from_a_subdirectory_and_a_summary_is_written(tmp_path):
+    # The runner attaches only absolute paths or paths relative to $GITHUB_WORKSPACE
+    # (actions/runner ActionCommandManager.cs): never '../specs/...'.
+    import os
+
+
+    repo, project = _monorepo(tmp_path)
+    summary = tmp_path / "summary.md"
+    summary.write_text("earlier step\n")
+    env = {**os.environ, "GITHUB_ACTIONS": "true", "GITHUB_WORKSPACE": str(repo),
+           "GITHUB_STEP_SUMMARY": str(summary)}
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "impedtool", "check", ".."],
+                         capture_output=True, text=True, cwd=project / "specs" / "trials", env=env,
+                         timeout=120)
+    annotations = [line for line in out.stdout.splitlines() if line.startswith("::")]
+    assert annotations and all("file=robots/specs/bad jam #2.yaml" in a for a in annotations)
+    text = summary.read_text()
+    assert text.startswith("earlier step\n")  # appended, as the runner expects
+    assert "## impedtool check" in text and "`robots/specs/bad jam #2.yaml`" in text
+    assert "| file | line | severity | rule | message |" in text
+    # Outside GITHUB_WORKSPACE: absolute.
+    env["GITHUB_WORKSPACE"] = str(tmp_path / "elsewhere")
+    out = subprocess.run([sys.executable, "-m", "impedtool", "check", ".."],
+                         capture_output=True, text=True, cwd=project / "specs" / "trials", env=env,
+                         timeout=120)
+    first = next(line for line in out.stdout.splitlines() if line.startswith("::"))
+    assert f"file={(project / 'specs').resolve().as_posix()}/bad jam #2.yaml" in first
+
+
+def test_exclude_and_trial_sidecars(tmp_path):
+    # A trial's side-car (a YAML beside a CSV of the same name) is not a spec: `check specs/`
+    # passes it over; `--exclude` and [tool.impedtool] exclude leave out what they match; a
+    # file named on the command line is still checked.
+    from tests.support import run_process
+
+    _, project = _monorepo(tmp_path)
+    found = json.loads(run_process("check", "specs", "--format", "json", cwd=project).stdout)
+    assert [Path(f).name for f in found["files"]] == ["bad jam #2.yaml"]
+    named = json.loads(run_process("check", "specs/trials/t01.yaml", "--format", "json",
+                                   cwd=project).stdout)
+    assert {p["rule"] for p in named["problems"]} == {"schema"}
+    (project / "specs" / "draft.yaml").write_text("name: draft\nimpedance: {x: {stiffness: x}}\n")
+    out = run_process("check", "specs", "--exclude", "draft.yaml", "--format", "json",
+                      cwd=project)
+    assert [Path(f).name for f in json.loads(out.stdout)["files"]] == ["bad jam #2.yaml"]
+    (project / "pyproject.toml").write_text("[project]\nname = 'robots'\n"
+                                            "[tool.impedtool]\nexclude = ['*draft*']\n")
+    out = run_process("check", "specs", "--format", "json", cwd=project)
+    assert [Path(f).name for f in json.loads(out.stdout)["files"]] == ["bad jam #2.yaml"]
+
+
+def test_first_sentence_keeps_equation_references_whole():
+    from impedtool.check.formats import first_sentence
+    from impedtool.check.rules import RULES
+
+    assert first_sentence("It jams (eq. 4-16) unless K is larger. More.") == \
+        "It jams (eq. 4-16) unless K is larger."
+    short = first_sentence(RULES["chamfer-jam"].doc)
+    assert "(eq." not in short or short.count("(") == short.count(")")

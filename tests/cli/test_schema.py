@@ -49,6 +49,15 @@ REFUSED = [
     (BASE + "task: {force_limit: 0 N}\n", "must be positive"),
     (BASE + "unknown_section: 1\n", "unknown_section"),
     ("description: no name\n", "name"),
+    # Issue 26's cases a pattern can see: a decimal comma, a leading zero, an angle in a
+    # translational unit, a power tower, a power above 12, an exponent no float holds.
+    (BASE + "impedance:\n  z: {stiffness: '1,5 N/m'}\n", "stiffness"),
+    (BASE + "impedance:\n  z: {stiffness: '05 N/m'}\n", "stiffness"),
+    (BASE + "impedance:\n  z: {stiffness: 100 N/m/rad}\n", "stiffness"),
+    (BASE + "impedance:\n  z: {stiffness: '10**10**10 N/m'}\n", "stiffness"),
+    (BASE + "impedance:\n  z: {stiffness: '1 N*m**13/m**14'}\n", "stiffness"),
+    (BASE + "impedance:\n  z: {stiffness: 1e-400 N/m}\n", "stiffness"),
+    (BASE + "impedance:\n  z: {stiffness: 1e123 N/m}\n", "stiffness"),
 ]
 
 

@@ -44,16 +44,38 @@ class CheckReport:
         return 1 if failing else 0
 
 
-def discover(paths: Sequence[str]) -> tuple[list[Path], list[CheckProblem]]:
-    """Every *.yaml / *.yml under the given files and directories, sorted; missing paths are
-    unreadable problems."""
+TRIAL_DATA = (".csv", ".npz")
+
+
+def is_trial_sidecar(path: Path) -> bool:
+    """A YAML beside a recorded trial or measurement of the same name (``trial_07.yaml`` by
+    ``trial_07.csv``): the metadata `rank` reads, not a spec."""
+    return any(path.with_suffix(ext).is_file() for ext in TRIAL_DATA)
+
+
+def _excluded(path: Path, patterns: Sequence[str]) -> bool:
+    """Whether ``path`` (as written, or any of its parents' names) matches a glob pattern of
+    ``exclude`` (``specs/trials/*``, ``*_draft.yaml``)."""
+    from fnmatch import fnmatch
+
+    text = path.as_posix()
+    return any(fnmatch(text, pat) or fnmatch(path.name, pat) or any(
+        fnmatch(part, pat) for part in path.parts[:-1]) for pat in patterns)
+
+
+def discover(paths: Sequence[str], exclude: Sequence[str] = ()
+             ) -> tuple[list[Path], list[CheckProblem]]:
+    """Every *.yaml / *.yml under the given files and directories, sorted, but the trial
+    side-cars under a directory (:func:`is_trial_sidecar`) and what ``exclude`` matches; a file
+    named itself is always checked; missing paths are unreadable problems."""
     files: list[Path] = []
     missing = []
     for raw in paths:
         p = Path(raw)
         if p.is_dir():
             files.extend(sorted(q for q in p.rglob("*") if q.suffix in (".yaml", ".yml")
-                                and q.is_file()))
+                                and q.is_file() and not is_trial_sidecar(q)
+                                and not _excluded(q, exclude)))
         elif p.is_file():
             files.append(p)
         else:
@@ -64,9 +86,11 @@ def discover(paths: Sequence[str]) -> tuple[list[Path], list[CheckProblem]]:
 INTERNAL = "internal-error"
 """A bug of impedtool's own while checking a file: reported at the file, and exit 3."""
 BUDGET = "time-budget"
-FILE_BUDGET = 60.0
-"""Seconds one file may take (every analysis of it): a file over budget is an error at the
-file, 'not checked', so that one spec cannot stall the gate."""
+FILE_BUDGET = 0.0
+"""Seconds one file may take (every analysis of it) when `--file-budget` gives them; 0, the
+default, is no wall-clock limit: every analysis is bounded by counts (samples, dampings,
+delays, solves), so that no verdict depends on the machine's speed. With a budget, a file over
+it is an error at the file, 'not checked'."""
 
 
 class _OverBudgetError(Exception):
@@ -165,9 +189,10 @@ def _check_chunk(args: tuple[list[Path], frozenset[str], tuple[Path, ...], float
 
 
 def check_paths(paths: Sequence[str], selected: frozenset[str], jobs: int | None = None,
-                allowed: tuple[Path, ...] = (), budget: float = FILE_BUDGET) -> CheckReport:
+                allowed: tuple[Path, ...] = (), budget: float = FILE_BUDGET,
+                exclude: Sequence[str] = ()) -> CheckReport:
     """Check every spec under ``paths``; problems of all files are collected."""
-    files, missing = discover(paths)
+    files, missing = discover(paths, exclude)
     if not files and not missing:
         raise UsageError("PATH", f"no spec files (*.yaml, *.yml) under {', '.join(paths)}: "
                                  "nothing was checked")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Sequence
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -66,47 +67,116 @@ def _escape_property(text: str) -> str:
     return _escape_data(text).replace(":", "%3A").replace(",", "%2C")
 
 
-def format_github(problems: Sequence[CheckProblem]) -> str:
-    """GitHub Actions workflow commands (annotations on the pull request's files)."""
+def github_path(file: str, workspace: str | None) -> str:
+    """A path the Actions runner attaches an annotation to: relative to ``$GITHUB_WORKSPACE``
+    where the file is inside it, else absolute (the runner converts only absolute paths; a
+    ``../specs/x.yaml`` from a subdirectory would not attach); off a runner (no workspace), the
+    path as given."""
+    if not workspace:
+        return file  # not on a runner: as the user named it
+    path = Path(file).resolve()
+    try:
+        return path.relative_to(Path(workspace).resolve()).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
+def format_github(problems: Sequence[CheckProblem], workspace: str | None = None) -> str:
+    """GitHub Actions workflow commands (annotations on the pull request's files), each file
+    named as :func:`github_path` says."""
     out = []
     for p in problems:
         if p.suppressed is not None:
             continue
         level = "error" if p.severity == "error" else "warning"
-        out.append(f"::{level} file={_escape_property(p.file)},line={p.line},col={p.column},"
+        file = github_path(p.file, workspace)
+        out.append(f"::{level} file={_escape_property(file)},line={p.line},col={p.column},"
                    f"title={_escape_property('impedtool ' + p.rule)}::{_escape_data(p.message)}")
     return "\n".join(out) + ("\n" if out else "")
+
+
+def format_github_summary(problems: Sequence[CheckProblem], files: int,
+                          workspace: str | None = None) -> str:
+    """The job summary (Markdown, for ``$GITHUB_STEP_SUMMARY``): the counts, then a table of
+    the problems, each file as the annotations name it."""
+    shown = [p for p in problems if p.suppressed is None]
+    lines = ["## impedtool check", "", summary(problems, files), ""]
+    if shown:
+        lines += ["| file | line | severity | rule | message |", "| --- | --- | --- | --- | --- |"]
+        lines += [f"| `{github_path(p.file, workspace)}` | {p.line} | {p.severity} | "
+                  f"`{p.rule}` | {_markdown_cell(p.message)} |" for p in shown]
+    return "\n".join(lines) + "\n"
+
+
+def _markdown_cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+# A sentence ends at a full stop and a space, but not after the abbreviations the rules'
+# documentation uses ("(eq. 4-16)", "e.g. the").
+_SENTENCE_END = re.compile(r"(?<!\beq)(?<!\beqs)(?<!\be\.g)(?<!\bi\.e)(?<!\bfig)\.\s")
 
 
 def first_sentence(doc: str) -> str:
     """The documentation's first sentence, whole (its lines joined)."""
     paragraph = " ".join(doc.strip().split("\n\n")[0].split())
-    end = paragraph.find(". ")
-    return paragraph if end < 0 else paragraph[: end + 1]
+    end = _SENTENCE_END.search(paragraph)
+    return paragraph if end is None else paragraph[: end.start() + 1]
 
 
 def _root_relative(file: str, root: Path) -> tuple[str, bool]:
-    """``file`` as a URI relative to ``root`` (POSIX separators), and whether it is inside it."""
+    """``file`` as a URI reference relative to ``root`` (POSIX separators, percent-encoded:
+    'my spec #2.yaml' is 'my%20spec%20%232.yaml'), and whether it is inside it."""
+    from urllib.parse import quote
+
     path = Path(file).resolve()
     try:
-        return path.relative_to(root).as_posix(), True
+        return quote(path.relative_to(root).as_posix(), safe="/"), True
     except ValueError:
         return path.as_uri(), False
 
 
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
 def _fingerprint(p: CheckProblem, uri: str) -> str:
-    """Stable across commits that move the line: the rule, the file and the message."""
-    return hashlib.sha256(f"{p.rule}\0{uri}\0{p.message}".encode()).hexdigest()[:32]
+    """Stable across commits that move the line or change a value: the rule, the file and the
+    message with its numbers taken out (a stiffness edited from 600 to 650 N/m is the same
+    finding)."""
+    message = _NUMBER.sub("#", p.message)
+    return hashlib.sha256(f"{p.rule}\0{uri}\0{message}".encode()).hexdigest()[:32]
 
 
-def format_sarif(problems: Sequence[CheckProblem], rules: dict[str, tuple[str, str]],
-                 root: Path | None = None) -> str:
-    """SARIF 2.1.0 for code-scanning uploads; ``rules`` maps id -> (severity, documentation).
+PSEUDO_RULES: dict[str, tuple[str, str]] = {
+    "unreadable": ("error", "The file could not be read (missing, a directory, not UTF-8, "
+                            "too large). Exit 2."),
+    "yaml-syntax": ("error", "The file is not valid YAML; the problem is at its line and "
+                             "column. Exit 2."),
+    "internal-error": ("error", "impedtool failed on this file (its own bug): the other files "
+                                "are still reported. Exit 3."),
+    "time-budget": ("error", "The file's analyses ran past the `--file-budget` given on the "
+                             "command line: not checked."),
+}
+"""The problems the loader and the engine report that are not rules of their own."""
 
-    Artifact URIs are relative to ``root`` (the repository: the directory of the nearest
-    pyproject.toml or .git, default the current directory) under ``uriBaseId`` %SRCROOT%,
-    whatever directory the check ran in.
+
+def rules_page(rule_id: str, docs: str | None) -> str | None:
+    """The rule's section of the manual (the docs site's rules page), as ``helpUri``."""
+    if not docs:
+        return None
+    return f"{docs.rstrip('/')}/rules/#{rule_id}"
+
+
+def format_sarif(problems: Sequence[CheckProblem], rules: Mapping[str, tuple[str, str]],
+                 root: Path | None = None, docs: str | None = None) -> str:
+    """SARIF 2.1.0 for code-scanning uploads; ``rules`` maps id -> (severity, documentation),
+    the pseudo-rules (:data:`PSEUDO_RULES`) added, so that every result's rule is described.
+
+    Artifact URIs are relative to ``root`` (the repository: git's top level, or
+    ``--sarif-root``; default the current directory) under ``uriBaseId`` %SRCROOT%, whatever
+    directory the check ran in; ``docs`` the manual's address, for each rule's ``helpUri``.
     """
+    rules = {**rules, **{k: v for k, v in PSEUDO_RULES.items() if k not in rules}}
     def level(severity: str) -> str:
         return "error" if severity == "error" else "warning"
 
@@ -129,15 +199,22 @@ def format_sarif(problems: Sequence[CheckProblem], rules: dict[str, tuple[str, s
         if p.suppressed is not None:
             result["suppressions"] = [{"kind": "inSource", "justification": p.suppressed}]
         results.append(result)
+    def rule(rule_id: str, severity: str, doc: str) -> dict[str, object]:
+        entry: dict[str, object] = {
+            "id": rule_id,
+            "shortDescription": {"text": first_sentence(doc) if doc else rule_id},
+            "fullDescription": {"text": doc.strip()},
+            "help": {"text": doc.strip(), "markdown": doc.strip()},
+            "defaultConfiguration": {"level": level(severity)}}
+        page = rules_page(rule_id, docs)
+        if page is not None:
+            entry["helpUri"] = page
+        return entry
+
     driver = {
         "name": "impedtool",
         "version": __version__,
-        "rules": [{"id": rule_id,
-                   "shortDescription": {"text": first_sentence(doc) if doc else rule_id},
-                   "fullDescription": {"text": doc.strip()},
-                   "help": {"text": doc.strip(), "markdown": doc.strip()},
-                   "defaultConfiguration": {"level": level(severity)}}
-                  for rule_id, (severity, doc) in rules.items()],
+        "rules": [rule(rule_id, severity, doc) for rule_id, (severity, doc) in rules.items()],
     }
     run = {"tool": {"driver": driver}, "results": results,
            "originalUriBaseIds": {"%SRCROOT%": {"uri": base.as_uri() + "/"}}}

@@ -16,6 +16,7 @@ from typing import Any
 from impedtool.check.engine import FILE_BUDGET, CheckReport, check_paths
 from impedtool.check.formats import (
     format_github,
+    format_github_summary,
     format_json,
     format_sarif,
     format_text,
@@ -37,6 +38,12 @@ class CheckRequest:
     output_format: str = "text"
     allowed_paths: tuple[Path, ...] = ()
     file_budget: float = FILE_BUDGET
+    exclude: tuple[str, ...] = ()
+    sarif_root: Path | None = None
+    docs_url: str | None = None
+    """The manual's address (`[tool.impedtool] docs_url`), for SARIF's ``helpUri``."""
+    workspace: str | None = None
+    """``$GITHUB_WORKSPACE``: the github format names files relative to it."""
 
     @property
     def selected(self) -> frozenset[str]:
@@ -46,13 +53,24 @@ class CheckRequest:
     def from_options(cls, paths: Sequence[str] | None, output_format: str | None,
                      strict: bool | None, select: str | None, ignore: str | None,
                      jobs: int | None, allow_path: Sequence[Path] = (),
-                     file_budget: float = FILE_BUDGET) -> CheckRequest:
+                     file_budget: float | None = None, exclude: Sequence[str] = (),
+                     sarif_root: Path | None = None) -> CheckRequest:
         config = load_config()
         fmt = output_format or ("github" if os.environ.get("GITHUB_ACTIONS") == "true" else "text")
         if fmt not in FORMATS:
             raise UsageError("--format", f"expected text, json, github or sarif, got '{fmt}'")
-        if not (math.isfinite(file_budget) and file_budget > 0):
+        if file_budget is not None and not (math.isfinite(file_budget) and file_budget > 0):
             raise UsageError("--file-budget", f"expected seconds > 0, got {file_budget}")
+        if sarif_root is not None and not sarif_root.is_dir():
+            raise UsageError("--sarif-root", f"expected a directory, got '{sarif_root}'")
+        configured = config.get("exclude", [])
+        if not isinstance(configured, list) or not all(isinstance(e, str) for e in configured):
+            raise UsageError("[tool.impedtool] exclude", "expected a list of glob patterns")
+        docs_url = config.get("docs_url")
+        if docs_url is not None and not (isinstance(docs_url, str)
+                                         and docs_url.startswith(("https://", "http://"))):
+            raise UsageError("[tool.impedtool] docs_url", f"expected an http(s) address, got "
+                                                           f"{docs_url!r}")
         if jobs is not None and jobs < 1:
             raise UsageError("--jobs", f"expected at least 1 worker, got {jobs}")
         return cls(
@@ -62,7 +80,9 @@ class CheckRequest:
             or frozenset(),
             strict=bool(strict if strict is not None else config.get("strict", False)),
             jobs=jobs, output_format=fmt, allowed_paths=tuple(allow_path),
-            file_budget=file_budget)
+            file_budget=file_budget or FILE_BUDGET, exclude=(*configured, *exclude),
+            sarif_root=sarif_root, docs_url=docs_url,
+            workspace=os.environ.get("GITHUB_WORKSPACE") or None)
 
 
 def load_config(start: Path | None = None) -> dict[str, Any]:
@@ -91,11 +111,17 @@ def _start_of(paths: Sequence[str]) -> Path:
 
 
 def project_root(start: Path | None = None) -> Path:
-    """The repository a check runs in: the nearest directory at or above ``start`` (default the
-    current directory) with a pyproject.toml or a .git, else ``start`` itself."""
+    """The repository a check runs in: git's top level (the nearest directory at or above
+    ``start``, default the current directory, with a .git: in a monorepo not the nearest
+    pyproject.toml's), else the nearest with a pyproject.toml, else ``start`` itself."""
     from impedtool.spec.resolve import project_root as nearest
 
-    return nearest(start or Path.cwd(), ("pyproject.toml", ".git"))
+    here = start or Path.cwd()
+    for markers in ((".git",), ("pyproject.toml",)):
+        found = nearest(here, markers)
+        if any((found / m).exists() for m in markers):
+            return found
+    return here.resolve()
 
 
 def rule_ids(text: str | Sequence[str] | None, option: str) -> frozenset[str] | None:
@@ -110,7 +136,7 @@ def rule_ids(text: str | Sequence[str] | None, option: str) -> frozenset[str] | 
 
 def run(request: CheckRequest) -> CheckReport:
     return check_paths(request.paths, request.selected, request.jobs, request.allowed_paths,
-                       request.file_budget)
+                       request.file_budget, request.exclude)
 
 
 def render(report: CheckReport, request: CheckRequest) -> str:
@@ -120,11 +146,20 @@ def render(report: CheckReport, request: CheckRequest) -> str:
         return format_json(report.problems, report.files,
                            report.exit_code(request.strict) == 0, bool(request.strict))
     if fmt == "github":
-        return format_github(report.problems) + summary(report.problems, len(report.files)) + "\n"
+        return (format_github(report.problems, request.workspace)
+                + summary(report.problems, len(report.files)) + "\n")
     if fmt == "sarif":
         return format_sarif(report.problems, {r.id: (r.severity, r.doc) for r in RULES.values()},
-                            project_root(_start_of(request.paths)))
+                            (request.sarif_root or project_root(_start_of(request.paths))).resolve(),
+                            request.docs_url)
     return format_text(report.problems, len(report.files))
+
+
+def job_summary(report: CheckReport, request: CheckRequest) -> str | None:
+    """The Markdown job summary for ``$GITHUB_STEP_SUMMARY`` (github format only)."""
+    if request.output_format != "github":
+        return None
+    return format_github_summary(report.problems, len(report.files), request.workspace)
 
 
 def rule_documentation() -> str:

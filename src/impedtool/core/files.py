@@ -21,18 +21,34 @@ def _ordinary_mode(path: Path) -> int:
 
 
 STALE_AFTER = 600.0
-"""A temporary of ours older than this (s) was left by a run that was killed: removed. A
-younger one may belong to a run writing now, and is left alone."""
+"""A temporary of ours whose writer cannot be told (no process id in its name) is removed once
+older than this (s)."""
+
+
+def _writer_gone(candidate: Path) -> bool:
+    """Whether the run that wrote ``candidate`` (``.NAME.PID.RANDOM.tmp``) has ended: its
+    process no longer exists (a kill -9 inside the write window leaves such a file)."""
+    import time
+
+    parts = candidate.name.rsplit(".", 3)
+    if len(parts) == 4 and parts[1].isdigit():
+        pid = int(parts[1])
+        if pid == os.getpid():
+            return False
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        except OSError:
+            return False  # alive, another user's
+        return False
+    return time.time() - candidate.stat().st_mtime > STALE_AFTER
 
 
 def _remove_stale_temporaries(directory: Path, name: str) -> None:
-    import time
-
-    now = time.time()
     for candidate in directory.glob(f".{name}.*.tmp"):
         try:
-            if candidate.is_file() and not candidate.is_symlink() and \
-                    now - candidate.stat().st_mtime > STALE_AFTER:
+            if candidate.is_file() and not candidate.is_symlink() and _writer_gone(candidate):
                 candidate.unlink()
         except OSError:
             continue
@@ -49,7 +65,9 @@ def write_atomic(path: Path, text: str | bytes, option: str) -> None:
         raise UsageError(option, f"directory '{directory}' does not exist")
     mode = _ordinary_mode(path)
     _remove_stale_temporaries(directory, path.name)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    # The writer's process id in the name: the next write removes what a killed run left.
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp",
+                               dir=directory)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(text.encode("utf-8") if isinstance(text, str) else text)

@@ -130,6 +130,10 @@ def _dimensions(unit: str) -> tuple[tuple[str, float], ...]:
 MAX_MAGNITUDE = 1e15
 """The largest |value| in SI units a quantity may have: the analyses raise values to the sixth
 power and beyond, which overflows floats near 1e300; no manipulator quantity comes near 1e15."""
+MIN_MAGNITUDE = 1.0 / MAX_MAGNITUDE
+"""The smallest nonzero |value| in SI units: the analyses divide by errors and stiffnesses
+(K_max = F / dx), so a value below it would give a bound beyond MAX_MAGNITUDE, or infinity for
+a denormal (1e-320 m); no manipulator quantity comes near 1e-15 in SI."""
 MAX_EXPONENT = 12
 """Unit expressions may raise to powers up to this; pint evaluates '10**10**10' exactly, for
 minutes, so anything beyond is refused before pint sees it."""
@@ -229,6 +233,10 @@ def to_si(value: object, kind: Kind) -> float:
         raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)} ({magnitude:.3g} "
                             f"{kind.si_unit}: beyond the {MAX_MAGNITUDE:g} in SI units that the "
                             "analyses compute with)")
+    if magnitude != 0 and abs(magnitude) < MIN_MAGNITUDE:
+        raise QuantityError(f"expected {kind.describe()}, got {_excerpt(value)} ({magnitude:.3g} "
+                            f"{kind.si_unit}: below the {MIN_MAGNITUDE:g} in SI units that the "
+                            "analyses compute with; 0 if it is meant to be none)")
     return magnitude
 
 

@@ -103,8 +103,8 @@ def _target_and_rate(request: ExportOptions, loaded: LoadedSpec
     section = loaded.spec.export
     target = request.target or (section.target if section is not None else None)
     if target is None:
-        raise UsageError("--to", "expected --to (ros2-admittance, iiwa or franka) or the spec's "
-                                 "export.target")
+        raise UsageError("--to", f"{loaded.file}: expected --to (ros2-admittance, iiwa or "
+                                 "franka) or the spec's export.target")
     if request.rate is not None:
         return target, request.rate, "--rate"
     if section is not None and section.rate is not None:
@@ -117,9 +117,9 @@ def _target_and_rate(request: ExportOptions, loaded: LoadedSpec
     if control is not None and control.sample_period is not None:
         return target, 1.0 / control.sample_period, "controller.sample_period"
     if target == "ros2-admittance":
-        raise UsageError("--rate", "ros2-admittance needs the controller's update rate (--rate "
-                                   "HZ, the spec's export.rate or controller.sample_period): "
-                                   + RATE_NEEDED)
+        raise UsageError("--rate", f"{loaded.file}: ros2-admittance needs the controller's "
+                                   "update rate (--rate HZ, the spec's export.rate or "
+                                   "controller.sample_period): " + RATE_NEEDED)
     return target, None, None
 
 
@@ -240,19 +240,21 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
     update: tuple[UpdateCheck, ...] = ()
     inputs = ExportInputs(target, designs, rate, rate_source,
                           str(request.base) if request.base is not None else None)
+    # The spec as the file names it: relative to its repository, the same from any checkout.
+    source = resolve.display_path(Path(loaded.file))
     try:
         if target == "ros2-admittance":
             assert rate is not None
             export, update = ros2_admittance(
-                designs, loaded.file, rate, rate_source=rate_source, min_mass=request.min_mass,
+                designs, source, rate, rate_source=rate_source, min_mass=request.min_mass,
                 controller=request.controller_name or "admittance_controller")
         elif target == "iiwa":
-            export = iiwa(designs, loaded.file)
+            export = iiwa(designs, source)
         else:
-            export = franka(designs, loaded.file)
+            export = franka(designs, source)
     except ExportRefusedError as exc:
         return CommandResult("export", loaded.file, ExportInputs(target),
-                             ExportRefusal(str(exc)), False, (f"refused: {exc}",),
+                             ExportRefusal(str(exc)), False, (f"refused: {loaded.file}: {exc}",),
                              (Finding("results.refused", str(exc)),))
     verdicts = _design_verdicts(loaded) if judge_design else []
     torque: tuple[TorqueLoopCheck, ...] = ()

@@ -53,6 +53,9 @@ def _convert(kind_name: str, sign: Sign) -> BeforeValidator:
 
 # No leading zero before a digit ('017' is refused: YAML 1.1 reads it as octal).
 _NUMBER = r"((0|[1-9]\d*)(\.\d*)?|\.\d+)([eE][+-]?\d+)?"
+_NUMBER_PATTERN = r"((0|[1-9]\d*)(\.\d*)?|\.\d+)([eE][+-]?\d{1,2})?(?![\d])"
+"""As the schema writes a number: an exponent of at most two digits (1e-400 is no float;
+no quantity the tool takes needs 1e100), and not followed by another digit."""
 _RATIO_KINDS = {"stiffness", "damping", "velocity", "acceleration", "rot_stiffness",
                 "rot_damping", "angular_velocity", "angular_acceleration"}
 
@@ -73,13 +76,20 @@ def _quantity_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
     if sign == "pos":
         # Not a zero, however written (0, 0.0, .0, 0e5).
         lead += r"(?!0*\.?0*([eE][+-]?\d+)?(\s|$|[^\d.eE]))"
+    # What the loader refuses and a pattern can see: a power above MAX_EXPONENT (13 and up,
+    # and towers such as 10**10**10), and an angle in a translational quantity's unit.
+    lead += r"(?!.*(\*\*|\^)\s*\(?\s*[-+]?(1[3-9]|[2-9]\d|\d{3,}))"
+    if not kind_name.startswith(("rot_", "angle", "angular")) and kind_name != "torque":
+        lead += r"(?!.*\b(rad|radian|radians|deg|degree|degrees)\b)"
     if kind_name == "dimensionless":
         unit = r"(\s*(percent|%))?\s*$"
     elif kind_name in _RATIO_KINDS:
-        unit = r"\s*[^\s/][^/]*(/|\*\*-|\^-).*$"
+        # The unit starts with a letter: '05 N/m' (a leading zero), '1,5 N/m' (a decimal comma)
+        # and '10**10**10 N/m' are not a number and a unit.
+        unit = r"\s*(?![eE][+-]?\d)[A-Za-z\u00b5\u00b0][^/]*(/|\*\*-|\^-).*$"
     else:
-        unit = r"\s*[^\s\d.+-].*$"
-    text = {"type": "string", "pattern": lead + _NUMBER + unit,
+        unit = r"\s*(?![eE][+-]?\d)[A-Za-z\u00b5\u00b0%].*$"
+    text = {"type": "string", "pattern": lead + _NUMBER_PATTERN + unit,
             "description": f"a number and a unit of {kind.describe()}, e.g. "
                            f"'1 {kind.si_unit}'"}
     return WithJsonSchema({"anyOf": [number, text], "x-unit": kind.si_unit,

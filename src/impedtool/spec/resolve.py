@@ -287,6 +287,20 @@ def project_root(start: Path, markers: Sequence[str] = ("pyproject.toml",)) -> P
     return here
 
 
+def display_path(path: Path) -> str:
+    """``path`` as a file written for others names it: relative to the repository's top level
+    (the nearest ``.git``), else the project's (``pyproject.toml``), else its name alone; never
+    absolute, so that two checkouts write the same text."""
+    for markers in ((".git",), ("pyproject.toml",)):
+        root = project_root(path.parent, markers)
+        if any((root / m).exists() for m in markers):
+            try:
+                return path.resolve().relative_to(root).as_posix()
+            except ValueError:
+                continue
+    return path.name
+
+
 def measurement_paths(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[Path]:
     """The spec's `verification.measurements`, relative to the spec file's directory.
 

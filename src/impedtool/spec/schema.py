@@ -24,7 +24,8 @@ def spec_json_schema() -> dict[str, Any]:
     _hoist(schema, schema.get("$defs", {}))
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "$id": f"impedtool-spec-{__version__}",
+        # A URI, as JSON Schema wants an $id (a tag: it names, it is not fetched).
+        "$id": f"tag:impedtool,2026:spec-{__version__}",
         **schema,
     }
 

@@ -313,16 +313,36 @@ def _table_dampings(options: StabilityOptions, design: PlanePoint | None,
     return dampings
 
 
+BOUNDARY_CHUNK = 1000
+"""Dampings per piece of a long boundary table: the pieces go to the worker processes and
+advance the progress bar."""
+
+
+def _sampled_piece(task: tuple[ContactLoop, float, tuple[float, ...]]) -> list[DampingSlice]:
+    """One piece of a sampled loop's table (:func:`_boundary`)."""
+    loop, delay, dampings = task
+    return contact_slices(loop, delay, dampings)
+
+
 def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
               dampings: Sequence[float], routh: list[float] | None,
-              loop: ContactLoop | None = None) -> tuple[Boundary, list[DampingSlice]]:
+              loop: ContactLoop | None = None, jobs: int | None = None,
+              progress: Progress | None = None) -> tuple[Boundary, list[DampingSlice]]:
     """The boundary of ``model`` at ``delays``; of the sampled loop when ``loop`` is sampled,
-    with the continuous one beside it."""
+    with the continuous one beside it. The continuous table is one D-subdivision shared by
+    every damping; a sampled loop's costs per damping, so a long one is computed in pieces of
+    BOUNDARY_CHUNK dampings over ``jobs`` processes, each piece reported to ``progress``."""
+    from impedtool.core.parallel import parallel_map
+
     continuous = damping_slices(model.with_delays(delays), dampings)
     if loop is None or not loop.controller.sampled:
         slices, beside = continuous, None
     else:
-        slices = contact_slices(loop, delay, dampings)
+        values = tuple(float(b) for b in dampings)
+        pieces = [(loop, delay, values[i:i + BOUNDARY_CHUNK])
+                  for i in range(0, len(values), BOUNDARY_CHUNK)]
+        found = parallel_map(_sampled_piece, pieces, jobs, progress, threshold=4, chunksize=1)
+        slices = [s for piece in found for s in piece]
         beside = tuple(s.stiffness_min for s in continuous)
     controller = loop.controller if loop is not None else Controller()
     return Boundary(
@@ -534,7 +554,8 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
     plain = loop.end_effector.series_stiffness is None and not loop.controller.torque_based
     sensed = loop.sensed_environment
     routh = [routh_min_stiffness(loop.arm, sensed, b) for b in dampings] if plain else None
-    tables = [_boundary(model, (t,), t, dampings, routh, loop) for t in delays]
+    tables = [_boundary(model, (t,), t, dampings, routh, loop, options.jobs, progress)
+              for t in delays]
     every: list[DesignMargins] = []
     if point is not None:
         at = dampings.index(point.damping)
