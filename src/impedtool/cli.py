@@ -413,9 +413,9 @@ def export(
     spec: Annotated[Path, typer.Argument(help="Spec with the design to export.",
                                          metavar="SPEC.yaml")],
     to: Annotated[str | None, typer.Option(
-        "--to", autocompletion=_choices("ros2-admittance", "iiwa", "franka"),
-        help="ros2-admittance, iiwa or franka; default the spec's export.target.",
-            metavar="[ros2-admittance|iiwa|franka]")] = None,
+        "--to", autocompletion=_choices("ros2-admittance", "iiwa", "franka", "crisp"),
+        help="ros2-admittance, iiwa, franka or crisp (crisp_controllers); default the spec's export.target.",
+            metavar="[ros2-admittance|iiwa|franka|crisp]")] = None,
     output: Annotated[str | None, typer.Option(
         help="Write the parameters to PATH (atomically); default stdout.", metavar="PATH")] = None,
     tolerance: Annotated[float, typer.Option(

@@ -140,7 +140,9 @@ def test_export_takes_the_rate_from_the_spec_and_states_the_design_verdicts(cli,
     report = run.json()
     assert report["inputs"]["rate"] == 500.0 and report["inputs"]["rate_source"] == "export.rate"
     verdicts = {v["analysis"]: v["pass"] for v in report["results"]["design"]}
-    assert verdicts == {"derive": True, "stability": None}
+    # The truss spec states no environment: the written law is judged in free space only, and
+    # the contact verdict says it is not judged.
+    assert verdicts == {"derive": True, "stability": None, "admittance loop in contact": None}
     header = out.read_text().splitlines()[:2]
     assert header[0].startswith("# impedtool derive: pass")
     assert "not judged" in header[1]
@@ -215,8 +217,15 @@ def test_base_merge_keeps_the_users_parameters_and_names_what_is_missing(cli, tm
         "gravity_compensation.frame.id", "gravity_compensation.CoG.pos"}
     assert set(report["results"]["missing_parameters"]) <= set(ROS2_REQUIRED)
     assert run.exit_code == 1
-    # Without --controller-name the base's one admittance node is ambiguous (two nodes).
-    ambiguous = cli("export", SPECS / "truss_connector_y.yaml", "--base", base, "--output", out)
+    # Without --controller-name the base's one controller node is taken: the controller
+    # manager's node is not a controller.
+    alone = cli("export", SPECS / "truss_connector_y.yaml", "--base", base, "--output", out,
+                "--json", "-")
+    assert alone.json()["results"]["controller_name"] == "my_admittance"
+    # Two controller nodes are ambiguous.
+    two = _spec(tmp_path, BASE + "other_admittance:\n  ros__parameters: {joints: [a]}\n",
+                "two.yaml")
+    ambiguous = cli("export", SPECS / "truss_connector_y.yaml", "--base", two, "--output", out)
     assert ambiguous.exit_code == 2 and "--controller-name" in ambiguous.stderr
 
 

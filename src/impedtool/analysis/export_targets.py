@@ -21,15 +21,16 @@ Each export reports, per axis, how far the exported K and B depart from the spec
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, MutableMapping, Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from impedtool.core.jsonfields import figure_data, flattened
 from impedtool.core.records import AXES, AXIS_GROUPS, Axis, ContactLoop, Impedance
 
 KUKA_DOF = {Axis.X: "X", Axis.Y: "Y", Axis.Z: "Z", Axis.RZ: "A", Axis.RY: "B", Axis.RX: "C"}
 """Sunrise's A, B, C are rotations about Z, Y and X."""
-TARGETS = ("ros2-admittance", "iiwa", "franka")
+TARGETS = ("ros2-admittance", "iiwa", "franka", "crisp")
 
 
 @dataclass(frozen=True)
@@ -129,45 +130,71 @@ ROS2_REQUIRED = (
     "gravity_compensation.frame.id", "gravity_compensation.CoG.pos")
 
 
-def merge_into_base(base: object, params: dict[str, object], controller: str | None
-                    ) -> tuple[dict[str, object], str, tuple[str, ...]]:
-    """The user's parameter file ``base`` (parsed YAML) with the admittance block replaced by
-    ``params``; everything else kept. Returns the merged document, the controller's name (the
-    one given, else the base's only top-level entry with ``ros__parameters``) and the required
-    parameters (:data:`ROS2_REQUIRED`) the merged file still lacks.
+def merge_into_base(base: Any, params: dict[str, Any], controller: str | None,
+                    designed: Sequence[bool] | None = None
+                    ) -> tuple[Any, str, tuple[str, ...], tuple[str, ...]]:
+    """The user's parameter file ``base`` (parsed YAML: a dict, or a round-trip mapping whose
+    comments and style are kept) with the admittance values of ``params`` written into it, in
+    place; everything else kept. On the axes the spec does not design (``designed`` False) the
+    base's own values stay. Returns the document, the controller's key (the one given, as
+    written or as its last name: ``/**/admittance_controller`` is ``admittance_controller``;
+    else the base's only node with ``ros__parameters`` besides the controller manager), the
+    required parameters (:data:`ROS2_REQUIRED`) the merged file still lacks, and every value
+    the merge changed (``admittance.mass[0]: 3.0 -> 1.0``).
 
     Raises ExportRefusedError when the base is not a parameter file or names no single
     controller."""
-    if not isinstance(base, dict):
+    if not isinstance(base, MutableMapping):
         raise ExportRefusedError("the base file is not a ROS 2 parameter file (a mapping of "
                                  "node names to ros__parameters)")
-    names = [k for k, v in base.items() if isinstance(v, dict) and "ros__parameters" in v]
+    nodes = [k for k, v in base.items() if isinstance(v, Mapping) and "ros__parameters" in v
+             and str(k).rsplit("/", 1)[-1] != "controller_manager"]
     if controller is None:
-        if len(names) != 1:
+        if len(nodes) != 1:
             raise ExportRefusedError(
-                "the base file has " + (f"{len(names)} nodes with ros__parameters "
-                                        f"({', '.join(map(str, names))})" if names else
+                "the base file has " + (f"{len(nodes)} nodes with ros__parameters "
+                                        f"({', '.join(map(str, nodes))})" if nodes else
                                         "no node with ros__parameters")
                 + "; name the controller with --controller-name")
-        controller = str(names[0])
-    merged = dict(base.items())
-    node = dict(merged.get(controller) or {})
-    if not isinstance(node, dict):
-        raise ExportRefusedError(f"the base file's '{controller}' is not a mapping")
-    ros = dict(node.get("ros__parameters") or {})
-    admittance = dict(ros.get("admittance") or {})
-    admittance.update(params)
-    ros["admittance"] = admittance
-    node["ros__parameters"] = ros
-    merged[controller] = node
+        key = nodes[0]
+    else:
+        matching = [k for k in nodes if str(k) == controller
+                    or str(k).rsplit("/", 1)[-1] == controller.rsplit("/", 1)[-1]]
+        key = matching[0] if matching else controller
+    if key not in base or not isinstance(base[key], Mapping):
+        base[key] = {"ros__parameters": {}}
+    node = base[key]
+    if not isinstance(node.get("ros__parameters"), Mapping):
+        node["ros__parameters"] = {}
+    ros = node["ros__parameters"]
+    if not isinstance(ros.get("admittance"), Mapping):
+        ros["admittance"] = {}
+    admittance = ros["admittance"]
+    mask = list(designed) if designed is not None else [True] * len(AXES)
+    changes = []
+    for name, given in params.items():
+        # The values as the export writes them (ros_float's 12 digits), not their binary tails.
+        value = ([float(ros_float(v)) if isinstance(v, float) else v for v in given]
+                 if isinstance(given, list) else
+                 float(ros_float(given)) if isinstance(given, float) else given)
+        old = admittance.get(name)
+        if isinstance(value, list) and isinstance(old, list) and len(old) == len(value):
+            for i, new in enumerate(value):
+                if mask[i] and old[i] != new:
+                    changes.append(f"admittance.{name}[{i}] ({AXES[i]}): {old[i]!r} -> {new!r}")
+                    old[i] = new
+        elif old != value:
+            changes.append(f"admittance.{name}: {'unset' if old is None else repr(old)} -> "
+                           f"{value!r}")
+            admittance[name] = value
     missing = []
     for dotted in ROS2_REQUIRED:
         here: object = ros
         for part in dotted.split("."):
-            here = here.get(part) if isinstance(here, dict) else None
+            here = here.get(part) if isinstance(here, Mapping) else None
         if here is None:
             missing.append(dotted)
-    return merged, controller, tuple(missing)
+    return base, str(key), tuple(missing), tuple(changes)
 RATE_MARGIN = 2.0
 """The exported update must stay stable at 1/RATE_MARGIN of the rate: an overrun that doubles
 one step's dt, or a controller configured at half the rate, must not make it diverge."""
@@ -287,7 +314,8 @@ def ros2_admittance(designs: dict[Axis, AxisDesign], source: str, rate: float,
             f"{source}\n"
             f"# For an update rate of {rate:g} Hz"
             + (f" ({rate_source})" if rate_source else "")
-            + f": the integration step is stable there and at {rate / RATE_MARGIN:g} Hz.\n"
+            + f": in free space the integration step is stable there and at "
+            f"{rate / RATE_MARGIN:g} Hz\n# (in contact: the verdict lines above, if any).\n"
             "# An overlay: load it after your controller's own parameters (joints, interfaces, "
             "kinematics,\n# frames), e.g. `spawner admittance_controller --param-file yours.yaml "
             "--param-file this.yaml`.\n"
@@ -414,6 +442,58 @@ def franka(designs: dict[Axis, AxisDesign], source: str) -> Export:
         lines.append(f"rotational_stiffness: {ros_float(chosen['rotational'])}")
         params["rotational_stiffness"] = chosen["rotational"]
     return Export("franka", params, tuple(departures), "\n".join(lines) + "\n", tuple(warnings))
+
+
+# crisp_controllers' Cartesian impedance controller for torque-controlled ROS 2 arms (Franka
+# FR3 among them): utiasDSL/crisp_controllers, commit 809354897a2997530f10aa2516801180aee43dee,
+# src/cartesian_impedance_controller.yaml (generate_parameter_library): task.k_pos_x .. k_rot_z,
+# bounds [0, 5000]; task.d_pos_x .. d_rot_z, bounds [-1, 5000], a negative damping meaning
+# 2 sqrt(stiffness).
+CRISP_UPSTREAM = "utiasDSL/crisp_controllers, commit 809354897a2997530f10aa2516801180aee43dee"
+CRISP_NODE = "cartesian_impedance_controller"
+CRISP_STIFFNESS_BOUNDS = (0.0, 5000.0)
+CRISP_DAMPING_BOUNDS = (-1.0, 5000.0)
+CRISP_NAMES = {Axis.X: "pos_x", Axis.Y: "pos_y", Axis.Z: "pos_z", Axis.RX: "rot_x",
+               Axis.RY: "rot_y", Axis.RZ: "rot_z"}
+
+
+def crisp(designs: dict[Axis, AxisDesign], source: str) -> Export:
+    """ROS 2 parameters of crisp_controllers' cartesian_impedance_controller: the design's own K
+    and B per axis (``task.k_<axis>``, ``task.d_<axis>``), the axes the spec does not design
+    left to the controller's defaults. A value outside the controller's bounds is refused, not
+    clipped: the controller would refuse the file."""
+    params: dict[str, object] = {}
+    departures, warnings = [], []
+    lines = [f"# crisp_controllers {CRISP_NODE} parameters, generated by impedtool from "
+             f"{source}",
+             f"# (names and bounds: {CRISP_UPSTREAM}, src/cartesian_impedance_controller.yaml).",
+             "# An overlay: load it after your controller's own parameters (joints, frames).",
+             f"{CRISP_NODE}:", "  ros__parameters:", "    task:"]
+    for axis in AXES:
+        d = designs.get(axis)
+        if d is None:
+            continue
+        name = CRISP_NAMES[axis]
+        for what, value, (low, high) in (("stiffness", d.stiffness, CRISP_STIFFNESS_BOUNDS),
+                                         ("damping", d.damping, (0.0, CRISP_DAMPING_BOUNDS[1]))):
+            if not low <= value <= high:
+                u = axis.units
+                unit = u.stiffness if what == "stiffness" else u.damping
+                raise ExportRefusedError(
+                    f"axis {axis}: {what} {value:.6g} {unit} is outside crisp_controllers' "
+                    f"bounds [{low:g}, {high:g}] ({CRISP_UPSTREAM})")
+        k, b = float(ros_float(d.stiffness)), float(ros_float(d.damping))
+        params[f"task.k_{name}"] = k
+        params[f"task.d_{name}"] = b
+        lines += [f"      k_{name}: {ros_float(d.stiffness)}", f"      d_{name}: "
+                  f"{ros_float(d.damping)}"]
+        departures.append(Departure(axis, d.stiffness, k, d.damping, b, d.inertia, None))
+    unset = [a for a in AXES if a not in designs]
+    if unset:
+        warnings.append(f"{' '.join(unset)}: not designed; the controller's defaults stay "
+                        "(task.k_pos_* 500, k_rot_* 30, damping 2 sqrt(K))")
+    return Export("crisp", params, tuple(departures), "\n".join(lines) + "\n",
+                  tuple(warnings))
 
 
 FRANKA_RATE = 1000.0

@@ -40,7 +40,8 @@ class ExportRequest:
             raise UsageError("--to", f"expected one of {', '.join(TARGETS)}, got '{target}'")
         if controller_name is not None and not _ROS_NAME.fullmatch(controller_name):
             raise UsageError("--controller-name", "expected a ROS node name (letters, digits "
-                             f"and _ , not starting with a digit), got '{controller_name}'")
+                             "and _ , not starting with a digit; namespaced or /**/ allowed), "
+                             f"got '{controller_name}'")
         if (base is not None or controller_name is not None) and target not in (
                 None, "ros2-admittance"):
             raise UsageError("--base", "--base and --controller-name apply to ros2-admittance")
@@ -55,7 +56,9 @@ class ExportRequest:
                    output_path)
 
 
-_ROS_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_ROS_NAME = re.compile(r"(/\*\*/|/?([A-Za-z_~][A-Za-z0-9_]*/)*)?[A-Za-z_][A-Za-z0-9_]*")
+"""A node name, plain or namespaced (``/arm/admittance_controller``), or with the wildcard
+namespace of a parameter file (``/**/admittance_controller``)."""
 
 
 def run(request: ExportRequest) -> ExportResult:
@@ -83,14 +86,25 @@ def render(results: Sequence[ExportResult], console: Console) -> None:
             if result.results.update:
                 u0 = result.results.update[0]
                 console.print(table(
-                    f"Controller update at {fmt(u0.rate)} Hz (stable with margin: also at "
-                    f"{fmt(u0.rate / RATE_MARGIN)} Hz)",
+                    f"Controller update in free space at {fmt(u0.rate)} Hz (stable with "
+                    f"margin: also at {fmt(u0.rate / RATE_MARGIN)} Hz)",
                     ["axis", "mass", "spectral radius", f"at {fmt(u0.rate / RATE_MARGIN)} Hz",
                      "stable", "|Z| within 10 % up to [Hz]"],
                     ([u.axis, fmt(u.mass), fmt(u.spectral_radius, 6),
                       fmt(u.spectral_radius_at_margin, 6), fmt(u.stable),
                       fmt(u.matching_bandwidth) if u.matching_bandwidth else "all"]
                      for u in result.results.update), console))
+            if result.results.contact:
+                a0 = result.results.contact[0]
+                console.print(table(
+                    f"The written law at {fmt(a0.rate)} Hz with its wrench filter "
+                    f"(filter_coefficient {fmt(a0.filter_coefficient)}), {a0.servo}",
+                    ["axis", "radius in free space", "radius in contact", "environment K",
+                     "ok"],
+                    ([c.axis, fmt(c.free_space_radius, 6), fmt(c.contact_radius, 6),
+                      f"{fmt(c.environment['stiffness'])} {c.axis.units.stiffness}"
+                      if c.environment else "none", fmt(c.stable)]
+                     for c in result.results.contact), console))
             if result.results.torque_loop:
                 c0 = result.results.torque_loop[0]
                 console.print(table(

@@ -114,7 +114,11 @@ def _dampings(loaded: LoadedSpec, design: Impedance | None, task: AxisTask,
 
 
 def _export_cap(loaded: LoadedSpec, axis: Axis) -> tuple[float | None, str | None]:
-    from impedtool.analysis.export_targets import FRANKA_LIMITS, IIWA_LIMITS
+    from impedtool.analysis.export_targets import (
+        CRISP_STIFFNESS_BOUNDS,
+        FRANKA_LIMITS,
+        IIWA_LIMITS,
+    )
 
     target = loaded.spec.export.target if loaded.spec.export else None
     group = "rotational" if axis.rotational else "translational"
@@ -122,6 +126,8 @@ def _export_cap(loaded: LoadedSpec, axis: Axis) -> tuple[float | None, str | Non
         return IIWA_LIMITS[group][1], "iiwa"
     if target == "franka":
         return FRANKA_LIMITS[group], "franka"
+    if target == "crisp":
+        return CRISP_STIFFNESS_BOUNDS[1], "crisp"
     return None, None
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from impedtool.analysis.export_targets import (
     FRANKA_RATE,
@@ -16,6 +17,7 @@ from impedtool.analysis.export_targets import (
     ExportRefusedError,
     TorqueLoopCheck,
     UpdateCheck,
+    crisp,
     franka,
     iiwa,
     merge_into_base,
@@ -68,6 +70,25 @@ class DesignVerdict:
 
 
 @dataclass(frozen=True)
+class AdmittanceContactCheck:
+    """One axis of the exported admittance file, as the controller runs it at the rate with
+    its wrench filter: in free space and against each end of the spec's environment."""
+
+    axis: Axis
+    rate: float
+    filter_coefficient: float
+    filter_source: str
+    servo: str
+    """The position servo after the law: the spec's manipulator, or an ideal one."""
+    free_space_radius: float
+    contact_radius: float | None
+    """The largest over the environment's ends (None: no environment on the axis)."""
+    environment: dict[str, float] | None
+    """The environment (SI) of the largest radius."""
+    stable: bool | None
+
+
+@dataclass(frozen=True)
 class ExportResults:
     target: str
     parameters: dict[str, object]
@@ -79,9 +100,14 @@ class ExportResults:
     """The spec's design under derive and stability (and the torque loop for franka, iiwa)."""
     torque_loop: tuple[TorqueLoopCheck, ...] = ()
     """franka, iiwa: the exported gains on the spec's torque-based loop at the rate."""
+    contact: tuple[AdmittanceContactCheck, ...] = ()
+    """ros2-admittance: the written law, rate and wrench filter against the spec's
+    environment (:mod:`impedtool.analysis.admittance`), per axis."""
     controller_name: str | None = omitted_when_none()
     missing_parameters: tuple[str, ...] = ()
     """ros2-admittance with --base: required controller parameters the merged file lacks."""
+    changes: tuple[str, ...] = ()
+    """ros2-admittance with --base: every value of the base file the merge changed."""
     text: str = figure_data("")
     """The parameter file the target loads."""
 
@@ -98,6 +124,57 @@ RATE_NEEDED = ("the controller integrates the admittance with one explicit step 
                "which diverges when the step is too long for the mass it is given")
 
 
+def _base_parameters(request: ExportOptions) -> dict[str, Any]:
+    """The --base file's controller node's ros__parameters, and the controller manager's
+    under the key ``controller_manager`` ({} without a base or where it has none)."""
+    if request.base is None:
+        return {}
+    from impedtool.spec.yamlpos import load_yaml
+
+    try:
+        data = load_yaml(request.base).data
+    except SpecError as exc:
+        raise UsageError("--base", f"{request.base}: {exc.problems[0].problem}") from None
+    if not isinstance(data, dict):
+        return {}
+    out: dict[str, Any] = {}
+    nodes = {str(k): v for k, v in data.items() if isinstance(v, dict)
+             and isinstance(v.get("ros__parameters"), dict)}
+    wanted = request.controller_name
+    for key, node in nodes.items():
+        leaf = key.rsplit("/", 1)[-1]
+        if leaf == "controller_manager":
+            out["controller_manager"] = node["ros__parameters"]
+        elif wanted is None or leaf == wanted or key == wanted:
+            out.setdefault("controller", node["ros__parameters"])
+    return out
+
+
+def _filter_coefficient(request: ExportOptions) -> tuple[float, str]:
+    """The wrench filter's coefficient the file will run with: the base file's
+    ``ft_sensor.filter_coefficient``, else the controller's default."""
+    from impedtool.analysis.admittance import DEFAULT_FILTER_COEFFICIENT, UPSTREAM
+
+    ros = _base_parameters(request).get("controller", {})
+    sensor = ros.get("ft_sensor") if isinstance(ros, dict) else None
+    value = sensor.get("filter_coefficient") if isinstance(sensor, dict) else None
+    if isinstance(value, int | float) and not isinstance(value, bool) and 0 < value <= 1:
+        return float(value), f"{request.base}: ft_sensor.filter_coefficient"
+    return DEFAULT_FILTER_COEFFICIENT, f"admittance_controller's default at {UPSTREAM}"
+
+
+def _base_rate(request: ExportOptions) -> tuple[float, str] | None:
+    """The --base file's update_rate: the controller's own, else the controller manager's."""
+    found = _base_parameters(request)
+    for key, label in (("controller", "the controller's update_rate"),
+                       ("controller_manager", "controller_manager's update_rate")):
+        section = found.get(key)
+        value = section.get("update_rate") if isinstance(section, dict) else None
+        if isinstance(value, int | float) and not isinstance(value, bool) and value > 0:
+            return float(value), f"{request.base}: {label}"
+    return None
+
+
 def _target_and_rate(request: ExportOptions, loaded: LoadedSpec
                      ) -> tuple[str, float | None, str | None]:
     section = loaded.spec.export
@@ -107,6 +184,9 @@ def _target_and_rate(request: ExportOptions, loaded: LoadedSpec
                                  "franka) or the spec's export.target")
     if request.rate is not None:
         return target, request.rate, "--rate"
+    based = _base_rate(request) if target == "ros2-admittance" else None
+    if based is not None:
+        return target, based[0], based[1]
     if section is not None and section.rate is not None:
         return target, section.rate, "export.rate"
     if target == "franka":
@@ -200,6 +280,61 @@ def _torque_loop(loaded: LoadedSpec, target: str, departures: Sequence[Departure
     return checks, DesignVerdict(name, reason, not failing)
 
 
+def _admittance_in_contact(loaded: LoadedSpec, departures: Sequence[Departure], rate: float,
+                           filter_coefficient: float, filter_source: str
+                           ) -> tuple[tuple[AdmittanceContactCheck, ...], DesignVerdict]:
+    """The written file's law at ``rate`` with its wrench filter, against the spec's
+    environment at every end of its ranges and in free space (:mod:`~impedtool.analysis.
+    admittance`): the verdict of what will run, where the controller's own check sees only
+    free space."""
+    from impedtool.analysis.admittance import AdmittanceGains, spectral_radius, transition
+    from impedtool.core.records import Environment, span_corners
+
+    name = "admittance loop in contact"
+    envs = resolve.environment_ranges(loaded)
+    control = resolve.controller(loaded)
+    arms = resolve.manipulator_axes(loaded) if loaded.spec.manipulator is not None else {}
+    checks = []
+    for d in departures:
+        assert d.inertia_exported is not None
+        gains = AdmittanceGains(d.inertia_exported, d.damping_exported, d.stiffness_exported)
+        servo = None
+        if d.axis in arms and not control.torque_based:
+            servo = resolve.contact_loops(loaded, d.axis,
+                                          environments={d.axis: Environment()})[d.axis]
+        described = ("the spec's manipulator as the position servo" if servo is not None else
+                     "an ideal position servo, the position read one update later")
+        free = spectral_radius(transition(gains, rate, filter_coefficient, Environment(), servo))
+        worst, where = None, None
+        if d.axis in envs:
+            base, spans = envs[d.axis]
+            for env, _ in span_corners(base, spans):
+                radius = spectral_radius(transition(gains, rate, filter_coefficient, env, servo))
+                if worst is None or radius > worst:
+                    worst, where = radius, env
+        stable = None if worst is None else (worst < 1.0 and free < 1.0)
+        checks.append(AdmittanceContactCheck(
+            d.axis, rate, filter_coefficient, filter_source, described, free, worst,
+            None if where is None else {"stiffness": where.stiffness,
+                                        "damping": where.damping, "inertia": where.inertia},
+            stable))
+    judged = [c for c in checks if c.stable is not None]
+    if not judged:
+        return tuple(checks), DesignVerdict(
+            name, "the spec gives no environment on the exported axes: only free space is "
+                  "judged", None)
+    failing = [c for c in judged if not c.stable]
+    reason = "; ".join(
+        f"axis {c.axis}: spectral radius {c.contact_radius:.4g} per update at {rate:g} Hz "
+        f"against {c.environment['stiffness']:.4g} {c.axis.units.stiffness} "  # type: ignore[index]
+        f"(filter_coefficient {c.filter_coefficient:g}): diverges"
+        for c in failing) or (
+        f"every exported axis stable at {rate:g} Hz with filter_coefficient "
+        f"{filter_coefficient:g} (largest spectral radius "
+        f"{max(c.contact_radius or 0.0 for c in judged):.4g} in contact)")
+    return tuple(checks), DesignVerdict(name, reason, not failing)
+
+
 def _header(verdicts: Sequence[DesignVerdict], comment: str) -> str:
     lines = []
     for v in verdicts:
@@ -211,21 +346,44 @@ def _header(verdicts: Sequence[DesignVerdict], comment: str) -> str:
     return "".join(f"{line}\n" for line in lines)
 
 
-def _merged_text(request: ExportOptions, export_text: str, params: dict[str, object]
-                 ) -> tuple[str, str, tuple[str, ...]]:
-    import yaml
+def _merged_text(request: ExportOptions, export_text: str, params: dict[str, object],
+                 designed: Sequence[bool]) -> tuple[str, str, tuple[str, ...], tuple[str, ...]]:
+    """The --base file with the exported admittance values written into it, round-trip: its
+    comments, order, flow style and quoting kept (ruamel.yaml), read as ROS 2 reads a
+    parameter file (YAML 1.1: ``yes`` is a bool, and stays one), the spec's undesigned axes
+    left as the file has them. Returns the text, the controller's key, the required
+    parameters still missing, and every value changed."""
+    import io
 
-    from impedtool.spec.yamlpos import load_yaml
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
+
+    from impedtool.spec.yamlpos import MAX_FILE_BYTES, load_yaml, read_regular_file
 
     assert request.base is not None
-    base = load_yaml(request.base).data
-    merged, name, missing = merge_into_base(base, params, request.controller_name)
+    load_yaml(request.base)  # the loader's bounds (size, depth, aliases) and positions first
+    raw = read_regular_file(request.base, MAX_FILE_BYTES)
+    reader = YAML()
+    reader.version = (1, 1)  # as rcl_yaml_param_parser (libyaml): yes/no/on/off are bools
+    reader.preserve_quotes = True
+    try:
+        document = reader.load(raw)
+    except YAMLError as exc:
+        raise ExportRefusedError(f"not YAML: {str(exc).splitlines()[0]}") from None
+    merged, name, missing, changes = merge_into_base(document, params,
+                                                     request.controller_name, designed)
+    writer = YAML()  # no %YAML directive written: bools are written true/false
+    writer.preserve_quotes = True
+    writer.width = 4096
+    out = io.StringIO()
+    writer.dump(merged, out)
     header = "".join(line + "\n" for line in export_text.splitlines()
                      if line.startswith("#") and "overlay" not in line.lower()
                      and "--param-file" not in line)
-    text = (header + f"# The admittance block of {request.base}, merged (its other parameters "
-            "kept; its comments are not).\n" + yaml.safe_dump(merged, sort_keys=False))
-    return text, name, missing
+    text = (header + f"# The admittance block of {resolve.display_path(request.base)}, "
+            "merged: its other parameters and comments kept, each changed value listed by "
+            "`impedtool export`.\n" + out.getvalue())
+    return text, name, missing, changes
 
 
 def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool = True
@@ -250,6 +408,8 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
                 controller=request.controller_name or "admittance_controller")
         elif target == "iiwa":
             export = iiwa(designs, source)
+        elif target == "crisp":
+            export = crisp(designs, source)
         else:
             export = franka(designs, source)
     except ExportRefusedError as exc:
@@ -258,16 +418,28 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
                              (Finding("results.refused", str(exc)),))
     verdicts = _design_verdicts(loaded) if judge_design else []
     torque: tuple[TorqueLoopCheck, ...] = ()
-    if target in ("franka", "iiwa"):
+    if target in ("franka", "iiwa", "crisp"):
         torque, torque_verdict = _torque_loop(loaded, target, export.departures, rate)
         verdicts.append(torque_verdict)
+    contact: tuple[AdmittanceContactCheck, ...] = ()
+    filter_note = None
+    if target == "ros2-admittance":
+        assert rate is not None
+        coefficient, filter_source = _filter_coefficient(request)
+        contact, contact_verdict = _admittance_in_contact(loaded, export.departures, rate,
+                                                          coefficient, filter_source)
+        verdicts.append(contact_verdict)
+        filter_note = f"wrench filter_coefficient {coefficient:g} ({filter_source})"
     text = export.text
     controller_name = request.controller_name if target == "ros2-admittance" else None
     missing: tuple[str, ...] = ()
+    changes: tuple[str, ...] = ()
     if request.base is not None:
+        flags = export.parameters.get("selected_axes")
+        designed = [bool(v) for v in flags] if isinstance(flags, list) else None
         try:
-            text, controller_name, missing = _merged_text(request, export.text,
-                                                          export.parameters)
+            text, controller_name, missing, changes = _merged_text(
+                request, export.text, export.parameters, designed or [True] * 6)
         except ExportRefusedError as exc:
             raise UsageError("--base", f"{request.base}: {exc}") from None
     comment = "//" if target == "iiwa" else "#"
@@ -282,6 +454,9 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
         notes.append(FRANKA_ROS2_NOTE)
     if rate_source is not None:
         notes.append(f"judged at {rate:g} Hz ({rate_source})")
+    if filter_note is not None:
+        notes.append(filter_note)
+    notes += [f"--base: {c}" for c in changes]
     if missing:
         notes.append("the merged file still lacks parameters the controller requires: "
                      + ", ".join(missing))
@@ -315,7 +490,7 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
     return CommandResult("export", loaded.file, inputs,
                          ExportResults(target, export.parameters, export.departures,
                                        request.tolerance, update, tuple(verdicts), torque,
-                                       controller_name, missing, text),
+                                       contact, controller_name, missing, changes, text),
                          passed, tuple(notes), tuple(findings))
 
 

@@ -637,7 +637,7 @@ class ExportTarget(StrictModel):
     """The controller the design is exported to, and its update rate: `check` judges the
     exported parameters at that rate."""
 
-    target: Literal["ros2-admittance", "iiwa", "franka"]
+    target: Literal["ros2-admittance", "iiwa", "franka", "crisp"]
     rate: PositiveFrequency | None = None
 
 
