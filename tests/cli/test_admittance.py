@@ -163,3 +163,80 @@ def test_crisp_file_for_the_shipped_franka_spec(cli, tmp_path):
     refused = cli("export", spec, "--to", "crisp")
     said = " ".join((refused.stdout + refused.stderr).split())
     assert refused.exit_code == 1 and "outside crisp_controllers' bounds [0, 5000]" in said
+
+
+ADMITTANCE_SPEC = """\
+name: admittance-testbed
+impedance:
+  x: {stiffness: 1000 N/m, damping: DAMPING N*s/m, inertia: 1 kg}
+manipulator:
+  delay: 3 ms
+  axes:
+    x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+controller:
+  architecture: admittance
+  sample_period: 2 ms
+  filter_coefficient: 0.05
+environment:
+  axes:
+    x: {stiffness: 1e5 N/m}
+"""
+
+
+def test_the_characteristic_polynomial_is_affine_in_damping_and_stiffness():
+    # The rank-one structure (impedtool.analysis.stability.sampled._admittance_polynomials):
+    # P0 + D P_D + K P_K equals the characteristic polynomial of the transition matrix built
+    # at (D, K) directly, at points other than the three it was built from.
+    from dataclasses import replace
+
+    import numpy as np
+
+    from impedtool.analysis.stability import sampled
+    from impedtool.core.records import ArmDynamics, ContactLoop, Controller
+
+    loop = ContactLoop(ArmDynamics(10.0, 600.0, 8000.0, 0.003), Environment(stiffness=1e5),
+                       controller=Controller("admittance", 0.002, filter_coefficient=0.05),
+                       admittance_mass=1.0)
+    poly = sampled.polynomials(loop, 0.003)
+    servo = replace(loop, controller=replace(loop.controller, architecture="position-based"))
+    for d, k in ((300.0, 1000.0), (20.0, 1000.0), (1234.5, 5e4)):
+        direct = np.poly(transition(AdmittanceGains(1.0, d, k), 500.0, 0.05,
+                                    loop.environment, servo))
+        scale = np.max(np.abs(direct))
+        np.testing.assert_allclose(poly.at(d, k), direct, rtol=0, atol=1e-9 * scale)
+
+
+@pytest.mark.parametrize(("damping", "stable"), [(300, True), (20, False)])
+def test_stability_export_and_check_judge_one_admittance_loop(cli, tmp_path, damping, stable):
+    # `stability` (the characteristic polynomial's roots), `export` (the written file's law,
+    # eigenvalues of its transition matrix) and `check` give one verdict on one loop, with one
+    # spectral radius.
+    spec = tmp_path / "adm.yaml"
+    spec.write_text(ADMITTANCE_SPEC.replace("DAMPING", str(damping)))
+    st = cli("stability", spec, "--json", "-")
+    design = st.json()["results"]["axes"]["x"]["design"]
+    assert design["stable"] is stable and st.exit_code == (0 if stable else 1)
+    rightmost = complex(*design["rightmost_root"]) if isinstance(
+        design.get("rightmost_root"), list) else None
+    out = tmp_path / "adm_out.yaml"
+    ex = cli("export", spec, "--to", "ros2-admittance", "--output", out, "--json", "-")
+    (contact,) = ex.json()["results"]["contact"]
+    assert contact["stable"] is stable and ex.exit_code == (0 if stable else 1)
+    assert contact["servo"].startswith("the spec's manipulator")
+    if rightmost is not None:
+        assert contact["contact_radius"] == pytest.approx(math.exp(rightmost.real * 0.002),
+                                                          rel=1e-6)
+    found = {p["rule"] for p in cli("check", spec, "--format", "json").json()["problems"]}
+    assert ("stability" in found) == (not stable)
+
+
+@pytest.mark.parametrize(("change", "where"), [
+    (("  sample_period: 2 ms\n", ""), "controller.architecture"),
+    (("  architecture: admittance\n", ""), "controller.filter_coefficient"),
+    ((", inertia: 1 kg}", "}"), "impedance.x"),
+])
+def test_admittance_controller_needs_its_rate_and_mass(cli, tmp_path, change, where):
+    spec = tmp_path / "adm.yaml"
+    spec.write_text(ADMITTANCE_SPEC.replace("DAMPING", "300").replace(*change))
+    run = cli("stability", spec)
+    assert run.exit_code == 2 and where in run.stderr

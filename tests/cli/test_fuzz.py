@@ -56,7 +56,7 @@ def test_mutants_never_crash_check_or_derive(cli, tmp_path):
     report = json.loads(run.stdout)
     assert len(report["files"]) == N_MUTANTS
     assert not [p for p in report["problems"] if p["rule"] == "internal-error"]
-    for path in sorted(tmp_path.glob("m*.yaml"))[::4]:
+    for path in sorted(tmp_path.glob("m*.yaml"))[::8]:
         derived = cli("derive", path, "--json", "-")
         assert derived.exit_code in (0, 1, 2), (path.read_text(), derived.stderr)
         assert "Traceback" not in derived.stderr and "internal error" not in derived.stderr

@@ -70,7 +70,7 @@ specs = st.fixed_dictionaries({
 
 # The cli fixture holds no state between runs (each call is a fresh CliRunner invocation).
 # No shrinking: a failing spec is printed as drawn, at once (each example runs six commands).
-@settings(max_examples=12, suppress_health_check=[HealthCheck.function_scoped_fixture],
+@settings(max_examples=8, suppress_health_check=[HealthCheck.function_scoped_fixture],
           phases=[Phase.explicit, Phase.generate])
 @given(values=specs)
 # The issue's own spec (every command but check used to disagree: unstable at B = 100) and

@@ -26,11 +26,15 @@ update late). The loop is linear: its one-update transition matrix's spectral ra
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from impedtool.core.arrays import FloatArray
 from impedtool.core.records import ContactLoop, Environment
+
+if TYPE_CHECKING:
+    from impedtool.analysis.response import ClosedLoop
 
 UPSTREAM = ("ros-controls/ros2_controllers, commit 94e74de35f9d04f313aca8f29df66c3a76004aa7 "
             "(admittance_controller/include/admittance_controller/admittance_rule_impl.hpp)")
@@ -69,47 +73,80 @@ def transition(gains: AdmittanceGains, rate: float, filter_coefficient: float,
         return np.vstack([ff, v, p])
     from dataclasses import replace
 
-    from impedtool.analysis.response import _plant_hold
-    from impedtool.analysis.stability.sampled import plant_outputs, split_delay
-
-    loop = replace(servo, environment=environment)
-    A, _, outs = plant_outputs(loop)
-    km = loop.arm.stiffness
-    whole, frac = split_delay(loop.arm.delay, dt)
-    plant = _plant_hold(loop, dt, frac, 1)
-    n = A.shape[0]
-    hist = whole + 1  # x_d[k-1] .. x_d[k-m-1]
-    size = n + 3 + hist
-    FF, V, P, H0 = n, n + 1, n + 2, n + 3
-
-    def unit(i: int) -> FloatArray:
-        e = np.zeros(size)
-        e[i] = 1.0
-        return e
-
-    cx, _ = outs["position"]
-    cs, ds = outs["sensed"]
-    row_x = np.zeros(size)
-    row_x[:n] = cx
-    w_old = km * unit(H0 + whole)  # the servo's input held before the switch
-    row_f = np.zeros(size)
-    row_f[:n] = -cs
-    row_f -= ds * w_old  # the wrench on the tool: minus the load's force on the sensor
-    ff = alpha * row_f + (1.0 - alpha) * unit(FF)
-    acc = (ff - d * unit(V) - k * row_x) / m - jd * unit(V)
-    v = unit(V) + dt * acc
-    p = unit(P) + dt * v
-    newest = p if whole == 0 else unit(H0 + whole - 1)
-    w_new = km * newest
-    out = np.zeros((size, size))
-    out[:n, :n] = plant.phi
-    out[:n] += np.outer(plant.g_new, w_new) + np.outer(plant.g_old, w_old)
-    out[FF], out[V], out[P] = ff, v, p
-    out[H0] = p
-    for i in range(1, hist):
-        out[H0 + i] = unit(H0 + i - 1)
-    return out
+    # The servo's loop without its inputs: closed_loop's autonomous part.
+    return closed_loop(gains, rate, filter_coefficient,
+                       replace(servo, environment=environment)).transition
 
 
 def spectral_radius(matrix: FloatArray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(matrix))))
+
+
+def closed_loop(gains: AdmittanceGains, rate: float, filter_coefficient: float,
+                servo: ContactLoop, substeps: int = 1, description: str = "") -> ClosedLoop:
+    """The loop of :func:`transition` with the servo model, with its two step inputs (the
+    commanded position r, an external force f on the tool) and outputs (position, contact
+    force) at ``substeps`` points per update, as :mod:`impedtool.analysis.response` takes it:
+    r offsets the desired position (x_d = r + p) and the stiffness's error (X = x - r); f adds
+    to the measured wrench and pushes the tool."""
+    from dataclasses import replace
+
+    from impedtool.analysis.response import ClosedLoop, _plant_hold
+    from impedtool.analysis.stability.sampled import plant_outputs, split_delay
+
+    dt = 1.0 / rate
+    alpha = filter_coefficient
+    m, d, k, jd = gains.mass, gains.damping, gains.stiffness, gains.joint_damping
+    loop = replace(servo, controller=replace(servo.controller, architecture="position-based"))
+    A, _, outs = plant_outputs(loop)
+    km = loop.arm.stiffness
+    whole, frac = split_delay(loop.arm.delay, dt)
+    plant = _plant_hold(loop, dt, frac, substeps)
+    n = A.shape[0]
+    hist = whole + 1
+    size = n + 3 + hist
+    width = size + 2
+    FF, V, P, H0, R, F = n, n + 1, n + 2, n + 3, size, size + 1
+
+    def unit(i: int) -> FloatArray:
+        e = np.zeros(width)
+        e[i] = 1.0
+        return e
+
+    def plant_row(c: FloatArray) -> FloatArray:
+        e = np.zeros(width)
+        e[:n] = c
+        return e
+
+    cx, _ = outs["position"]
+    cs, ds = outs["sensed"]
+    cc, dc = outs["force"]
+    w_old = km * unit(H0 + whole) + unit(F)
+    measured = -(plant_row(cs) + ds * w_old) + unit(F)
+    ff = alpha * measured + (1.0 - alpha) * unit(FF)
+    acc = (ff - d * unit(V) - k * (plant_row(cx) - unit(R))) / m - jd * unit(V)
+    v = unit(V) + dt * acc
+    p = unit(P) + dt * v
+    desired = unit(R) + p
+    newest = desired if whole == 0 else unit(H0 + whole - 1)
+    w_new = km * newest + unit(F)
+    full = np.zeros((size, width))
+    full[:n, :n] = plant.phi
+    full[:n] += np.outer(plant.g_new, w_new) + np.outer(plant.g_old, w_old)
+    full[FF], full[V], full[P] = ff, v, p
+    full[H0] = desired
+    for i in range(1, hist):
+        full[H0 + i] = unit(H0 + i - 1)
+    rows: dict[str, tuple[list[FloatArray], list[FloatArray]]] = {"position": ([], []),
+                                                                    "force": ([], [])}
+    for ph, q_old, q_new, switched in plant.points:
+        state = np.zeros((n, width))
+        state[:, :n] = ph
+        state += np.outer(q_old, w_old) + np.outer(q_new, w_new)
+        w_now = w_new if switched else w_old
+        for name, (c, dd) in (("position", outs["position"]), ("force", (cc, dc))):
+            row = c @ state + dd * w_now
+            rows[name][0].append(row[:size])
+            rows[name][1].append(row[size:])
+    outputs = {name: (np.array(e), np.array(dd)) for name, (e, dd) in rows.items()}
+    return ClosedLoop(full[:, :size], full[:, size:], outputs, dt, description)

@@ -638,15 +638,15 @@ TRANSIENT_COARSE = 9
 """Stiffnesses per damping of the transient search's first grid (log-spaced over the K that
 meet the other margins); then TRANSIENT_REFINE points, twice, around the best of the
 TRANSIENT_ROWS best dampings."""
-TRANSIENT_REFINE = 7
-TRANSIENT_ROWS = 2
+TRANSIENT_REFINE = 5
+TRANSIENT_ROWS = 1
 
 
 def _transient_search(s: _AxisSearch) -> tuple[float, int]:
     """The (K, damping row) with the largest smallest margin, the transient margins included:
     each costs a simulation, so they are evaluated on a coarse grid of K per damping (over the
     stiffnesses that meet the other margins, or where they are best), then refined around the
-    best dampings' best K. Bounded: len(rows) * 9 + 2 * 2 * 7 evaluations."""
+    best damping's best K. Bounded: len(rows) * 9 + 2 * 5 evaluations."""
     grid = s.k_grid
     static = s.grid(grid)
 

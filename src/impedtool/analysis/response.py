@@ -412,6 +412,19 @@ def closed_loop(loop: ContactLoop | None, impedance: Impedance, case: str,
     control: Controller = loop.controller
     delay = loop.arm.delay
     arch = "torque-based" if control.torque_based else "position-based"
+    if control.admittance:
+        from impedtool.analysis.admittance import AdmittanceGains
+        from impedtool.analysis.admittance import closed_loop as admittance_loop
+
+        assert control.sample_period is not None
+        h = control.sample_period
+        sub = 1 if horizon is None else int(min(MAX_SUBSTEPS,
+                                                max(1, math.ceil(h * POINTS / horizon))))
+        return admittance_loop(
+            AdmittanceGains(loop.admittance_mass, impedance.b, impedance.k), 1.0 / h,
+            control.filter_coefficient, loop, sub,
+            f"admittance_controller's law every {h:g} s (filter_coefficient "
+            f"{control.filter_coefficient:g}), the manipulator's servo, delay {delay:g} s")
     if control.sample_period is not None:
         h = control.sample_period
         sub = 1 if horizon is None else int(min(MAX_SUBSTEPS,

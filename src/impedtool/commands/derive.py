@@ -127,7 +127,7 @@ def _render_one(result: DeriveResult, console: Console) -> None:
               f"{fmt(r.force_margin)} {a.units.force}" if r.force_margin is not None else "-",
               fmt(r.smallest_margin), r.limited_by, fmt(r.stable)] for a, r in rec.items()),
             console))
-    elif rec is None:
+    elif rec is None and report.insertion is not None:
         console.print("Recommended design: none (no stiffness ratio avoids jamming)")
     print_notes(result, console)
 

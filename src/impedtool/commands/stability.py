@@ -197,9 +197,14 @@ def render(results: Sequence[StabilityResult], console: Console, full: bool = Fa
             if model.added_inertia:
                 title += f"; added inertia {fmt(model.added_inertia)} {u.inertia}"
             if control.sample_period is not None:
-                title += (f"; sampled every {fmt(control.sample_period)} s (zero-order hold"
-                          + ("" if control.torque_based else f", {control.filter} filter")
-                          + ")")
+                if control.admittance:
+                    title += (f"; admittance_controller's law every "
+                              f"{fmt(control.sample_period)} s (wrench filter_coefficient "
+                              f"{fmt(control.filter_coefficient)}, the servo held)")
+                else:
+                    title += (f"; sampled every {fmt(control.sample_period)} s (zero-order "
+                              "hold" + ("" if control.torque_based
+                                        else f", {control.filter} filter") + ")")
             _render_axis(title, entry.boundaries, console, axis,
                          unconditional=entry.zero_delay_unconditionally_stable,
                          neutral=entry.neutral_stiffness_bound, full=full)
@@ -246,7 +251,9 @@ def _render_axis(title: str, boundaries: Sequence[Any], console: Console, axis: 
     sampled = first.sample_period is not None
     columns += [f"K_min [{u.stiffness}] T={fmt(b.delay)} s" + (" sampled" if sampled else "")
                 for b in boundaries]
-    if sampled:
+    # The admittance loop has no continuous counterpart to show beside the sampled one.
+    beside_shown = sampled and first.continuous_stiffness_min is not None
+    if beside_shown:
         columns.append(f"K_min [{u.stiffness}] T={fmt(first.delay)} s continuous")
     columns.append(f"stable K [{u.stiffness}] at T={fmt(first.delay)} s")
     rows = []
@@ -256,7 +263,8 @@ def _render_axis(title: str, boundaries: Sequence[Any], console: Console, axis: 
             row.append(fmt(closed[i]))
         row += [fmt(b.stiffness_min[i]) if b.stiffness_min[i] is not None else "none"
                 for b in boundaries]
-        if sampled:
+        if beside_shown:
+            assert first.continuous_stiffness_min is not None
             beside = first.continuous_stiffness_min[i]
             row.append(fmt(beside) if beside is not None else "none")
         intervals = first.stable_intervals[i]

@@ -253,7 +253,7 @@ class TaskDesign:
 
 FILTERS: tuple[str, ...] = ("backward-euler", "tustin")
 """How a digital controller discretises the impedance filter 1/(B s + K)."""
-ARCHITECTURES: tuple[str, ...] = ("position-based", "torque-based")
+ARCHITECTURES: tuple[str, ...] = ("position-based", "torque-based", "admittance")
 """position-based: the report's loop (a force-driven impedance filter commanding a position
 servo); torque-based: a commanded wrench K (x_ref - x) - D v on the arm's Cartesian inertia
 (franka, KUKA iiwa)."""
@@ -267,6 +267,9 @@ class Controller:
     architecture: str = "position-based"
     sample_period: float | None = None
     filter: str = "backward-euler"
+    filter_coefficient: float = 0.05
+    """The admittance controller's wrench filter coefficient (admittance_controller's default
+    0.05)."""
 
     @property
     def sampled(self) -> bool:
@@ -275,6 +278,10 @@ class Controller:
     @property
     def torque_based(self) -> bool:
         return self.architecture == "torque-based"
+
+    @property
+    def admittance(self) -> bool:
+        return self.architecture == "admittance"
 
 
 @dataclass(frozen=True)
@@ -286,6 +293,9 @@ class ContactLoop:
     environment: Environment
     end_effector: EndEffectorOptions = EndEffectorOptions()
     controller: Controller = Controller()
+    admittance_mass: float = 0.0
+    """The admittance controller's mass on this axis (the design's J; the admittance
+    architecture only)."""
 
     @property
     def sensed_environment(self) -> Environment:

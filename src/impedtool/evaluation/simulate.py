@@ -261,6 +261,16 @@ def _loop(loaded: LoadedSpec, which: InsertionAxes, sim: Simulation
         return None, None, None, []
     assert spec.manipulator is not None and arm is not None
     control = resolve.controller(loaded)
+    if control.admittance:
+        if sim.manipulator_loop:
+            raise SpecError([loaded.problem(("simulation", "manipulator_loop"), (
+                "the peg simulation runs the position-based and torque-based loops; the "
+                "admittance controller's law is not simulated (give manipulator_loop: false "
+                "for the ideal impedance)"))])
+        return None, None, None, [
+            "the admittance controller's law is not simulated in the insertion: the ideal "
+            "impedance is; its stability on the spec's loop is judged by the admittance "
+            "analysis (`impedtool stability`)"]
     delay = spec.manipulator.delay
     lateral = arms.get(which.lateral)
     loop = ArmDynamics(arm.j, arm.b, arm.k, delay)

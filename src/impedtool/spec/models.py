@@ -621,16 +621,23 @@ class DualArm(StrictModel):
 class Controller(StrictModel):
     """The impedance controller as it runs. ``architecture``: position-based (the report's
     loop: the sensed force drives the impedance filter 1/(B s + K), whose output offsets a
-    position servo) or torque-based (franka, KUKA iiwa: a commanded wrench K (x_ref - x) - D v
-    on the arm's Cartesian inertia, ``manipulator.axes.<axis>.inertia``). ``sample_period``:
-    the digital controller's period (absent: continuous time). ``filter``: how the
+    position servo), torque-based (franka, KUKA iiwa: a commanded wrench K (x_ref - x) - D v
+    on the arm's Cartesian inertia, ``manipulator.axes.<axis>.inertia``) or admittance
+    (ros2_controllers' admittance_controller: the filtered wrench integrated through the mass
+    ``impedance.<axis>.inertia``, damping and stiffness once per update, the result commanded
+    to the position servo). ``sample_period``: the digital controller's period (absent:
+    continuous time; the admittance controller is always digital). ``filter``: how the
     position-based filter is discretised, backward-euler (default) or tustin."""
 
-    architecture: Literal["position-based", "torque-based"] = "position-based"
+    architecture: Literal["position-based", "torque-based", "admittance"] = "position-based"
     sample_period: PositiveTime | None = None
     filter: Literal["backward-euler", "tustin"] | None = None
     """How the position-based impedance filter is discretised: backward-euler (the default) or
     tustin."""
+    filter_coefficient: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] | None = None
+    """The admittance controller's wrench filter (``ft_sensor.filter_coefficient``):
+    F_f = alpha F + (1 - alpha) F_f each update; admittance_controller's default 0.05 when
+    absent."""
 
 
 class ExportTarget(StrictModel):

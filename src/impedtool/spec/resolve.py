@@ -171,7 +171,7 @@ def stability_design(loaded: LoadedSpec, axis: Axis) -> Impedance | None:
         raise SpecError([loaded.problem(where, "expected a positive damping B for `stability`: "
                                                "B = 0 is the neutral edge of the loop, where the "
                                                "analysis does not apply")])
-    if design.inertia:
+    if design.inertia and not controller(loaded).admittance:
         raise SpecError([loaded.problem(("impedance", axis.value, "inertia"),
                          "expected no impedance inertia for `stability`: the report's position-"
                          "based filter is 1/(B s + K); model added inertia with "
@@ -189,6 +189,27 @@ def controller(loaded: LoadedSpec | None, sample_period: float | None = None,
         section.sample_period if section is not None else None)
     spec_filter = section.filter if section is not None else None
     chosen = filter_name or spec_filter
+    coefficient = section.filter_coefficient if section is not None else None
+    if architecture == "admittance":
+        if period is None:
+            text = ("expected controller.sample_period with the admittance architecture: "
+                    "admittance_controller integrates its law once per update, at its rate")
+            if loaded is None or sample_period is not None:
+                raise UsageError("--sample-period", text)
+            raise SpecError([loaded.problem(("controller", "architecture"), text)])
+        if chosen is not None:
+            text = ("expected no filter with the admittance architecture: its wrench filter is "
+                    "controller.filter_coefficient")
+            if filter_name is not None or loaded is None:
+                raise UsageError("--filter", text)
+            raise SpecError([loaded.problem(("controller", "filter"), text)])
+        return Controller(architecture, period, "backward-euler",
+                          coefficient if coefficient is not None else 0.05)
+    if coefficient is not None:
+        assert loaded is not None
+        raise SpecError([loaded.problem(("controller", "filter_coefficient"), (
+            "expected filter_coefficient only with architecture: admittance (the wrench filter "
+            f"of admittance_controller), got it with {architecture}"))])
     if architecture == "torque-based" and chosen is not None:
         text = ("expected no filter with a torque-based controller: it has no impedance filter "
                 "(the wrench K (x_ref - x) - D v is computed from the sampled position and "
@@ -241,10 +262,26 @@ def contact_loops(loaded: LoadedSpec, only: Axis | None,
                     "expected no manipulator stiffness Km with a torque-based controller: the "
                     "arm has no position servo; its dynamics are its Cartesian inertia and "
                     f"damping (got Km = {arms[name].stiffness:g} on axis {name})"))])
+    masses = {name: _admittance_mass(loaded, name) for name in names} if control.admittance \
+        else {}
     return {name: ContactLoop(arm(loaded, name, arms[name], spec.manipulator.delay,
                                   ("manipulator", "axes")),
-                              envs[name], ends.get(name, EndEffectorOptions()), control)
+                              envs[name], ends.get(name, EndEffectorOptions()), control,
+                              masses.get(name, 0.0))
             for name in names}
+
+
+def _admittance_mass(loaded: LoadedSpec, axis: Axis) -> float:
+    """The admittance controller's mass on ``axis``: the design's inertia J, which it needs."""
+    design = designs(loaded).get(axis)
+    if design is None or not design.inertia or design.inertia <= 0:
+        given = design is not None and design.inertia is not None
+        where = (("impedance", *loaded.spec.impedance.source(axis, "inertia"))
+                 if given and loaded.spec.impedance is not None else ("impedance", axis.value))
+        raise SpecError([loaded.problem(where, (
+            f"expected a positive impedance inertia on axis {axis} with the admittance "
+            "architecture: it is the controller's mass M (a = (F - D v - K x) / M)"))])
+    return design.inertia
 
 
 def dual_arm_loops(loaded: LoadedSpec, only: Axis | None) -> dict[Axis, DualArmLoop]:

@@ -334,7 +334,11 @@ def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
     BOUNDARY_CHUNK dampings over ``jobs`` processes, each piece reported to ``progress``."""
     from impedtool.core.parallel import parallel_map
 
-    continuous = damping_slices(model.with_delays(delays), dampings)
+    if loop is not None and loop.controller.admittance:
+        # No continuous loop to put beside it: the admittance law exists per update only.
+        continuous = []
+    else:
+        continuous = damping_slices(model.with_delays(delays), dampings)
     if loop is None or not loop.controller.sampled:
         slices, beside = continuous, None
     else:
@@ -343,7 +347,7 @@ def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
                   for i in range(0, len(values), BOUNDARY_CHUNK)]
         found = parallel_map(_sampled_piece, pieces, jobs, progress, threshold=4, chunksize=1)
         slices = [s for piece in found for s in piece]
-        beside = tuple(s.stiffness_min for s in continuous)
+        beside = tuple(s.stiffness_min for s in continuous) if continuous else None
     controller = loop.controller if loop is not None else Controller()
     return Boundary(
         delay=delay,
@@ -551,7 +555,8 @@ def analyse_contact(axis: Axis, loop: ContactLoop, design: Impedance | None,
         require_bounded(axis, model, (options.sweep.high,), period)
     dampings = _table_dampings(options, point)
     # Eq. 5-11 is the continuous position-based loop's, without a series compliance.
-    plain = loop.end_effector.series_stiffness is None and not loop.controller.torque_based
+    plain = (loop.end_effector.series_stiffness is None and not loop.controller.torque_based
+             and not loop.controller.admittance)
     sensed = loop.sensed_environment
     routh = [routh_min_stiffness(loop.arm, sensed, b) for b in dampings] if plain else None
     tables = [_boundary(model, (t,), t, dampings, routh, loop, options.jobs, progress)

@@ -100,6 +100,9 @@ def single_arm(arm: ArmDynamics, env: Environment, series_stiffness: float | Non
 def contact_model(loop: ContactLoop) -> LoopModel:
     """The continuous-time model of a contact loop record: :func:`single_arm` for the
     position-based architecture, :func:`torque_based` for the torque-based one."""
+    # The admittance controller's loop is sampled only (its law runs once per update, see
+    # impedtool.analysis.admittance); its servo and load's model stands in for the time scale
+    # that bounds the delays analysed.
     build = torque_based if loop.controller.torque_based else single_arm
     return build(loop.arm, loop.environment, loop.end_effector.series_stiffness,
                  loop.end_effector.added_inertia)

@@ -266,6 +266,8 @@ def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
     h = loop.controller.sample_period
     if h is None or not h > 0:
         raise ValueError("the sample period must be positive")
+    if loop.controller.admittance:
+        return _admittance_polynomials(loop, delay)
     whole, frac = split_delay(delay, h)
     A, b, outputs = _loop_state_space(loop)
     phi_a, gamma_a = _hold_integrals(A, b, h - frac)
@@ -303,6 +305,35 @@ def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
     # The torque-based loop crosses at every K however large, like its continuous model; the
     # same limit applies.
     return SampledPolynomials(p0, pb, pk, h, torque_stiffness_limit(loop, delay))
+
+
+def _admittance_polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
+    """p(z) = P0 + D P_D + K P_K of admittance_controller's loop (:mod:`impedtool.analysis.
+    admittance`), the position servo the spec's manipulator at ``delay``.
+
+    D and K enter the one-update transition matrix only through the acceleration, a row that
+    every updated state takes a multiple of: the matrix is M0 + u (D a_D + K a_K)^T, a rank-one
+    change, so det(zI - M) = det(zI - M0) - (D a_D + K a_K)^T adj(zI - M0) u is affine in
+    (D, K), and its three characteristic polynomials at (0, 0), (1, 0), (0, 1) give it exactly.
+    """
+    from dataclasses import replace
+
+    from impedtool.analysis.admittance import AdmittanceGains, transition
+    from impedtool.core.records import ArmDynamics
+
+    h = loop.controller.sample_period
+    assert h is not None
+    arm = loop.arm
+    servo = replace(loop, arm=ArmDynamics(arm.inertia, arm.damping, arm.stiffness, delay),
+                    controller=replace(loop.controller, architecture="position-based"))
+    alpha = loop.controller.filter_coefficient
+
+    def charpoly(damping: float, stiffness: float) -> FloatArray:
+        gains = AdmittanceGains(loop.admittance_mass, damping, stiffness)
+        return _charpoly(transition(gains, 1.0 / h, alpha, loop.environment, servo))
+
+    p0 = charpoly(0.0, 0.0)
+    return SampledPolynomials(p0, charpoly(1.0, 0.0) - p0, charpoly(0.0, 1.0) - p0, h, None)
 
 
 def _crossing_stiffnesses(poly: SampledPolynomials, damping: float) -> list[float]:
