@@ -10,6 +10,7 @@ the records of :mod:`impedtool.core.records`.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable
 from typing import Annotated, Generic, Literal, TypeVar, cast
@@ -140,10 +141,15 @@ def _convert_span(kind_name: str, sign: Sign) -> BeforeValidator:
     return BeforeValidator(convert, json_schema_input_type=float | str | dict[str, float | str])
 
 
-def _span_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
-    """One value (as :func:`_quantity_schema`), a string range ``LO..HI`` or ``{min, max}``."""
+def _span_schema(kind_name: str, sign: Sign, below: float | None = None) -> WithJsonSchema:
+    """One value (as :func:`_quantity_schema`), a string range ``LO..HI`` or ``{min, max}``;
+    ``below``: an exclusive upper bound (SI) of a value given as a plain number."""
     single = _quantity_schema(kind_name, sign).json_schema
     assert single is not None
+    if below is not None:
+        single = {**single, "anyOf": [{**b, "exclusiveMaximum": below}
+                                      if b.get("type") == "number" else b
+                                      for b in single["anyOf"]]}
     kind = KINDS[kind_name]
     return WithJsonSchema({
         "anyOf": [*single["anyOf"],
@@ -549,8 +555,10 @@ class Insertion(StrictModel):
 
     insertion_axis: Literal["x", "y", "z"] = "z"
     lateral_axis: Literal["x", "y", "z"] = "y"
-    chamfer_angle: PositiveAngleSpan
-    """Angle between the chamfer face and the insertion axis (a value, or a range LO..HI)."""
+    chamfer_angle: Annotated[float | Span, _convert_span("angle", "pos"),
+                             _span_schema("angle", "pos", below=math.pi / 2)]
+    """Angle between the chamfer face and the insertion axis (a value, or a range LO..HI);
+    below 90 deg."""
     friction: NumberSpan
     """Coulomb friction between peg and chamfer (a value, or a range such as 0.2..0.5). Required:
     friction decides jamming, so it is never guessed; write 0 for a frictionless model."""
