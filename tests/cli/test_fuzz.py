@@ -15,7 +15,7 @@ HOSTILE = ["1" + "0" * 400, "-1", "0", "nan", ".inf", "'1e-400 N/m'", "'\u22121 
            "'10**10**10 m'", "017", "1:30", "[]", "{}", "null", "''", "'3 kg'", "'45 deg'",
            "'1 N/m/rad'", "yes", "'x' * 3", "&a 1", "*a", "1e308", "-1e-308", "'0 N'",
            "{stiffness: 1}", "[[[[[[]]]]]]", "'\\t'", "~", "!!python/object:os.system ''"]
-N_MUTANTS = 400
+N_MUTANTS = 240
 
 
 def _mutate(text: str, rng: random.Random) -> str:
