@@ -58,6 +58,12 @@ REFUSED = [
     (BASE + "impedance:\n  z: {stiffness: '1 N*m**13/m**14'}\n", "stiffness"),
     (BASE + "impedance:\n  z: {stiffness: 1e-400 N/m}\n", "stiffness"),
     (BASE + "impedance:\n  z: {stiffness: 1e123 N/m}\n", "stiffness"),
+    # YAML's .nan, which every JSON Schema bound lets through unless the schema says so.
+    (BASE + "impedance:\n  z: {stiffness: .nan}\n", "stiffness"),
+    # A right-angle chamfer, in degrees.
+    (BASE + "task:\n  insertion: {chamfer_angle: 90 deg, friction: 0.2,\n"
+            "    lateral_misalignment: 1 cm, chamfer_end_depth: 1 cm, slot_end_depth: 2 cm,\n"
+            "    reference_final_depth: 3 cm}\n", "chamfer"),
     # A right-angle chamfer, given in radians as a plain number.
     (BASE + "task:\n  insertion: {chamfer_angle: 1.5707963267948966, friction: 0.2,\n"
             "    lateral_misalignment: 1 cm, chamfer_end_depth: 1 cm, slot_end_depth: 2 cm,\n"

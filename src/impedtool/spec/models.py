@@ -73,6 +73,10 @@ def _quantity_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
         number = {"type": "number", "exclusiveMinimum": 0, "maximum": MAX_MAGNITUDE}
     elif sign == "nonneg":
         number = {"type": "number", "minimum": 0, "maximum": MAX_MAGNITUDE}
+    # NaN (YAML's .nan) passes every bound, each a test that fails only on a true comparison;
+    # "not above-or-at MAX excluded" holds for every number up to MAX and fails for NaN, whose
+    # comparisons are all false.
+    number["not"] = {"exclusiveMinimum": MAX_MAGNITUDE}
     lead = r"^\s*" + ("[+-]?" if sign == "any" else r"\+?")
     if sign == "pos":
         # Not a zero, however written (0, 0.0, .0, 0e5).
@@ -147,9 +151,16 @@ def _span_schema(kind_name: str, sign: Sign, below: float | None = None) -> With
     single = _quantity_schema(kind_name, sign).json_schema
     assert single is not None
     if below is not None:
-        single = {**single, "anyOf": [{**b, "exclusiveMaximum": below}
-                                      if b.get("type") == "number" else b
-                                      for b in single["anyOf"]]}
+        # As a number (SI), below the bound; as a string in degrees, the pattern refuses 90 deg
+        # and up (an angle in other units is left to the tool).
+        degrees = math.degrees(below)
+        assert degrees == 90.0
+        single = {**single, "anyOf": [
+            {**b, "exclusiveMaximum": below} if b.get("type") == "number" else
+            {**b, "not": {"pattern": r"^\s*\+?(9\d|[1-9]\d{2,})(\.\d*)?([eE]\+?\d+)?\s*"
+                                     r"(deg|degree|degrees|\u00b0)\s*$"}}
+            if b.get("type") == "string" else b
+            for b in single["anyOf"]]}
     kind = KINDS[kind_name]
     return WithJsonSchema({
         "anyOf": [*single["anyOf"],
