@@ -91,7 +91,7 @@ def closed_loop(gains: AdmittanceGains, rate: float, filter_coefficient: float,
     to the measured wrench and pushes the tool."""
     from dataclasses import replace
 
-    from impedtool.analysis.response import ClosedLoop, _plant_hold
+    from impedtool.analysis.response import _held_loop, _plant_hold, _Rows
     from impedtool.analysis.stability.sampled import plant_outputs, split_delay
 
     dt = 1.0 / rate
@@ -105,22 +105,11 @@ def closed_loop(gains: AdmittanceGains, rate: float, filter_coefficient: float,
     n = A.shape[0]
     hist = whole + 1
     size = n + 3 + hist
-    width = size + 2
+    rows = _Rows(size, n)
+    unit, plant_row = rows.unit, rows.plant
     FF, V, P, H0, R, F = n, n + 1, n + 2, n + 3, size, size + 1
-
-    def unit(i: int) -> FloatArray:
-        e = np.zeros(width)
-        e[i] = 1.0
-        return e
-
-    def plant_row(c: FloatArray) -> FloatArray:
-        e = np.zeros(width)
-        e[:n] = c
-        return e
-
     cx, _ = outs["position"]
     cs, ds = outs["sensed"]
-    cc, dc = outs["force"]
     w_old = km * unit(H0 + whole) + unit(F)
     measured = -(plant_row(cs) + ds * w_old) + unit(F)
     ff = alpha * measured + (1.0 - alpha) * unit(FF)
@@ -130,23 +119,6 @@ def closed_loop(gains: AdmittanceGains, rate: float, filter_coefficient: float,
     desired = unit(R) + p
     newest = desired if whole == 0 else unit(H0 + whole - 1)
     w_new = km * newest + unit(F)
-    full = np.zeros((size, width))
-    full[:n, :n] = plant.phi
-    full[:n] += np.outer(plant.g_new, w_new) + np.outer(plant.g_old, w_old)
-    full[FF], full[V], full[P] = ff, v, p
-    full[H0] = desired
-    for i in range(1, hist):
-        full[H0 + i] = unit(H0 + i - 1)
-    rows: dict[str, tuple[list[FloatArray], list[FloatArray]]] = {"position": ([], []),
-                                                                    "force": ([], [])}
-    for ph, q_old, q_new, switched in plant.points:
-        state = np.zeros((n, width))
-        state[:, :n] = ph
-        state += np.outer(q_old, w_old) + np.outer(q_new, w_new)
-        w_now = w_new if switched else w_old
-        for name, (c, dd) in (("position", outs["position"]), ("force", (cc, dc))):
-            row = c @ state + dd * w_now
-            rows[name][0].append(row[:size])
-            rows[name][1].append(row[size:])
-    outputs = {name: (np.array(e), np.array(dd)) for name, (e, dd) in rows.items()}
-    return ClosedLoop(full[:, :size], full[:, size:], outputs, dt, description)
+    updated = {FF: ff, V: v, P: p, H0: desired,
+               **{H0 + i: unit(H0 + i - 1) for i in range(1, hist)}}
+    return _held_loop(plant, outs, rows, w_old, w_new, updated, dt, description)

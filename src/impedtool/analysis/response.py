@@ -182,10 +182,6 @@ def _free_space(loop: ContactLoop) -> ContactLoop:
     return replace(loop, environment=Environment())
 
 
-def _step_of(t_points: FloatArray) -> float:
-    return float(t_points[1] - t_points[0]) if t_points.size > 1 else 1.0
-
-
 def _continuous_step(A: FloatArray, samples: int = POINTS) -> float:
     """An output step for a continuous loop: the horizon (slowest mode decays by DECAY) in
     ``samples`` points, fine enough for its fastest oscillation."""
@@ -315,6 +311,57 @@ def _plant_hold(loop: ContactLoop, h: float, frac: float, substeps: int) -> _Pla
     return _PlantHold(phi, g_new, g_old, tuple(points))
 
 
+@dataclass(frozen=True)
+class _Rows:
+    """Row vectors over a digital loop's full vector (its ``size`` states, then the inputs r
+    and f), the plant's ``n`` states first."""
+
+    size: int
+    n: int
+
+    @property
+    def width(self) -> int:
+        return self.size + 2
+
+    def unit(self, i: int) -> FloatArray:
+        e = np.zeros(self.width)
+        e[i] = 1.0
+        return e
+
+    def plant(self, c: FloatArray) -> FloatArray:
+        e = np.zeros(self.width)
+        e[:self.n] = c
+        return e
+
+
+def _held_loop(plant: _PlantHold, outs: dict[str, tuple[FloatArray, float]], rows: _Rows,
+               w_old: FloatArray, w_new: FloatArray, updated: dict[int, FloatArray],
+               period: float, description: str) -> ClosedLoop:
+    """A digital loop from one update's rows: the plant under the held input (``w_old`` before
+    the switch, ``w_new`` after), every other state as ``updated`` gives it, and the position
+    and contact force at each point of the period."""
+    n, size = rows.n, rows.size
+    full = np.zeros((size, rows.width))
+    full[:n, :n] = plant.phi
+    full[:n] += np.outer(plant.g_new, w_new) + np.outer(plant.g_old, w_old)
+    for i, row in updated.items():
+        full[i] = row
+    found: dict[str, tuple[list[FloatArray], list[FloatArray]]] = {"position": ([], []),
+                                                                     "force": ([], [])}
+    for ph, q_old, q_new, switched in plant.points:
+        state = np.zeros((n, rows.width))
+        state[:, :n] = ph
+        state += np.outer(q_old, w_old) + np.outer(q_new, w_new)
+        w_now = w_new if switched else w_old
+        for name in found:
+            c, d = outs[name]
+            row = c @ state + d * w_now
+            found[name][0].append(row[:size])
+            found[name][1].append(row[size:])
+    outputs = {name: (np.array(e), np.array(dd)) for name, (e, dd) in found.items()}
+    return ClosedLoop(full[:, :size], full[:, size:], outputs, period, description)
+
+
 def _sampled_loop(loop: ContactLoop, impedance: Impedance, period: float, delay: float,
                   filter_name: str, substeps: int, description: str) -> ClosedLoop:
     """The digital loop at ``period`` with ``delay``: the update of
@@ -334,22 +381,12 @@ def _sampled_loop(loop: ContactLoop, impedance: Impedance, period: float, delay:
     extra = 0 if torque else (2 if tustin else 1)
     size = n + hist + extra
     # Columns of the full vector (Z, r, f).
-    width = size + 2
+    rows = _Rows(size, n)
+    unit, plant_row = rows.unit, rows.plant
     R, F = size, size + 1
-    xp = slice(0, n)
     H0 = n
     Y = n + hist
     FP = n + hist + 1
-
-    def unit(i: int) -> FloatArray:
-        v = np.zeros(width)
-        v[i] = 1.0
-        return v
-
-    def plant_row(c: FloatArray) -> FloatArray:
-        v = np.zeros(width)
-        v[xp] = c
-        return v
 
     oldest = unit(H0 + whole)  # u[k-m-1]
     w_old = gain * oldest + unit(F)  # the input held before the switch
@@ -368,32 +405,19 @@ def _sampled_loop(loop: ContactLoop, impedance: Impedance, period: float, delay:
         u_now = unit(R) - y_now
     newest = u_now if whole == 0 else unit(H0 + whole - 1)  # u[k-m]
     w_new = gain * newest + unit(F)
-    full = np.zeros((size, width))
-    full[xp, xp] = plant.phi
-    full[xp] += np.outer(plant.g_new, w_new) + np.outer(plant.g_old, w_old)
-    full[H0] = u_now
-    for i in range(1, hist):
-        full[H0 + i] = unit(H0 + i - 1)
+    updated = {H0: u_now, **{H0 + i: unit(H0 + i - 1) for i in range(1, hist)}}
     if not torque:
-        full[Y] = y_now
+        updated[Y] = y_now
         if tustin:
-            full[FP] = sensed
-    # The outputs at s_j = j h / S within the period.
-    rows: dict[str, tuple[list[FloatArray], list[FloatArray]]] = {"position": ([], []),
-                                                                    "force": ([], [])}
-    cx, dxx = outs["position"]
-    cc, dc = outs["force"]
-    for ph, q_old, q_new, switched in plant.points:
-        state = np.zeros((n, width))
-        state[:, xp] = ph
-        state += np.outer(q_old, w_old) + np.outer(q_new, w_new)
-        w_now = w_new if switched else w_old
-        for name, (c, d) in (("position", (cx, dxx)), ("force", (cc, dc))):
-            row = c @ state + d * w_now
-            rows[name][0].append(row[:size])
-            rows[name][1].append(row[size:])
-    outputs = {name: (np.array(e), np.array(dd)) for name, (e, dd) in rows.items()}
-    return ClosedLoop(full[:, :size], full[:, size:], outputs, h, description)
+            updated[FP] = sensed
+    return _held_loop(plant, outs, rows, w_old, w_new, updated, h, description)
+
+
+def _substeps(period: float, horizon: float | None) -> int:
+    """Output points per period: enough for POINTS over the horizon (one when unknown)."""
+    if horizon is None:
+        return 1
+    return int(min(MAX_SUBSTEPS, max(1, math.ceil(period * POINTS / horizon))))
 
 
 def closed_loop(loop: ContactLoop | None, impedance: Impedance, case: str,
@@ -418,18 +442,14 @@ def closed_loop(loop: ContactLoop | None, impedance: Impedance, case: str,
 
         assert control.sample_period is not None
         h = control.sample_period
-        sub = 1 if horizon is None else int(min(MAX_SUBSTEPS,
-                                                max(1, math.ceil(h * POINTS / horizon))))
         return admittance_loop(
             AdmittanceGains(loop.admittance_mass, impedance.b, impedance.k), 1.0 / h,
-            control.filter_coefficient, loop, sub,
+            control.filter_coefficient, loop, _substeps(h, horizon),
             f"admittance_controller's law every {h:g} s (filter_coefficient "
             f"{control.filter_coefficient:g}), the manipulator's servo, delay {delay:g} s")
     if control.sample_period is not None:
         h = control.sample_period
-        sub = 1 if horizon is None else int(min(MAX_SUBSTEPS,
-                                                max(1, math.ceil(h * POINTS / horizon))))
-        return _sampled_loop(loop, impedance, h, delay, control.filter, sub,
+        return _sampled_loop(loop, impedance, h, delay, control.filter, _substeps(h, horizon),
                              f"{arch}, sampled every {h:g} s, delay {delay:g} s")
     if delay > 0:
         h = delay / CONTINUOUS_DELAY_STEPS
@@ -595,56 +615,60 @@ def judge(metrics: ResponseMetrics, requirement: ResponseRequirement, truncated:
           force_limit: float | None, unit: str, force_name: str
           ) -> tuple[bool | None, tuple[str, ...], dict[str, float]]:
     """The verdict on one case: (pass, True/False/None for inconclusive; the problems; the
-    normalised margins, >= 0 where met, as `design` weighs them)."""
+    normalised margins, >= 0 where met, as `design` weighs them). On a horizon cut short
+    (``truncated``) a settling time or oscillation count that is met within it is undecided:
+    the slow mode still running could leave the band, or cross the final value, later."""
     problems: list[str] = []
     margins: dict[str, float] = {}
-    undecided = False
+    failed = undecided = False
+
+    def fail(problem: str) -> None:
+        nonlocal failed
+        failed = True
+        problems.append(problem)
+
     if metrics.final_value is None:
         return False, ("the loop is unstable: no final value",), dict.fromkeys(
             _bounded(requirement, force_limit), -1.0)
     req = requirement
     if req.settling_time is not None:
         ts = metrics.settling_time
-        if ts is None:
-            if truncated:
-                undecided = True
-                problems.append("not settled within the bounded horizon: settling time "
-                                "undecided")
-            else:
-                problems.append(f"does not settle into {req.band:g} % (required within "
-                                f"{req.settling_time:.4g} s)")
-            margins["settling"] = -1.0
-        else:
-            margins["settling"] = 1.0 - ts / req.settling_time
-            if ts > req.settling_time:
-                problems.append(f"settling time {ts:.4g} s exceeds {req.settling_time:.4g} s "
-                                f"({req.band:g} % band)")
+        margins["settling"] = -1.0 if ts is None else 1.0 - ts / req.settling_time
+        if ts is not None and ts > req.settling_time:
+            fail(f"settling time {ts:.4g} s exceeds {req.settling_time:.4g} s "
+                 f"({req.band:g} % band)")
+        elif truncated:
+            undecided = True
+            problems.append("the bounded horizon ends before the slowest mode decays: the "
+                            "settling time is undecided")
+        elif ts is None:
+            fail(f"does not settle into {req.band:g} % (required within "
+                 f"{req.settling_time:.4g} s)")
     if req.rise_time is not None:
         tr = metrics.rise_time
         margins["rise"] = -1.0 if tr is None else 1.0 - tr / req.rise_time
         if tr is None or tr > req.rise_time:
-            problems.append(f"rise time {'undefined' if tr is None else f'{tr:.4g} s'} "
-                            f"exceeds {req.rise_time:.4g} s")
+            fail(f"rise time {'undefined' if tr is None else f'{tr:.4g} s'} exceeds "
+                 f"{req.rise_time:.4g} s")
     if req.overshoot is not None and metrics.overshoot is not None:
         margins["overshoot"] = 1.0 - (1.0 + metrics.overshoot) / (1.0 + req.overshoot)
         if metrics.overshoot > req.overshoot:
-            problems.append(f"overshoot {metrics.overshoot:.4g} % exceeds "
-                            f"{req.overshoot:.4g} %")
+            fail(f"overshoot {metrics.overshoot:.4g} % exceeds {req.overshoot:.4g} %")
     if req.oscillations is not None and metrics.oscillations is not None:
         margins["oscillations"] = ((req.oscillations - metrics.oscillations)
                                    / (req.oscillations + 1.0))
         if metrics.oscillations > req.oscillations:
-            problems.append(f"{metrics.oscillations} oscillations exceed "
-                            f"{req.oscillations}")
-        elif truncated and undecided:
-            pass
+            fail(f"{metrics.oscillations} oscillations exceed {req.oscillations}")
+        elif truncated:
+            undecided = True
+            problems.append("the bounded horizon ends before the slowest mode decays: the "
+                            "oscillations after it are not counted")
     if force_limit is not None:
         peak = abs(metrics.peak)
         margins["transient_force"] = 1.0 - peak / force_limit
         if peak > force_limit:
-            problems.append(f"transient peak {force_name} {peak:.4g} {unit} exceeds the limit "
-                            f"{force_limit:.4g} {unit}")
-    failed = any(not p.startswith("not settled") for p in problems)
+            fail(f"transient peak {force_name} {peak:.4g} {unit} exceeds the limit "
+                 f"{force_limit:.4g} {unit}")
     if failed:
         return False, tuple(problems), margins
     return (None if undecided else True), tuple(problems), margins

@@ -150,12 +150,13 @@ def _base_parameters(request: ExportOptions) -> dict[str, Any]:
     return out
 
 
-def _filter_coefficient(request: ExportOptions) -> tuple[float, str]:
+def _filter_coefficient(request: ExportOptions, base: dict[str, Any]) -> tuple[float, str]:
     """The wrench filter's coefficient the file will run with: the base file's
-    ``ft_sensor.filter_coefficient``, else the controller's default."""
+    ``ft_sensor.filter_coefficient`` (``base``: :func:`_base_parameters`), else the
+    controller's default."""
     from impedtool.analysis.admittance import DEFAULT_FILTER_COEFFICIENT, UPSTREAM
 
-    ros = _base_parameters(request).get("controller", {})
+    ros = base.get("controller", {})
     sensor = ros.get("ft_sensor") if isinstance(ros, dict) else None
     value = sensor.get("filter_coefficient") if isinstance(sensor, dict) else None
     if isinstance(value, int | float) and not isinstance(value, bool) and 0 < value <= 1:
@@ -163,9 +164,9 @@ def _filter_coefficient(request: ExportOptions) -> tuple[float, str]:
     return DEFAULT_FILTER_COEFFICIENT, f"admittance_controller's default at {UPSTREAM}"
 
 
-def _base_rate(request: ExportOptions) -> tuple[float, str] | None:
-    """The --base file's update_rate: the controller's own, else the controller manager's."""
-    found = _base_parameters(request)
+def _base_rate(request: ExportOptions, found: dict[str, Any]) -> tuple[float, str] | None:
+    """The --base file's update_rate (``found``: :func:`_base_parameters`): the controller's
+    own, else the controller manager's."""
     for key, label in (("controller", "the controller's update_rate"),
                        ("controller_manager", "controller_manager's update_rate")):
         section = found.get(key)
@@ -175,7 +176,7 @@ def _base_rate(request: ExportOptions) -> tuple[float, str] | None:
     return None
 
 
-def _target_and_rate(request: ExportOptions, loaded: LoadedSpec
+def _target_and_rate(request: ExportOptions, loaded: LoadedSpec, base: dict[str, Any]
                      ) -> tuple[str, float | None, str | None]:
     section = loaded.spec.export
     target = request.target or (section.target if section is not None else None)
@@ -184,7 +185,7 @@ def _target_and_rate(request: ExportOptions, loaded: LoadedSpec
                                  "franka) or the spec's export.target")
     if request.rate is not None:
         return target, request.rate, "--rate"
-    based = _base_rate(request) if target == "ros2-admittance" else None
+    based = _base_rate(request, base) if target == "ros2-admittance" else None
     if based is not None:
         return target, based[0], based[1]
     if section is not None and section.rate is not None:
@@ -358,10 +359,11 @@ def _merged_text(request: ExportOptions, export_text: str, params: dict[str, obj
     from ruamel.yaml import YAML
     from ruamel.yaml.error import YAMLError
 
-    from impedtool.spec.yamlpos import MAX_FILE_BYTES, load_yaml, read_regular_file
+    from impedtool.spec.yamlpos import MAX_FILE_BYTES, read_regular_file
 
     assert request.base is not None
-    load_yaml(request.base)  # the loader's bounds (size, depth, aliases) and positions first
+    # Read again for the round trip, once _base_parameters has held it to the loader's bounds
+    # (size, depth, aliases).
     raw = read_regular_file(request.base, MAX_FILE_BYTES)
     reader = YAML()
     reader.version = (1, 1)  # as rcl_yaml_param_parser (libyaml): yes/no/on/off are bools
@@ -394,7 +396,10 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
 
     require_analysable_delay(loaded)
     designs = designs_of(loaded)
-    target, rate, rate_source = _target_and_rate(request, loaded)
+    # The --base file read once, its bounds and positions checked: the rate and the filter
+    # coefficient come from it, and the merge writes into it.
+    base = _base_parameters(request)
+    target, rate, rate_source = _target_and_rate(request, loaded, base)
     update: tuple[UpdateCheck, ...] = ()
     inputs = ExportInputs(target, designs, rate, rate_source,
                           str(request.base) if request.base is not None else None)
@@ -425,7 +430,7 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
     filter_note = None
     if target == "ros2-admittance":
         assert rate is not None
-        coefficient, filter_source = _filter_coefficient(request)
+        coefficient, filter_source = _filter_coefficient(request, base)
         contact, contact_verdict = _admittance_in_contact(loaded, export.departures, rate,
                                                           coefficient, filter_source)
         verdicts.append(contact_verdict)

@@ -38,12 +38,6 @@ class SpecResponses:
             return False
         return not (self.unjudged or any(v is None for v in verdicts))
 
-    @property
-    def inconclusive(self) -> bool:
-        """Nothing failed, but a requirement could not be decided (or was not judged)."""
-        verdicts = [r.passed for cases in self.axes.values() for r in cases.values()]
-        return self.passed is False and not any(v is False for v in verdicts)
-
 
 def response_path(loaded: LoadedSpec, axis: Axis, case: str) -> tuple[str, ...]:
     """Where the spec sets ``axis``'s ``case`` (its own key or its group's)."""
@@ -97,10 +91,8 @@ def loop_on_axis(loaded: LoadedSpec, axis: Axis) -> tuple[ContactLoop | None, Im
     return loop, resolve.stability_design(loaded, axis)
 
 
-def spec_responses(loaded: LoadedSpec, designs: dict[Axis, Impedance] | None = None
-                   ) -> SpecResponses:
-    """Every response requirement of the spec judged on its design (``designs`` replaces it:
-    `design` judges its candidates so)."""
+def spec_responses(loaded: LoadedSpec) -> SpecResponses:
+    """Every response requirement of the spec judged on its own design."""
     inputs = resolve.task_design(loaded)
     wanted = {a: t for a, t in inputs.task.items() if t.response}
     if not wanted:
@@ -115,8 +107,6 @@ def spec_responses(loaded: LoadedSpec, designs: dict[Axis, Impedance] | None = N
     envs = resolve.environment_ranges(loaded)
     for axis, task in wanted.items():
         loop, design = loop_on_axis(loaded, axis)
-        if designs is not None:
-            design = designs.get(axis, design)
         u = axis.units
         if design is None or design.stiffness is None or (loop is not None
                                                            and not design.damping):
