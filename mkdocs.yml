@@ -23,6 +23,7 @@ nav:
       - transient requirements: commands/responses.md
       - design: commands/design.md
       - stability: commands/stability.md
+      - robot and workspace: commands/robot.md
       - verify: commands/verify.md
       - simulate and rank: commands/simulate.md
       - check: commands/check.md

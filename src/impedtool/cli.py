@@ -155,21 +155,35 @@ def _drive(run: Callable[[], Any], json_target: str | None, debug: bool,
 
 
 @contextmanager
-def _progress_bar(label: str, total: int) -> Iterator[Progress | None]:
-    """A rich progress bar on stderr for long runs at a terminal (none otherwise)."""
-    if total < 16 or not sys.stderr.isatty():
+def _progress_bar(label: str, total: int, lazy: bool = False) -> Iterator[Progress | None]:
+    """A rich progress bar on stderr for long runs at a terminal (none otherwise). ``lazy``:
+    the size is known only once the spec is read (a workspace's poses, a scan's steps), so
+    the bar appears at the first report of a total of 16 or more."""
+    if not sys.stderr.isatty() or (total < 16 and not lazy):
         yield None
         return
     from rich.console import Console
     from rich.progress import Progress as RichProgress
 
-    with RichProgress(console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task(label, total=total)
+    bar = RichProgress(console=Console(stderr=True), transient=True)
+    task = None
 
-        def update(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
+    def update(done: int, total: int) -> None:
+        nonlocal task
+        if task is None:
+            if total < 16:
+                return
+            bar.start()
+            task = bar.add_task(label, total=total)
+        bar.update(task, completed=done, total=total)
 
+    try:
+        if not lazy:
+            update(0, total)
         yield update
+    finally:
+        if task is not None:
+            bar.stop()
 
 
 @app.command()
@@ -280,8 +294,10 @@ def stability(
         # A bar for a sweep, or for a boundary table long enough to take seconds (its pieces).
         total = (sweep_spec.count if sweep_spec is not None
                  else (table // BOUNDARY_CHUNK if table >= 4 * BOUNDARY_CHUNK else 0))
-        label = f"sweep {sweep_spec.parameter}" if sweep_spec else "boundary"
-        with _progress_bar(label, max(total, 16) if total else 0) as bar:
+        label = f"sweep {sweep_spec.parameter}" if sweep_spec else "stability"
+        # Without a sweep or a long table the work's size (a workspace's poses, a delay scan)
+        # is known once the spec is read: the bar appears then, if the work is long.
+        with _progress_bar(label, max(total, 16) if total else 0, lazy=not total) as bar:
             result = command.run(request, bar)
         if request.plot is not None:
             figure.draw(result, request.plot)

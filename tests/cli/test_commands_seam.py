@@ -136,28 +136,26 @@ def test_a_dual_arm_spec_needs_no_separate_environment(cli, tmp_path):
 @pytest.mark.slow
 def test_incommensurate_dual_arm_delays_finish_and_never_claim_an_infinite_margin(
         cli, tmp_path, monkeypatch):
-    import time
-
     from impedtool.analysis.stability import boundary
     from tests.support import SPECS
 
-    # The scan's time limit, shortened from 20 s: what is tested is that it stops and says so.
-    monkeypatch.setattr(boundary, "SCAN_SECONDS", 6.0)
+    # The scan is bounded by a count of root counts (never a time limit); fewer steps here keep
+    # the test short, and the answer is the same on any machine.
+    monkeypatch.setattr(boundary, "SCAN_STEPS", 10)
 
     text = (SPECS / "dual_arm_spring.yaml").read_text().replace(
         "  coupling: {stiffness: 18.4 lbf/in, damping: 0 N*s/m}\n",
         "  coupling: {stiffness: 18.4 lbf/in, damping: 0 N*s/m}\n  second_arm:\n"
         "    manipulator: {delay: 0.5 s, axes: {x: {inertia: 10 kg, damping: 600 N*s/m, "
-        "stiffness: 8000 N/m}}}\n") + "  required_delay_margin: 0.5 s\n"
+        "stiffness: 8000 N/m}}}\n") + "  required_delay_margin: 2 s\n"
     spec = tmp_path / "dual.yaml"
     spec.write_text(text)
-    started = time.monotonic()
     run = cli("stability", spec, "--json", "-")
-    assert time.monotonic() - started < 60  # 0.09 : 0.5 s is not a small-integer ratio
     design = run.json()["results"]["dual_arm"]["axes"]["x"]["design"]
     assert design["delay_margin"] != "inf" and design["delay_margin_exact"] is False
     searched = design["delay_margin_searched_to"]
-    assert searched > 0  # how far depends on the machine's speed within the time limit
+    # The scan's reach: SCAN_PHASE over the loop's frequency scale, in SCAN_STEPS steps.
+    assert searched > 0.5
     # What it did search is stable: a spectral count at the delays it reached (independent).
     from impedtool.analysis.stability.boundary import root_count
     from impedtool.core.records import ArmDynamics, DualArmLoop, Environment

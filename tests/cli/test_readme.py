@@ -40,6 +40,7 @@ def test_the_pages_have_spec_blocks():
 @pytest.mark.parametrize(("page", "block"), _spec_blocks(),
                          ids=lambda b: b.split(":")[0] if "\n" in b else b)
 def test_every_spec_block_loads_and_a_whole_spec_passes(cli, tmp_path, page, block):
+    shutil.copytree(SPECS / "robots", tmp_path / "robots")  # the robot sections name them
     spec = tmp_path / "readme.yaml"
     if block.startswith("name:"):
         spec.write_text(block)
@@ -93,8 +94,10 @@ def _rule_examples() -> list[tuple[str, str, str]]:
 @pytest.mark.parametrize(("rule", "passing", "failing"), _rule_examples(),
                          ids=lambda v: v if "\n" not in v else "")
 def test_every_rule_example_passes_and_fails_that_rule(cli, tmp_path, rule, passing, failing):
-    # Written beside a copy of the shipped measurements, which the evidence rule's examples name.
+    # Written beside a copy of the shipped measurements and robots, which the evidence and
+    # workspace rules' examples name.
     shutil.copytree(SPECS / "measurements", tmp_path / "measurements")
+    shutil.copytree(SPECS / "robots", tmp_path / "robots")
     for text, expected in ((passing, 0), (failing, 1)):
         spec = tmp_path / "example.yaml"
         spec.write_text("name: rule-example\n" + text)

@@ -29,10 +29,11 @@ from impedtool.commands import options as opt
 from impedtool.core.errors import SpecError, UsageError
 from impedtool.core.parallel import Progress
 from impedtool.core.result import CommandResult, Finding
-from impedtool.spec import load_spec, resolve
+from impedtool.spec import LoadedSpec, load_spec, resolve
 
 if TYPE_CHECKING:
     from rich.console import Console
+from impedtool.evaluation.arm import ArmInputs, ArmSimulation, arm_verdict, spec_arm_simulation
 from impedtool.evaluation.simulate import (
     MAX_STEPS,
     STEP,
@@ -142,6 +143,9 @@ class SimulateRequest:
 
 def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateResult:
     loaded = load_spec(request.spec)
+    if loaded.spec.robot is not None and (loaded.spec.task is None
+                                          or loaded.spec.task.insertion is None):
+        return _run_arm(loaded, request, progress)
     case = build_case(loaded)
     if request.applied is not None:
         case = replace(case, applied=request.applied)
@@ -205,8 +209,17 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
     if unlimited:
         notes.append(f"{' '.join(unlimited)}: no force or torque limit in the task, so the "
                      "simulated peak is not judged there")
+    arm = None
+    if loaded.spec.robot is not None and stability is not None and stability.robot is not None:
+        arm = spec_arm_simulation(loaded, stability.robot, request.jobs, progress)
+        arm_passed, arm_notes = arm_verdict(arm)
+        notes += arm_notes
+        if arm_passed is not True:
+            findings.append(Finding("results.arm", "; ".join(arm_notes) or "not decided"))
+            stable = False if arm_passed is False else stable
     passed = outcome.success and all(c.passed for c in limits) and stable is not False and (
-        monte_carlo is None or monte_carlo.within_limits == monte_carlo.trials)
+        monte_carlo is None or monte_carlo.within_limits == monte_carlo.trials) and (
+        arm is None or arm_verdict(arm)[0] is True)
     diagrams = None
     if request.jamming_depths:
         diagrams = tuple(_jamming_diagram(case.task, d) for d in request.jamming_depths)
@@ -231,8 +244,73 @@ def run(request: SimulateRequest, progress: Progress | None = None) -> SimulateR
             notes.append(_wedging_note(where, d))
     return CommandResult("simulate", loaded.file, case,
                          SimulationReport(outcome, analytic, limits, sweep, monte_carlo,
-                                          diagrams, trajectory, stability),
+                                          diagrams, trajectory, stability, arm),
                          passed, tuple(notes), tuple(findings))
+
+
+def _run_arm(loaded: LoadedSpec, request: SimulateRequest, progress: Progress | None
+             ) -> SimulateResult:
+    """A robot with no insertion: the design on the multi-body arm alone, at the nominal and
+    worst pose of the workspace, and the bracket of the coupled loop's edge."""
+    for name, given in (("--sweep", request.sweep), ("--monte-carlo", request.monte_carlo),
+                        ("--jamming-diagram", request.jamming_depths),
+                        ("--applied", request.applied), ("--initial-pose", request.initial_pose),
+                        ("--csv", request.csv), ("--duration", request.duration),
+                        ("--plot", request.plot)):
+        if given is not None:
+            raise UsageError(name, "applies to the peg-insertion simulation (task.insertion); "
+                                   "this spec's robot has no insertion to simulate")
+    notes: list[str] = []
+    findings: list[Finding] = []
+    stability, stable = judge_design_stability(loaded, notes, findings)
+    if stability is None or stability.robot is None:
+        raise SpecError([loaded.problem(("robot",), (
+            "expected a design (impedance stiffness and damping) and an environment on the "
+            "robot's task axes to simulate the arm pressing on it"))])
+    arm = spec_arm_simulation(loaded, stability.robot, request.jobs, progress)
+    arm_passed, arm_notes = arm_verdict(arm)
+    notes += arm_notes
+    if arm_passed is not True:
+        findings.append(Finding("results", "; ".join(arm_notes) or "not decided"))
+    notes.append(f"arm simulation: {arm.engine}, the physics stepped every {arm.step:g} s, the "
+                 f"law every {arm.period:g} s with a {arm.delay:g} s delay, joint torques "
+                 f"saturated at their limits; the plane along {arm.press_axis} pushes only")
+    passed = arm_passed if stable is not False else False
+    robot = stability.robot
+    inputs = ArmInputs(robot.model, robot.end_effector, len(robot.poses), robot.nominal)
+    return CommandResult("simulate", loaded.file, inputs, arm, passed, tuple(notes),
+                         tuple(findings))
+
+
+def render_arm(result: SimulateResult, console: Console) -> None:
+    from impedtool.report.console import fmt, print_header, print_notes, table
+
+    print_header(result, console)
+    arm = result.results
+    assert isinstance(arm, ArmSimulation)
+    u = arm.press_axis.units
+    console.print(table(
+        f"  the arm pressing along {arm.press_axis} ({fmt(arm.press_depth)} {u.position} into "
+        f"the plane); the coupled loop's edge K_{arm.press_axis} = {fmt(arm.edge)} "
+        f"{u.stiffness}",
+        ["run", f"K_{arm.press_axis} [{u.stiffness}]", "analysis", "simulation",
+         "envelope growth", f"peak {arm.press_axis} [{u.force}]", "agrees"],
+        ([r.label, fmt(r.stiffness[arm.press_axis]), _state(r.predicted_stable),
+          _state(r.outcome.stable) + (" (saturated)" if r.outcome.saturated else "")
+          + (" (lifted off)" if r.outcome.lifted_off else ""), fmt(r.outcome.growth),
+          fmt(r.outcome.peak_force.get(arm.press_axis)), fmt(r.agrees)] for r in arm.runs),
+        console))
+    if arm.limits:
+        console.print(table("  peak contact force at the nominal and worst pose",
+                            ["axis", "peak", "limit", "ok"],
+                            ([str(c.axis), f"{fmt(c.peak)} {c.axis.units.force}",
+                              f"{fmt(c.limit)} {c.axis.units.force}", fmt(c.passed)]
+                             for c in arm.limits), console))
+    print_notes(result, console)
+
+
+def _state(stable: bool | None) -> str:
+    return "undecided" if stable is None else "stable" if stable else "unstable"
 
 
 def trajectory_csv(case: Case, trajectory: Trajectory) -> str:
@@ -260,6 +338,9 @@ def render(results: Sequence[SimulateResult], console: Console) -> None:
     from impedtool.report.console import fmt, pairs_table, print_header, print_notes, table
 
     for result in results:
+        if isinstance(result.results, ArmSimulation):
+            render_arm(result, console)
+            continue
         print_header(result, console)
         r = result.results
         o = r.outcome
@@ -374,6 +455,8 @@ def _render_jamming(d: JammingMap, console: Console) -> None:
 def write_files(result: SimulateResult, request: SimulateRequest) -> None:
     from impedtool.core.files import write_atomic
 
+    if isinstance(result.results, ArmSimulation) or not isinstance(result.inputs, Case):
+        return  # the arm's runs have no trajectory file or figure (refused in _run_arm)
     if request.csv is not None and result.results.trajectory is not None:
         write_atomic(request.csv, trajectory_csv(result.inputs, result.results.trajectory),
                      option="--csv")

@@ -30,6 +30,8 @@ from impedtool.spec import load_spec, resolve
 
 if TYPE_CHECKING:
     from rich.console import Console
+
+    from impedtool.analysis.workspace import WorkspaceStability
 from impedtool.evaluation.stability import StabilityResult, design_findings, spec_analysis
 
 # Built-in default: a manipulator like the report's testbed (Jm = 10 kg, Bm = 600 N*s/m,
@@ -168,6 +170,8 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
     if report.dual_arm is not None:
         notes += [f"dual arm {a}: {p}" for a, e in report.dual_arm.axes.items()
                   for d in judged(e) for p in d.problems]
+    if report.robot is not None:
+        notes += robot_notes(report.robot)
     if report.passed is None:
         notes.append("nothing judged: no axis has a design (impedance stiffness and damping) "
                      "to judge against these boundaries")
@@ -220,7 +224,76 @@ def render(results: Sequence[StabilityResult], console: Console, full: bool = Fa
                              f"{u.damping}", dual_entry.boundaries, console, axis, full=full)
                 _render_design_and_sweep(dual_entry.design, dual_entry.sweep, console, axis)
                 _render_each_delay(dual_entry.design_at_each_delay, console, axis)
+        if result.results.robot is not None:
+            render_robot(result.results.robot, console, full)
         print_notes(result, console)
+
+
+def robot_notes(robot: WorkspaceStability) -> list[str]:
+    """What a reader of a workspace verdict must know: where the axes above come from, the
+    limits the model gave, and each failed pose."""
+    notes = [f"robot: the axes above are the loops at the nominal pose {robot.nominal}; the "
+             f"design is judged at all {len(robot.poses)} poses of the workspace on "
+             f"{robot.model} ({robot.engine}), each axis's arm its effective inertia "
+             "1/(e^T Lambda^-1 e) and joint friction there"]
+    if robot.torque_limits_from_model:
+        notes.append("robot: torque limits taken from the model's effort limits for "
+                     + ", ".join(robot.torque_limits_from_model))
+    failed = [p for p in robot.poses if not p.passed]
+    if failed:
+        notes.append(f"robot: the design fails at {len(failed)} of {len(robot.poses)} poses: "
+                     + "; ".join(f"pose {p.index}: {p.problems[0] if p.problems else 'fails'}"
+                                 for p in failed[:5]) + (" ..." if len(failed) > 5 else ""))
+    for c in robot.coupled:
+        if c.stable is None or not c.agrees:
+            notes.append(f"robot: pose {c.pose}: the coupled loop is "
+                         f"{'undecided' if c.stable is None else 'stable' if c.stable else 'unstable'}"
+                         f" where the per-axis loops are "
+                         f"{'stable' if c.per_axis_stable else 'unstable'}"
+                         + (f" ({c.note})" if c.note else ""))
+    return notes
+
+
+def render_robot(robot: WorkspaceStability, console: Console, full: bool = False) -> None:
+    """The workspace: each axis's effective inertia over it, the worst poses, the coupled
+    checks."""
+    from impedtool.report.console import fmt, table
+
+    console.print(table(
+        f"  workspace: {len(robot.poses)} poses of {robot.model}, end-effector "
+        f"{robot.end_effector} (nominal pose {robot.nominal})",
+        ["axis", "effective inertia, least", "most"],
+        ([str(a), f"{fmt(lo)} {a.units.inertia}", f"{fmt(hi)} {a.units.inertia}"]
+         for a, (lo, hi) in robot.inertia_range.items()), console))
+    labels = {"stiffness_margin": "stiffness margin", "delay_margin": "delay beyond T [s]",
+              "force_capacity": "force capacity", "force_capacity_over_need":
+              "force capacity / need", "condition": "condition of Lambda"}
+
+    def value(w: Any, v: float) -> str:
+        if w.constraint == "force_capacity" and w.axis is not None:
+            return f"{fmt(v)} {w.axis.units.force}"
+        return fmt(v)
+
+    console.print(table(
+        "  worst poses", ["constraint", "axis", "pose", "joints [rad]", "value", "at nominal"],
+        ([labels[w.constraint], str(w.axis) if w.axis else "all", str(w.pose),
+          " ".join(f"{q:.3g}" for q in robot.poses[w.pose].configuration), value(w, w.value),
+          value(w, w.nominal)] for w in robot.worst), console))
+    console.print(table(
+        "  coupled loop (full Cartesian inertia) at the worst poses",
+        ["pose", "stable", "largest root", "per-axis verdict", "agrees", "method"],
+        ([str(c.pose), fmt(c.stable), fmt(c.largest_root), fmt(c.per_axis_stable),
+          fmt(c.agrees), c.method] for c in robot.coupled), console))
+    rows = [[str(p.index), " ".join(f"{q:.3g}" for q in p.configuration),
+             " ".join(f"{v:.3g}" for v in p.position),
+             *(f"{fmt(p.effective_inertia[a])}" for a in robot.axes),
+             *(fmt(p.stiffness_margin[a]) for a in robot.axes), fmt(p.passed)]
+            for p in robot.poses]
+    console.print(table(
+        "  every pose", ["pose", "joints [rad]", "position [m]",
+                         *(f"inertia {a} [{a.units.inertia}]" for a in robot.axes),
+                         *(f"K margin {a}" for a in robot.axes), "ok"],
+        elided(rows, console, full), console))
 
 
 LONG_TABLE = 40

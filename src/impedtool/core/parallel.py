@@ -29,6 +29,15 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
+def _one_thread_each() -> None:
+    """A worker's BLAS and OpenMP pools at one thread: the processes already use every core,
+    and OpenBLAS's own threads, two per process on two cores, spin against each other (the
+    workspace analysis ran eight times slower on two processes than on one)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
 def parallel_map(fn: Callable[[T], U], items: Sequence[T], jobs: int | None = None,
                  progress: Progress | None = None, threshold: int = 16,
                  chunksize: int | None = None) -> list[U]:
@@ -48,7 +57,8 @@ def parallel_map(fn: Callable[[T], U], items: Sequence[T], jobs: int | None = No
         return out
     chunk = chunksize or max(1, math.ceil(total / (workers * 4)))
     context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=_one_thread_each) as pool:
         for result in pool.map(fn, items, chunksize=chunk):
             out.append(result)
             if progress is not None:

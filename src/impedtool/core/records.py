@@ -323,3 +323,47 @@ class Tolerances:
     phase_deg: float | None = None
     parameter_percent: float | None = None
     coherence_threshold: float = 0.9
+
+
+@dataclass(frozen=True)
+class WorkspaceRegion:
+    """A box of end-effector positions (m, the base frame) at one orientation, to be solved
+    for the joints."""
+
+    low: tuple[float, float, float]
+    high: tuple[float, float, float]
+    points: tuple[int, int, int]
+    rotation: tuple[float, ...] | None
+    """The end-effector's orientation in the base frame, 3 x 3 row-major (None: free)."""
+    seed: tuple[float, ...] | None = None
+
+    def positions(self) -> list[tuple[float, float, float]]:
+        """The grid's points, x fastest, then y, then z."""
+        axes = [[lo + (hi - lo) * i / (n - 1) if n > 1 else lo for i in range(n)]
+                for lo, hi, n in zip(self.low, self.high, self.points, strict=True)]
+        return [(x, y, z) for z in axes[2] for y in axes[1] for x in axes[0]]
+
+
+@dataclass(frozen=True)
+class RobotSetup:
+    """The spec's `robot`: the arm's own model, its end-effector, the task frame and the
+    workspace of the task (SI; joint names as the model's)."""
+
+    model: str
+    """The URDF or MJCF file (an absolute path, resolved against the spec)."""
+    end_effector: str
+    """The site, body or link whose pose the task axes describe."""
+    task_rotation: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    """The task axes in the base frame: a 3 x 3 rotation, row-major, its columns the task's
+    x, y, z."""
+    torque_limits: tuple[tuple[str, float], ...] = ()
+    """(joint, N*m or N) where the spec gives one (else the model's effort limit)."""
+    friction: tuple[tuple[str, float], ...] = ()
+    """(joint, viscous friction) where the spec gives one (else the model's joint damping)."""
+    configurations: tuple[tuple[float, ...], ...] = ()
+    nominal: int = 0
+    """The configuration that the single-loop commands (derive, export, simulate's peg) take the
+    arm's per-axis values from."""
+    region: WorkspaceRegion | None = None
+    """Positions still to solve; :func:`impedtool.evaluation.robot.robot_arm` appends their
+    solutions to ``configurations``."""

@@ -33,6 +33,7 @@ from impedtool.core.records import (
     span_corners,
 )
 from impedtool.core.result import CommandResult, Finding
+from impedtool.evaluation import robot as spec_robot
 from impedtool.spec import LoadedSpec, resolve
 
 if TYPE_CHECKING:
@@ -58,6 +59,8 @@ class DesignInputs:
     required_stiffness_margin: float | None
     required_delay_margin: float | None
     export_target: str | None
+    arm_ranges: dict[Axis, dict[str, Span]] | None = omitted_when_none()
+    """With a robot: the arm's effective inertia and friction over the workspace, per axis."""
 
 
 @dataclass(frozen=True)
@@ -160,15 +163,20 @@ def build_problem(loaded: LoadedSpec, only: Axis | None = None
     notes: list[str] = []
     inputs = resolve.task_design(loaded)
     envs = resolve.environment_ranges(loaded)
-    arms = resolve.manipulator_axes(loaded) if spec.manipulator is not None else {}
+    arms = spec_robot.manipulator_axes(loaded) if spec.manipulator is not None else {}
     loop_axes = [a for a in arms if a in envs]
     base_loops: dict[Axis, ContactLoop] = {}
     if loop_axes:
-        base_loops = resolve.contact_loops(
+        base_loops = spec_robot.contact_loops(
             loaded, None, environments={a: envs[a][0] for a in loop_axes})
     elif spec.manipulator is not None:
         notes.append("the manipulator has no axis with an environment model: stability is not "
                      "judged")
+    arm_spans = spec_robot.workspace_spans(loaded) if spec.robot is not None else {}
+    if arm_spans:
+        notes.append("robot: the arm's effective inertia and friction over the workspace's "
+                     "poses are its uncertainty ranges here; the recommendation meets every "
+                     "end of them (`stability` judges each pose itself)")
     ranged_insertion = resolve.insertion_ranges(loaded)
     jamming = None
     if ranged_insertion is not None:
@@ -211,8 +219,14 @@ def build_problem(loaded: LoadedSpec, only: Axis | None = None
             # names none there.
             env, spans = envs.get(axis, (loop.environment, {}))
             found = span_corners(env, spans)
-            loops = tuple(replace(loop, environment=e) for e, _ in found)
-            corners = tuple({f"environment.{n}": end for n, end in c.items()} for _, c in found)
+            # A robot's workspace is the arm's uncertainty: every end of its effective inertia
+            # and friction over the poses, at every end of the environment's ranges.
+            arm_found = span_corners(loop.arm, arm_spans.get(axis, {}))
+            loops = tuple(replace(loop, environment=e, arm=a)
+                          for e, _ in found for a, _ in arm_found)
+            corners = tuple({**{f"environment.{n}": end for n, end in c.items()},
+                             **{f"robot.{n}": end for n, end in ac.items()}}
+                            for _, c in found for _, ac in arm_found)
         elif design is not None and design.damping and not task.response:
             held.append(axis)
         responses, response_envs = _responses(loaded, axis, task, envs)
@@ -244,7 +258,8 @@ def build_problem(loaded: LoadedSpec, only: Axis | None = None
                        else "continuous")) if base_loops else "none",
         delay=spec.manipulator.delay if spec.manipulator is not None else None,
         required_stiffness_margin=required_k, required_delay_margin=required_t,
-        export_target=spec.export.target if spec.export else None)
+        export_target=spec.export.target if spec.export else None,
+        arm_ranges={a: v for a, v in arm_spans.items() if v} or None)
     return DesignProblem(axes, jamming), design_inputs, notes
 
 

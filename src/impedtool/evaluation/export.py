@@ -29,6 +29,7 @@ from impedtool.core.errors import BoundError, SpecError, UsageError
 from impedtool.core.jsonfields import figure_data, omitted_when_none
 from impedtool.core.records import Axis, Impedance
 from impedtool.core.result import CommandResult, Finding, overall
+from impedtool.evaluation import robot as spec_robot
 from impedtool.spec import LoadedSpec, resolve
 
 
@@ -208,7 +209,7 @@ def designs_of(loaded: LoadedSpec) -> dict[Axis, AxisDesign]:
     if loaded.spec.impedance is None:
         raise SpecError([loaded.problem(("impedance",), "expected an 'impedance' section to "
                                                         "export")])
-    arms = resolve.manipulator_axes(loaded)
+    arms = spec_robot.manipulator_axes(loaded)
     # An axis whose stiffness the spec does not give (a group's damping reaching it, say) is
     # not selected in the export; a stiffness written as 0 is exported, or refused, as such.
     out = {axis: AxisDesign(v.filled(), arms.get(axis, Impedance()).inertia)
@@ -265,7 +266,7 @@ def _torque_loop(loaded: LoadedSpec, target: str, departures: Sequence[Departure
     if rate is None:
         return (), DesignVerdict(name, "no rate (--rate, export.rate or "
                                        "controller.sample_period)", None)
-    loops = resolve.contact_loops(loaded, None, control)
+    loops = spec_robot.contact_loops(loaded, None, control)
     gains = {d.axis: (d.stiffness_exported, d.damping_exported) for d in departures}
     st = loaded.spec.stability
     checks = torque_loop_checks(loops, gains, rate,
@@ -294,15 +295,15 @@ def _admittance_in_contact(loaded: LoadedSpec, departures: Sequence[Departure], 
     name = "admittance loop in contact"
     envs = resolve.environment_ranges(loaded)
     control = resolve.controller(loaded)
-    arms = resolve.manipulator_axes(loaded) if loaded.spec.manipulator is not None else {}
+    arms = spec_robot.manipulator_axes(loaded) if loaded.spec.manipulator is not None else {}
     checks = []
     for d in departures:
         assert d.inertia_exported is not None
         gains = AdmittanceGains(d.inertia_exported, d.damping_exported, d.stiffness_exported)
         servo = None
         if d.axis in arms and not control.torque_based:
-            servo = resolve.contact_loops(loaded, d.axis,
-                                          environments={d.axis: Environment()})[d.axis]
+            servo = spec_robot.contact_loops(loaded, d.axis,
+                                             environments={d.axis: Environment()})[d.axis]
         described = ("the spec's manipulator as the position servo" if servo is not None else
                      "an ideal position servo, the position read one update later")
         free = spectral_radius(transition(gains, rate, filter_coefficient, Environment(), servo))

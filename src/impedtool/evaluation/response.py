@@ -17,6 +17,7 @@ from impedtool.core.records import (
     Span,
     span_corners,
 )
+from impedtool.evaluation import robot as spec_robot
 from impedtool.spec import LoadedSpec, resolve
 
 
@@ -82,12 +83,12 @@ def loop_on_axis(loaded: LoadedSpec, axis: Axis) -> tuple[ContactLoop | None, Im
     the design judged on it; (None, design) where the spec has no manipulator model there."""
     spec = loaded.spec
     design = resolve.designs(loaded).get(axis)
-    arms = resolve.manipulator_axes(loaded) if spec.manipulator is not None else {}
+    arms = spec_robot.manipulator_axes(loaded) if spec.manipulator is not None else {}
     if axis not in arms:
         return None, design
     envs = resolve.environment_ranges(loaded)
     env = envs[axis][0] if axis in envs else Environment()
-    loop = resolve.contact_loops(loaded, axis, environments={axis: env})[axis]
+    loop = spec_robot.contact_loops(loaded, axis, environments={axis: env})[axis]
     return loop, resolve.stability_design(loaded, axis)
 
 

@@ -38,6 +38,8 @@ from impedtool.core.records import (
     Span,
 )
 from impedtool.core.result import CommandResult
+from impedtool.evaluation import robot as spec_robot
+from impedtool.evaluation.arm import ArmInputs, ArmSimulation
 from impedtool.spec import LoadedSpec, resolve
 from impedtool.spec.models import Simulation
 
@@ -153,9 +155,13 @@ class SimulationReport:
     trajectory: Trajectory | None = figure_data()
     stability: StabilityReport | None = omitted_when_none()
     """The spec's own design on its loops, as `stability` judges it, where it has one."""
+    arm: ArmSimulation | None = omitted_when_none()
+    """With a robot: the design on the multi-body arm (:mod:`impedtool.evaluation.arm`)."""
 
 
-SimulateResult = CommandResult[Case, SimulationReport]
+SimulateResult = CommandResult[Case | ArmInputs, SimulationReport | ArmSimulation]
+"""The peg's simulation (a Case and its report), or with a robot and no insertion the arm's
+(:mod:`impedtool.evaluation.arm`)."""
 
 
 def build_case(loaded: LoadedSpec) -> Case:
@@ -245,7 +251,7 @@ def _loop(loaded: LoadedSpec, which: InsertionAxes, sim: Simulation
     where it has them (unless simulation.manipulator_loop is false); None for the ideal
     impedance."""
     spec = loaded.spec
-    arms = resolve.manipulator_axes(loaded)
+    arms = spec_robot.manipulator_axes(loaded)
     arm = arms.get(which.insertion)
     usable = spec.manipulator is not None and arm is not None and arm.j > 0
     if sim.manipulator_loop is False:

@@ -18,6 +18,7 @@ from impedtool.core.errors import BoundError, SpecError
 from impedtool.core.parallel import Progress
 from impedtool.core.records import Axis, Controller
 from impedtool.core.result import CommandResult, Finding
+from impedtool.evaluation import robot as spec_robot
 from impedtool.spec import LoadedSpec, resolve
 
 StabilityResult = CommandResult[StabilityInputs, StabilityReport]
@@ -32,11 +33,12 @@ def require_analysable_delay(loaded: LoadedSpec, control: Controller | None = No
     from impedtool.analysis.stability.models import contact_model
 
     spec = loaded.spec
-    if spec.manipulator is None or spec.manipulator.axes is None or spec.environment is None:
+    if spec.manipulator is None or spec.environment is None or (
+            spec.manipulator.axes is None and spec.robot is None):
         return
     control = resolve.controller(loaded) if control is None else control
     try:
-        loops = resolve.contact_loops(loaded, None, control)
+        loops = spec_robot.contact_loops(loaded, None, control)
     except SpecError:
         return  # incomplete models: each command says so where it needs them
     for axis, loop in loops.items():
@@ -57,7 +59,7 @@ def spec_analysis(loaded: LoadedSpec, axis: Axis | None, options: StabilityOptio
     under ``control`` (default: the spec's controller section)."""
     control = resolve.controller(loaded) if control is None else control
     require_analysable_delay(loaded, control)
-    loops = resolve.contact_loops(loaded, axis, control)
+    loops = spec_robot.contact_loops(loaded, axis, control)
     designs = {a: resolve.stability_design(loaded, a) for a in loops}
     st = loaded.spec.stability
     if st is not None:
@@ -71,7 +73,12 @@ def spec_analysis(loaded: LoadedSpec, axis: Axis | None, options: StabilityOptio
         dual = DualArmSetup(Coupling(coupling.stiffness, coupling.damping), dual_loops,
                             {a: resolve.stability_design(loaded, a) for a in dual_loops},
                             unjudged=_dual_arm_unjudged(control))
-    return analyse(loops, designs, options, dual, progress)
+    inputs, report = analyse(loops, designs, options, dual, progress)
+    if loaded.spec.robot is not None:
+        from impedtool.evaluation.workspace import spec_workspace
+
+        report = replace(report, robot=spec_workspace(loaded, loops, designs, options, progress))
+    return inputs, report
 
 
 def _dual_arm_unjudged(control: Controller) -> str | None:
@@ -101,10 +108,29 @@ def _failed_designs(report: StabilityReport) -> list[tuple[str, str, Any]]:
     return out
 
 
+def robot_findings(report: StabilityReport, prefix: str = "results") -> list[Finding]:
+    """Every pose of a workspace where the design fails, and every coupled check that is not
+    stable, at its place in the JSON report (under ``prefix``)."""
+    robot = report.robot
+    if robot is None:
+        return []
+    out = [Finding(f"{prefix}.robot.poses[{i}]", f"pose {p.index} "
+                   f"({', '.join(f'{q:.4g}' for q in p.configuration)} rad): "
+                   + ("; ".join(p.problems) or "the design fails"))
+           for i, p in enumerate(robot.poses) if not p.passed]
+    for i, c in enumerate(robot.coupled):
+        if c.stable is not True:
+            state = "undecided" if c.stable is None else "unstable"
+            out.append(Finding(f"{prefix}.robot.coupled[{i}]", (
+                f"pose {c.pose}: the coupled loop (the full Cartesian inertia) is {state} "
+                f"({c.method})" + (f"; {c.note}" if c.note else ""))))
+    return out
+
+
 def design_findings(report: StabilityReport) -> tuple[Finding, ...]:
     """Every design that failed, at its place in the JSON report."""
-    return tuple(Finding(path, "; ".join(d.problems) or "the design fails")
-                 for path, _, d in _failed_designs(report))
+    return tuple([Finding(path, "; ".join(d.problems) or "the design fails")
+                  for path, _, d in _failed_designs(report)] + robot_findings(report))
 
 
 def design_stability(loaded: LoadedSpec) -> StabilityReport | SpecError | None:
@@ -115,7 +141,8 @@ def design_stability(loaded: LoadedSpec) -> StabilityReport | SpecError | None:
     from impedtool.analysis.stability.analysis import StabilityOptions
 
     spec = loaded.spec
-    if spec.manipulator is None or spec.manipulator.axes is None or spec.impedance is None:
+    if ((spec.manipulator is None or spec.manipulator.axes is None) and spec.robot is None) \
+            or spec.impedance is None:
         return None
     designs = resolve.designs(loaded)
     dampings = sorted({v.damping for v in designs.values()
@@ -147,4 +174,7 @@ def judge_design_stability(loaded: LoadedSpec, notes: list[str], findings: list[
                      f"{design.stiffness:.4g} fails on the loop: "
                      + ("; ".join(design.problems) or "unstable"))
         findings.append(Finding(where.replace("results.", "results.stability.", 1), notes[-1]))
+    for finding in robot_findings(found, "results.stability"):
+        notes.append(finding.message)
+        findings.append(finding)
     return found, found.passed

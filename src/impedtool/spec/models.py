@@ -743,6 +743,76 @@ class Simulation(StrictModel):
     initial_pose: InitialPose | None = None
 
 
+MAX_CONFIGURATIONS = 100_000
+"""Poses of a workspace: bounded before any work (each costs a few milliseconds per axis)."""
+
+
+class RobotJoint(StrictModel):
+    """One joint of the robot's model, by the model's joint name."""
+
+    torque_limit: PositiveTorque | None = None
+    """The joint's torque limit (N*m; N for a slide joint); default the model's effort limit."""
+    friction: RotDamping | None = None
+    """Viscous friction (N*m*s/rad; N*s/m for a slide joint); default the model's joint damping."""
+
+
+class TaskFrame(StrictModel):
+    """The task axes' orientation relative to the robot's base."""
+
+    rpy: tuple[SignedAngle, SignedAngle, SignedAngle] = (0.0, 0.0, 0.0)
+    """Roll, pitch, yaw about the base's fixed x, y, z (URDF's convention): R = Rz Ry Rx."""
+
+
+GridCount = Annotated[int, Field(ge=1, le=1000, strict=True)]
+
+
+class Region(StrictModel):
+    """A box of end-effector positions at one orientation, each solved for the joints by
+    inverse kinematics (SciPy's least_squares, trust-region reflective within the joints'
+    ranges, from ``seed`` and then from each neighbour's solution)."""
+
+    low: tuple[SignedLength, SignedLength, SignedLength]
+    """The box's lowest corner in the base frame (m)."""
+    high: tuple[SignedLength, SignedLength, SignedLength]
+    """The box's highest corner in the base frame (m)."""
+    points: tuple[GridCount, GridCount, GridCount] = (2, 2, 2)
+    """Grid points along x, y, z (1: the low end only)."""
+    rpy: tuple[SignedAngle, SignedAngle, SignedAngle] | None = None
+    """The end-effector's orientation in the base frame: roll, pitch, yaw (R = Rz Ry Rx);
+    omitted, the orientation is free (the position alone is solved for)."""
+    seed: list[SignedAngle] | None = None
+    """The joints the first solve starts from (default: the first configuration)."""
+
+
+class Workspace(StrictModel):
+    """The poses of the task: joint vectors, and a region of positions solved for them."""
+
+    configurations: Annotated[list[list[SignedAngle]],
+                              Field(min_length=1, max_length=MAX_CONFIGURATIONS)] | None = None
+    """Joint positions (rad; m for a slide joint), one list per pose, in the model's joint
+    order."""
+    region: Region | None = None
+    nominal: Annotated[int, Field(ge=0, strict=True)] = 0
+    """The pose whose per-axis values the single-loop commands use (derive's responses,
+    export, simulate's peg): its index among the configurations, then the region's points in
+    order (x fastest, then y, then z)."""
+
+
+class Robot(StrictModel):
+    """The arm's own model: a URDF or MJCF file, its end-effector and the task's workspace."""
+
+    model: str = Field(min_length=1)
+    """The URDF or MJCF file, relative to this spec (inside its project, as measurements)."""
+    end_effector: str = Field(min_length=1)
+    """The site, body or link whose pose the task axes describe."""
+    task_frame: TaskFrame | None = None
+    """The task axes' orientation in the base frame (default: the base's own axes)."""
+    joints: dict[str, RobotJoint] | None = None
+    """Per joint, by the model's joint name: its torque limit and viscous friction."""
+    workspace: Workspace
+    """The poses of the task, at each of which the design is judged."""
+
+
 class Spec(StrictModel):
     """One spec file: a task, a proposed impedance design, and the models it is judged with."""
 
@@ -761,3 +831,4 @@ class Spec(StrictModel):
     dual_arm: DualArm | None = None
     verification: Verification | None = None
     simulation: Simulation | None = None
+    robot: Robot | None = None

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from impedtool.core.errors import SpecError, UsageError
 from impedtool.core.records import (
@@ -22,11 +23,17 @@ from impedtool.core.records import (
     Impedance,
     InsertionAxes,
     InsertionGeometry,
+    RobotSetup,
     Span,
     TaskDesign,
     Tolerances,
+    WorkspaceRegion,
 )
 from impedtool.spec.loader import LoadedSpec
+from impedtool.spec.models import MAX_CONFIGURATIONS
+
+if TYPE_CHECKING:
+    from impedtool.core.errors import SpecProblem as SpecProblemT
 
 
 def designs(loaded: LoadedSpec) -> dict[Axis, Impedance]:
@@ -102,7 +109,8 @@ def task_design(loaded: LoadedSpec) -> TaskDesign:
 
 
 def manipulator_axes(loaded: LoadedSpec) -> dict[Axis, Impedance]:
-    """`manipulator.axes` as Km, Bm, Jm per axis (empty where not given)."""
+    """`manipulator.axes` as Km, Bm, Jm per axis (empty where not given). With a `robot`, the
+    arm's values come from its model: :func:`impedtool.evaluation.robot.manipulator_axes`."""
     m = loaded.spec.manipulator
     return m.axes.impedances() if m is not None and m.axes is not None else {}
 
@@ -222,17 +230,18 @@ def controller(loaded: LoadedSpec | None, sample_period: float | None = None,
 
 def contact_loops(loaded: LoadedSpec, only: Axis | None,
                   control: Controller | None = None,
-                  environments: dict[Axis, Environment] | None = None
+                  environments: dict[Axis, Environment] | None = None,
+                  arms_given: dict[Axis, Impedance] | None = None
                   ) -> dict[Axis, ContactLoop]:
     """The single-arm loops to analyse: one per axis with both manipulator and environment,
     under ``control`` (the spec's controller section when None); ``environments`` replaces the
-    spec's (one end of its ranges, for `design`)."""
+    spec's (one end of its ranges, for `design`), ``arms_given`` its arm (a robot's pose)."""
     spec = loaded.spec
     control = controller(loaded) if control is None else control
-    if spec.manipulator is None or spec.manipulator.axes is None:
+    if (spec.manipulator is None or spec.manipulator.axes is None) and arms_given is None:
         raise SpecError([loaded.problem(("manipulator",),
                          "expected a 'manipulator' section with 'axes' for `stability`")])
-    arms = manipulator_axes(loaded)
+    arms = manipulator_axes(loaded) if arms_given is None else dict(arms_given)
     envs = environment_axes(loaded) if environments is None else dict(environments)
     ends = end_effector_axes(loaded)
     if spec.dual_arm is not None:
@@ -257,6 +266,7 @@ def contact_loops(loaded: LoadedSpec, only: Axis | None,
     if control.torque_based:
         for name in names:
             if arms[name].stiffness:
+                assert spec.manipulator is not None and spec.manipulator.axes is not None
                 where = ("manipulator", "axes", *spec.manipulator.axes.source(name, "stiffness"))
                 raise SpecError([loaded.problem(where, (
                     "expected no manipulator stiffness Km with a torque-based controller: the "
@@ -264,8 +274,8 @@ def contact_loops(loaded: LoadedSpec, only: Axis | None,
                     f"damping (got Km = {arms[name].stiffness:g} on axis {name})"))])
     masses = {name: _admittance_mass(loaded, name) for name in names} if control.admittance \
         else {}
-    return {name: ContactLoop(arm(loaded, name, arms[name], spec.manipulator.delay,
-                                  ("manipulator", "axes")),
+    delay = spec.manipulator.delay if spec.manipulator is not None else 0.0
+    return {name: ContactLoop(arm(loaded, name, arms[name], delay, ("manipulator", "axes")),
                               envs[name], ends.get(name, EndEffectorOptions()), control,
                               masses.get(name, 0.0))
             for name in names}
@@ -338,6 +348,24 @@ def display_path(path: Path) -> str:
     return path.name
 
 
+def _project_roots(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[Path]:
+    """Where a spec may name files: its own directory tree, its project's (the nearest
+    pyproject.toml above it), and each directory of ``allowed``."""
+    base = Path(loaded.file).parent
+    return [base.resolve(), project_root(base), *(Path(a).resolve() for a in allowed)]
+
+
+def _outside(loaded: LoadedSpec, name: str, where: tuple[str | int, ...],
+             roots: list[Path]) -> list[SpecProblemT]:
+    """The problem of a file named by the spec that leaves ``roots`` (none if it does not)."""
+    target = (Path(loaded.file).parent / name).resolve()
+    if any(target == r or r in target.parents for r in roots):
+        return []
+    return [loaded.problem(where, (
+        f"'{name[:60]}' leaves the project ({roots[1]}); a spec names files inside its "
+        "project only (give --allow-path DIR to allow another directory)"))]
+
+
 def measurement_paths(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[Path]:
     """The spec's `verification.measurements`, relative to the spec file's directory.
 
@@ -351,20 +379,73 @@ def measurement_paths(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[
     if v is None or not v.measurements:
         return []
     base = Path(loaded.file).parent
-    roots = [base.resolve(), project_root(base), *(Path(a).resolve() for a in allowed)]
+    roots = _project_roots(loaded, allowed)
     out, problems = [], []
     for i, name in enumerate(v.measurements):
-        path = base / name
-        target = path.resolve()
-        if not any(target == r or r in target.parents for r in roots):
-            problems.append(loaded.problem(
-                ("verification", "measurements", i),
-                f"'{name[:60]}' leaves the project ({roots[1]}); a spec names files inside its "
-                "project only (give --allow-path DIR to allow another directory)"))
-        out.append(path)
+        problems += _outside(loaded, name, ("verification", "measurements", i), roots)
+        out.append(base / name)
     if problems:
         raise SpecError(problems)
     return out
+
+
+def robot_setup(loaded: LoadedSpec) -> RobotSetup | None:
+    """The spec's `robot` as a record (None without one): its model file resolved against the
+    spec under the path rules of measurements, the task frame as a rotation."""
+    robot = loaded.spec.robot
+    if robot is None:
+        return None
+    problems = _outside(loaded, robot.model, ("robot", "model"), _project_roots(loaded))
+    path = (Path(loaded.file).parent / robot.model).resolve()
+    if not problems and not path.is_file():
+        problems = [loaded.problem(("robot", "model"), (
+            f"expected a URDF or MJCF file, found no file '{robot.model[:60]}' (relative to "
+            "the spec's directory)"))]
+    if not problems and path.suffix.lower() not in (".urdf", ".xml", ".mjcf"):
+        problems = [loaded.problem(("robot", "model"), (
+            f"expected a .urdf or an MJCF .xml file, got '{path.name[:60]}'"))]
+    if problems:
+        raise SpecError(problems)
+    roll, pitch, yaw = robot.task_frame.rpy if robot.task_frame is not None else (0.0, 0.0, 0.0)
+    joints = robot.joints or {}
+    workspace = robot.workspace
+    if workspace.configurations is None and workspace.region is None:
+        raise SpecError([loaded.problem(("robot", "workspace"), (
+            "expected configurations (joint vectors) or a region (positions to solve), got "
+            "neither"))])
+    region = None
+    if workspace.region is not None:
+        r = workspace.region
+        if any(hi < lo for lo, hi in zip(r.low, r.high, strict=True)):
+            raise SpecError([loaded.problem(("robot", "workspace", "region", "high"), (
+                f"expected each high at or above its low, got low {list(r.low)} and high "
+                f"{list(r.high)} m"))])
+        count = r.points[0] * r.points[1] * r.points[2] + len(workspace.configurations or [])
+        if count > MAX_CONFIGURATIONS:
+            raise SpecError([loaded.problem(("robot", "workspace", "region", "points"), (
+                f"expected at most {MAX_CONFIGURATIONS} poses in all, got {count}"))])
+        if r.seed is None and workspace.configurations is None:
+            raise SpecError([loaded.problem(("robot", "workspace", "region"), (
+                "expected a seed (joint positions the first solve starts from) or a "
+                "configuration to start from"))])
+        seed = tuple(r.seed) if r.seed is not None else tuple(
+            (workspace.configurations or [[]])[0])
+        region = WorkspaceRegion(r.low, r.high, r.points,
+                                 _rpy_matrix(*r.rpy) if r.rpy is not None else None, seed)
+    return RobotSetup(
+        str(path), robot.end_effector, _rpy_matrix(roll, pitch, yaw),
+        tuple((n, j.torque_limit) for n, j in joints.items() if j.torque_limit is not None),
+        tuple((n, j.friction) for n, j in joints.items() if j.friction is not None),
+        tuple(tuple(q) for q in workspace.configurations or ()), workspace.nominal, region)
+
+
+def _rpy_matrix(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
+    """R = Rz(yaw) Ry(pitch) Rx(roll), row-major."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch),
+                              math.sin(pitch), math.cos(yaw), math.sin(yaw))
+    return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+            -sp, cp * sr, cp * cr)
 
 
 def tolerances(loaded: LoadedSpec | None) -> Tolerances:

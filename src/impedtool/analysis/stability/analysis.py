@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -54,6 +54,9 @@ from impedtool.core.records import (
     Impedance,
 )
 from impedtool.data.observations import Observation
+
+if TYPE_CHECKING:
+    from impedtool.analysis.workspace import WorkspaceStability
 
 
 @dataclass(frozen=True)
@@ -279,15 +282,20 @@ class DualArmStability:
 class StabilityReport:
     axes: dict[Axis, AxisStability]
     dual_arm: DualArmStability | None = omitted_when_none()
+    robot: WorkspaceStability | None = omitted_when_none()
+    """With a robot model: the design at every pose of the workspace (the ``axes`` above are
+    its loops at the nominal pose)."""
 
     @property
     def passed(self) -> bool | None:
-        """Every design judged passes, at every delay given; None when no design was judged
-        (boundaries alone are information, not a verdict)."""
+        """Every design judged passes, at every delay given and every pose of a workspace;
+        None when no design was judged (boundaries alone are information, not a verdict)."""
         entries: list[AxisStability | DualArmAxis] = list(self.axes.values())
         if self.dual_arm is not None:
             entries += list(self.dual_arm.axes.values())
         verdicts = [d.passed for e in entries for d in judged(e)]
+        if self.robot is not None:
+            verdicts.append(self.robot.passed)
         return all(verdicts) if verdicts else None
 
 
@@ -376,7 +384,8 @@ def neutral_bound(model: LoopModel) -> float:
 def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice,
                    options: StabilityOptions, nominal_delay: float,
                    dm: DelayMargin | None = None, several: bool = False,
-                   count: RootCount | sampled.SampledRootCount | None = None) -> DesignMargins:
+                   count: RootCount | sampled.SampledRootCount | None = None,
+                   progress: Progress | None = None) -> DesignMargins:
     """Stability, K/K_min and the delay margin of the design at ``nominal_delay``, against the
     required margins. ``dm``: the delay margin if already known (a sampled loop's scan, which
     does not depend on the nominal delay; the exact window does, and is found here);
@@ -397,7 +406,7 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         above = math.inf if math.isinf(hi) else hi / k
     margin = None if below is None or above is None else min(below, above)
     if dm is None:
-        dm = delay_margin(model, b, k)
+        dm = delay_margin(model, b, k, progress=progress)
     excess = dm.delay - nominal_delay
     by_arm = excess_by_arm = None
     if len(model.delays) > 1 and len(dm.delays) == len(model.delays) and dm.searched_to is None:
@@ -637,7 +646,8 @@ def dual_delays(t1: float, t2: float, t: float) -> tuple[float, float]:
 
 
 def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
-                     options: StabilityOptions) -> DualArmAxis:
+                     options: StabilityOptions, progress: Progress | None = None
+                     ) -> DualArmAxis:
     """Boundaries and the design's margins of the coupled two-arm loop on one axis."""
     model = dual_arm_model(loop)
     point = _point(design)
@@ -654,7 +664,7 @@ def analyse_dual_arm(axis: Axis, loop: DualArmLoop, design: Impedance | None,
             design_model = model.with_delays(ds)
             at_design = damping_slices(design_model, [point.damping])[0]
             every.append(design_margins(design_model, point, at_design, options, t, dm,
-                                        several=len(delays) > 1))
+                                        several=len(delays) > 1, progress=progress))
             dm = None  # each delay's own window (the exact method is cheap)
     figure = (_figure(f"dual {axis}", model, delay_sets, delays, dampings, point, axis=axis)
               if options.figure else None)
@@ -732,6 +742,7 @@ def analyse(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance | None
     if dual is not None:
         dual_report = DualArmStability(
             dual.coupling, dual_arm_mode(dual.loops),
-            {a: _unjudged(analyse_dual_arm(a, loop, dual.designs.get(a), options), dual.unjudged)
+            {a: _unjudged(analyse_dual_arm(a, loop, dual.designs.get(a), options, progress),
+                          dual.unjudged)
              for a, loop in dual.loops.items()})
     return StabilityInputs(inputs), StabilityReport(axes, dual_report)

@@ -32,6 +32,7 @@ from impedtool.analysis.stability.models import LoopModel
 from impedtool.analysis.stability.quasipoly import NeutralTypeError, compose
 from impedtool.analysis.stability.spectral import RootCount, count_unstable
 from impedtool.core.arrays import FloatArray
+from impedtool.core.parallel import Progress
 
 ComplexArray = NDArray[Any]
 
@@ -854,7 +855,7 @@ def commensurate(delays: Sequence[float]) -> tuple[tuple[int, ...], float] | Non
 
 
 def delay_margin(model: LoopModel, damping: float, stiffness: float,
-                 max_delay: float = 10.0) -> DelayMargin:
+                 max_delay: float = 10.0, progress: Progress | None = None) -> DelayMargin:
     """The stable window of delays, scaled in proportion, that holds the model's delays.
 
     Commensurate delays n_i tau (single arm, or dual arm in a ratio of small integers): exact.
@@ -869,7 +870,7 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
     nvars = len(model.delays)
     ratio = commensurate(model.delays)
     if ratio is None:
-        return _scanned_delay_margin(model, damping, stiffness, max_delay)
+        return _scanned_delay_margin(model, damping, stiffness, max_delay, progress)
     multiples, tau_nominal = ratio
     if all(n == 0 for n in multiples):  # no delay at all: scale them as equal
         multiples, tau_nominal = (1,) * nvars, 0.0
@@ -877,7 +878,7 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
     if window is None:
         # The counts carried across the crossings disagree with a direct count: a crossing
         # was missed (a double root on |z| = 1, a tangency). The scan decides instead.
-        return _scanned_delay_margin(model, damping, stiffness, max_delay)
+        return _scanned_delay_margin(model, damping, stiffness, max_delay, progress)
     return window
 
 
@@ -1022,29 +1023,31 @@ def _exact_window(model: LoopModel, damping: float, stiffness: float,
 
 SCAN_STEPS = 60
 """Root counts of the proportional scan before its bisection (incommensurate delays only)."""
-SCAN_SECONDS = 20.0
-"""The scan's time limit: beyond it the margin is reported as not determined past the last
-delay reached, never as infinite."""
 SCAN_PHASE = 40.0
 """The scan goes up to the largest delay times the loop's frequency scale equal to this (the
 analysis bound of `impedtool.analysis.stability.analysis.MAX_DELAY_PHASE`)."""
 
 
 def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
-                          max_delay: float) -> DelayMargin:
+                          max_delay: float, progress: Progress | None = None) -> DelayMargin:
     """The stable window around the delays as given, the delays kept in proportion
     (incommensurate delays): root counts in SCAN_STEPS steps of the largest delay up to
     SCAN_PHASE / frequency scale (or ``max_delay``), upward from the nominal delays for the
-    upper end and downward for the lower end, each refined by bisection; bounded by
-    SCAN_SECONDS. Where no instability is found above, the margin is not determined (nan),
-    never infinite, and ``searched_to`` says how far the design is known to be stable."""
-    import time
-
+    upper end and downward for the lower end, each refined by bisection: a bounded count of
+    root counts, never a time limit, so the answer is the same on every machine. Where no
+    instability is found above, the margin is not determined (nan), never infinite, and
+    ``searched_to`` says how far the design is known to be stable."""
     base = np.asarray(model.delays, dtype=float)
     top = float(base.max())
-    deadline = time.monotonic() + SCAN_SECONDS
+
+    counted = [0]
+    # At most SCAN_STEPS down, SCAN_STEPS up, and a bisection each: the bar's whole.
+    whole = 2 * SCAN_STEPS + 60
 
     def unstable(t: float) -> bool:
+        counted[0] += 1
+        if progress is not None:
+            progress(min(counted[0], whole), whole)
         return root_count(model, damping, stiffness, delays=tuple(base * t / top)).unstable > 0
 
     def at(t: float) -> tuple[float, ...]:
@@ -1076,18 +1079,12 @@ def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
     lower = 0.0
     t = top - step
     while t > 0:
-        if time.monotonic() > deadline:
-            break
         if unstable(t):
             lower = edge(t + step if t + step < top else top, t)
             break
         t -= step
     t = top + step
     while t <= max(reach, top + step) + 1e-12:
-        if time.monotonic() > deadline:
-            return DelayMargin(math.nan, None, False, nan, searched_to=t - step,
-                               lower=at(lower)[0] if lower else 0.0,
-                               lower_delays=at(lower) if lower else ())
         if unstable(t):
             hi = edge(t - step, t)
             return DelayMargin(at(hi)[0], None, False, at(hi),

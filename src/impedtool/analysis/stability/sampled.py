@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -52,7 +51,11 @@ root finding with the cube); beyond it the analysis refuses rather than run for 
 MARGIN_STEPS_PER_SAMPLE = 8
 """The delay-margin scan's resolution: this many delays per sample period (then bisection)."""
 MARGIN_MAX_STEPS = 500
-MARGIN_SECONDS = 20.0
+"""The most delays the scan tests (a bound by count: the answer is the same on any machine)."""
+ADMITTANCE_MARGIN_SAMPLES = 40
+"""The admittance law's scan reaches this many sample periods, at two delays per period: its
+polynomial is rebuilt at each delay from a transition matrix that grows by a state per sample
+of delay, so a longer scan would cost minutes. Beyond it the margin is not determined."""
 UNIT_CIRCLE_TOLERANCE = 1e-4
 """A root of the crossing polynomial this close to |z| = 1 is a candidate crossing; a spurious
 candidate only splits a stable interval in two (they are merged again), a missed one would be
@@ -129,6 +132,25 @@ def schur_stable(coefficients: FloatArray) -> bool:
             return False
         a = b / top
     return True
+
+
+def schur_stable_rows(rows: FloatArray) -> np.ndarray:
+    """:func:`schur_stable` of every row of ``rows`` (real polynomials of one length, highest
+    power first, each with a nonzero leading coefficient), the recursion run on all rows at
+    once. A row padded with trailing zeros is the polynomial times a power of z: roots at 0
+    added, its verdict unchanged."""
+    a = np.asarray(rows, dtype=float)[:, ::-1]
+    with np.errstate(all="ignore"):
+        ok = np.all(np.isfinite(a), axis=1) & (a[:, -1] != 0)
+        a = a / np.where(ok, a[:, -1], 1.0)[:, None]
+        while a.shape[1] > 1:
+            lead, last = a[:, -1], a[:, 0]
+            ok &= np.abs(last) < np.abs(lead)
+            b = lead[:, None] * a[:, 1:] - last[:, None] * a[:, -2::-1]
+            top = b[:, -1]
+            ok &= np.isfinite(top) & (top > 0)
+            a = b / np.where(ok, top, 1.0)[:, None]
+    return ok
 
 
 def _ascending(values: Sequence[float]) -> FloatArray:
@@ -260,6 +282,100 @@ def _hold_integrals(A: FloatArray, b: FloatArray, t: float) -> tuple[FloatArray,
     return E[:n, :n], E[:n, n]
 
 
+@lru_cache(maxsize=256)
+def _loop_discrete(loop: ContactLoop
+                   ) -> tuple[FloatArray, FloatArray, FloatArray,
+                              tuple[tuple[FloatArray, float], ...]]:
+    """What p(z) takes from the period alone: (A, b) of the continuous part, det(zI - Phi)
+    with Phi = e^{A h}, and per sampled output (C, d) with C the rows c^T B_k of the
+    adjugate adj(zI - Phi) = sum_k B_k z^(n-1-k) (B_0 = I, B_k = Phi B_(k-1) + a_k I, a_k the
+    determinant's coefficients; Faddeev-LeVerrier): c^T adj(zI - Phi) g = C g, highest power
+    first, for any input vector g."""
+    h = loop.controller.sample_period
+    assert h is not None
+    A, b, outputs = _loop_state_space(loop)
+    phi, _ = _hold_integrals(A, b, h)
+    den = _charpoly(phi)
+    n = phi.shape[0]
+    blocks = [np.eye(n)]
+    for k in range(1, n):
+        blocks.append(phi @ blocks[-1] + den[k] * np.eye(n))
+    rows = tuple((np.array([c @ block for block in blocks]), d) for c, d in outputs)
+    return A, b, den, rows
+
+
+def _numerators(loop: ContactLoop, gamma0: FloatArray, gamma1: FloatArray
+                ) -> tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float], ...]]:
+    """det(zI - Phi) and per output the numerators c^T adj(zI - Phi) g of the input held
+    before (g = gamma0) and after (g = gamma1) kh + tau, each as n + 1 coefficients with a
+    leading zero: c (zI - Phi)^-1 g = c^T adj(zI - Phi) g / det(zI - Phi)."""
+    _, _, den, rows = _loop_discrete(loop)
+    zero = np.zeros(1)
+    return den, tuple((np.concatenate([zero, C @ gamma0]), np.concatenate([zero, C @ gamma1]), d)
+                      for C, d in rows)
+
+
+@lru_cache(maxsize=256)
+def _fraction_parts(loop: ContactLoop, frac: float
+                    ) -> tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float], ...]]:
+    """What p(z) takes from the delay's fraction tau alone (see the module's note and
+    :func:`_numerators`); the whole samples m only shift them. Cached, since a delay scan asks
+    for the same few fractions at every m."""
+    h = loop.controller.sample_period
+    assert h is not None
+    A, b, _, _ = _loop_discrete(loop)
+    phi_a, gamma_a = _hold_integrals(A, b, h - frac)
+    if frac > 0:
+        _, gamma_b = _hold_integrals(A, b, frac)
+        gamma0, gamma1 = gamma_a, phi_a @ gamma_b
+    else:
+        gamma0, gamma1 = gamma_a, np.zeros_like(gamma_a)
+    return _numerators(loop, gamma0, gamma1)
+
+
+@lru_cache(maxsize=64)
+def _grid_parts(loop: ContactLoop, count: int
+                ) -> dict[float, tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float],
+                                                         ...]]]:
+    """:func:`_fraction_parts` at every fraction j h / count of a scan, from one matrix
+    exponential: e^{M j h / count} is the j-th power of e^{M h / count} (M the hold's
+    augmented matrix), so Gamma and e^{A t} at every grid point come from products."""
+    from scipy.linalg import expm
+
+    h = loop.controller.sample_period
+    assert h is not None
+    A, b, _, _ = _loop_discrete(loop)
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A * (h / count)
+    M[:n, n] = b * (h / count)
+    powers = [np.eye(n + 1), expm(M)]
+    for _ in range(2, count + 1):
+        powers.append(powers[-1] @ powers[1])
+    out = {}
+    for j in range(count):
+        after = powers[count - j]  # t = h - tau
+        gamma0 = after[:n, n]
+        gamma1 = after[:n, :n] @ powers[j][:n, n] if j else np.zeros(n)
+        out[j * h / count] = _numerators(loop, gamma0, gamma1)
+    return out
+
+
+def _fraction_terms(loop: ContactLoop, frac: float,
+                    parts: tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float], ...]]
+                    | None = None) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """p(z) = z^(m+1) D(z) + Q0(z) + B QB(z) + K QK(z) at any whole delay m, for the torque-
+    based loop (u = -(K x + D v)): (D, Q0, QB, QK), highest power first, Q0 = 0. ``parts``:
+    the fraction's :func:`_fraction_parts` if already known."""
+    den, ((nx0, nx1, dx), (nv0, nv1, dv)) = parts or _fraction_parts(loop, frac)
+    size = den.size + 1
+
+    def q(n0: FloatArray, n1: FloatArray, d: float) -> FloatArray:
+        return _place(n0, size, 1) + _place(n1, size) + d * _place(den, size)
+
+    return den, np.zeros(size), q(nv0, nv1, dv), q(nx0, nx1, dx)
+
+
 def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
     """The characteristic polynomial p(z) = P0 + B P_B + K P_K of the loop sampled as its
     controller says (``loop.controller.sample_period`` and ``.filter``) at delay ``delay``."""
@@ -269,25 +385,13 @@ def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
     if loop.controller.admittance:
         return _admittance_polynomials(loop, delay)
     whole, frac = split_delay(delay, h)
-    A, b, outputs = _loop_state_space(loop)
-    phi_a, gamma_a = _hold_integrals(A, b, h - frac)
-    if frac > 0:
-        phi_b, gamma_b = _hold_integrals(A, b, frac)
-        gamma0, gamma1 = gamma_a, phi_a @ gamma_b
-        phi = phi_a @ phi_b
-    else:
-        gamma0, gamma1, phi = gamma_a, np.zeros_like(gamma_a), phi_a
-    den = _charpoly(phi)
+    den, parts = _fraction_parts(loop, frac)
     # Coefficient arrays highest power first, all of one length: z^(m+1) det(zI - Phi) has
     # degree n + m + 1, and every polynomial below fits in n + m + 3 coefficients.
     size = den.size + whole + 2
     full_den = _place(den, size, shift=whole + 1)
-    numerators = []
-    for c, d in outputs:
-        # c (zI - Phi)^-1 g = (det(zI - Phi) - det(zI - Phi - g c)) / det(zI - Phi).
-        n0 = den - _charpoly(phi + np.outer(gamma0, c))
-        n1 = den - _charpoly(phi + np.outer(gamma1, c))
-        numerators.append(_place(n0, size, 1) + _place(n1, size) + d * _place(den, size))
+    numerators = [_place(n0, size, 1) + _place(n1, size) + d * _place(den, size)
+                  for n0, n1, d in parts]
     if loop.controller.torque_based:
         nx, nv = numerators
         p0, pb, pk = full_den, nv, nx
@@ -391,9 +495,9 @@ def delay_margin(loop: ContactLoop, damping: float, stiffness: float, top: float
     """The smallest delay (s) at which the sampled design is unstable, the delay growing from 0.
 
     A scan of MARGIN_STEPS_PER_SAMPLE delays per period (at most MARGIN_MAX_STEPS) up to
-    ``top``, then bisection on the first unstable step; bounded by MARGIN_SECONDS. Where no
-    instability is found, the margin is not determined beyond the last delay reached
-    (``searched_to``), never infinite.
+    ``top``, then bisection on the first unstable step: bounded by counts, so the answer is the
+    same on every machine. Where no instability is found, the margin is not determined beyond
+    the last delay reached (``searched_to``), never infinite.
     """
     h = loop.controller.sample_period
     assert h is not None
@@ -405,19 +509,88 @@ def delay_margin(loop: ContactLoop, damping: float, stiffness: float, top: float
     if unstable(0.0):
         return DelayMargin(0.0, None, False, (0.0,))
     step = max(h / MARGIN_STEPS_PER_SAMPLE, top / MARGIN_MAX_STEPS)
-    deadline = time.monotonic() + MARGIN_SECONDS
-    t = step
-    while t <= top + 1e-12 * top:
-        if time.monotonic() > deadline:
-            return DelayMargin(math.nan, None, False, (math.nan,), searched_to=t - step)
-        if unstable(t):
-            lo, hi = t - step, t
-            for _ in range(40):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
-            return DelayMargin(hi, None, False, (hi,))
-        t += step
-    return DelayMargin(math.nan, None, False, (math.nan,), searched_to=top)
+    if loop.controller.admittance:
+        top = min(top, ADMITTANCE_MARGIN_SAMPLES * h)
+        step = h / 2
+    count = math.floor(top / step * (1 + 1e-12) + 1e-9)
+    delays = step * np.arange(1, count + 1)
+    first: int | None = None
+    if loop.controller.torque_based:
+        # In pieces of SCAN_PIECE delays, all of a piece at once, up to the first unstable one.
+        for start in range(0, delays.size, SCAN_PIECE):
+            verdicts = _stable_at_delays(loop, damping, stiffness, delays,
+                                         start, min(start + SCAN_PIECE, delays.size))
+            if not verdicts.all():
+                first = start + int(np.argmin(verdicts))
+                break
+    else:  # one delay at a time, up to the first unstable one
+        first = next((i for i, t in enumerate(delays) if unstable(float(t))), None)
+    if first is None:
+        return DelayMargin(math.nan, None, False, (math.nan,),
+                           searched_to=float(delays[-1]) if delays.size else 0.0)
+    edge = _first_crossing(loop, damping, stiffness, float(delays[first]) - step,
+                           float(delays[first]))
+    return DelayMargin(edge, None, False, (edge,))
+
+
+def _first_crossing(loop: ContactLoop, damping: float, stiffness: float, lo: float, hi: float
+                    ) -> float:
+    """The delay in (lo, hi] where the design's largest root |z| reaches 1, lo stable and hi
+    not: Brent's method on the spectral radius less one (continuous in the delay), to the
+    delay's rounding; the result is the unstable end, as a bisection's would be."""
+    from scipy.optimize import brentq
+
+    def excess(t: float) -> float:
+        p = np.trim_zeros(polynomials(loop, t).at(damping, stiffness), "f")
+        return float(np.max(np.abs(np.roots(p)))) - 1.0 if p.size > 1 else -1.0
+
+    low, high = excess(lo), excess(hi)
+    if high < 0 or low >= 0:  # the roots' rounding against the Schur test's verdicts
+        return hi if low < 0 else lo
+    edge = float(brentq(excess, lo, hi, xtol=1e-15, rtol=1e-12, maxiter=100))
+    return edge if not polynomials(loop, edge).stable(damping, stiffness) else min(
+        hi, edge * (1 + 1e-13) + 1e-16)
+
+
+SCAN_PIECE = 64
+"""Delays of a torque-based scan tested together (one Schur-Cohn recursion over the piece)."""
+
+
+def _stable_at_delays(loop: ContactLoop, damping: float, stiffness: float, delays: FloatArray,
+                      start: int = 0, stop: int | None = None) -> np.ndarray:
+    """Whether the torque-based design is stable at each of ``delays[start:stop]``, all at
+    once: p(z) = z^(m+1) D(z) + B QB(z) + K QK(z) with (D, QB, QK) per fraction, each row
+    padded to the piece's largest m. ``delays`` must be whole steps of the first (the scan's
+    grid) or any delays (each then split on its own)."""
+    assert loop.controller.torque_based
+    h = loop.controller.sample_period
+    assert h is not None
+    per_sample = h / float(delays[0]) if delays.size else 0.0
+    grid = None
+    if delays.size and abs(per_sample - round(per_sample)) < 1e-9 and np.allclose(
+            delays, delays[0] * np.arange(1, delays.size + 1), rtol=1e-12, atol=0.0):
+        # Whole steps of h / n: each fraction one of n values, exactly (and computed once).
+        n = round(per_sample)
+        splits = [(i // n, (i % n) * h / n) for i in range(1, delays.size + 1)]
+        grid = _grid_parts(loop, n)
+    else:
+        splits = [split_delay(float(t), h) for t in delays]
+    splits = splits[start:stop]
+    largest = max(m for m, _ in splits)
+    terms: dict[float, tuple[FloatArray, FloatArray]] = {}
+    for _, frac in splits:
+        if frac not in terms:
+            den, _, qb, qk = _fraction_terms(loop, frac, grid.get(frac) if grid else None)
+            terms[frac] = (den, damping * qb + stiffness * qk)
+    n = next(iter(terms.values()))[0].size
+    # z^(largest - m) p_m(z), highest power first: D(z) leads, then Q(z) shifted by m, the
+    # padding only roots at z = 0.
+    rows = np.zeros((len(splits), n + largest + 1))
+    for i, (whole, frac) in enumerate(splits):
+        den, q = terms[frac]
+        rows[i, :n] = den
+        rows[i, whole:whole + q.size] += q
+    return schur_stable_rows(rows)
 
 
 def crossing_curves(poly: SampledPolynomials, points: int = 4000

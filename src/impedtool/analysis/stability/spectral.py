@@ -132,6 +132,15 @@ def _generator_eigenvalues(f: NumericQuasiPolynomial, nodes: int | None) -> Comp
     if tau_max == 0.0:
         return np.linalg.eigvals(blocks[0.0]).astype(complex)
     m = nodes if nodes is not None else discretisation_size(f, cauchy_radius(f))
+    return generator_eigenvalues(blocks, tau_max, m)
+
+
+def generator_eigenvalues(blocks: dict[float, FloatArray], tau_max: float, m: int
+                          ) -> ComplexArray:
+    """Eigenvalues of the Chebyshev discretisation, on m + 1 nodes of [-tau_max, 0], of the
+    generator of x'(t) = sum_tau A_tau x(t - tau) (``blocks`` maps each delay to its n x n
+    A_tau; a delay equation of any order, in first-order form)."""
+    n = next(iter(blocks.values())).shape[0]
     x, d = _cheb(m)
     theta = tau_max * (x - 1.0) / 2.0  # theta_0 = 0, theta_m = -tau_max
     size = n * (m + 1)

@@ -32,6 +32,7 @@ from impedtool.check.rules import (
     stability,
     stiffness_margin,
     suppression_reason,
+    workspace_stability,
 )
 
 ERROR, WARNING = "error", "warning"
@@ -52,6 +53,7 @@ def _rule(module: ModuleType) -> Rule:
 
 RULES: dict[str, Rule] = {r.id: r for r in map(_rule, (
     schema, chamfer_geometry, force_limit, chamfer_capture, chamfer_jam, slot_jam, insertion_axis_impedance,
-    plausible_units, stability, stiffness_margin, delay_margin, export_target,
+    plausible_units, stability, stiffness_margin, delay_margin, workspace_stability,
+    export_target,
     response_motion, response_disturbance, response_contact, measured_evidence, simulation,
     suppression_reason))}

@@ -17,12 +17,15 @@ from impedtool.evaluation.simulate import (
 def draw(result: SimulateResult, path: Path) -> None:
     """Position, force, tilt and moment time histories, reference dashed (report figures 4-4 to
     4-7); forces and moment are those the peg exerts on the manipulator's impedance."""
+    from impedtool.evaluation.simulate import Case, SimulationReport
     from impedtool.report.figures import pyplot, save
 
+    report, case = result.results, result.inputs
+    assert isinstance(report, SimulationReport) and isinstance(case, Case)
     plt = pyplot()
-    traj = result.results.trajectory
+    traj = report.trajectory
     assert traj is not None
-    names = result.inputs.names
+    names = case.names
     fig, ax = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True, layout="constrained")
     ax[0][0].plot(traj.t, traj.depth * 100, label="peg")
     ax[0][0].plot(traj.t, traj.ref_depth * 100, "k--", lw=1, label="reference")
@@ -46,12 +49,12 @@ def draw(result: SimulateResult, path: Path) -> None:
     for a in ax[2]:
         a.set_xlabel("time [s]")
     ax[0][0].legend(fontsize=8)
-    o = result.results.outcome
+    o = report.outcome
     outcome = "inserts" if o.success else f"jams ({o.jam_location})"
     fig.suptitle(f"impedtool simulate: {result.spec}: {outcome}", fontsize=10)
     save(fig, path)
     plt.close(fig)
-    diagrams = result.results.jamming_diagrams
+    diagrams = report.jamming_diagrams
     if diagrams:
         _draw_jamming(diagrams, path.with_name(f"{path.stem}-jamming{path.suffix}"))
 

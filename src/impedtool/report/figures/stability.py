@@ -25,8 +25,14 @@ def draw(result: StabilityResult, path: Path) -> None:
         panels += [e.figure for e in report.dual_arm.axes.values() if e.figure is not None]
     sweeps = {str(a): e.sweep for a, e in report.axes.items() if e.sweep}
     ncols = 3 if sweeps else 1
-    fig, axes = plt.subplots(len(panels), ncols, figsize=(6.0 * ncols, 4.8 * len(panels)),
+    robot = report.robot
+    rows = len(panels) + (1 if robot is not None else 0)
+    fig, axes = plt.subplots(rows, ncols, figsize=(6.0 * ncols, 4.8 * rows),
                              squeeze=False, layout="constrained")
+    if robot is not None:
+        required = next((e.design.required_stiffness_margin for e in report.axes.values()
+                         if e.design is not None), None)
+        _draw_workspace(axes[-1], robot, required)
     for row, panel in enumerate(panels):
         _draw_boundary(axes[row][0], panel, plt)
         if sweeps:
@@ -40,6 +46,26 @@ def draw(result: StabilityResult, path: Path) -> None:
     fig.suptitle(f"impedtool stability: {result.spec or 'built-in default'}", fontsize=10)
     save(fig, path)
     plt.close(fig)
+
+
+def _draw_workspace(row: Any, robot: Any, required: float | None) -> None:
+    """The design's stiffness margin on each axis over the workspace's poses (by index), the
+    required margin and the nominal pose marked (0 where a pose is unstable)."""
+    ax = row[0]
+    index = [p.index for p in robot.poses]
+    for axis in robot.axes:
+        values = [p.stiffness_margin[axis] if p.stiffness_margin[axis] is not None else 0.0
+                  for p in robot.poses]
+        ax.plot(index, values, marker="o", markersize=3, label=f"{axis}")
+    ax.axvline(robot.nominal, color="0.5", linestyle=":", label="nominal pose")
+    if required is not None:
+        ax.axhline(required, color="tab:red", linestyle="--", label="required")
+    ax.set_xlabel("pose (index in robot.workspace.configurations)")
+    ax.set_ylabel("stiffness margin (nearer edge)")
+    ax.set_title(f"workspace: {len(robot.poses)} poses of {robot.model}", fontsize=9)
+    ax.legend(fontsize=8)
+    for extra in row[1:]:
+        extra.axis("off")
 
 
 HATCHES = ("", "//", "\\\\", "xx", "..")

@@ -1,0 +1,445 @@
+"""Stability over a workspace: the spec's design judged at every pose of the arm's own model.
+
+At each pose (:mod:`impedtool.analysis.robot`) every task axis becomes the single-axis loop
+the rest of impedtool analyses, its arm the pose's effective inertia and joint friction along
+that axis (the other directions free); the design is judged on it exactly as
+:func:`impedtool.analysis.stability.analysis.analyse_contact` judges it (the same
+:func:`design_margins`, the same sampled or continuous root counts and delay margin), so a
+pose's verdict is the single-axis analysis fed that pose's values.
+
+The axes are coupled through the full Cartesian inertia: at the worst poses the coupled loop
+
+    Lambda x'' + D_f x' + (D x' + K x)(t - T) + K_e x + B_e x' + J_e x'' = 0
+
+(Lambda over the task's axes, D_f the joint friction it sees, D and K the design's diagonal
+gains, K_e, B_e, J_e the environment's) is checked too: sampled, by the eigenvalues of its
+one-period transition matrix (exact: the delay's whole samples are states, its fraction is
+exact in the hold integrals); continuous, by the eigenvalues of the Chebyshev discretisation
+of its infinitesimal generator (a spectral count, at two sizes that must agree).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
+
+import numpy as np
+
+from impedtool.analysis.robot import PoseDynamics
+from impedtool.analysis.stability.analysis import (
+    MAX_DELAY_PHASE,
+    DesignMargins,
+    PlanePoint,
+    StabilityOptions,
+    design_margins,
+    require_bounded,
+)
+from impedtool.analysis.stability.loops import (
+    contact_delay_margin,
+    contact_root_count,
+    contact_slices,
+)
+from impedtool.analysis.stability.models import contact_model
+from impedtool.core.arrays import FloatArray
+from impedtool.core.jsonfields import figure_data, omitted_when_none
+from impedtool.core.parallel import Progress, parallel_map
+from impedtool.core.records import AXES, ArmDynamics, Axis, AxisTask, ContactLoop, Impedance
+
+
+def pose_margins(axis: Axis, loop: ContactLoop, design: Impedance,
+                 options: StabilityOptions) -> DesignMargins:
+    """The design's margins on one axis's loop at its own delay: what `analyse_contact` gives
+    for the design, without the boundary table around it."""
+    model = contact_model(loop)
+    delay = loop.arm.delay
+    require_bounded(axis, model, (delay,), loop.controller.sample_period)
+    point = PlanePoint(float(design.damping or 0.0), float(design.stiffness or 0.0))
+    at_design = contact_slices(loop, delay, [point.damping])[0]
+    dm = count = None
+    if loop.controller.sampled:
+        dm = contact_delay_margin(loop, point.damping, point.stiffness,
+                                  MAX_DELAY_PHASE / model.frequency_scale)
+        count = contact_root_count(loop, delay, point.damping, point.stiffness)
+    return design_margins(model.with_delays((delay,)), point, at_design, options, delay, dm,
+                          count=count)
+
+
+@dataclass(frozen=True)
+class PoseVerdict:
+    """One pose of the workspace: the arm's values along each axis and the design judged on
+    each axis's loop (SI; per-axis fields keyed by axis)."""
+
+    index: int
+    configuration: tuple[float, ...]
+    position: tuple[float, float, float]
+    effective_inertia: dict[Axis, float]
+    effective_damping: dict[Axis, float]
+    condition: float
+    """Lambda's condition number over the task's axes."""
+    singular_value: float
+    """The smallest singular value of the task Jacobian's rows."""
+    force_capacity: dict[Axis, float]
+    force_needed: dict[Axis, float]
+    """K dx + B dv + J da at the task's errors (eq. 4-6), where the task gives an error."""
+    stable: dict[Axis, bool]
+    stiffness_margin: dict[Axis, float | None]
+    stiffness_edge: dict[Axis, float | None]
+    """The nearer edge of the stable stiffness interval that holds the design (None where
+    unstable or unbounded)."""
+    delay_margin: dict[Axis, float]
+    """The smallest delay (s) at which the design is unstable (nan: none found up to
+    ``delay_margin_searched_to``)."""
+    delay_margin_excess: dict[Axis, float]
+    delay_margin_searched_to: dict[Axis, float | None]
+    passed: bool
+    problems: tuple[str, ...] = figure_data(())
+
+
+@dataclass(frozen=True)
+class WorstCase:
+    """The pose where one constraint on one axis is tightest, against the nominal pose."""
+
+    constraint: str
+    axis: Axis | None
+    pose: int
+    value: float
+    nominal: float
+    """The same constraint at the nominal pose."""
+
+
+@dataclass(frozen=True)
+class CoupledCheck:
+    """The coupled loop at one pose: stable or not, and whether the per-axis verdicts agree."""
+
+    pose: int
+    method: str
+    stable: bool | None
+    """None where the two discretisation sizes disagree (continuous only)."""
+    largest_root: float
+    """Sampled: the largest |z| of the closed loop; continuous: the largest Re s (rad/s)."""
+    per_axis_stable: bool
+    agrees: bool
+    note: str | None = omitted_when_none()
+
+
+@dataclass(frozen=True)
+class WorkspaceStability:
+    """The design over the workspace: every pose, the worst of each constraint, the coupled
+    check at the worst poses, the range of each axis's effective inertia."""
+
+    engine: str
+    model: str
+    end_effector: str
+    axes: tuple[Axis, ...]
+    nominal: int
+    poses: tuple[PoseVerdict, ...]
+    worst: tuple[WorstCase, ...]
+    coupled: tuple[CoupledCheck, ...]
+    inertia_range: dict[Axis, tuple[float, float]]
+    torque_limits_from_model: tuple[str, ...]
+
+    @property
+    def passed(self) -> bool:
+        """Every pose passes on every axis and every coupled check is stable (an undecided
+        coupled check does not pass)."""
+        return all(p.passed for p in self.poses) and all(c.stable is True for c in self.coupled)
+
+    json_properties: ClassVar[tuple[str, ...]] = ("passed",)
+
+
+@dataclass(frozen=True)
+class PoseTask:
+    """What one pose's analysis takes (picklable, for the worker processes)."""
+
+    index: int
+    pose: PoseDynamics
+    loops: dict[Axis, ContactLoop]
+    designs: dict[Axis, Impedance]
+    tasks: dict[Axis, AxisTask]
+    options: StabilityOptions
+
+
+def analyse_pose(task: PoseTask) -> PoseVerdict:
+    """One pose: its per-axis values, and the design's margins on each axis's loop."""
+    pose = task.pose
+    axes = tuple(task.loops)
+    stable, margin, delay, excess, searched, edge = {}, {}, {}, {}, {}, {}
+    capacity, needed = {}, {}
+    problems: list[str] = []
+    passed = True
+    for axis, loop in task.loops.items():
+        design = task.designs[axis]
+        m = pose_margins(axis, loop, design, task.options)
+        stable[axis], margin[axis] = m.stable, m.stiffness_margin
+        edge[axis] = _nearer_edge(m)
+        delay[axis], excess[axis] = m.delay_margin, m.delay_margin_excess
+        searched[axis] = m.delay_margin_searched_to
+        passed &= m.passed
+        problems += [f"{axis}: {p}" for p in m.problems]
+        capacity[axis] = pose.force_capacity(axis)
+        from impedtool.analysis.requirements import peak_force
+
+        axis_task = task.tasks.get(axis)
+        need = peak_force(axis_task, design) if axis_task is not None else None
+        if need is not None:
+            needed[axis] = need
+            if need > capacity[axis]:
+                passed = False
+                unit = axis.units.force
+                problems.append(f"{axis}: the design needs {need:.4g} {unit} at the task's "
+                                f"errors; the joints' torque limits allow {capacity[axis]:.4g} "
+                                f"{unit} here")
+    return PoseVerdict(
+        task.index, pose.configuration, pose.position,
+        {a: loop.arm.inertia for a, loop in task.loops.items()},
+        {a: loop.arm.damping for a, loop in task.loops.items()},
+        pose.condition(axes), pose.singular_value(axes), capacity, needed, stable, margin,
+        edge, delay, excess, searched, passed, tuple(problems))
+
+
+def _nearer_edge(m: DesignMargins) -> float | None:
+    """The stiffness at the nearer edge of the design's stable interval."""
+    if m.stable_interval is None or m.stiffness_margin is None:
+        return None
+    lo, hi = m.stable_interval
+    above, below = m.stiffness_margin_above, m.stiffness_margin_below
+    if above is not None and (below is None or above <= below) and math.isfinite(hi):
+        return hi
+    return lo if lo > 0 else None
+
+
+def _analyse_chunk(tasks: list[PoseTask]) -> list[PoseVerdict]:
+    return [analyse_pose(t) for t in tasks]
+
+
+POSE_CHUNK = 25
+"""Poses per piece of work handed to a worker process (and per step of the progress bar)."""
+
+
+def analyse_poses(tasks: Sequence[PoseTask], jobs: int | None = None,
+                  progress: Progress | None = None) -> list[PoseVerdict]:
+    """Every pose, in order, in pieces of POSE_CHUNK over ``jobs`` processes."""
+    pieces = [list(tasks[i:i + POSE_CHUNK]) for i in range(0, len(tasks), POSE_CHUNK)]
+    done = parallel_map(_analyse_chunk, pieces, jobs, progress, threshold=2, chunksize=1)
+    return [v for piece in done for v in piece]
+
+
+def _excess_or_searched(v: PoseVerdict, axis: Axis) -> float:
+    """The delay beyond the nominal at which the design fails (or that is known stable)."""
+    return v.delay_margin_excess[axis]
+
+
+WORST_CONSTRAINTS = ("stiffness_margin", "delay_margin", "force_capacity", "condition")
+
+
+def worst_cases(poses: Sequence[PoseVerdict], nominal: int) -> list[WorstCase]:
+    """For each axis: the pose of the smallest stiffness margin (an unstable pose counts as
+    0), the smallest delay margin beyond the nominal delay, the smallest force capacity over
+    need (or capacity where no need is known); and the pose of the largest condition."""
+    out = []
+    home = poses[nominal]
+    axes = tuple(home.stable)
+
+    def stiffness(v: PoseVerdict, a: Axis) -> float:
+        m = v.stiffness_margin[a]
+        return 0.0 if (m is None or not v.stable[a]) else m
+
+    def capacity(v: PoseVerdict, a: Axis) -> float:
+        need = v.force_needed.get(a)
+        return v.force_capacity[a] / need if need else v.force_capacity[a]
+
+    measures = {"stiffness_margin": stiffness, "delay_margin": _excess_or_searched,
+                "force_capacity": capacity}
+    for axis in axes:
+        for name, measure in measures.items():
+            worst = min(poses, key=lambda v, a=axis, f=measure: (f(v, a), v.index))  # type: ignore[misc]
+            label = "force_capacity_over_need" if (
+                name == "force_capacity" and worst.force_needed.get(axis)) else name
+            out.append(WorstCase(label, axis, worst.index, float(measure(worst, axis)),
+                                 float(measure(home, axis))))
+    worst = max(poses, key=lambda v: (v.condition, -v.index))
+    out.append(WorstCase("condition", None, worst.index, worst.condition, home.condition))
+    return out
+
+
+def inertia_ranges(poses: Sequence[PoseVerdict]) -> dict[Axis, tuple[float, float]]:
+    axes = tuple(poses[0].effective_inertia)
+    return {a: (min(v.effective_inertia[a] for v in poses),
+                max(v.effective_inertia[a] for v in poses)) for a in axes}
+
+
+# The coupled loop.
+
+def _coupled_matrices(pose: PoseDynamics, loops: dict[Axis, ContactLoop]
+                      ) -> tuple[FloatArray, FloatArray]:
+    """(A, B) of the coupled loop's plant: x' = A x + B u(t - T), x = [positions,
+    velocities] along the task's axes."""
+    axes = tuple(loops)
+    n = len(axes)
+    lam = pose.cartesian_inertia(axes)
+    friction = pose.cartesian_friction(axes) if np.any(pose.friction) else np.zeros((n, n))
+    env = [loops[a].environment for a in axes]
+    added = [loops[a].end_effector.added_inertia for a in axes]
+    mass = lam + np.diag([e.inertia + j for e, j in zip(env, added, strict=True)])
+    inverse = np.linalg.inv(mass)
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -inverse @ np.diag([e.stiffness for e in env])
+    A[n:, n:] = -inverse @ (friction + np.diag([e.damping for e in env]))
+    B = np.zeros((2 * n, n))
+    B[n:, :] = inverse
+    return A, B
+
+
+def _gain(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance]) -> FloatArray:
+    """G of the design's law u = -G x = -(K x + D v), diagonal along the task's axes."""
+    axes = tuple(loops)
+    return np.hstack([np.diag([float(designs[a].stiffness or 0.0) for a in axes]),
+                      np.diag([float(designs[a].damping or 0.0) for a in axes])])
+
+
+def coupled_transition(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
+                       designs: dict[Axis, Impedance], period: float, delay: float) -> FloatArray:
+    """The sampled coupled loop's one-period transition matrix: the plant's state, then the
+    last m + 1 commands (m whole samples of delay), the fraction exact in the hold integrals
+    (as :mod:`impedtool.analysis.stability.sampled` builds the single-axis loop)."""
+    from scipy.linalg import expm
+
+    from impedtool.analysis.stability.sampled import split_delay
+
+    n = len(loops)
+    A, B = _coupled_matrices(pose, loops)
+    gain = _gain(loops, designs)
+    whole, frac = split_delay(delay, period)
+
+    def hold(t: float) -> tuple[FloatArray, FloatArray]:
+        big = np.zeros((3 * n, 3 * n))
+        big[:2 * n, :2 * n] = A * t
+        big[:2 * n, 2 * n:] = B * t
+        e = expm(big)
+        return e[:2 * n, :2 * n], e[:2 * n, 2 * n:]
+
+    phi_a, gamma_a = hold(period - frac)
+    if frac > 0:
+        phi_b, gamma_b = hold(frac)
+        gamma0, gamma1, phi = gamma_a, phi_a @ gamma_b, phi_a @ phi_b
+    else:
+        gamma0, gamma1, phi = gamma_a, np.zeros_like(gamma_a), phi_a
+    s = 2 * n
+    size = s + n * (whole + 1)
+    T = np.zeros((size, size))
+
+    def block(i: int) -> slice:
+        """Buffer block i holds u[k-1-i], i = 0..whole; u[k] = -G x[k]."""
+        return slice(s + n * i, s + n * (i + 1))
+
+    T[:s, :s] = phi
+    if whole == 0:
+        T[:s, :s] -= gamma0 @ gain
+    else:
+        T[:s, block(whole - 1)] += gamma0
+    T[:s, block(whole)] += gamma1
+    T[block(0), :s] = -gain
+    for i in range(1, whole + 1):
+        T[block(i), block(i - 1)] = np.eye(n)
+    return T
+
+
+COUPLED_NODES = (24, 48)
+"""Chebyshev nodes of the continuous coupled check, at two sizes that must agree."""
+
+
+def coupled_check(index: int, pose: PoseDynamics, loops: dict[Axis, ContactLoop],
+                  designs: dict[Axis, Impedance], per_axis_stable: bool) -> CoupledCheck:
+    """The coupled loop at one pose (see the module's note)."""
+    first = next(iter(loops.values()))
+    control = first.controller
+    delay = first.arm.delay
+    if any(loop.end_effector.series_stiffness is not None for loop in loops.values()):
+        return CoupledCheck(index, "not computed", None, math.nan, per_axis_stable, False,
+                            "a series compliance is not modelled in the coupled loop")
+    if control.sampled:
+        assert control.sample_period is not None
+        T = coupled_transition(pose, loops, designs, control.sample_period, delay)
+        radius = float(np.max(np.abs(np.linalg.eigvals(T))))
+        stable = radius < 1.0
+        method = (f"sampled: eigenvalues of the {T.shape[0]}-state one-period transition "
+                  f"matrix at {control.sample_period:g} s")
+        return CoupledCheck(index, method, stable, radius, per_axis_stable,
+                            stable == per_axis_stable)
+    from impedtool.analysis.stability.spectral import generator_eigenvalues
+
+    A, B = _coupled_matrices(pose, loops)
+    delayed = -B @ _gain(loops, designs)
+    if delay == 0:
+        values = np.linalg.eigvals(A + delayed)
+        rightmost = float(np.max(values.real))
+        return CoupledCheck(index, "continuous, no delay: eigenvalues", rightmost < 0,
+                            rightmost, per_axis_stable, (rightmost < 0) == per_axis_stable)
+    counts, rightmost = [], math.nan
+    for nodes in COUPLED_NODES:
+        values = generator_eigenvalues({0.0: A, delay: delayed}, delay, nodes)
+        counts.append(int(np.sum(values.real > 0)))
+        rightmost = float(np.max(values.real))
+    decided: bool | None = None if counts[0] != counts[1] else counts[0] == 0
+    method = (f"continuous with delay: eigenvalues of the Chebyshev discretisation of the "
+              f"generator, {COUPLED_NODES[0]} and {COUPLED_NODES[1]} nodes")
+    note = (None if decided is not None else
+            f"the two discretisations disagree ({counts[0]} and {counts[1]} roots with "
+            "Re s > 0): not judged")
+    return CoupledCheck(index, method, decided, rightmost, per_axis_stable,
+                        decided is not None and decided == per_axis_stable, note)
+
+
+def pose_loops(base: dict[Axis, ContactLoop], values: dict[Axis, Impedance]
+               ) -> dict[Axis, ContactLoop]:
+    """``base``'s loops with the arm of each axis replaced by a pose's values."""
+    return {a: replace(loop, arm=ArmDynamics(values[a].j, values[a].b, 0.0, loop.arm.delay))
+            for a, loop in base.items()}
+
+
+def axes_order(axes: Sequence[Axis]) -> tuple[Axis, ...]:
+    return tuple(a for a in AXES if a in axes)
+
+
+__all__: list[Any] = ["PoseVerdict", "WorkspaceStability", "analyse_poses", "coupled_check",
+                      "pose_margins", "worst_cases"]
+
+
+EDGE_STEPS = 60
+"""Steps of x1.25 in the coupled edge's scan (then 50 bisections): a bound by count."""
+
+
+def coupled_edge(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
+                 designs: dict[Axis, Impedance], axis: Axis) -> float | None:
+    """The stiffness on ``axis`` (the others as designed) at which the sampled coupled loop
+    first becomes unstable, from the design's upward: its largest |z| reaches 1 (None where
+    the design is already unstable, or nothing up to 1.25^EDGE_STEPS times it is)."""
+    first = next(iter(loops.values()))
+    period = first.controller.sample_period
+    if period is None:
+        return None
+    delay = first.arm.delay
+
+    def radius(k: float) -> float:
+        gains = {**designs, axis: replace(designs[axis], stiffness=k)}
+        T = coupled_transition(pose, loops, gains, period, delay)
+        return float(np.max(np.abs(np.linalg.eigvals(T))))
+
+    low = float(designs[axis].stiffness or 0.0)
+    if low <= 0 or radius(low) >= 1.0:
+        return None
+    high = low
+    for _ in range(EDGE_STEPS):
+        high = low * 1.25
+        if radius(high) >= 1.0:
+            break
+        low = high
+    else:
+        return None
+    for _ in range(50):
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if radius(mid) >= 1.0 else (mid, high)
+    return high

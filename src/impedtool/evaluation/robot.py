@@ -1,0 +1,200 @@
+"""A spec's robot resolved: its model loaded, and the per-axis values the loops take from it.
+
+The spec layer resolves everything a spec says by itself (:func:`impedtool.spec.resolve.
+robot_setup`); the arm's values at a pose need its dynamics (:mod:`impedtool.analysis.robot`),
+so the commands take the spec's arms and loops from here: with a robot, the nominal pose's
+values; without one, `manipulator.axes` as :mod:`impedtool.spec.resolve` gives them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from functools import lru_cache
+
+import numpy as np
+
+from impedtool.analysis.robot import Arm, PoseDynamics, RobotModelError
+from impedtool.core.errors import SpecError
+from impedtool.core.records import (
+    AXES,
+    Axis,
+    ContactLoop,
+    Controller,
+    Environment,
+    Impedance,
+    RobotSetup,
+    Span,
+)
+from impedtool.spec import LoadedSpec, resolve
+from impedtool.spec.resolve import controller, designs, environment_ranges
+
+
+def manipulator_axes(loaded: LoadedSpec) -> dict[Axis, Impedance]:
+    """The arm's Km, Bm, Jm per axis: with a `robot`, its values at the workspace's nominal
+    pose (:func:`robot_axes`); else `manipulator.axes`."""
+    arm = robot_arm(loaded)
+    if arm is None:
+        return resolve.manipulator_axes(loaded)
+    setup = arm.setup
+    return robot_axes(loaded, arm.pose(setup.configurations[setup.nominal]), setup.nominal)
+
+
+def contact_loops(loaded: LoadedSpec, only: Axis | None, control: Controller | None = None,
+                  environments: dict[Axis, Environment] | None = None
+                  ) -> dict[Axis, ContactLoop]:
+    """:func:`impedtool.spec.resolve.contact_loops` with the arm of :func:`manipulator_axes`."""
+    arms = manipulator_axes(loaded) if loaded.spec.robot is not None else None
+    return resolve.contact_loops(loaded, only, control, environments, arms)
+
+
+def robot_loop_axes(loaded: LoadedSpec) -> tuple[Axis, ...]:
+    """The axes a robot's loops are built on: those of the design and the environment."""
+    named = set(designs(loaded)) | set(environment_ranges(loaded))
+    return tuple(a for a in AXES if a in named)
+
+
+def robot_axes(loaded: LoadedSpec, pose: PoseDynamics, index: int) -> dict[Axis, Impedance]:
+    """The arm's per-axis values at ``pose`` (configuration ``index``): its effective inertia
+    and the joint friction along each axis of :func:`robot_loop_axes`, no servo stiffness (the
+    torque-based architecture, which a robot requires). Values `manipulator.axes` also gives
+    are refused: the model gives them."""
+    control = controller(loaded)
+    if not control.torque_based:
+        raise SpecError([loaded.problem(("robot",), (
+            "expected controller.architecture: torque-based with a robot model: the arm's "
+            "Cartesian inertia and joint friction are its dynamics; the position-based joint "
+            "servos (report figures 3-4 to 3-9) are not modelled from a robot (give "
+            f"manipulator.axes instead), got {control.architecture}"))])
+    m = loaded.spec.manipulator
+    given = m.axes.impedances() if m is not None and m.axes is not None else {}
+    for axis, values in given.items():
+        for name in ("inertia", "damping", "stiffness"):
+            if getattr(values, name) is not None:
+                assert m is not None and m.axes is not None
+                raise SpecError([loaded.problem(("manipulator", "axes", *m.axes.source(axis, name)), (
+                    f"expected no manipulator {name} on axis {axis} with a robot model: the "
+                    "model gives the arm's inertia and friction at each pose of the workspace"))])
+    out = {}
+    for axis in robot_loop_axes(loaded):
+        inertia = pose.effective_inertia(axis)
+        if not math.isfinite(inertia):
+            raise SpecError([loaded.problem(("robot", "workspace", "configurations", index), (
+                f"the arm cannot move its end-effector along {axis} at this pose (the "
+                "direction is singular or not among its joints' motions); expected the task's "
+                "axes to be ones the arm moves along"))])
+        out[axis] = Impedance(0.0, pose.effective_damping(axis), inertia)
+    return out
+
+
+def robot_arm(loaded: LoadedSpec) -> Arm | None:
+    """The spec's robot loaded (None without one), every problem at its place in the spec: the
+    model, the end-effector, a joint name, a configuration of the wrong length or outside the
+    model's joint range."""
+    setup = resolve.robot_setup(loaded)
+    if setup is None:
+        return None
+    try:
+        arm = _loaded_arm(setup)
+        if setup.region is not None:
+            arm = _solved(loaded, arm, setup)
+    except RobotModelError as exc:
+        text = str(exc)
+        where: tuple[str | int, ...] = ("robot", "model")
+        if text.startswith("no site, body or link"):
+            where = ("robot", "end_effector")
+        elif text.startswith("no joint named") or text.startswith("no torque limit"):
+            where = ("robot", "joints") if loaded.spec.robot and loaded.spec.robot.joints \
+                else ("robot",)
+        raise SpecError([loaded.problem(where, text)]) from None
+    setup = arm.setup
+    problems = []
+    ranges = arm.joint_ranges()
+    for i, q in enumerate(setup.configurations):
+        if len(q) != arm.dof:
+            problems.append(loaded.problem(("robot", "workspace", "configurations", i), (
+                f"expected {arm.dof} joint positions ({', '.join(arm.joint_names)}), got "
+                f"{len(q)}")))
+            continue
+        for j, (value, limit) in enumerate(zip(q, ranges, strict=True)):
+            if limit is not None and not limit[0] - 1e-9 <= value <= limit[1] + 1e-9:
+                problems.append(loaded.problem(("robot", "workspace", "configurations", i, j), (
+                    f"joint {arm.joint_names[j]} at {value:.6g} is outside the model's range "
+                    f"{limit[0]:.6g} .. {limit[1]:.6g} rad")))
+    if setup.nominal >= len(setup.configurations):
+        problems.append(loaded.problem(("robot", "workspace", "nominal"), (
+            f"expected an index of robot.workspace.configurations (0 to "
+            f"{len(setup.configurations) - 1}), got {setup.nominal}")))
+    if problems:
+        raise SpecError(problems[:20])
+    return arm
+
+
+@lru_cache(maxsize=8)
+def _loaded_arm(setup: RobotSetup) -> Arm:
+    return Arm(setup)
+
+
+def _solved(loaded: LoadedSpec, arm: Arm, setup: RobotSetup) -> Arm:
+    """The arm whose configurations are the spec's and then the region's points, each solved
+    by :func:`impedtool.analysis.robot.solve_pose` from its neighbour's solution."""
+    solved = _region_solutions(setup)
+    failed = [(i, p, e) for i, (p, q, e) in enumerate(solved) if q is None]
+    if failed:
+        i, point, (dp, dr) = failed[0]
+        raise SpecError([loaded.problem(("robot", "workspace", "region"), (
+            f"{len(failed)} of {len(solved)} positions have no solution within the joints' "
+            f"ranges; the first, point {i} at ({', '.join(f'{v:.4g}' for v in point)}) m, is "
+            f"{dp:.3g} m and {dr:.3g} rad away after the solve (outside the arm's reach, or a "
+            "seed too far from it)"))])
+    full = replace(setup, configurations=(*setup.configurations,
+                                          *(tuple(q) for _, q, _ in solved if q is not None)),
+                   region=None)
+    return _loaded_arm(full)
+
+
+@lru_cache(maxsize=8)
+def _region_solutions(setup: RobotSetup
+                      ) -> list[tuple[tuple[float, float, float], tuple[float, ...] | None,
+                                      tuple[float, float]]]:
+    from impedtool.analysis.robot import IK_TOLERANCE, solve_pose
+
+    region = setup.region
+    assert region is not None
+    arm = Arm(replace(setup, region=None))
+    rotation = (np.array(region.rotation).reshape(3, 3) if region.rotation is not None
+                else None)
+    seed: tuple[float, ...] | np.ndarray = region.seed or ()
+    if len(seed) != arm.dof:
+        raise RobotModelError(f"the region's seed has {len(seed)} joint positions; expected "
+                              f"{arm.dof} ({', '.join(arm.joint_names)})")
+    out = []
+    for point in region.positions():
+        q, dp, dr = solve_pose(arm, point, rotation, seed)
+        ok = dp <= IK_TOLERANCE and dr <= IK_TOLERANCE
+        out.append((point, tuple(float(v) for v in q) if ok else None, (dp, dr)))
+        if ok:
+            seed = q
+    return out
+
+
+def workspace_spans(loaded: LoadedSpec) -> dict[Axis, dict[str, Span]]:
+    """Per axis of the robot's loops, the range over the workspace of the arm's effective
+    inertia and friction (as `design` takes them: an uncertainty range whose every end it
+    meets); empty without a robot."""
+    arm = robot_arm(loaded)
+    if arm is None:
+        return {}
+    values = [robot_axes(loaded, arm.pose(q), i)
+              for i, q in enumerate(arm.setup.configurations)]
+    out: dict[Axis, dict[str, Span]] = {}
+    for axis in values[0]:
+        inertias = [v[axis].j for v in values]
+        dampings = [v[axis].b for v in values]
+        spans = {}
+        if max(inertias) > min(inertias):
+            spans["inertia"] = Span(min(inertias), max(inertias))
+        if max(dampings) > min(dampings):
+            spans["damping"] = Span(min(dampings), max(dampings))
+        out[axis] = spans
+    return out

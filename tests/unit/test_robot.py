@@ -1,0 +1,376 @@
+"""The robot's own model: Cartesian inertia against a closed form and a second computation,
+the workspace's per-pose verdicts against the single-axis analysis, the coupled loop against
+the per-axis loops where they must agree."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from impedtool.analysis.robot import Arm, PoseDynamics
+from impedtool.core.records import AXES, Axis, ContactLoop, Controller, Environment, Impedance, RobotSetup
+from tests.support import SPECS
+
+PLANAR = SPECS / "robots" / "planar2.xml"
+IIWA = SPECS / "robots" / "iiwa14.urdf"
+
+
+def _planar_closed_form(q1: float, q2: float) -> np.ndarray:
+    """Lambda = J^-T M J^-1 of the two-link arm of specs/robots/planar2.xml (Spong, Hutchinson
+    and Vidyasagar, section 7.4.1: links of 0.5 m and 0.4 m, 2 kg and 1.5 kg, centres of mass
+    at mid-length, thin rods)."""
+    m1, m2, l1, l2, c1, c2 = 2.0, 1.5, 0.5, 0.4, 0.25, 0.2
+    i1, i2 = m1 * l1**2 / 12, m2 * l2**2 / 12
+    m11 = i1 + i2 + m1 * c1**2 + m2 * (l1**2 + c2**2 + 2 * l1 * c2 * math.cos(q2))
+    m12 = i2 + m2 * (c2**2 + l1 * c2 * math.cos(q2))
+    mass = np.array([[m11, m12], [m12, i2 + m2 * c2**2]])
+    jac = np.array([[-l1 * math.sin(q1) - l2 * math.sin(q1 + q2), -l2 * math.sin(q1 + q2)],
+                    [l1 * math.cos(q1) + l2 * math.cos(q1 + q2), l2 * math.cos(q1 + q2)]])
+    inverse = np.linalg.inv(jac)
+    return inverse.T @ mass @ inverse
+
+
+def test_planar_arm_cartesian_inertia_equals_its_closed_form():
+    arm = Arm(RobotSetup(str(PLANAR), "tip"))
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(-2.8, 2.8, size=(60, 2)):
+        if abs(math.sin(q[1])) < 0.2:
+            continue  # near the elbow's singularity the closed form's inverse is ill-conditioned
+        lam = arm.pose(q).cartesian_inertia((Axis.X, Axis.Y))
+        expected = _planar_closed_form(*q)
+        assert np.max(np.abs(lam - expected)) <= 1e-9 * np.max(np.abs(expected))
+        # The effective inertia along x is 1 / (Lambda^-1)_xx of the same closed form.
+        assert arm.pose(q).effective_inertia(Axis.X) == pytest.approx(
+            1.0 / np.linalg.inv(expected)[0, 0], rel=1e-9)
+
+
+def test_planar_arm_torque_limits_come_from_the_mjcf():
+    assert list(Arm(RobotSetup(str(PLANAR), "tip")).torque_limits) == [40.0, 20.0]
+
+
+def _finite_difference_inverse_inertia(arm: Arm, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """J M^-1 J^T from the model's own kinematics and dynamics, not from its Jacobian or mass
+    matrix: J by central differences of the end-effector's position and orientation, M^-1
+    by the forward dynamics' response to unit joint torques at rest (qacc is linear in tau)."""
+    import mujoco
+    from scipy.spatial.transform import Rotation
+
+    model, data = arm.model, mujoco.MjData(arm.model)
+    site = arm.site if arm.site >= 0 else None
+
+    def frame(config: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        data.qpos[:] = config
+        mujoco.mj_kinematics(model, data)
+        if site is not None:
+            return np.array(data.site_xpos[site]), np.array(data.site_xmat[site]).reshape(3, 3)
+        return np.array(data.xpos[arm.body]), np.array(data.xmat[arm.body]).reshape(3, 3)
+
+    n = model.nv
+    jac = np.zeros((6, n))
+    for i in range(n):
+        step = np.zeros(n)
+        step[i] = h
+        p1, r1 = frame(q + step)
+        p0, r0 = frame(q - step)
+        jac[:3, i] = (p1 - p0) / (2 * h)
+        jac[3:, i] = Rotation.from_matrix(r1 @ r0.T).as_rotvec() / (2 * h)
+
+    def acceleration(torque: np.ndarray) -> np.ndarray:
+        data.qpos[:] = q
+        data.qvel[:] = 0.0
+        data.qfrc_applied[:] = torque
+        mujoco.mj_forward(model, data)
+        return np.array(data.qacc)
+
+    rest = acceleration(np.zeros(n))
+    inverse_mass = np.column_stack([acceleration(np.eye(n)[i]) - rest for i in range(n)])
+    return jac @ inverse_mass @ jac.T
+
+
+def test_seven_joint_cartesian_inertia_equals_a_finite_difference_computation():
+    arm = Arm(RobotSetup(str(IIWA), "tool"))
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        q = rng.uniform(-1.8, 1.8, size=7)
+        pose = arm.pose(q)
+        lam = pose.cartesian_inertia(AXES)
+        reference = np.linalg.inv(_finite_difference_inverse_inertia(arm, q))
+        assert np.max(np.abs(lam - reference)) <= 1e-6 * np.max(np.abs(reference))
+
+
+def test_a_urdf_with_package_meshes_loads_for_dynamics_without_them():
+    text = IIWA.read_text()
+    assert "package://" in text
+    arm = Arm(RobotSetup(str(IIWA), "tool"))
+    assert arm.dof == 7
+    assert list(arm.torque_limits) == [320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0]
+
+
+def test_force_capacity_is_the_tightest_joint_with_gravity_held():
+    arm = Arm(RobotSetup(str(IIWA), "tool"))
+    pose = arm.pose([0.0, 0.5, 0.0, -1.55, 0.0, 1.0916, 0.0])
+    column = np.abs(pose.jacobian[2])
+    headroom = pose.torque_limits - np.abs(pose.gravity)
+    used = column > 1e-12
+    assert pose.force_capacity(Axis.Z) == pytest.approx(np.min(headroom[used] / column[used]))
+    # A unit force along z at that capacity takes the tightest joint exactly to its limit.
+    tau = pose.jacobian[2] * pose.force_capacity(Axis.Z)
+    assert np.max((np.abs(tau) + np.abs(pose.gravity)) / pose.torque_limits) == pytest.approx(1.0)
+
+
+# The coupled loop.
+
+def _diagonal_pose(inertias: list[float]) -> PoseDynamics:
+    """A pose whose Jacobian is the identity on x y z: Lambda is diag(inertias)."""
+    jac = np.zeros((6, 3))
+    jac[:3, :3] = np.eye(3)
+    return PoseDynamics((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), jac, np.diag(inertias), np.zeros(3),
+                        np.full(3, 100.0), np.zeros(3))
+
+
+def test_the_sampled_coupled_loop_with_a_diagonal_inertia_is_its_axes_loops():
+    from impedtool.analysis.stability import sampled
+    from impedtool.analysis.workspace import coupled_transition
+    from impedtool.core.records import ArmDynamics
+
+    inertias = [1.3, 2.0, 4.5]
+    control = Controller("torque-based", 1e-3)
+    for delay in (1e-3, 1.5e-3, 2.25e-3):
+        loops = {a: ContactLoop(ArmDynamics(j, 0.0, 0.0, delay),
+                                Environment(stiffness=20000.0), controller=control)
+                 for a, j in zip((Axis.X, Axis.Y, Axis.Z), inertias, strict=True)}
+        designs = {Axis.X: Impedance(3000.0, 60.0), Axis.Y: Impedance(800.0, 20.0),
+                   Axis.Z: Impedance(1500.0, 90.0)}
+        T = coupled_transition(_diagonal_pose(inertias), loops, designs, 1e-3, delay)
+        coupled = float(np.max(np.abs(np.linalg.eigvals(T))))
+        per_axis = max(float(np.max(np.abs(np.roots(np.trim_zeros(
+            sampled.polynomials(loops[a], delay).at(d.b, d.k), "f")))))
+            for a, d in designs.items())
+        assert coupled == pytest.approx(per_axis, rel=1e-9)
+
+
+def test_the_continuous_coupled_check_agrees_with_the_per_axis_spectral_count():
+    from impedtool.analysis.stability.loops import contact_root_count
+    from impedtool.analysis.workspace import coupled_check
+    from impedtool.core.records import ArmDynamics
+
+    inertias = [1.3, 2.0, 4.5]
+    control = Controller("torque-based", None)
+    for k_x in (2000.0, 60000.0):
+        loops = {a: ContactLoop(ArmDynamics(j, 0.0, 0.0, 0.004),
+                                Environment(stiffness=20000.0), controller=control)
+                 for a, j in zip((Axis.X, Axis.Y, Axis.Z), inertias, strict=True)}
+        designs = {Axis.X: Impedance(k_x, 60.0), Axis.Y: Impedance(800.0, 20.0),
+                   Axis.Z: Impedance(1500.0, 90.0)}
+        per_axis = [contact_root_count(loops[a], 0.004, d.b, d.k) for a, d in designs.items()]
+        check = coupled_check(0, _diagonal_pose(inertias), loops, designs,
+                              all(c.unstable == 0 for c in per_axis))
+        assert check.stable is not None and check.agrees
+        # The rightmost root of the quasi-polynomials (Newton-polished) against the
+        # discretisation's rightmost eigenvalue (unpolished): a spectral method's accuracy.
+        rightmost = max(c.rightmost.real for c in per_axis)
+        assert check.largest_root == pytest.approx(rightmost, abs=1e-3 * (1 + abs(rightmost)))
+
+
+def test_batched_schur_test_equals_the_roots():
+    from impedtool.analysis.stability.sampled import schur_stable, schur_stable_rows
+
+    rng = np.random.default_rng(11)
+    rows = rng.normal(size=(400, 9)) * np.array([1, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2])
+    rows[:, 0] = 1.0
+    batched = schur_stable_rows(rows)
+    by_roots = np.array([np.all(np.abs(np.roots(r)) < 1) for r in rows])
+    assert (batched == by_roots).all() and 0 < batched.sum() < len(rows)
+    assert all(schur_stable(r) == b for r, b in zip(rows, batched, strict=True))
+    # Trailing zeros (roots at z = 0) leave the verdict unchanged.
+    padded = np.hstack([rows, np.zeros((400, 3))])
+    assert (schur_stable_rows(padded) == batched).all()
+
+
+def test_sampled_delay_margin_equals_a_bisection_of_the_schur_test():
+    from impedtool.analysis.stability import sampled
+    from impedtool.core.records import ArmDynamics
+
+    loop = ContactLoop(ArmDynamics(3.0, 2.0, 0.0, 0.001), Environment(stiffness=5000.0),
+                       controller=Controller("torque-based", 1e-3))
+    for k in (400.0, 5000.0, 20000.0):
+        margin = sampled.delay_margin(loop, 40.0, k, 0.2).delay
+        # The reference: the first unstable delay on a grid of h/8, then 60 halvings.
+        t = 1e-3 / 8
+        while sampled.polynomials(loop, t).stable(40.0, k):
+            t += 1e-3 / 8
+        lo, hi = t - 1e-3 / 8, t
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if not sampled.polynomials(loop, mid).stable(40.0, k) else (mid, hi)
+        assert margin == pytest.approx(hi, rel=1e-9)
+
+
+# The workspace against the single-axis analysis.
+
+def test_each_pose_verdict_is_the_single_axis_analysis_fed_that_poses_values(cli, tmp_path):
+    run = cli("stability", SPECS / "iiwa_peg_workspace.yaml", "--json", "-")
+    assert run.exit_code == 0
+    robot = run.json()["results"]["robot"]
+    text = (SPECS / "iiwa_peg_workspace.yaml").read_text()
+    head = text[:text.index("robot:")]
+    for index in (robot["worst"][0]["pose"], 0):
+        pose = robot["poses"][index]
+        axes = "".join(f"    {a}: {{inertia: {pose['effective_inertia'][a]!r}, damping: "
+                       f"{pose['effective_damping'][a]!r}}}\n" for a in ("x", "y", "z"))
+        spec = tmp_path / f"pose{index}.yaml"
+        spec.write_text(head.replace("manipulator:\n  delay: 1 ms\n",
+                                     f"manipulator:\n  delay: 1 ms\n  axes:\n{axes}"))
+        single = cli("stability", spec, "--json", "-").json()["results"]["axes"]
+        for axis in ("x", "y", "z"):
+            design = single[axis]["design"]
+            assert pose["stable"][axis] is design["stable"]
+            assert pose["stiffness_margin"][axis] == pytest.approx(design["stiffness_margin"],
+                                                                 rel=1e-9)
+            assert pose["delay_margin"][axis] == pytest.approx(design["delay_margin"], rel=1e-9)
+
+
+def test_the_shipped_workspace_reports_its_worst_poses_and_agrees_when_coupled(cli):
+    run = cli("stability", SPECS / "iiwa_peg_workspace.yaml", "--json", "-")
+    robot = run.json()["results"]["robot"]
+    assert len(robot["poses"]) == 18
+    assert all(c["agrees"] and c["stable"] for c in robot["coupled"])
+    # Every worst case is the minimum over the poses it names (the stiffness margins).
+    for w in robot["worst"]:
+        if w["constraint"] == "stiffness_margin":
+            values = [p["stiffness_margin"][w["axis"]] for p in robot["poses"]]
+            assert w["value"] == min(values)
+    lo, hi = robot["inertia_range"]["z"]
+    assert lo == min(p["effective_inertia"]["z"] for p in robot["poses"]) and hi > lo
+
+
+@pytest.mark.slow
+def test_the_arm_simulation_brackets_the_coupled_edge_at_the_worst_pose(cli):
+    run = cli("simulate", SPECS / "iiwa_peg_workspace.yaml", "--json", "-")
+    assert run.exit_code == 0, (run.stdout + run.stderr)
+    arm = run.json()["results"]
+    below, above = arm["runs"][2:]
+    assert below["stable"] is True and below["predicted_stable"] is True
+    assert above["stable"] is False and above["predicted_stable"] is False
+    assert all(r["agrees"] for r in arm["runs"])
+
+
+def _spec(tmp_path: Path, robot: str, controller: str = "torque-based") -> Path:
+    text = (SPECS / "iiwa_peg_workspace.yaml").read_text()
+    if "end_effector" in robot:
+        text = text.replace("  end_effector: tool\n", "")
+    if "workspace" in robot:
+        text = text[:text.index("  workspace:")]
+    text = text.replace("model: robots/iiwa14.urdf", robot).replace(
+        "architecture: torque-based", f"architecture: {controller}")
+    (tmp_path / "robots").mkdir(exist_ok=True)
+    for name in ("iiwa14.urdf", "planar2.xml"):
+        (tmp_path / "robots" / name).write_text((SPECS / "robots" / name).read_text())
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(text)
+    return spec
+
+
+@pytest.mark.parametrize(("robot", "where", "expected"), [
+    ("model: robots/none.urdf", "robot.model", "found no file"),
+    ("model: ../../etc/passwd.urdf", "robot.model", "leaves the project"),
+    ("model: robots/iiwa14.urdf\n  end_effector: flange", "robot.end_effector",
+     "no site, body or link named 'flange'"),
+    ("model: robots/planar2.xml", "robot.joints", "no joint named joint1"),
+    ("model: robots/iiwa14.urdf\n  workspace:\n    configurations: [[0, 0.5, 0, -1.5, 0, 1]]"
+     "\n  end_effector: tool", "robot.workspace.configurations", "expected 7 joint positions"),
+])
+def test_a_bad_robot_is_refused_at_its_place(cli, tmp_path, robot, where, expected):
+    spec = _spec(tmp_path, robot)
+    run = cli("stability", spec)
+    text = run.stdout + run.stderr
+    assert run.exit_code == 2, text
+    assert expected in text and "Traceback" not in text
+    assert where.split(".")[-1] in text  # the error names the key (with its line and column)
+
+
+def test_a_robot_with_the_position_based_architecture_is_refused(cli, tmp_path):
+    run = cli("stability", _spec(tmp_path, "model: robots/iiwa14.urdf", "position-based"))
+    assert run.exit_code == 2 and "torque-based with a robot model" in (run.stdout + run.stderr)
+
+
+def test_a_failing_pose_fails_every_command_that_judges_stability(cli, tmp_path):
+    # A required stiffness margin between the nominal pose's smallest and the workspace's:
+    # the nominal pose's loops pass it, some other pose does not, and every command that
+    # judges stability says FAIL (one spec, one verdict).
+    shipped = cli("stability", SPECS / "iiwa_peg_workspace.yaml", "--json", "-").json()
+    robot = shipped["results"]["robot"]
+    nominal = robot["nominal"]
+    smallest = [min(p["stiffness_margin"].values()) for p in robot["poses"]]
+    required = 0.5 * (smallest[nominal] + min(smallest))
+    assert min(smallest) < required < smallest[nominal]
+    text = (SPECS / "iiwa_peg_workspace.yaml").read_text().replace(
+        "required_stiffness_margin: 2", f"required_stiffness_margin: {required!r}")
+    spec = tmp_path / "spec.yaml"
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "iiwa14.urdf").write_text(IIWA.read_text())
+    spec.write_text(text)
+    stability = cli("stability", spec, "--json", "-")
+    poses = stability.json()["results"]["robot"]["poses"]
+    failing = [p["index"] for p in poses if not p["pass"]]
+    assert failing == [i for i, m in enumerate(smallest) if m < required]
+    assert nominal not in failing
+    assert stability.exit_code == 1
+    assert cli("check", spec).exit_code == 1
+    assert cli("derive", spec).exit_code == 1
+    assert any(f["where"].startswith("results.robot.poses[") for f in
+               stability.json()["findings"])
+
+
+def test_per_axis_values_are_refused_beside_a_robot(cli, tmp_path):
+    spec = _spec(tmp_path, "model: robots/iiwa14.urdf")
+    spec.write_text(spec.read_text().replace(
+        "manipulator:\n  delay: 1 ms\n", "manipulator:\n  delay: 1 ms\n  axes:\n"
+        "    x: {inertia: 3 kg}\n"))
+    run = cli("stability", spec)
+    assert run.exit_code == 2 and "with a robot model" in (run.stdout + run.stderr)
+
+
+
+PLANAR_REGION_SPEC = """\
+name: planar-region
+impedance: {x: {stiffness: 500 N/m, damping: 30 N*s/m}, y: {stiffness: 500 N/m, damping: 30 N*s/m}}
+controller: {architecture: torque-based, sample_period: 1 ms}
+manipulator: {delay: 1 ms}
+environment: {axes: {x: {stiffness: 5000 N/m}, y: {stiffness: 5000 N/m}}}
+robot:
+  model: robots/planar2.xml
+  end_effector: tip
+  workspace:
+    region: {low: [0.3, 0.2, 0], high: [0.6, 0.5, 0], points: [3, 2, 1], seed: [0.3, 1.0]}
+"""
+
+
+def test_a_region_is_solved_by_inverse_kinematics_and_each_pose_is_its_closed_form(cli, tmp_path):
+    shutil.copytree(SPECS / "robots", tmp_path / "robots")
+    spec = tmp_path / "planar.yaml"
+    spec.write_text(PLANAR_REGION_SPEC)
+    run = cli("stability", spec, "--json", "-")
+    assert run.exit_code == 0, run.stderr
+    poses = run.json()["results"]["robot"]["poses"]
+    grid = [(x, y) for y in (0.2, 0.5) for x in (0.3, 0.45, 0.6)]
+    assert len(poses) == len(grid)
+    for pose, (x, y) in zip(poses, grid, strict=True):
+        assert pose["position"][0] == pytest.approx(x, abs=1e-7)
+        assert pose["position"][1] == pytest.approx(y, abs=1e-7)
+        lam = _planar_closed_form(*pose["configuration"])
+        assert pose["effective_inertia"]["x"] == pytest.approx(1 / np.linalg.inv(lam)[0, 0],
+                                                               rel=1e-9)
+
+
+def test_a_region_out_of_reach_is_refused_at_its_place(cli, tmp_path):
+    shutil.copytree(SPECS / "robots", tmp_path / "robots")
+    spec = tmp_path / "planar.yaml"
+    spec.write_text(PLANAR_REGION_SPEC.replace("high: [0.6, 0.5, 0]", "high: [1.2, 0.5, 0]"))
+    run = cli("stability", spec)
+    assert run.exit_code == 2
+    assert "robot.workspace.region" in run.stderr and "no solution" in run.stderr
