@@ -34,6 +34,14 @@ EXIT_INTERNAL = 3
 for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
+def _argument_type_hidden(self: Any, ctx: Any) -> str | None:
+    """An argument's help shows its metavar alone (SPEC.yaml), as an option's does: typer 0.29
+    adds the parameter's type beside an argument's metavar ("SPEC.yaml <path>")."""
+    return None if self.metavar is not None else typer.core.TyperArgument.display_type(self, ctx)
+
+
+typer.core.TyperArgument.display_type_rich = _argument_type_hidden  # type: ignore[method-assign]
+
 app = typer.Typer(
     name="impedtool",
     help="End-effector impedance requirements for manipulators that push, insert and assemble.\n\n"
@@ -188,7 +196,7 @@ def _progress_bar(label: str, total: int, lazy: bool = False) -> Iterator[Progre
 
 @app.command()
 def derive(
-    specs: Annotated[list[Path], typer.Argument(help="Spec files (YAML).", metavar="SPEC.yaml...")],
+    specs: Annotated[list[Path], typer.Argument(help="Spec files (YAML).", metavar="SPEC.yaml")],
     plot: Annotated[str | None, typer.Option(
         help="Draw the design's step responses with their bounds to PATH.png|.svg|.pdf (one "
              "spec).", metavar="PATH")] = None,
@@ -245,7 +253,7 @@ def stability(
     spec: Annotated[Path | None, typer.Argument(
         help="Spec file; without it a built-in testbed-like default (Jm 10 kg, Bm 600 N*s/m, "
              "Km 8000 N/m, 4.5 Hz; spring environment 50 lbf/in; delay 0.09 s).",
-        metavar="[SPEC.yaml]")] = None,
+        metavar="SPEC.yaml")] = None,
     axis: Annotated[str | None, typer.Option(help="Analyse only this axis.", metavar="AXIS")] = None,
     delay: Annotated[str | None, typer.Option(
         help="Delays T[,T2,...] (s, or with units); default the spec's manipulator.delay.",
@@ -311,7 +319,7 @@ def verify(
     measurements: Annotated[list[Path] | None, typer.Argument(
         help="Measurement files (CSV with a header row, or NPZ); several = several runs. "
              "Default: the spec's verification.measurements.",
-        metavar="[MEASUREMENT.csv...]")] = None,
+        metavar="MEASUREMENT.csv")] = None,
     spec: Annotated[Path | None, typer.Option(
         help="Spec whose impedance (and verification tolerances) to compare with.",
             metavar="SPEC.yaml")] = None,
@@ -360,7 +368,7 @@ def verify(
 def check(
     paths: Annotated[list[str] | None, typer.Argument(
         help="Spec files or directories (every *.yaml / *.yml below); default from "
-             "[tool.impedtool] paths in pyproject.toml, else specs/.", metavar="[PATH...]")] = None,
+             "[tool.impedtool] paths in pyproject.toml, else specs/.", metavar="PATH")] = None,
     output_format: Annotated[str | None, typer.Option(
         "--format", autocompletion=_choices("text", "json", "github", "sarif"),
         help="text, json, github (workflow annotations) or sarif; default github "
@@ -553,7 +561,7 @@ def simulate(
 @app.command()
 def rank(
     trials: Annotated[list[Path], typer.Argument(help="Trial CSV files (time histories).",
-                                                 metavar="TRIAL.csv...")],
+                                                 metavar="TRIAL.csv")],
     spec: Annotated[Path | None, typer.Option(
         help="Spec whose task.insertion gives the insertion axis and target depth.",
             metavar="SPEC.yaml")] = None,

@@ -236,3 +236,15 @@ def test_a_recommendation_the_manipulator_cannot_hold_is_named(cli, tmp_path):
     assert rec["stiffness"] > k_min
     assert rec["force_margin"] < 0 and rec["smallest_margin"] < 0
     assert any("not a usable recommendation" in n for n in report["notes"])
+
+
+@pytest.mark.parametrize("command", ["derive", "design", "stability", "verify", "simulate",
+                                     "rank", "check", "export"])
+def test_help_shows_placeholders_not_types(cli, command):
+    # typer shows an argument's type beside its metavar ("SPEC.yaml <path>") and wraps an
+    # optional one twice ("[[SPEC.yaml]]"); the help shows the placeholder alone.
+    run = cli(command, "--help")
+    assert run.exit_code == 0
+    text = run.stdout
+    assert "<path>" not in text and "[[" not in text and "...]..." not in text
+    assert not any(f"<{t}" in text for t in ("list[", "str>", "int>", "float>"))

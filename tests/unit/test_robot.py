@@ -374,3 +374,19 @@ def test_a_region_out_of_reach_is_refused_at_its_place(cli, tmp_path):
     run = cli("stability", spec)
     assert run.exit_code == 2
     assert "robot.workspace.region" in run.stderr and "no solution" in run.stderr
+
+
+def test_export_judges_the_exported_gains_at_every_pose(cli, tmp_path):
+    # franka caps the design at K 400 N/m with D 2 sqrt(K): its torque-loop check names, per
+    # axis, the tightest pose, which is the pose `stability` finds for a design of those gains.
+    shutil.copytree(SPECS / "robots", tmp_path / "robots")
+    exported = cli("export", SPECS / "iiwa_peg_workspace.yaml", "--to", "franka", "--output",
+                   tmp_path / "franka.yaml", "--json", "-").json()["results"]["torque_loop"]
+    spec = tmp_path / "capped.yaml"
+    spec.write_text((SPECS / "iiwa_peg_workspace.yaml").read_text().replace(
+        "{stiffness: 1500 N/m, damping: 60 N*s/m}", "{stiffness: 400 N/m, damping: 40 N*s/m}"))
+    robot = cli("stability", spec, "--json", "-").json()["results"]["robot"]
+    for check in exported:
+        margins = [p["stiffness_margin"][check["axis"]] for p in robot["poses"]]
+        assert check["pose"] == int(np.argmin(margins))
+        assert check["stiffness_margin"] == pytest.approx(min(margins), rel=1e-9)

@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, MutableMapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
-from impedtool.core.jsonfields import figure_data, flattened
+from impedtool.core.jsonfields import figure_data, flattened, omitted_when_none
 from impedtool.core.records import AXES, AXIS_GROUPS, Axis, ContactLoop, Impedance
 
 KUKA_DOF = {Axis.X: "X", Axis.Y: "Y", Axis.Z: "Z", Axis.RZ: "A", Axis.RY: "B", Axis.RX: "C"}
@@ -528,6 +528,24 @@ class TorqueLoopCheck:
     """The nearer of K / K_lo and K_hi / K."""
     required_stiffness_margin: float | None
     passed: bool
+    pose: int | None = omitted_when_none()
+    """With a robot: the workspace's pose where this axis's check is tightest (its failing or
+    smallest-margin pose)."""
+
+
+def tightest_checks(each_pose: Sequence[tuple[int, tuple[TorqueLoopCheck, ...]]]
+                    ) -> tuple[TorqueLoopCheck, ...]:
+    """Per axis, the check at the pose where it is tightest: failing first, then the smallest
+    stiffness margin (an unstable check counts as none), each marked with its pose."""
+    worst: dict[Axis, TorqueLoopCheck] = {}
+    for pose, checks in each_pose:
+        for c in checks:
+            key = (c.passed, c.stiffness_margin if c.stiffness_margin is not None else -1.0)
+            held = worst.get(c.axis)
+            if held is None or key < (held.passed, held.stiffness_margin
+                                      if held.stiffness_margin is not None else -1.0):
+                worst[c.axis] = replace(c, pose=pose)
+    return tuple(worst.values())
 
 
 def torque_loop_checks(loops: dict[Axis, ContactLoop], gains: dict[Axis, tuple[float, float]],
@@ -535,8 +553,6 @@ def torque_loop_checks(loops: dict[Axis, ContactLoop], gains: dict[Axis, tuple[f
                        ) -> tuple[TorqueLoopCheck, ...]:
     """Each axis's exported (K, D) on its torque-based loop at ``rate`` (Hz): stable, and with
     the required stiffness margin where one is given."""
-    from dataclasses import replace
-
     from impedtool.analysis.stability.loops import contact_root_count, contact_slices
 
     out = []

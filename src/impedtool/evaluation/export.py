@@ -269,8 +269,21 @@ def _torque_loop(loaded: LoadedSpec, target: str, departures: Sequence[Departure
     loops = spec_robot.contact_loops(loaded, None, control)
     gains = {d.axis: (d.stiffness_exported, d.damping_exported) for d in departures}
     st = loaded.spec.stability
-    checks = torque_loop_checks(loops, gains, rate,
-                                st.required_stiffness_margin if st is not None else None)
+    required = st.required_stiffness_margin if st is not None else None
+    arm = spec_robot.robot_arm(loaded)
+    if arm is None:
+        checks = torque_loop_checks(loops, gains, rate, required)
+    else:
+        # The exported gains at every pose of the workspace; per axis the tightest is reported.
+        from impedtool.analysis.export_targets import tightest_checks
+        from impedtool.analysis.workspace import pose_loops
+
+        each = []
+        for index, q in enumerate(arm.setup.configurations):
+            values = spec_robot.robot_axes(loaded, arm.pose(q), index)
+            each.append((index, torque_loop_checks(pose_loops(loops, values), gains, rate,
+                                                   required)))
+        checks = tightest_checks(each)
     if not checks:
         return (), DesignVerdict(name, "no exported axis has a loop", None)
     failing = [c for c in checks if not c.passed]
@@ -278,7 +291,9 @@ def _torque_loop(loaded: LoadedSpec, target: str, departures: Sequence[Departure
         f"axis {c.axis}: K = {c.stiffness:.4g}, D = {c.damping:.4g} "
         + ("unstable" if not c.stable else f"stiffness margin {c.stiffness_margin:.4g} below "
            f"the required {c.required_stiffness_margin:g}") + f" at {rate:g} Hz"
-        for c in failing) or f"every exported axis stable at {rate:g} Hz"
+        + ("" if c.pose is None else f" at pose {c.pose}")
+        for c in failing) or f"every exported axis stable at {rate:g} Hz" + (
+            "" if arm is None else f" at all {len(arm.setup.configurations)} poses")
     return checks, DesignVerdict(name, reason, not failing)
 
 

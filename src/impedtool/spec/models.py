@@ -743,8 +743,11 @@ class Simulation(StrictModel):
     initial_pose: InitialPose | None = None
 
 
-MAX_CONFIGURATIONS = 100_000
-"""Poses of a workspace: bounded before any work (each costs a few milliseconds per axis)."""
+MAX_CONFIGURATIONS = 10_000
+"""Poses of a workspace: bounded before any work (each costs about 3 ms per axis on a core: at
+most a minute or two on two cores, with a progress bar)."""
+MAX_REGION_POINTS = 1000
+"""Positions of a workspace region, each solved by inverse kinematics (a few ms each)."""
 
 
 class RobotJoint(StrictModel):

@@ -30,7 +30,7 @@ from impedtool.core.records import (
     WorkspaceRegion,
 )
 from impedtool.spec.loader import LoadedSpec
-from impedtool.spec.models import MAX_CONFIGURATIONS
+from impedtool.spec.models import MAX_CONFIGURATIONS, MAX_REGION_POINTS
 
 if TYPE_CHECKING:
     from impedtool.core.errors import SpecProblem as SpecProblemT
@@ -420,10 +420,12 @@ def robot_setup(loaded: LoadedSpec) -> RobotSetup | None:
             raise SpecError([loaded.problem(("robot", "workspace", "region", "high"), (
                 f"expected each high at or above its low, got low {list(r.low)} and high "
                 f"{list(r.high)} m"))])
-        count = r.points[0] * r.points[1] * r.points[2] + len(workspace.configurations or [])
-        if count > MAX_CONFIGURATIONS:
+        points = r.points[0] * r.points[1] * r.points[2]
+        count = points + len(workspace.configurations or [])
+        if points > MAX_REGION_POINTS or count > MAX_CONFIGURATIONS:
             raise SpecError([loaded.problem(("robot", "workspace", "region", "points"), (
-                f"expected at most {MAX_CONFIGURATIONS} poses in all, got {count}"))])
+                f"expected at most {MAX_REGION_POINTS} region points and {MAX_CONFIGURATIONS} "
+                f"poses in all, got {points} points and {count} poses"))])
         if r.seed is None and workspace.configurations is None:
             raise SpecError([loaded.problem(("robot", "workspace", "region"), (
                 "expected a seed (joint positions the first solve starts from) or a "

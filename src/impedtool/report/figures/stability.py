@@ -60,6 +60,9 @@ def _draw_workspace(row: Any, robot: Any, required: float | None) -> None:
     ax.axvline(robot.nominal, color="0.5", linestyle=":", label="nominal pose")
     if required is not None:
         ax.axhline(required, color="tab:red", linestyle="--", label="required")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("pose (index in robot.workspace.configurations)")
     ax.set_ylabel("stiffness margin (nearer edge)")
     ax.set_title(f"workspace: {len(robot.poses)} poses of {robot.model}", fontsize=9)
