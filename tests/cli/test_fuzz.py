@@ -62,3 +62,24 @@ def test_mutants_never_crash_check_or_derive(cli, tmp_path):
         assert "Traceback" not in derived.stderr and "internal error" not in derived.stderr
         if derived.exit_code != 2:
             json.loads(derived.stdout)
+
+
+@pytest.mark.slow
+def test_robot_spec_mutants_never_crash_check(cli, tmp_path):
+    # The robot pipeline (model loading, poses, the workspace's loops) under the same mutations,
+    # with the models beside the mutants so that their paths resolve; three poses keep it short.
+    import shutil
+
+    shutil.copytree(SPECS / "robots", tmp_path / "robots")
+    text = (SPECS / "iiwa_peg_workspace.yaml").read_text()
+    head, tail = text.split("    configurations:\n")
+    base = (head.replace("nominal: 7", "nominal: 1") + "    configurations:\n"
+            + "\n".join(tail.splitlines()[:3]) + "\n")
+    rng = random.Random(20261217)
+    for n in range(40):
+        (tmp_path / f"r{n:03d}.yaml").write_text(_mutate(base, rng))
+    run = cli("check", tmp_path, "--format", "json")
+    assert run.exit_code in (0, 1, 2), run.stderr
+    report = json.loads(run.stdout)
+    assert len(report["files"]) == 40
+    assert not [p for p in report["problems"] if p["rule"] == "internal-error"]

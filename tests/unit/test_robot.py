@@ -390,3 +390,49 @@ def test_export_judges_the_exported_gains_at_every_pose(cli, tmp_path):
         margins = [p["stiffness_margin"][check["axis"]] for p in robot["poses"]]
         assert check["pose"] == int(np.argmin(margins))
         assert check["stiffness_margin"] == pytest.approx(min(margins), rel=1e-9)
+
+
+def _with_first_configuration(tmp_path: Path, configuration: str, nominal: int) -> Path:
+    shutil.copytree(SPECS / "robots", tmp_path / "robots", dirs_exist_ok=True)
+    lines = (SPECS / "iiwa_peg_workspace.yaml").read_text().splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("      - ["))
+    lines[first] = f"      - {configuration}"
+    text = "\n".join(lines[:first + 3]) + "\n"
+    spec = tmp_path / "singular.yaml"
+    spec.write_text(text.replace("nominal: 7", f"nominal: {nominal}"))
+    return spec
+
+
+def test_a_singular_pose_fails_the_workspace_and_is_not_analysed(cli, tmp_path):
+    # All joints at zero: the iiwa stands straight up, singular along y and z (its effective
+    # inertia there is rounding, about 1e17 kg): not met, and no loop numbers are made up.
+    spec = _with_first_configuration(tmp_path, "[0, 0, 0, 0, 0, 0, 0]", 1)
+    run = cli("stability", spec, "--json", "-")
+    assert run.exit_code == 1
+    robot = run.json()["results"]["robot"]
+    pose = robot["poses"][0]
+    assert pose["pass"] is False and pose["stable"]["z"] is False
+    assert pose["stiffness_margin"]["z"] is None
+    assert any("singular along z" in f["message"] for f in run.json()["findings"])
+    assert robot["coupled"][0]["stable"] is None
+
+
+def test_a_singular_nominal_pose_is_refused(cli, tmp_path):
+    run = cli("stability", _with_first_configuration(tmp_path, "[0, 0, 0, 0, 0, 0, 0]", 0))
+    assert run.exit_code == 2 and "robot.workspace.nominal" in run.stderr
+    assert "singular along" in run.stderr
+
+
+@pytest.mark.parametrize(("name", "text", "expected"), [
+    ("broken.urdf", '<robot name="x"><link name="a"', "not a readable URDF"),
+    ("free.xml", '<mujoco><worldbody><body name="b"><freejoint/><geom size="0.1"/></body>'
+                 '</worldbody></mujoco>', "a fixed-base arm of hinge and slide joints"),
+    ("robot.yaml", "name: x\n", "expected a .urdf or an MJCF .xml file"),
+])
+def test_a_model_the_tool_cannot_use_is_refused_at_robot_model(cli, tmp_path, name, text,
+                                                               expected):
+    spec = _spec(tmp_path, f"model: robots/{name}")
+    (tmp_path / "robots" / name).write_text(text)
+    run = cli("stability", spec)
+    assert run.exit_code == 2 and "robot.model" in run.stderr and expected in run.stderr
+    assert "Traceback" not in run.stderr

@@ -91,6 +91,8 @@ def load_model(path: Path) -> tuple[mujoco.MjModel, dict[str, float]]:
         else:
             model = mujoco.MjModel.from_xml_path(str(path))
             efforts = _mjcf_efforts(model)
+    except RobotModelError:
+        raise
     except ValueError as exc:
         raise RobotModelError(f"MuJoCo cannot load it: {str(exc).strip()}") from None
     allowed = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
@@ -121,6 +123,11 @@ def _mjcf_efforts(model: mujoco.MjModel) -> dict[str, float]:
             gear = abs(float(model.actuator_gear[a, 0])) or 1.0
             out[name] = float(np.max(np.abs(model.actuator_forcerange[a]))) * gear
     return out
+
+
+SINGULAR_RATIO = 1e-9
+"""An axis whose inverse effective inertia is below this fraction of the largest of its kind
+is singular at that pose (:meth:`PoseDynamics.singular_axes`)."""
 
 
 @dataclass(frozen=True)
@@ -169,6 +176,19 @@ class PoseDynamics:
         if not np.any(self.friction):
             return 0.0
         return float(self.cartesian_friction((axis,))[0, 0])
+
+    def singular_axes(self, axes: tuple[Axis, ...]) -> tuple[Axis, ...]:
+        """The axes along which the arm can hardly move its end-effector here: e^T Lambda^-1 e
+        below SINGULAR_RATIO of the largest over the task's axes of the same kind (translational
+        or rotational, so that units do not mix). Their effective inertia is unbounded in the
+        limit, and any number for it is rounding."""
+        inverse = np.diag(self.inverse_inertia(axes))
+        out = []
+        for i, axis in enumerate(axes):
+            same = [inverse[j] for j, a in enumerate(axes) if a.rotational == axis.rotational]
+            if not inverse[i] > SINGULAR_RATIO * max(same):
+                out.append(axis)
+        return tuple(out)
 
     def condition(self, axes: tuple[Axis, ...]) -> float:
         """Lambda's condition number over ``axes`` (2-norm; inf at a singular pose)."""

@@ -165,12 +165,30 @@ def analyse_pose(task: PoseTask) -> PoseVerdict:
     """One pose: its per-axis values, and the design's margins on each axis's loop."""
     pose = task.pose
     axes = tuple(task.loops)
-    stable, margin, delay, excess, searched, edge = {}, {}, {}, {}, {}, {}
+    stable: dict[Axis, bool] = {}
+    margin: dict[Axis, float | None] = {}
+    edge: dict[Axis, float | None] = {}
+    searched: dict[Axis, float | None] = {}
+    delay: dict[Axis, float] = {}
+    excess: dict[Axis, float] = {}
     capacity, needed = {}, {}
     problems: list[str] = []
     passed = True
+    singular = pose.singular_axes(axes)
     for axis, loop in task.loops.items():
         design = task.designs[axis]
+        if axis in singular:
+            # No loop to judge: the arm cannot move along this axis here (a singular pose).
+            stable[axis], margin[axis], edge[axis] = False, None, None
+            delay[axis], excess[axis], searched[axis] = 0.0, -loop.arm.delay, None
+            capacity[axis] = pose.force_capacity(axis)
+            passed = False
+            problems.append(f"{axis}: the pose is singular along {axis}: the joints can hardly "
+                            f"move the end-effector along it (effective "
+                            f"{'inertia' if not axis.rotational else 'rotational inertia'} "
+                            f"{loop.arm.inertia:.3g} {axis.units.inertia}); not analysed, "
+                            "not met")
+            continue
         m = pose_margins(axis, loop, design, task.options)
         stable[axis], margin[axis] = m.stable, m.stiffness_margin
         edge[axis] = _nearer_edge(m)
@@ -357,6 +375,11 @@ def coupled_check(index: int, pose: PoseDynamics, loops: dict[Axis, ContactLoop]
     first = next(iter(loops.values()))
     control = first.controller
     delay = first.arm.delay
+    singular = pose.singular_axes(tuple(loops))
+    if singular:
+        return CoupledCheck(index, "not computed", None, math.nan, per_axis_stable, False,
+                            f"the pose is singular along {' '.join(singular)}: Lambda is not "
+                            "invertible there")
     if any(loop.end_effector.series_stiffness is not None for loop in loops.values()):
         return CoupledCheck(index, "not computed", None, math.nan, per_axis_stable, False,
                             "a series compliance is not modelled in the coupled loop")

@@ -37,7 +37,14 @@ def manipulator_axes(loaded: LoadedSpec) -> dict[Axis, Impedance]:
     if arm is None:
         return resolve.manipulator_axes(loaded)
     setup = arm.setup
-    return robot_axes(loaded, arm.pose(setup.configurations[setup.nominal]), setup.nominal)
+    pose = arm.pose(setup.configurations[setup.nominal])
+    singular = pose.singular_axes(robot_loop_axes(loaded))
+    if singular:
+        raise SpecError([loaded.problem(("robot", "workspace", "nominal"), (
+            f"the nominal pose {setup.nominal} is singular along {' '.join(singular)} (the "
+            "joints can hardly move the end-effector along it there); expected a nominal pose "
+            "whose loops can be analysed: name another configuration"))])
+    return robot_axes(loaded, pose, setup.nominal)
 
 
 def contact_loops(loaded: LoadedSpec, only: Axis | None, control: Controller | None = None,
