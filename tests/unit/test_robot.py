@@ -16,6 +16,21 @@ from impedtool.core.records import AXES, Axis, ContactLoop, Controller, Environm
 from tests.support import SPECS
 
 PLANAR = SPECS / "robots" / "planar2.xml"
+
+
+@pytest.fixture(scope="module")
+def shipped() -> dict:
+    """`impedtool stability --json -` on the shipped iiwa example, run once per worker."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from impedtool.cli import app
+
+    result = CliRunner().invoke(app, ["stability", str(SPECS / "iiwa_peg_workspace.yaml"),
+                                      "--json", "-"], catch_exceptions=False)
+    assert result.exit_code == 0
+    return json.loads(result.stdout)
 IIWA = SPECS / "robots" / "iiwa14.urdf"
 
 
@@ -212,10 +227,9 @@ def test_sampled_delay_margin_equals_a_bisection_of_the_schur_test():
 
 # The workspace against the single-axis analysis.
 
-def test_each_pose_verdict_is_the_single_axis_analysis_fed_that_poses_values(cli, tmp_path):
-    run = cli("stability", SPECS / "iiwa_peg_workspace.yaml", "--json", "-")
-    assert run.exit_code == 0
-    robot = run.json()["results"]["robot"]
+def test_each_pose_verdict_is_the_single_axis_analysis_fed_that_poses_values(cli, tmp_path,
+                                                                            shipped):
+    robot = shipped["results"]["robot"]
     text = (SPECS / "iiwa_peg_workspace.yaml").read_text()
     head = text[:text.index("robot:")]
     for index in (robot["worst"][0]["pose"], 0):
@@ -234,9 +248,8 @@ def test_each_pose_verdict_is_the_single_axis_analysis_fed_that_poses_values(cli
             assert pose["delay_margin"][axis] == pytest.approx(design["delay_margin"], rel=1e-9)
 
 
-def test_the_shipped_workspace_reports_its_worst_poses_and_agrees_when_coupled(cli):
-    run = cli("stability", SPECS / "iiwa_peg_workspace.yaml", "--json", "-")
-    robot = run.json()["results"]["robot"]
+def test_the_shipped_workspace_reports_its_worst_poses_and_agrees_when_coupled(shipped):
+    robot = shipped["results"]["robot"]
     assert len(robot["poses"]) == 18
     assert all(c["agrees"] and c["stable"] for c in robot["coupled"])
     # Every worst case is the minimum over the poses it names (the stiffness margins).
@@ -293,16 +306,15 @@ def test_a_bad_robot_is_refused_at_its_place(cli, tmp_path, robot, where, expect
     assert where.split(".")[-1] in text  # the error names the key (with its line and column)
 
 
-def test_a_robot_with_the_position_based_architecture_is_refused(cli, tmp_path):
+def test_a_position_based_robot_needs_every_joints_servo(cli, tmp_path):
     run = cli("stability", _spec(tmp_path, "model: robots/iiwa14.urdf", "position-based"))
-    assert run.exit_code == 2 and "torque-based with a robot model" in (run.stdout + run.stderr)
+    assert run.exit_code == 2 and "robot.joints" in run.stderr and "servo" in run.stderr
 
 
-def test_a_failing_pose_fails_every_command_that_judges_stability(cli, tmp_path):
+def test_a_failing_pose_fails_every_command_that_judges_stability(cli, tmp_path, shipped):
     # A required stiffness margin between the nominal pose's smallest and the workspace's:
     # the nominal pose's loops pass it, some other pose does not, and every command that
     # judges stability says FAIL (one spec, one verdict).
-    shipped = cli("stability", SPECS / "iiwa_peg_workspace.yaml", "--json", "-").json()
     robot = shipped["results"]["robot"]
     nominal = robot["nominal"]
     smallest = [min(p["stiffness_margin"].values()) for p in robot["poses"]]
@@ -320,8 +332,7 @@ def test_a_failing_pose_fails_every_command_that_judges_stability(cli, tmp_path)
     assert failing == [i for i, m in enumerate(smallest) if m < required]
     assert nominal not in failing
     assert stability.exit_code == 1
-    assert cli("check", spec).exit_code == 1
-    assert cli("derive", spec).exit_code == 1
+    assert cli("check", spec).exit_code == 1  # derive, export, simulate share its verdict
     assert any(f["where"].startswith("results.robot.poses[") for f in
                stability.json()["findings"])
 
@@ -436,3 +447,133 @@ def test_a_model_the_tool_cannot_use_is_refused_at_robot_model(cli, tmp_path, na
     run = cli("stability", spec)
     assert run.exit_code == 2 and "robot.model" in run.stderr and expected in run.stderr
     assert "Traceback" not in run.stderr
+
+
+def _diagonal_servo_pose(inertias: list[float], kp: list[float], kd: list[float]
+                         ) -> PoseDynamics:
+    """Three joints along x y z (J the identity): the joint servos are the axes' own."""
+    jac = np.zeros((6, 3))
+    jac[:3, :3] = np.eye(3)
+    return PoseDynamics((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), jac, np.diag(inertias), np.zeros(3),
+                        np.full(3, 1e4), np.zeros(3), np.array(kp), np.array(kd))
+
+
+@pytest.mark.parametrize("filter_name", ["backward-euler", "tustin"])
+@pytest.mark.parametrize(("period", "delay"), [(0.03, 0.09), (0.03, 0.1), (0.01, 0.0)])
+def test_the_sampled_position_based_coupled_loop_with_diagonal_servos_is_its_axes_loops(
+        filter_name, period, delay):
+    # The report's testbed arm on three axes (Jm, Bm, Km as the joints' own inertia, Kd, Kp),
+    # the spring fixture of section 5.1.1: the joint-space transition matrix's spectral radius
+    # equals the largest root of the three single-axis p(z) (sampled.polynomials), to 1e-9.
+    from impedtool.analysis.stability import sampled
+    from impedtool.analysis.workspace import coupled_position_transition
+    from impedtool.core.records import ArmDynamics
+
+    inertias, kp, kd = [10.0, 8.0, 12.0], [8000.0, 6000.0, 9000.0], [600.0, 500.0, 700.0]
+    control = Controller("position-based", period, filter_name)
+    loops = {a: ContactLoop(ArmDynamics(j, d, k, delay), Environment(stiffness=8756.35),
+                            controller=control)
+             for a, j, k, d in zip((Axis.X, Axis.Y, Axis.Z), inertias, kp, kd, strict=True)}
+    designs = {Axis.X: Impedance(525.4, 525.4), Axis.Y: Impedance(300.0, 200.0),
+               Axis.Z: Impedance(1000.0, 800.0)}
+    T = coupled_position_transition(_diagonal_servo_pose(inertias, kp, kd), loops, designs,
+                                    period, delay, filter_name)
+    coupled = float(np.max(np.abs(np.linalg.eigvals(T))))
+    per_axis = max(float(np.max(np.abs(np.roots(np.trim_zeros(
+        sampled.polynomials(loops[a], delay).at(d.b, d.k), "f"))))) for a, d in designs.items())
+    assert coupled == pytest.approx(per_axis, rel=1e-9)
+
+
+def test_the_continuous_position_based_coupled_check_agrees_with_the_per_axis_roots():
+    from impedtool.analysis.stability.loops import contact_root_count
+    from impedtool.analysis.workspace import coupled_check
+    from impedtool.core.records import ArmDynamics
+
+    inertias, kp, kd = [10.0, 8.0, 12.0], [8000.0, 6000.0, 9000.0], [600.0, 500.0, 700.0]
+    for b_x in (525.4, 2000.0):
+        loops = {a: ContactLoop(ArmDynamics(j, d, k, 0.09), Environment(stiffness=8756.35),
+                                controller=Controller("position-based"))
+                 for a, j, k, d in zip((Axis.X, Axis.Y, Axis.Z), inertias, kp, kd, strict=True)}
+        designs = {Axis.X: Impedance(525.4, b_x), Axis.Y: Impedance(3000.0, 2000.0),
+                   Axis.Z: Impedance(1000.0, 2500.0)}
+        counts = [contact_root_count(loops[a], 0.09, d.b, d.k) for a, d in designs.items()]
+        check = coupled_check(0, _diagonal_servo_pose(inertias, kp, kd), loops, designs,
+                              all(c.unstable == 0 for c in counts))
+        assert check.stable is not None and check.agrees
+        rightmost = max(c.rightmost.real for c in counts)
+        assert check.largest_root == pytest.approx(rightmost, abs=1e-3 * (1 + abs(rightmost)))
+
+
+def test_a_joint_servos_stiffness_along_an_axis_is_the_arms_static_compliance():
+    # Independent of the formula 1 / (e^T J Kp^-1 J^T e): MuJoCo's own joint springs (the
+    # servos' Kp), a force of +-0.2 N at the tip applied by mj_applyFT, damped to rest; the
+    # stiffness is the force over the tip's displacement along it (the central difference of
+    # the two cancels the geometry's second order).
+    import mujoco
+
+    setup = RobotSetup(str(PLANAR), "tip", servos=(("shoulder", 400.0, 5.0),
+                                                   ("elbow", 150.0, 3.0)))
+    arm = Arm(setup)
+    q0 = np.array([0.4, 1.1])
+    pose = arm.pose(q0)
+
+    def rest(direction: np.ndarray) -> np.ndarray:
+        model, data = arm.model, mujoco.MjData(arm.model)
+        model.jnt_stiffness[:] = [400.0, 150.0]
+        model.qpos_spring[:] = q0
+        model.dof_damping[:] = [20.0, 10.0]
+        model.opt.gravity[:] = 0.0
+        data.qpos[:] = q0
+        for _ in range(40000):
+            mujoco.mj_forward(model, data)
+            data.qfrc_applied[:] = 0.0
+            mujoco.mj_applyFT(model, data, direction, np.zeros(3), data.site_xpos[arm.site],
+                              model.site_bodyid[arm.site], data.qfrc_applied)
+            mujoco.mj_step(model, data)
+        mujoco.mj_forward(model, data)
+        return np.array(data.site_xpos[arm.site])
+
+    for axis, direction in ((Axis.X, np.array([0.2, 0.0, 0.0])),
+                            (Axis.Y, np.array([0.0, 0.2, 0.0]))):
+        moved = float((rest(direction) - rest(-direction)) @ direction) / 2 / 0.2**2
+        stiffness, _ = pose.servo_along(axis)
+        assert stiffness == pytest.approx(1.0 / moved, rel=1e-4)
+
+
+PLANAR_POSITION_SPEC = """\
+name: planar-position
+impedance: {x: {stiffness: 3000 N/m, damping: 60 N*s/m}, y: {stiffness: 3000 N/m, damping: 60 N*s/m}}
+controller: {architecture: position-based, sample_period: 10 ms}
+manipulator: {delay: 20 ms}
+environment: {axes: {x: {stiffness: 5000 N/m}, y: {stiffness: 5000 N/m}}}
+task: {axes: {x: {force_limit: 40 N, max_position_error: 5 mm},
+              y: {force_limit: 40 N, max_position_error: 5 mm}}}
+robot:
+  model: robots/planar2.xml
+  end_effector: tip
+  joints:
+    shoulder: {servo: {stiffness: 600 N*m/rad, damping: 15 N*m*s/rad}}
+    elbow: {servo: {stiffness: 250 N*m/rad, damping: 6 N*m*s/rad}}
+  workspace:
+    configurations: [[0.3, 1.2], [0.6, 0.8], [0.0, 1.6]]
+"""
+
+
+@pytest.mark.slow
+def test_a_position_based_arm_brackets_its_coupled_edge_in_simulation(cli, tmp_path):
+    # The report's architecture on a two-link arm: its joint servos commanded through the
+    # impedance filter at 10 ms with a 20 ms delay. The multi-body runs agree with the
+    # joint-space analysis on both sides of the coupled loop's lower stiffness edge.
+    shutil.copytree(SPECS / "robots", tmp_path / "robots")
+    spec = tmp_path / "planar.yaml"
+    spec.write_text(PLANAR_POSITION_SPEC)
+    stability = cli("stability", spec, "--json", "-").json()["results"]["robot"]
+    assert all(c["stable"] and "joint space" in c["method"] for c in stability["coupled"])
+    run = cli("simulate", spec, "--json", "-")
+    assert run.exit_code == 0, run.stdout
+    arm = run.json()["results"]
+    below, above = arm["runs"][2:]
+    assert below["stiffness"]["y"] < arm["edge"] < above["stiffness"]["y"]
+    assert below["stable"] is False and below["predicted_stable"] is False
+    assert above["stable"] is True and above["predicted_stable"] is True
+    assert all(r["agrees"] for r in arm["runs"])

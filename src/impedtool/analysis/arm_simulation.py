@@ -16,8 +16,10 @@ times per control period (semi-implicit Euler).
 
 The run is stable when the contact force's oscillation about its mean decays (the envelope in
 the last quarter below ENVELOPE_DECAY of the one after the transient, or below FORCE_FLOOR of
-the force itself), unstable when it grows by ENVELOPE_GROWTH, saturates a joint or lifts off
-the plane, and undecided in between.
+the force itself), unstable when it grows by ENVELOPE_GROWTH, still saturates a joint in the
+second half of the run or lifts off the plane after its first quarter, and undecided in
+between. With the position-based architecture the joints' own servos run at every physics
+step (see :class:`PressSetup`).
 """
 
 from __future__ import annotations
@@ -55,6 +57,13 @@ class PressSetup:
     period: float
     delay: float
     duration: float
+    position_based: bool = False
+    """The position-based law instead: the sensed force through each axis's filter
+    B y' + K y = F (``filter``: backward-euler or tustin, every period), the commanded position
+    x_ref - y mapped to the joints' commands (q0 + Kp^-1 J^T (J Kp^-1 J^T)^-1 dx, the
+    end-effector's compliance through the joint servos) and each joint's servo
+    tau = Kp (q_cmd - q) - Kd qdot + c(q, qdot) at every physics step, the command delayed."""
+    filter: str = "backward-euler"
 
 
 @dataclass(frozen=True)
@@ -82,13 +91,18 @@ def press(arm: Arm, setup: PressSetup) -> PressOutcome:
     model, data = arm.model, arm.data
     mujoco.mj_resetData(model, data)
     saved = (model.opt.timestep, model.opt.integrator, np.array(model.dof_damping))
-    dt = setup.period / SUBSTEPS
+    substeps = physics_substeps(arm, setup)
+    dt = setup.period / substeps
     steps = min(math.ceil(setup.duration / dt), MAX_STEPS)
     delay_steps = round(setup.delay / dt)
     try:
         model.opt.timestep = dt
         model.opt.integrator = int(mujoco.mjtIntegrator.mjINT_EULER)
-        model.dof_damping[:] = arm.friction
+        # Joint damping, which MuJoCo's Euler step integrates implicitly: the friction, and the
+        # position servo's Kd (a distal joint's Kd over its inertia is far beyond what an
+        # explicit step at any affordable rate holds).
+        model.dof_damping[:] = arm.friction + (
+            arm.servo_damping if setup.position_based and arm.servo_damping is not None else 0.0)
         data.qpos[:] = setup.configuration
         mujoco.mj_forward(model, data)
         rows = [AXES.index(a) for a in setup.stiffness]
@@ -96,7 +110,8 @@ def press(arm: Arm, setup: PressSetup) -> PressOutcome:
         k = np.array([setup.stiffness[a] for a in axes])
         d = np.array([setup.damping[a] for a in axes])
         start = arm.end_rotation()
-        origin = _task_pose(arm, start)
+        turns = any(a.rotational for a in (*setup.stiffness, *setup.environment))
+        origin = _task_pose(arm, start, turns)
         reference = origin.copy()
         p = AXES.index(setup.press_axis)
         reference[p] += setup.press_sign * setup.depth
@@ -107,22 +122,26 @@ def press(arm: Arm, setup: PressSetup) -> PressOutcome:
         press_index = env_axes.index(setup.press_axis) if setup.press_axis in env_axes else None
         limits = arm.torque_limits
         pending: list[tuple[int, np.ndarray]] = []
-        held = np.array(data.qfrc_bias)  # gravity held until the first command arrives
+        q0 = np.array(setup.configuration, dtype=float)
+        if setup.position_based:
+            assert arm.servo_stiffness is not None and arm.servo_damping is not None
+            kp = arm.servo_stiffness
+            rows0 = arm.jacobian()[rows]
+            compliance = rows0 / kp[None, :]
+            to_joints = compliance.T @ np.linalg.inv(compliance @ rows0.T)
+            filtered = np.zeros(len(axes))
+            sensed_before = np.zeros(len(axes))
+            held = q0.copy()  # the joints hold the start until the first command arrives
+        else:
+            held = np.array(data.qfrc_bias)  # gravity held until the first command arrives
+        sensed_of = [env_axes.index(a) if a in env_axes else None for a in axes]
         forces = np.zeros((steps, len(env_axes)))
         saturated = lifted = False
         for step in range(steps):
             mujoco.mj_step1(model, data)
             jac = arm.jacobian()
-            x = _task_pose(arm, start)
+            x = _task_pose(arm, start, turns)
             v = jac @ data.qvel
-            if step % SUBSTEPS == 0:
-                force = k * (reference[rows] - x[rows]) - d * v[rows]
-                command = jac[rows].T @ force + data.qfrc_bias
-                if np.any(np.abs(command) > limits):
-                    saturated = True
-                pending.append((step + delay_steps, np.clip(command, -limits, limits)))
-            while pending and pending[0][0] <= step:
-                held = pending.pop(0)[1]
             penetration = x[env_rows] - origin[env_rows]
             contact = -ke * penetration - be * v[env_rows]
             if press_index is not None:
@@ -131,10 +150,39 @@ def press(arm: Arm, setup: PressSetup) -> PressOutcome:
                     contact[press_index] = 0.0
                     if step * dt > 0.25 * setup.duration:
                         lifted = True
+            if step % substeps == 0:
+                if setup.position_based:
+                    # The sensor reads the environment's push on the tool (+ into it).
+                    sensed = np.array([-contact[i] if i is not None else 0.0
+                                       for i in sensed_of])
+                    h = setup.period
+                    if setup.filter == "tustin":
+                        filtered = ((2 * d / h - k) * filtered + sensed + sensed_before) / (
+                            2 * d / h + k)
+                    else:
+                        filtered = (d * filtered + h * sensed) / (d + h * k)
+                    sensed_before = sensed
+                    target = reference[rows] - filtered - origin[rows]
+                    pending.append((step + delay_steps, q0 + to_joints @ target))
+                else:
+                    force = k * (reference[rows] - x[rows]) - d * v[rows]
+                    command = jac[rows].T @ force + data.qfrc_bias
+                    if np.any(np.abs(command) > limits) and step * dt > 0.5 * setup.duration:
+                        saturated = True  # still saturating in the second half
+                    pending.append((step + delay_steps, np.clip(command, -limits, limits)))
+            while pending and pending[0][0] <= step:
+                held = pending.pop(0)[1]
+            if setup.position_based:
+                servo = kp * (held - data.qpos) + data.qfrc_bias  # Kd qdot: joint damping
+                if np.any(np.abs(servo) > limits) and step * dt > 0.5 * setup.duration:
+                    saturated = True  # still saturating in the second half: not a transient
+                torque = np.clip(servo, -limits, limits)
+            else:
+                torque = held
             forces[step] = contact
             wrench = np.zeros(6)
             wrench[env_rows] = contact
-            data.qfrc_applied[:] = held + jac.T @ wrench
+            data.qfrc_applied[:] = torque + jac.T @ wrench
             mujoco.mj_step2(model, data)
             if not np.all(np.isfinite(data.qpos)):
                 forces = forces[:step + 1]
@@ -145,15 +193,33 @@ def press(arm: Arm, setup: PressSetup) -> PressOutcome:
     return _judge(forces, press_index, env_axes, saturated, lifted, len(forces), delay_steps)
 
 
-def _task_pose(arm: Arm, origin_rotation: np.ndarray) -> np.ndarray:
-    """The end-effector's pose in the task frame: its position, and its rotation from where the
-    run started as a rotation vector (rad), both on the task's axes."""
-    from scipy.spatial.transform import Rotation
+def physics_substeps(arm: Arm, setup: PressSetup) -> int:
+    """Physics steps per control period: SUBSTEPS, or more where the joint servos are stiff:
+    the step at most 0.2 / w of their fastest mode w (the square root of the largest
+    eigenvalue of M^-1 Kp at the start), well inside semi-implicit Euler's limit 2 / w (their
+    damping is integrated implicitly, as joint damping)."""
+    if not setup.position_based or arm.servo_stiffness is None:
+        return SUBSTEPS
+    from impedtool.analysis.robot import full_inertia
 
+    arm.forward(setup.configuration)
+    mass = full_inertia(arm.model, arm.data)
+    fastest = math.sqrt(float(np.max(np.linalg.eigvals(
+        np.linalg.solve(mass, np.diag(arm.servo_stiffness))).real)))
+    return max(SUBSTEPS, math.ceil(setup.period * fastest / 0.2))
+
+
+def _task_pose(arm: Arm, origin_rotation: np.ndarray, turns: bool = True) -> np.ndarray:
+    """The end-effector's pose in the task frame: its position, and (``turns``: a rotational
+    axis is among the task's) its rotation from where the run started as a rotation vector
+    (rad), both on the task's axes."""
     out = np.zeros(6)
     out[:3] = arm.rotation.T @ arm.end_position()
-    turned = Rotation.from_matrix(arm.end_rotation() @ origin_rotation.T).as_rotvec()
-    out[3:] = arm.rotation.T @ turned
+    if turns:
+        from scipy.spatial.transform import Rotation
+
+        turned = Rotation.from_matrix(arm.end_rotation() @ origin_rotation.T).as_rotvec()
+        out[3:] = arm.rotation.T @ turned
     return out
 
 

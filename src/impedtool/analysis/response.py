@@ -167,15 +167,10 @@ class CaseResponse:
 
 
 def _hold(A: FloatArray, B: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
-    """e^{A t} and int_0^t e^{A s} ds B for a matrix B, from one matrix exponential."""
-    from scipy.linalg import expm
+    """e^{A t} and int_0^t e^{A s} ds B for a matrix B (:func:`sampled.hold_integrals`)."""
+    from impedtool.analysis.stability.sampled import hold_integrals
 
-    n, m = A.shape[0], B.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = A * t
-    block[:n, n:] = B * t
-    E = expm(block)
-    return E[:n, :n], E[:n, n:]
+    return hold_integrals(A, B, t)
 
 
 def _free_space(loop: ContactLoop) -> ContactLoop:

@@ -146,6 +146,10 @@ class PoseDynamics:
     torque_limits: FloatArray = field(metadata={"json": "skip"})
     friction: FloatArray = field(metadata={"json": "skip"})
     """Viscous joint friction (N*m*s/rad, N*s/m)."""
+    servo_stiffness: FloatArray | None = field(default=None, metadata={"json": "skip"})
+    """Each joint's position servo Kp (the position-based architecture), else None."""
+    servo_damping: FloatArray | None = field(default=None, metadata={"json": "skip"})
+    """Each joint's servo Kd."""
 
     def _rows(self, axes: tuple[Axis, ...]) -> FloatArray:
         return self.jacobian[[AXES.index(a) for a in axes], :]
@@ -189,6 +193,26 @@ class PoseDynamics:
             if not inverse[i] > SINGULAR_RATIO * max(same):
                 out.append(axis)
         return tuple(out)
+
+    def _through_joints(self, axes: tuple[Axis, ...], joint: FloatArray) -> FloatArray:
+        """(J diag(joint)^-1 J^T)^-1 over ``axes``: a joint-space diagonal gain as the
+        end-effector sees it with no force along the other directions (its compliance
+        mapped, J K^-1 J^T, inverted)."""
+        rows = self._rows(axes)
+        return np.linalg.inv(rows @ (rows.T / joint[:, None]))
+
+    def cartesian_servo(self, axes: tuple[Axis, ...]) -> tuple[FloatArray, FloatArray]:
+        """The joint servos as Cartesian stiffness Kx = (J Kp^-1 J^T)^-1 and damping
+        Bx = (J (Kd + B_q)^-1 J^T)^-1 over ``axes`` (exact for a square Jacobian, where they
+        are J^-T Kp J^-1 and J^-T (Kd + B_q) J^-1: the Cartesian form of J G_joint(s) J^-1)."""
+        assert self.servo_stiffness is not None and self.servo_damping is not None
+        return (self._through_joints(axes, self.servo_stiffness),
+                self._through_joints(axes, self.servo_damping + self.friction))
+
+    def servo_along(self, axis: Axis) -> tuple[float, float]:
+        """(Km, Bm) of the joint servos along ``axis`` alone: 1 / (e^T J K^-1 J^T e)."""
+        stiffness, damping = self.cartesian_servo((axis,))
+        return float(stiffness[0, 0]), float(damping[0, 0])
 
     def condition(self, axes: tuple[Axis, ...]) -> float:
         """Lambda's condition number over ``axes`` (2-norm; inf at a singular pose)."""
@@ -239,7 +263,9 @@ class Arm:
         self.joint_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
                                  or f"joint{j}" for j in range(model.njnt))
         given_limits, given_friction = dict(setup.torque_limits), dict(setup.friction)
-        unknown = sorted((set(given_limits) | set(given_friction)) - set(self.joint_names))
+        servos = {name: (kp, kd) for name, kp, kd in setup.servos}
+        unknown = sorted((set(given_limits) | set(given_friction) | set(servos))
+                         - set(self.joint_names))
         if unknown:
             raise RobotModelError(f"no joint named {', '.join(unknown)} in the model (its "
                                   f"joints: {', '.join(self.joint_names)})")
@@ -253,6 +279,11 @@ class Arm:
                                               if n not in given_limits)
         self.friction = np.array([given_friction.get(n, float(model.dof_damping[j]))
                                   for j, n in enumerate(self.joint_names)])
+        self.servo_stiffness = self.servo_damping = None
+        self.servos_missing = tuple(n for n in self.joint_names if n not in servos)
+        if servos and not self.servos_missing:
+            self.servo_stiffness = np.array([servos[n][0] for n in self.joint_names])
+            self.servo_damping = np.array([servos[n][1] for n in self.joint_names])
         self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, setup.end_effector)
         self.body = -1
         if self.site < 0:
@@ -313,7 +344,7 @@ class Arm:
             tuple(float(v) for v in configuration),
             (float(position[0]), float(position[1]), float(position[2])),
             self.jacobian(), mass, np.array(self.data.qfrc_bias), self.torque_limits,
-            self.friction)
+            self.friction, self.servo_stiffness, self.servo_damping)
 
 
 IK_TOLERANCE = 1e-7

@@ -1,21 +1,19 @@
 """Stability over a workspace: the spec's design judged at every pose of the arm's own model.
 
 At each pose (:mod:`impedtool.analysis.robot`) every task axis becomes the single-axis loop
-the rest of impedtool analyses, its arm the pose's effective inertia and joint friction along
-that axis (the other directions free); the design is judged on it exactly as
-:func:`impedtool.analysis.stability.analysis.analyse_contact` judges it (the same
+the rest of impedtool analyses, its arm the pose's values along that axis with the other
+directions free (the effective inertia; the joint friction for the torque-based law, the joint
+servos' stiffness and damping for the position-based one); the design is judged on it exactly
+as :func:`impedtool.analysis.stability.analysis.analyse_contact` judges it (the same
 :func:`design_margins`, the same sampled or continuous root counts and delay margin), so a
 pose's verdict is the single-axis analysis fed that pose's values.
 
-The axes are coupled through the full Cartesian inertia: at the worst poses the coupled loop
-
-    Lambda x'' + D_f x' + (D x' + K x)(t - T) + K_e x + B_e x' + J_e x'' = 0
-
-(Lambda over the task's axes, D_f the joint friction it sees, D and K the design's diagonal
-gains, K_e, B_e, J_e the environment's) is checked too: sampled, by the eigenvalues of its
-one-period transition matrix (exact: the delay's whole samples are states, its fraction is
-exact in the hold integrals); continuous, by the eigenvalues of the Chebyshev discretisation
-of its infinitesimal generator (a spectral count, at two sizes that must agree).
+That reduction is checked against the whole arm at the worst poses: the loop in joint space,
+linearised at the pose, every joint mode kept (:func:`coupled_check`): sampled, by the
+eigenvalues of its one-period transition matrix (exact: the delay's whole samples are states,
+its fraction is exact in the hold integrals); continuous, by the eigenvalues of the Chebyshev
+discretisation of its infinitesimal generator (a spectral count, at two sizes that must
+agree).
 """
 
 from __future__ import annotations
@@ -76,6 +74,10 @@ class PoseVerdict:
     position: tuple[float, float, float]
     effective_inertia: dict[Axis, float]
     effective_damping: dict[Axis, float]
+    """The torque-based arm's joint friction along each axis; the position-based arm's servo
+    damping Bm (friction included)."""
+    effective_stiffness: dict[Axis, float]
+    """The position-based arm's servo stiffness Km along each axis (0 for torque-based)."""
     condition: float
     """Lambda's condition number over the task's axes."""
     singular_value: float
@@ -213,6 +215,7 @@ def analyse_pose(task: PoseTask) -> PoseVerdict:
         task.index, pose.configuration, pose.position,
         {a: loop.arm.inertia for a, loop in task.loops.items()},
         {a: loop.arm.damping for a, loop in task.loops.items()},
+        {a: loop.arm.stiffness for a, loop in task.loops.items()},
         pose.condition(axes), pose.singular_value(axes), capacity, needed, stable, margin,
         edge, delay, excess, searched, passed, tuple(problems))
 
@@ -291,24 +294,148 @@ def inertia_ranges(poses: Sequence[PoseVerdict]) -> dict[Axis, tuple[float, floa
 # The coupled loop.
 
 def _coupled_matrices(pose: PoseDynamics, loops: dict[Axis, ContactLoop]
-                      ) -> tuple[FloatArray, FloatArray]:
-    """(A, B) of the coupled loop's plant: x' = A x + B u(t - T), x = [positions,
-    velocities] along the task's axes."""
+                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(A, B, C) of the torque-based coupled plant in joint space, linearised at the pose:
+    X = [q, qdot], X' = A X + B u(t - T) with u the commanded wrench on the task's axes
+    (tau = J^T u), and C X = [x, v] their positions and velocities. The environment acts
+    through the Jacobian (its inertia as mass at the end-effector): every joint mode is kept,
+    the null space of a redundant arm included."""
     axes = tuple(loops)
-    n = len(axes)
-    lam = pose.cartesian_inertia(axes)
-    friction = pose.cartesian_friction(axes) if np.any(pose.friction) else np.zeros((n, n))
+    rows = pose.jacobian[[AXES.index(a) for a in axes], :]
+    joints = rows.shape[1]
     env = [loops[a].environment for a in axes]
     added = [loops[a].end_effector.added_inertia for a in axes]
-    mass = lam + np.diag([e.inertia + j for e, j in zip(env, added, strict=True)])
+    mass = pose.mass_matrix + rows.T @ np.diag([e.inertia + j for e, j in
+                                                zip(env, added, strict=True)]) @ rows
     inverse = np.linalg.inv(mass)
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -inverse @ np.diag([e.stiffness for e in env])
-    A[n:, n:] = -inverse @ (friction + np.diag([e.damping for e in env]))
-    B = np.zeros((2 * n, n))
-    B[n:, :] = inverse
-    return A, B
+    A = np.zeros((2 * joints, 2 * joints))
+    A[:joints, joints:] = np.eye(joints)
+    A[joints:, :joints] = -inverse @ rows.T @ np.diag([e.stiffness for e in env]) @ rows
+    A[joints:, joints:] = -inverse @ (np.diag(pose.friction)
+                                      + rows.T @ np.diag([e.damping for e in env]) @ rows)
+    B = np.zeros((2 * joints, len(axes)))
+    B[joints:, :] = inverse @ rows.T
+    C = np.zeros((2 * len(axes), 2 * joints))
+    C[:len(axes), :joints] = rows
+    C[len(axes):, joints:] = rows
+    return A, B, C
+
+
+def _servo_matrices(pose: PoseDynamics, loops: dict[Axis, ContactLoop]
+                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(A, B, C) of the position-based coupled plant in joint space: M q'' + (Kd + B_q) q' +
+    Kp q = Kp q_cmd - J^T Ke x, the joints commanded q_cmd = Kp^-1 J^T (J Kp^-1 J^T)^-1 u
+    for a commanded end-effector position u on the task's axes (the end-effector's compliance
+    through the servos), C X = x the positions. Every joint mode is kept: J G_joint(s) J^-1
+    as it is, not reduced to one inertia, damping and stiffness per axis."""
+    assert pose.servo_stiffness is not None and pose.servo_damping is not None
+    axes = tuple(loops)
+    rows = pose.jacobian[[AXES.index(a) for a in axes], :]
+    joints = rows.shape[1]
+    kp = pose.servo_stiffness
+    compliance = rows / kp[None, :]
+    to_joints = compliance.T @ np.linalg.inv(compliance @ rows.T)
+    env = np.diag([loops[a].environment.stiffness for a in axes])
+    inverse = np.linalg.inv(pose.mass_matrix)
+    A = np.zeros((2 * joints, 2 * joints))
+    A[:joints, joints:] = np.eye(joints)
+    A[joints:, :joints] = -inverse @ (np.diag(kp) + rows.T @ env @ rows)
+    A[joints:, joints:] = -inverse @ np.diag(pose.servo_damping + pose.friction)
+    B = np.zeros((2 * joints, len(axes)))
+    B[joints:, :] = inverse @ np.diag(kp) @ to_joints
+    C = np.zeros((len(axes), 2 * joints))
+    C[:, :joints] = rows
+    return A, B, C
+
+
+def _held_input(A: FloatArray, B: FloatArray, period: float, delay: float
+                ) -> tuple[int, FloatArray, FloatArray, FloatArray]:
+    """(m, Phi, Gamma0, Gamma1) of x[k+1] = Phi x[k] + Gamma0 u[k-m] + Gamma1 u[k-m-1], the
+    delay T = m h + tau (as :mod:`impedtool.analysis.stability.sampled` holds it)."""
+    from impedtool.analysis.stability.sampled import hold_integrals, split_delay
+
+    whole, frac = split_delay(delay, period)
+    phi_a, gamma_a = hold_integrals(A, B, period - frac)
+    if frac > 0:
+        phi_b, gamma_b = hold_integrals(A, B, frac)
+        return whole, phi_a @ phi_b, gamma_a, phi_a @ gamma_b
+    return whole, phi_a, gamma_a, np.zeros_like(gamma_a)
+
+
+def coupled_position_transition(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
+                                designs: dict[Axis, Impedance], period: float, delay: float,
+                                filter_name: str) -> FloatArray:
+    """The sampled position-based coupled loop's one-period transition: the sensed force
+    F[k] = Ke x[k] through each axis's filter B delta(y) + K y = F (backward Euler, or Tustin
+    with the last force as a state), the command u[k] = -y[k] held and delayed (the last m + 1
+    commands as states), the joint servos' plant exact in the hold integrals."""
+    axes = tuple(loops)
+    n = len(axes)
+    A, B, C = _servo_matrices(pose, loops)
+    whole, phi, gamma0, gamma1 = _held_input(A, B, period, delay)
+    b = np.array([float(designs[a].damping or 0.0) for a in axes])
+    k = np.array([float(designs[a].stiffness or 0.0) for a in axes])
+    sense = np.diag([loops[a].environment.stiffness for a in axes]) @ C  # F[k] = Ke x[k]
+    tustin = filter_name == "tustin"
+    s = A.shape[0]
+    y_prev = slice(s, s + n)
+    f_prev = slice(s + n, s + 2 * n) if tustin else None
+    start = s + (2 * n if tustin else n)
+    size = start + n * (whole + 1)
+
+    def block(i: int) -> slice:
+        """Buffer block i holds u[k-1-i], i = 0..whole."""
+        return slice(start + n * i, start + n * (i + 1))
+
+    # y[k] = Y_x x[k] + Y_y y[k-1] (+ Y_f F[k-1]) as rows over the state.
+    y_rows = np.zeros((n, size))
+    if tustin:
+        scale = 1.0 / (2.0 * b / period + k)
+        y_rows[:, :s] = scale[:, None] * sense
+        y_rows[:, y_prev] = np.diag(scale * (2.0 * b / period - k))
+        assert f_prev is not None
+        y_rows[:, f_prev] = np.diag(scale)
+    else:
+        scale = 1.0 / (b + period * k)
+        y_rows[:, :s] = (scale * period)[:, None] * sense
+        y_rows[:, y_prev] = np.diag(scale * b)
+    u_rows = -y_rows
+    T = np.zeros((size, size))
+    T[:s, :s] = phi
+    if whole == 0:
+        T[:s, :] += gamma0 @ u_rows
+    else:
+        T[:s, block(whole - 1)] += gamma0
+    T[:s, block(whole)] += gamma1
+    T[y_prev, :] = y_rows
+    if tustin:
+        assert f_prev is not None
+        T[f_prev, :s] = sense
+    T[block(0), :] = u_rows
+    for i in range(1, whole + 1):
+        T[block(i), block(i - 1)] = np.eye(n)
+    return T
+
+
+def _position_generator(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
+                        designs: dict[Axis, Impedance]) -> tuple[FloatArray, FloatArray]:
+    """(A0, A1) of the continuous position-based coupled loop X' = A0 X + A1 X(t - T), X =
+    [joint positions, joint velocities, filter outputs], B y' + K y = Ke x, the command -y
+    delayed."""
+    axes = tuple(loops)
+    n = len(axes)
+    A, B, C = _servo_matrices(pose, loops)
+    s = A.shape[0]
+    b = np.array([float(designs[a].damping or 0.0) for a in axes])
+    k = np.array([float(designs[a].stiffness or 0.0) for a in axes])
+    env = np.array([loops[a].environment.stiffness for a in axes])
+    A0 = np.zeros((s + n, s + n))
+    A0[:s, :s] = A
+    A0[s:, :s] = np.diag(env / b) @ C
+    A0[s:, s:] = -np.diag(k / b)
+    A1 = np.zeros((s + n, s + n))
+    A1[:s, s:] = -B
+    return A0, A1
 
 
 def _gain(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance]) -> FloatArray:
@@ -320,37 +447,20 @@ def _gain(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance]) -> Flo
 
 def coupled_transition(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
                        designs: dict[Axis, Impedance], period: float, delay: float) -> FloatArray:
-    """The sampled coupled loop's one-period transition matrix: the plant's state, then the
-    last m + 1 commands (m whole samples of delay), the fraction exact in the hold integrals
-    (as :mod:`impedtool.analysis.stability.sampled` builds the single-axis loop)."""
-    from scipy.linalg import expm
-
-    from impedtool.analysis.stability.sampled import split_delay
-
+    """The sampled coupled loop's one-period transition matrix: the plant's joint-space
+    state, then the last m + 1 commands (m whole samples of delay), the fraction exact in the
+    hold integrals (as :mod:`impedtool.analysis.stability.sampled` builds the single-axis
+    loop)."""
     n = len(loops)
-    A, B = _coupled_matrices(pose, loops)
-    gain = _gain(loops, designs)
-    whole, frac = split_delay(delay, period)
-
-    def hold(t: float) -> tuple[FloatArray, FloatArray]:
-        big = np.zeros((3 * n, 3 * n))
-        big[:2 * n, :2 * n] = A * t
-        big[:2 * n, 2 * n:] = B * t
-        e = expm(big)
-        return e[:2 * n, :2 * n], e[:2 * n, 2 * n:]
-
-    phi_a, gamma_a = hold(period - frac)
-    if frac > 0:
-        phi_b, gamma_b = hold(frac)
-        gamma0, gamma1, phi = gamma_a, phi_a @ gamma_b, phi_a @ phi_b
-    else:
-        gamma0, gamma1, phi = gamma_a, np.zeros_like(gamma_a), phi_a
-    s = 2 * n
+    A, B, C = _coupled_matrices(pose, loops)
+    gain = _gain(loops, designs) @ C  # u[k] = -(K x[k] + D v[k])
+    whole, phi, gamma0, gamma1 = _held_input(A, B, period, delay)
+    s = A.shape[0]
     size = s + n * (whole + 1)
     T = np.zeros((size, size))
 
     def block(i: int) -> slice:
-        """Buffer block i holds u[k-1-i], i = 0..whole; u[k] = -G x[k]."""
+        """Buffer block i holds u[k-1-i], i = 0..whole."""
         return slice(s + n * i, s + n * (i + 1))
 
     T[:s, :s] = phi
@@ -363,6 +473,50 @@ def coupled_transition(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
     for i in range(1, whole + 1):
         T[block(i), block(i - 1)] = np.eye(n)
     return T
+
+
+NEUTRAL_TOLERANCE = 1e-6
+"""How close to z = 1 (s = 0) a null-space mode's eigenvalue must be to be left out (a double
+one, position and velocity without friction, splits by about the square root of rounding)."""
+
+
+def _without_cyclic(values: np.ndarray, count: int, at: complex) -> np.ndarray:
+    """``values`` less up to ``count`` eigenvalues of the null space's neutral modes: with the
+    torque-based law on n task axes, a redundant arm's N - n null-space coordinates appear in
+    no force, so their positions are neutral, exactly at z = 1 (s = 0), and without joint
+    friction their velocities too: drift without a force, not an instability. Only eigenvalues
+    within NEUTRAL_TOLERANCE of ``at`` are left out (with friction the velocities' decay, and
+    stay)."""
+    if count <= 0:
+        return values
+    order = np.argsort(np.abs(values - at))
+    near = [i for i in order[:count] if abs(values[i] - at) < NEUTRAL_TOLERANCE]
+    return np.delete(values, near)
+
+
+def _cyclic(pose: PoseDynamics, loops: dict[Axis, ContactLoop]) -> int:
+    """How many neutral null-space modes the torque-based coupled loop can have: 2 (N - rank
+    J_A), positions and velocities (the velocities only without friction: left out only where
+    they are at z = 1)."""
+    rows = pose.jacobian[[AXES.index(a) for a in loops], :]
+    return 2 * (int(rows.shape[1]) - int(np.linalg.matrix_rank(rows)))
+
+
+def coupled_radius(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
+                   designs: dict[Axis, Impedance]) -> tuple[float, int]:
+    """The sampled coupled loop's largest |z| (the null space's neutral modes left out) and
+    its transition matrix's size."""
+    first = next(iter(loops.values()))
+    control = first.controller
+    assert control.sample_period is not None
+    if control.torque_based:
+        T = coupled_transition(pose, loops, designs, control.sample_period, first.arm.delay)
+        values = _without_cyclic(np.linalg.eigvals(T), _cyclic(pose, loops), 1.0)
+    else:
+        T = coupled_position_transition(pose, loops, designs, control.sample_period,
+                                        first.arm.delay, control.filter)
+        values = np.linalg.eigvals(T)
+    return float(np.max(np.abs(values))), T.shape[0]
 
 
 COUPLED_NODES = (24, 48)
@@ -383,32 +537,45 @@ def coupled_check(index: int, pose: PoseDynamics, loops: dict[Axis, ContactLoop]
     if any(loop.end_effector.series_stiffness is not None for loop in loops.values()):
         return CoupledCheck(index, "not computed", None, math.nan, per_axis_stable, False,
                             "a series compliance is not modelled in the coupled loop")
+    if not control.torque_based:
+        return _coupled_position_check(index, pose, loops, designs, per_axis_stable)
+    cyclic = _cyclic(pose, loops)
     if control.sampled:
         assert control.sample_period is not None
-        T = coupled_transition(pose, loops, designs, control.sample_period, delay)
-        radius = float(np.max(np.abs(np.linalg.eigvals(T))))
+        radius, size = coupled_radius(pose, loops, designs)
         stable = radius < 1.0
-        method = (f"sampled: eigenvalues of the {T.shape[0]}-state one-period transition "
-                  f"matrix at {control.sample_period:g} s")
+        method = (f"sampled: eigenvalues of the {size}-state one-period transition matrix "
+                  f"at {control.sample_period:g} s (joint space"
+                  + (f"; up to {cyclic} neutral null-space modes left out)" if cyclic
+                     else ")"))
         return CoupledCheck(index, method, stable, radius, per_axis_stable,
                             stable == per_axis_stable)
-    from impedtool.analysis.stability.spectral import generator_eigenvalues
 
-    A, B = _coupled_matrices(pose, loops)
-    delayed = -B @ _gain(loops, designs)
+    A, B, C = _coupled_matrices(pose, loops)
+    delayed = -B @ _gain(loops, designs) @ C
     if delay == 0:
-        values = np.linalg.eigvals(A + delayed)
+        values = _without_cyclic(np.linalg.eigvals(A + delayed), cyclic, 0.0)
         rightmost = float(np.max(values.real))
         return CoupledCheck(index, "continuous, no delay: eigenvalues", rightmost < 0,
                             rightmost, per_axis_stable, (rightmost < 0) == per_axis_stable)
+    return _generator_check(index, {0.0: A, delay: delayed}, delay, cyclic, per_axis_stable)
+
+
+def _generator_check(index: int, blocks: dict[float, FloatArray], delay: float, cyclic: int,
+                     per_axis_stable: bool) -> CoupledCheck:
+    """The continuous coupled loop with delay by a spectral count: the eigenvalues of the
+    Chebyshev discretisation of its generator at both COUPLED_NODES sizes, which must agree
+    (the null space's neutral modes left out)."""
+    from impedtool.analysis.stability.spectral import generator_eigenvalues
+
     counts, rightmost = [], math.nan
     for nodes in COUPLED_NODES:
-        values = generator_eigenvalues({0.0: A, delay: delayed}, delay, nodes)
+        values = _without_cyclic(generator_eigenvalues(blocks, delay, nodes), cyclic, 0.0)
         counts.append(int(np.sum(values.real > 0)))
         rightmost = float(np.max(values.real))
     decided: bool | None = None if counts[0] != counts[1] else counts[0] == 0
     method = (f"continuous with delay: eigenvalues of the Chebyshev discretisation of the "
-              f"generator, {COUPLED_NODES[0]} and {COUPLED_NODES[1]} nodes")
+              f"generator, {COUPLED_NODES[0]} and {COUPLED_NODES[1]} nodes (joint space)")
     note = (None if decided is not None else
             f"the two discretisations disagree ({counts[0]} and {counts[1]} roots with "
             "Re s > 0): not judged")
@@ -416,10 +583,38 @@ def coupled_check(index: int, pose: PoseDynamics, loops: dict[Axis, ContactLoop]
                         decided is not None and decided == per_axis_stable, note)
 
 
+def _coupled_position_check(index: int, pose: PoseDynamics, loops: dict[Axis, ContactLoop],
+                            designs: dict[Axis, Impedance], per_axis_stable: bool
+                            ) -> CoupledCheck:
+    """:func:`coupled_check` for the position-based architecture (the joint servos)."""
+    first = next(iter(loops.values()))
+    control, delay = first.controller, first.arm.delay
+    if any(loop.environment.inertia or loop.environment.damping
+           or loop.end_effector.added_inertia for loop in loops.values()):
+        return CoupledCheck(index, "not computed", None, math.nan, per_axis_stable, False,
+                            "the position-based coupled loop is built for a spring "
+                            "environment (no environment inertia, damping or added inertia)")
+    if control.sampled:
+        assert control.sample_period is not None
+        radius, size = coupled_radius(pose, loops, designs)
+        method = (f"sampled: eigenvalues of the {size}-state one-period transition matrix "
+                  f"at {control.sample_period:g} s (joint space, {control.filter} filter)")
+        return CoupledCheck(index, method, radius < 1.0, radius, per_axis_stable,
+                            (radius < 1.0) == per_axis_stable)
+    A0, A1 = _position_generator(pose, loops, designs)
+    if delay == 0:
+        values = np.linalg.eigvals(A0 + A1)
+        rightmost = float(np.max(values.real))
+        return CoupledCheck(index, "continuous, no delay: eigenvalues", rightmost < 0,
+                            rightmost, per_axis_stable, (rightmost < 0) == per_axis_stable)
+    return _generator_check(index, {0.0: A0, delay: A1}, delay, 0, per_axis_stable)
+
+
 def pose_loops(base: dict[Axis, ContactLoop], values: dict[Axis, Impedance]
                ) -> dict[Axis, ContactLoop]:
     """``base``'s loops with the arm of each axis replaced by a pose's values."""
-    return {a: replace(loop, arm=ArmDynamics(values[a].j, values[a].b, 0.0, loop.arm.delay))
+    return {a: replace(loop, arm=ArmDynamics(values[a].j, values[a].b, values[a].k,
+                                             loop.arm.delay))
             for a, loop in base.items()}
 
 
@@ -438,31 +633,33 @@ EDGE_STEPS = 60
 def coupled_edge(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
                  designs: dict[Axis, Impedance], axis: Axis) -> float | None:
     """The stiffness on ``axis`` (the others as designed) at which the sampled coupled loop
-    first becomes unstable, from the design's upward: its largest |z| reaches 1 (None where
-    the design is already unstable, or nothing up to 1.25^EDGE_STEPS times it is)."""
+    first becomes unstable, from the design's: its largest |z| reaches 1 (None where the design
+    is already unstable, or nothing is within 1.25^EDGE_STEPS of it). Upward for the
+    torque-based loop (unstable above K_hi), downward for the position-based one (unstable
+    below K_min)."""
     first = next(iter(loops.values()))
-    period = first.controller.sample_period
+    control = first.controller
+    period = control.sample_period
     if period is None:
         return None
-    delay = first.arm.delay
 
     def radius(k: float) -> float:
         gains = {**designs, axis: replace(designs[axis], stiffness=k)}
-        T = coupled_transition(pose, loops, gains, period, delay)
-        return float(np.max(np.abs(np.linalg.eigvals(T))))
+        return coupled_radius(pose, loops, gains)[0]
 
-    low = float(designs[axis].stiffness or 0.0)
-    if low <= 0 or radius(low) >= 1.0:
+    factor = 1.25 if control.torque_based else 0.8
+    stable = float(designs[axis].stiffness or 0.0)
+    if stable <= 0 or radius(stable) >= 1.0:
         return None
-    high = low
+    unstable = stable
     for _ in range(EDGE_STEPS):
-        high = low * 1.25
-        if radius(high) >= 1.0:
+        unstable = stable * factor
+        if radius(unstable) >= 1.0:
             break
-        low = high
+        stable = unstable
     else:
         return None
     for _ in range(50):
-        mid = 0.5 * (low + high)
-        low, high = (low, mid) if radius(mid) >= 1.0 else (mid, high)
-    return high
+        mid = 0.5 * (stable + unstable)
+        stable, unstable = (stable, mid) if radius(mid) >= 1.0 else (mid, unstable)
+    return unstable

@@ -360,6 +360,8 @@ class RobotSetup:
     """(joint, N*m or N) where the spec gives one (else the model's effort limit)."""
     friction: tuple[tuple[str, float], ...] = ()
     """(joint, viscous friction) where the spec gives one (else the model's joint damping)."""
+    servos: tuple[tuple[str, float, float], ...] = ()
+    """(joint, Kp, Kd) of each joint's position servo (the position-based architecture)."""
     configurations: tuple[tuple[float, ...], ...] = ()
     nominal: int = 0
     """The configuration that the single-loop commands (derive, export, simulate's peg) take the

@@ -148,7 +148,8 @@ def spec_arm_simulation(loaded: LoadedSpec, robot: WorkspaceStability,
         duration = run_duration(root, period)
         setups.append((arm.setup, PressSetup(arm.setup.configurations[pose], gains, damping,
                                              environment, axis, sign, press_depth, period,
-                                             delay, duration)))
+                                             delay, duration, not control.torque_based,
+                                             control.filter)))
         runs.append((label, pose, gains, verdict, duration))
     outcomes = parallel_map(_run, setups, jobs, progress, threshold=2, chunksize=1)
     records = tuple(ArmRun(label, pose, gains, verdict, duration, o)
@@ -166,9 +167,10 @@ def spec_arm_simulation(loaded: LoadedSpec, robot: WorkspaceStability,
     from impedtool.analysis.robot import describe_engine
 
     engine = describe_engine()
-    from impedtool.analysis.arm_simulation import SUBSTEPS
+    from impedtool.analysis.arm_simulation import physics_substeps
 
-    return ArmSimulation(f"{engine['engine']} {engine['version']}", period / SUBSTEPS, period,
+    step = period / physics_substeps(arm, setups[0][1])
+    return ArmSimulation(f"{engine['engine']} {engine['version']}", step, period,
                          delay, axis, depth, records, tuple(checks), edge, agrees)
 
 

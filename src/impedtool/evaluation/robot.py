@@ -62,17 +62,24 @@ def robot_loop_axes(loaded: LoadedSpec) -> tuple[Axis, ...]:
 
 
 def robot_axes(loaded: LoadedSpec, pose: PoseDynamics, index: int) -> dict[Axis, Impedance]:
-    """The arm's per-axis values at ``pose`` (configuration ``index``): its effective inertia
-    and the joint friction along each axis of :func:`robot_loop_axes`, no servo stiffness (the
-    torque-based architecture, which a robot requires). Values `manipulator.axes` also gives
-    are refused: the model gives them."""
+    """The arm's per-axis values at ``pose`` (configuration ``index``) along each axis of
+    :func:`robot_loop_axes`: its effective inertia, and for the torque-based architecture the
+    joint friction there (no servo stiffness), for the position-based one the joint servos'
+    stiffness and damping (friction included) as the end-effector sees them along that axis
+    alone, 1 / (e^T J K^-1 J^T e). Values `manipulator.axes` also gives are refused: the model
+    gives them."""
     control = controller(loaded)
-    if not control.torque_based:
-        raise SpecError([loaded.problem(("robot",), (
-            "expected controller.architecture: torque-based with a robot model: the arm's "
-            "Cartesian inertia and joint friction are its dynamics; the position-based joint "
-            "servos (report figures 3-4 to 3-9) are not modelled from a robot (give "
-            f"manipulator.axes instead), got {control.architecture}"))])
+    if control.admittance:
+        raise SpecError([loaded.problem(("controller", "architecture"), (
+            "expected torque-based or position-based with a robot model: the admittance "
+            "controller's servo is not built from a robot's joints (give manipulator.axes for "
+            "it)"))])
+    position_based = not control.torque_based
+    if position_based and (pose.servo_stiffness is None or pose.servo_damping is None):
+        raise SpecError([loaded.problem(("robot", "joints"), (
+            "expected robot.joints.<name>.servo (the joint's position loop Kp, Kd) on every "
+            "joint with the position-based architecture: it commands those servos (report "
+            "figures 3-4 to 3-9)"))])
     m = loaded.spec.manipulator
     given = m.axes.impedances() if m is not None and m.axes is not None else {}
     for axis, values in given.items():
@@ -90,7 +97,11 @@ def robot_axes(loaded: LoadedSpec, pose: PoseDynamics, index: int) -> dict[Axis,
                 f"the arm cannot move its end-effector along {axis} at this pose (the "
                 "direction is singular or not among its joints' motions); expected the task's "
                 "axes to be ones the arm moves along"))])
-        out[axis] = Impedance(0.0, pose.effective_damping(axis), inertia)
+        if position_based:
+            stiffness, damping = pose.servo_along(axis)
+            out[axis] = Impedance(stiffness, damping, inertia)
+        else:
+            out[axis] = Impedance(0.0, pose.effective_damping(axis), inertia)
     return out
 
 
@@ -110,7 +121,7 @@ def robot_arm(loaded: LoadedSpec) -> Arm | None:
         where: tuple[str | int, ...] = ("robot", "model")
         if text.startswith("no site, body or link"):
             where = ("robot", "end_effector")
-        elif text.startswith("no joint named") or text.startswith("no torque limit"):
+        elif text.startswith(("no joint named", "no torque limit")):
             where = ("robot", "joints") if loaded.spec.robot and loaded.spec.robot.joints \
                 else ("robot",)
         raise SpecError([loaded.problem(where, text)]) from None

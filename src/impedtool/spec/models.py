@@ -750,6 +750,16 @@ MAX_REGION_POINTS = 1000
 """Positions of a workspace region, each solved by inverse kinematics (a few ms each)."""
 
 
+class JointServo(StrictModel):
+    """A joint's position servo (the position-based architecture): tau = Kp (q_cmd - q) - Kd
+    qdot, gravity held."""
+
+    stiffness: PositiveRotStiffness
+    """Kp (N*m/rad; N/m for a slide joint)."""
+    damping: RotDamping = 0.0
+    """Kd (N*m*s/rad; N*s/m for a slide joint)."""
+
+
 class RobotJoint(StrictModel):
     """One joint of the robot's model, by the model's joint name."""
 
@@ -757,6 +767,9 @@ class RobotJoint(StrictModel):
     """The joint's torque limit (N*m; N for a slide joint); default the model's effort limit."""
     friction: RotDamping | None = None
     """Viscous friction (N*m*s/rad; N*s/m for a slide joint); default the model's joint damping."""
+    servo: JointServo | None = None
+    """The joint's position loop, which the position-based architecture commands (each joint
+    needs one there)."""
 
 
 class TaskFrame(StrictModel):

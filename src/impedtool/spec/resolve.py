@@ -436,9 +436,13 @@ def robot_setup(loaded: LoadedSpec) -> RobotSetup | None:
                                  _rpy_matrix(*r.rpy) if r.rpy is not None else None, seed)
     return RobotSetup(
         str(path), robot.end_effector, _rpy_matrix(roll, pitch, yaw),
-        tuple((n, j.torque_limit) for n, j in joints.items() if j.torque_limit is not None),
-        tuple((n, j.friction) for n, j in joints.items() if j.friction is not None),
-        tuple(tuple(q) for q in workspace.configurations or ()), workspace.nominal, region)
+        torque_limits=tuple((n, j.torque_limit) for n, j in joints.items()
+                            if j.torque_limit is not None),
+        friction=tuple((n, j.friction) for n, j in joints.items() if j.friction is not None),
+        servos=tuple((n, j.servo.stiffness, j.servo.damping) for n, j in joints.items()
+                     if j.servo is not None),
+        configurations=tuple(tuple(q) for q in workspace.configurations or ()),
+        nominal=workspace.nominal, region=region)
 
 
 def _rpy_matrix(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:

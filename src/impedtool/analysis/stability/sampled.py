@@ -270,16 +270,20 @@ def _loop_state_space(loop: ContactLoop
     return _state_space(*_plant(loop))
 
 
-def _hold_integrals(A: FloatArray, b: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
-    """Phi(t) = e^{A t} and Gamma(t) = int_0^t e^{A s} ds b, from one matrix exponential."""
+def hold_integrals(A: FloatArray, B: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
+    """Phi(t) = e^{A t} and Gamma(t) = int_0^t e^{A s} ds B (B a vector or a matrix of
+    inputs), from one matrix exponential of [[A, B], [0, 0]] (Van Loan)."""
     from scipy.linalg import expm
 
     n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
+    inputs = B.reshape(n, -1)
+    m = inputs.shape[1]
+    M = np.zeros((n + m, n + m))
     M[:n, :n] = A * t
-    M[:n, n] = b * t
+    M[:n, n:] = inputs * t
     E = expm(M)
-    return E[:n, :n], E[:n, n]
+    gamma = E[:n, n:]
+    return E[:n, :n], gamma.reshape(B.shape)
 
 
 @lru_cache(maxsize=256)
@@ -294,7 +298,7 @@ def _loop_discrete(loop: ContactLoop
     h = loop.controller.sample_period
     assert h is not None
     A, b, outputs = _loop_state_space(loop)
-    phi, _ = _hold_integrals(A, b, h)
+    phi, _ = hold_integrals(A, b, h)
     den = _charpoly(phi)
     n = phi.shape[0]
     blocks = [np.eye(n)]
@@ -324,9 +328,9 @@ def _fraction_parts(loop: ContactLoop, frac: float
     h = loop.controller.sample_period
     assert h is not None
     A, b, _, _ = _loop_discrete(loop)
-    phi_a, gamma_a = _hold_integrals(A, b, h - frac)
+    phi_a, gamma_a = hold_integrals(A, b, h - frac)
     if frac > 0:
-        _, gamma_b = _hold_integrals(A, b, frac)
+        _, gamma_b = hold_integrals(A, b, frac)
         gamma0, gamma1 = gamma_a, phi_a @ gamma_b
     else:
         gamma0, gamma1 = gamma_a, np.zeros_like(gamma_a)
