@@ -399,7 +399,8 @@ def test_export_judges_the_exported_gains_at_every_pose(cli, tmp_path):
     robot = cli("stability", spec, "--json", "-").json()["results"]["robot"]
     for check in exported:
         margins = [p["stiffness_margin"][check["axis"]] for p in robot["poses"]]
-        assert check["pose"] == int(np.argmin(margins))
+        # Poses of equal reach tie to rounding (joint 1 alone differs): the margin is the test.
+        assert margins[check["pose"]] == pytest.approx(min(margins), rel=1e-9)
         assert check["stiffness_margin"] == pytest.approx(min(margins), rel=1e-9)
 
 
@@ -577,3 +578,48 @@ def test_a_position_based_arm_brackets_its_coupled_edge_in_simulation(cli, tmp_p
     assert below["stable"] is False and below["predicted_stable"] is False
     assert above["stable"] is True and above["predicted_stable"] is True
     assert all(r["agrees"] for r in arm["runs"])
+
+
+def test_the_batched_workspace_margins_equal_the_per_loop_analysis():
+    # impedtool.analysis.workspace_batch judges many loops at once (batched matrix
+    # exponentials, Schur-Cohn tests and companion eigenvalues, the Illinois method for the
+    # delay margin's edge); pose_margins judges one loop by the single-axis code. Equal to 1e-9
+    # on the shipped arm's loops at random poses, at the design's stiffness and at two with
+    # a delay margin to refine.
+    from dataclasses import replace
+
+    from impedtool.analysis.stability.analysis import StabilityOptions
+    from impedtool.analysis.workspace import pose_loops, pose_margins
+    from impedtool.analysis.workspace_batch import batch_margins, batchable
+    from impedtool.evaluation import robot as spec_robot
+    from impedtool.spec import load_spec, resolve
+
+    loaded = load_spec(SPECS / "iiwa_peg_workspace.yaml")
+    arm = spec_robot.robot_arm(loaded)
+    assert arm is not None
+    base = spec_robot.contact_loops(loaded, None)
+    designs = {a: resolve.stability_design(loaded, a) for a in base}
+    options = StabilityOptions(required_stiffness_margin=2.0, required_delay_margin=0.001)
+    ranges = np.array(arm.joint_ranges())
+    rng = np.random.default_rng(4)
+    loops, chosen, axes = [], [], []
+    for i, q in enumerate(rng.uniform(0.8 * ranges[:, 0], 0.8 * ranges[:, 1], size=(8, 7))):
+        pose = arm.pose(q)
+        for axis, loop in pose_loops(base, spec_robot.robot_axes(loaded, pose, i)).items():
+            for k in (1500.0, 30000.0, 60000.0):
+                loops.append(loop)
+                chosen.append(replace(designs[axis], stiffness=k))
+                axes.append(axis)
+    assert batchable(loops)
+    batched = batch_margins(loops, chosen, options)
+    for axis, loop, design, fast in zip(axes, loops, chosen, batched, strict=True):
+        slow = pose_margins(axis, loop, design, options)
+        assert (fast.stable, fast.passed, fast.unstable_roots) == (
+            slow.stable, slow.passed, slow.unstable_roots)
+        for name in ("stiffness_margin", "stiffness_min", "delay_margin"):
+            a, b = getattr(fast, name), getattr(slow, name)
+            if b is None or not math.isfinite(b):
+                assert a == b or (a is not None and math.isnan(a) and math.isnan(b))
+            else:
+                assert a == pytest.approx(b, rel=1e-9)
+        assert fast.delay_margin_searched_to == slow.delay_margin_searched_to

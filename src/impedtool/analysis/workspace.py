@@ -163,8 +163,10 @@ class PoseTask:
     options: StabilityOptions
 
 
-def analyse_pose(task: PoseTask) -> PoseVerdict:
-    """One pose: its per-axis values, and the design's margins on each axis's loop."""
+def analyse_pose(task: PoseTask, known: dict[Axis, DesignMargins] | None = None
+                 ) -> PoseVerdict:
+    """One pose: its per-axis values, and the design's margins on each axis's loop
+    (``known``: those already computed, by :mod:`impedtool.analysis.workspace_batch`)."""
     pose = task.pose
     axes = tuple(task.loops)
     stable: dict[Axis, bool] = {}
@@ -191,7 +193,7 @@ def analyse_pose(task: PoseTask) -> PoseVerdict:
                             f"{loop.arm.inertia:.3g} {axis.units.inertia}); not analysed, "
                             "not met")
             continue
-        m = pose_margins(axis, loop, design, task.options)
+        m = (known or {}).get(axis) or pose_margins(axis, loop, design, task.options)
         stable[axis], margin[axis] = m.stable, m.stiffness_margin
         edge[axis] = _nearer_edge(m)
         delay[axis], excess[axis] = m.delay_margin, m.delay_margin_excess
@@ -232,7 +234,23 @@ def _nearer_edge(m: DesignMargins) -> float | None:
 
 
 def _analyse_chunk(tasks: list[PoseTask]) -> list[PoseVerdict]:
-    return [analyse_pose(t) for t in tasks]
+    """A piece of poses: every non-singular torque-based sampled loop of the piece judged at
+    once (:func:`impedtool.analysis.workspace_batch.batch_margins`), the rest one by one."""
+    from impedtool.analysis.workspace_batch import batch_margins, batchable
+
+    which: list[tuple[int, Axis]] = []
+    for n, task in enumerate(tasks):
+        singular = task.pose.singular_axes(tuple(task.loops))
+        which += [(n, a) for a in task.loops if a not in singular]
+    loops = [tasks[n].loops[a] for n, a in which]
+    known: list[dict[Axis, DesignMargins]] = [{} for _ in tasks]
+    if loops and batchable(loops):
+        # Each loop's own required margins are the task's (one set for the whole workspace).
+        margins = batch_margins(loops, [tasks[n].designs[a] for n, a in which],
+                                tasks[0].options)
+        for (n, a), m in zip(which, margins, strict=True):
+            known[n][a] = m
+    return [analyse_pose(t, k) for t, k in zip(tasks, known, strict=True)]
 
 
 POSE_CHUNK = 25

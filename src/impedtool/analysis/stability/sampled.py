@@ -468,6 +468,28 @@ def _crossing_stiffnesses(poly: SampledPolynomials, damping: float) -> list[floa
     return sorted(set(out))
 
 
+def gap_samples(edges: Sequence[float]) -> list[float]:
+    """A stiffness inside each gap between consecutive crossings (``edges`` from 0 to the top,
+    inf where unbounded), where the gap's unstable roots are counted."""
+    return [(2.0 * lo if lo > 0 else 1.0) if math.isinf(hi) else (
+        0.5 * hi if lo == 0 else math.sqrt(lo * hi)) for lo, hi in itertools.pairwise(edges)]
+
+
+def damping_slice(damping: float, ks: Sequence[float], edges: Sequence[float],
+                  counts: Sequence[int]) -> DampingSlice:
+    """The slice at ``damping`` from its crossings and each gap's count: the stable gaps,
+    neighbours merged."""
+    intervals: list[tuple[float, float]] = []
+    for (lo, hi), n in zip(itertools.pairwise(edges), counts, strict=True):
+        if n == 0:
+            if intervals and intervals[-1][1] == lo:
+                intervals[-1] = (intervals[-1][0], hi)
+            else:
+                intervals.append((lo, hi))
+    crossings = tuple(Crossing(math.nan, k, 0) for k in ks)
+    return DampingSlice(float(damping), crossings, tuple(intervals), tuple(counts))
+
+
 def damping_slices(poly: SampledPolynomials, dampings: Sequence[float] | FloatArray
                    ) -> list[DampingSlice]:
     """The stable stiffness intervals at each damping B > 0 (exact crossings, counted gaps)."""
@@ -477,20 +499,8 @@ def damping_slices(poly: SampledPolynomials, dampings: Sequence[float] | FloatAr
         limit = poly.limit_at(float(damping))
         top = math.inf if limit is None else limit
         edges = [0.0, *ks, top]
-        counts: list[int] = []
-        intervals: list[tuple[float, float]] = []
-        for lo, hi in itertools.pairwise(edges):
-            sample = (2.0 * lo if lo > 0 else 1.0) if math.isinf(hi) else (
-                0.5 * hi if lo == 0 else math.sqrt(lo * hi))
-            n = poly.count(float(damping), sample).unstable
-            counts.append(n)
-            if n == 0:
-                if intervals and intervals[-1][1] == lo:
-                    intervals[-1] = (intervals[-1][0], hi)
-                else:
-                    intervals.append((lo, hi))
-        crossings = tuple(Crossing(math.nan, k, 0) for k in ks)
-        out.append(DampingSlice(float(damping), crossings, tuple(intervals), tuple(counts)))
+        counts = [poly.count(float(damping), sample).unstable for sample in gap_samples(edges)]
+        out.append(damping_slice(float(damping), ks, edges, counts))
     return out
 
 
