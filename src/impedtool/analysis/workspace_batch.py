@@ -27,7 +27,7 @@ from impedtool.analysis.stability.analysis import (
     design_margins,
 )
 from impedtool.analysis.stability.boundary import DampingSlice, DelayMargin
-from impedtool.analysis.stability.models import contact_model, limit_at, torque_stiffness_limit
+from impedtool.analysis.stability.models import _torque_scales, limit_at, torque_stiffness_limit
 from impedtool.core.arrays import FloatArray
 from impedtool.core.records import ContactLoop, Impedance
 
@@ -56,15 +56,38 @@ def _augmented(A: FloatArray, b: FloatArray, t: FloatArray) -> FloatArray:
     return M
 
 
-def _gammas(A: FloatArray, b: FloatArray, h: float, frac: FloatArray
+TAYLOR_TERMS = 18
+"""Terms of :func:`_expm_many`'s series at a scaled norm of at most 1/2 (its remainder below
+1e-25)."""
+
+
+def _expm_many(M: FloatArray) -> FloatArray:
+    """e^M of each of many small matrices at once: scaling by 2^-s (the largest 1-norm to 1/2),
+    the Taylor series in Horner's form, s squarings; all loops' matrices in one array, where
+    scipy's expm takes one matrix at a time. Used for the edges' refinement only (to rounding
+    scipy's, the scan keeping scipy's for the same arithmetic as the per-loop path)."""
+    norm = float(np.max(np.sum(np.abs(M), axis=-2))) if M.size else 0.0
+    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    X = M / 2.0**squarings
+    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
+    E = eye + X / TAYLOR_TERMS
+    for k in range(TAYLOR_TERMS - 1, 0, -1):
+        E = eye + (X @ E) / k
+    for _ in range(squarings):
+        E = E @ E
+    return E
+
+
+def _gammas(A: FloatArray, b: FloatArray, h: float, frac: FloatArray, fast: bool = False
             ) -> tuple[FloatArray, FloatArray]:
     """Gamma0 = int_0^(h-tau) e^{As} ds b and Gamma1 = e^{A(h-tau)} int_0^tau e^{As} ds b per
-    loop, each loop its own fraction tau."""
+    loop, each loop its own fraction tau (``fast``: by :func:`_expm_many`)."""
     from scipy.linalg import expm
 
+    exp = _expm_many if fast else expm
     n = A.shape[1]
-    after = expm(_augmented(A, b, h - frac))
-    before = expm(_augmented(A, b, frac))
+    after = exp(_augmented(A, b, h - frac))
+    before = exp(_augmented(A, b, frac))
     gamma0 = after[:, :n, n]
     gamma1 = np.einsum("lij,lj->li", after[:, :n, :n], before[:, :n, n])
     gamma1[frac <= 0] = 0.0
@@ -157,8 +180,11 @@ def batch_margins(loops: Sequence[ContactLoop], designs: Sequence[Impedance],
         with np.errstate(divide="ignore"):
             s = complex(np.log(complex(top))) / h if roots.shape[1] else complex(-math.inf)
         counts.append(sampled.SampledRootCount(int(np.sum(mags[i] >= 1.0)), s))
-    models = [contact_model(loop) for loop in loops]
-    tops = [MAX_DELAY_PHASE / m.frequency_scale for m in models]
+    # The delay margin's reach, as contact_model's frequency scale gives it (its coefficients
+    # are not needed: the margins below are computed here).
+    tops = [MAX_DELAY_PHASE / _torque_scales(loop.arm, loop.environment,
+                                             loop.end_effector.added_inertia)[0]
+            for loop in loops]
     margins = _delay_margins(data, damping, stiffness, tops)
     for i, margin in enumerate(margins):
         if margin is None:  # a scan off the h / 8 grid: the per-loop path
@@ -167,8 +193,8 @@ def batch_margins(loops: Sequence[ContactLoop], designs: Sequence[Impedance],
     out = []
     for i in range(L):
         point = PlanePoint(float(damping[i]), float(stiffness[i]))
-        out.append(design_margins(models[i].with_delays((delay,)), point, slices[i], options,
-                                  delay, margins[i], count=counts[i]))
+        out.append(design_margins(None, point, slices[i], options, delay, margins[i],
+                                  count=counts[i], delays=(delay,)))
     return out
 
 
@@ -315,10 +341,17 @@ def _radius(data: _Loops, damping: FloatArray, stiffness: FloatArray, members: l
     sub = _Loops.__new__(_Loops)
     sub.A, sub.b, sub.den = data.A[members], data.b[members], data.den[members]
     sub.C, sub.d, sub.h, sub.n = data.C[members], data.d[members], h, n
-    g0, g1 = _gammas(sub.A, sub.b, h, frac)
+    g0, g1 = _gammas(sub.A, sub.b, h, frac, fast=True)
     q = sub.q(g0, g1, damping[members], stiffness[members])
-    rows = sub.rows(whole, q, int(whole.max()))
-    return np.asarray(np.max(np.abs(_roots(rows)), axis=1))
+    out = np.empty(len(members))
+    # Loops of one whole delay together: no padding, companions no larger than each needs.
+    for m in np.unique(whole):
+        same = np.flatnonzero(whole == m)
+        rows = np.zeros((len(same), n + int(m) + 2))
+        rows[:, :n + 1] = sub.den[same]
+        rows[:, m:m + n + 2] += q[same]
+        out[same] = np.max(np.abs(_roots(rows)), axis=1)
+    return out
 
 
 def _illinois(data: _Loops, damping: FloatArray, stiffness: FloatArray, members: list[int],

@@ -381,19 +381,24 @@ def neutral_bound(model: LoopModel) -> float:
     return float(u[-1]) if u[-1] > 1e-9 * (1 + u[0]) else 0.0
 
 
-def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice,
+def design_margins(model: LoopModel | None, design: PlanePoint, at_design: DampingSlice,
                    options: StabilityOptions, nominal_delay: float,
                    dm: DelayMargin | None = None, several: bool = False,
                    count: RootCount | sampled.SampledRootCount | None = None,
-                   progress: Progress | None = None) -> DesignMargins:
+                   progress: Progress | None = None,
+                   delays: tuple[float, ...] | None = None) -> DesignMargins:
     """Stability, K/K_min and the delay margin of the design at ``nominal_delay``, against the
     required margins. ``dm``: the delay margin if already known (a sampled loop's scan, which
     does not depend on the nominal delay; the exact window does, and is found here);
     ``several``: the problems name the delay (several delays are judged);
-    ``count``: the design's unstable roots if already known (a sampled loop's)."""
+    ``count``: the design's unstable roots if already known (a sampled loop's). With both
+    known the model is not needed: ``model`` None and ``delays`` the loop's delays."""
     b, k = design.damping, design.stiffness
     required_k, required_t = options.required_stiffness_margin, options.required_delay_margin
+    model_delays = model.delays if model is not None else delays
+    assert model_delays is not None
     if count is None:
+        assert model is not None
         count = root_count(model, b, k)
     k_min = at_design.stiffness_min
     containing = next(((lo, hi) for lo, hi in at_design.stable_intervals if lo <= k <= hi), None)
@@ -406,15 +411,16 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         above = math.inf if math.isinf(hi) else hi / k
     margin = None if below is None or above is None else min(below, above)
     if dm is None:
+        assert model is not None
         dm = delay_margin(model, b, k, progress=progress)
     excess = dm.delay - nominal_delay
     by_arm = excess_by_arm = None
-    if len(model.delays) > 1 and len(dm.delays) == len(model.delays) and dm.searched_to is None:
+    if len(model_delays) > 1 and len(dm.delays) == len(model_delays) and dm.searched_to is None:
         # Each arm's own excess; the requirement must hold for the arm with the least (arm 2's
         # delay may be the larger, so arm 1's alone would overstate it).
         by_arm = dm.delays
-        excess_by_arm = tuple(at - own for at, own in zip(dm.delays, model.delays, strict=True))
-        positive = [e for e, own in zip(excess_by_arm, model.delays, strict=True) if own > 0]
+        excess_by_arm = tuple(at - own for at, own in zip(dm.delays, model_delays, strict=True))
+        positive = [e for e, own in zip(excess_by_arm, model_delays, strict=True) if own > 0]
         excess = min(positive) if positive else excess
     problems = []
     stable = count.unstable == 0
@@ -422,9 +428,9 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
     if stable and dm.lower > 0:
         window = (dm.lower, dm.delay)
         below_excess = nominal_delay - dm.lower
-        if dm.lower_delays and len(dm.lower_delays) == len(model.delays) > 1:
+        if dm.lower_delays and len(dm.lower_delays) == len(model_delays) > 1:
             below_excess = min(own - at for own, at in
-                               zip(model.delays, dm.lower_delays, strict=True) if own > 0)
+                               zip(model_delays, dm.lower_delays, strict=True) if own > 0)
     if not stable:
         region = "|z| >= 1" if isinstance(count, sampled.SampledRootCount) else "Re s > 0"
         problems.append(f"design B = {b:.4g}, K = {k:.4g} is unstable "
@@ -437,10 +443,10 @@ def design_margins(model: LoopModel, design: PlanePoint, at_design: DampingSlice
         problems.append(f"stiffness margin {shown} (to {side}) below the required "
                         f"{required_k:g}")
     undetermined = None
-    if dm.searched_to is not None and len(model.delays) > 0:
+    if dm.searched_to is not None and len(model_delays) > 0:
         # Known stable only up to where the scan reached: the excess is at least that much.
-        scale = dm.searched_to / max(model.delays) if max(model.delays) > 0 else 0.0
-        known = [d * scale - d for d in model.delays if d > 0]
+        scale = dm.searched_to / max(model_delays) if max(model_delays) > 0 else 0.0
+        known = [d * scale - d for d in model_delays if d > 0]
         undetermined = min(known) if known else 0.0
         excess = undetermined
     if required_t is not None and stable and undetermined is not None and excess < required_t:

@@ -263,7 +263,7 @@ def _charpoly(matrix: FloatArray) -> FloatArray:
     return coefficients
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=4096)
 def _loop_state_space(loop: ContactLoop
                       ) -> tuple[FloatArray, FloatArray, list[tuple[FloatArray, float]]]:
     """The continuous part of ``loop`` in state space (cached: a delay scan asks many times)."""
