@@ -280,8 +280,7 @@ class Arm:
         self.friction = np.array([given_friction.get(n, float(model.dof_damping[j]))
                                   for j, n in enumerate(self.joint_names)])
         self.servo_stiffness = self.servo_damping = None
-        self.servos_missing = tuple(n for n in self.joint_names if n not in servos)
-        if servos and not self.servos_missing:
+        if servos and all(n in servos for n in self.joint_names):
             self.servo_stiffness = np.array([servos[n][0] for n in self.joint_names])
             self.servo_damping = np.array([servos[n][1] for n in self.joint_names])
         self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, setup.end_effector)

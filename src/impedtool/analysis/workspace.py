@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -265,14 +265,6 @@ def analyse_poses(tasks: Sequence[PoseTask], jobs: int | None = None,
     return [v for piece in done for v in piece]
 
 
-def _excess_or_searched(v: PoseVerdict, axis: Axis) -> float:
-    """The delay beyond the nominal at which the design fails (or that is known stable)."""
-    return v.delay_margin_excess[axis]
-
-
-WORST_CONSTRAINTS = ("stiffness_margin", "delay_margin", "force_capacity", "condition")
-
-
 def worst_cases(poses: Sequence[PoseVerdict], nominal: int) -> list[WorstCase]:
     """For each axis: the pose of the smallest stiffness margin (an unstable pose counts as
     0), the smallest delay margin beyond the nominal delay, the smallest force capacity over
@@ -289,8 +281,12 @@ def worst_cases(poses: Sequence[PoseVerdict], nominal: int) -> list[WorstCase]:
         need = v.force_needed.get(a)
         return v.force_capacity[a] / need if need else v.force_capacity[a]
 
-    measures = {"stiffness_margin": stiffness, "delay_margin": _excess_or_searched,
-                "force_capacity": capacity}
+    def delay(v: PoseVerdict, a: Axis) -> float:
+        """The delay beyond the nominal at which the design fails (or up to which it is known
+        stable)."""
+        return v.delay_margin_excess[a]
+
+    measures = {"stiffness_margin": stiffness, "delay_margin": delay, "force_capacity": capacity}
     for axis in axes:
         for name, measure in measures.items():
             worst = min(poses, key=lambda v, a=axis, f=measure: (f(v, a), v.index))  # type: ignore[misc]
@@ -634,14 +630,6 @@ def pose_loops(base: dict[Axis, ContactLoop], values: dict[Axis, Impedance]
     return {a: replace(loop, arm=ArmDynamics(values[a].j, values[a].b, values[a].k,
                                              loop.arm.delay))
             for a, loop in base.items()}
-
-
-def axes_order(axes: Sequence[Axis]) -> tuple[Axis, ...]:
-    return tuple(a for a in AXES if a in axes)
-
-
-__all__: list[Any] = ["PoseVerdict", "WorkspaceStability", "analyse_poses", "coupled_check",
-                      "pose_margins", "worst_cases"]
 
 
 EDGE_STEPS = 60
