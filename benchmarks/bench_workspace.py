@@ -13,7 +13,12 @@ configurations within the joints' ranges (default 1000, seed 0). Measured in the
   `c2d` of the arm's axis with the delay as states, the law closed around it, and its poles
   (no margins).
 
-The verdicts of the two are compared pose by pose.
+The verdicts of the two are compared pose by pose. Then the same 1000 configurations as a spec
+(`robot.workspace.configurations`): the workspace as `stability` judges it
+(`impedtool.evaluation.workspace.spec_workspace`: each pose's dynamics and per-axis values,
+the verdicts and margins, the worst poses and the coupled loop at them), and the whole
+`impedtool stability SPEC --json -` as a new process (start-up, the nominal pose's analysis,
+the report).
 """
 
 from __future__ import annotations
@@ -49,18 +54,24 @@ def python_control_stable(inertia: float, friction: float, k_env: float, k: floa
     return bool(np.all(np.abs(control.poles(loop)) < 1.0))
 
 
+def judged(loaded):  # type: ignore[no-untyped-def]
+    """The spec's controller, its loops at the nominal pose, designs and required margins."""
+    control_section = resolve.controller(loaded)
+    loops = spec_robot.contact_loops(loaded, None, control_section)
+    designs = {a: resolve.stability_design(loaded, a) for a in loops}
+    st = loaded.spec.stability
+    assert st is not None
+    options = StabilityOptions(required_stiffness_margin=st.required_stiffness_margin,
+                               required_delay_margin=st.required_delay_margin)
+    return control_section, loops, designs, options
+
+
 def main() -> None:
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
     loaded = load_spec(ROOT / "specs" / "iiwa_peg_workspace.yaml")
     arm = spec_robot.robot_arm(loaded)
     assert arm is not None
-    control_section = resolve.controller(loaded)
-    base = spec_robot.contact_loops(loaded, None, control_section)
-    designs = {a: resolve.stability_design(loaded, a) for a in base}
-    st = loaded.spec.stability
-    assert st is not None
-    options = StabilityOptions(required_stiffness_margin=st.required_stiffness_margin,
-                               required_delay_margin=st.required_delay_margin)
+    control_section, base, designs, options = judged(loaded)
     rng = np.random.default_rng(0)
     ranges = np.array(list(arm.joint_ranges()))
     configurations = rng.uniform(0.8 * ranges[:, 0], 0.8 * ranges[:, 1], size=(count, arm.dof))
@@ -76,6 +87,7 @@ def main() -> None:
         except Exception:  # noqa: BLE001  (a singular pose: left out of both)
             continue
         tasks.append(PoseTask(i, pose, pose_loops(base, values), designs, tasks_of, options))
+    analyse_poses(tasks[:5], jobs=1)  # imports and caches warmed, as in a worker
     one = time.perf_counter()
     serial = analyse_poses(tasks[:100], jobs=1)
     one = (time.perf_counter() - one) * len(tasks) / 100
@@ -107,6 +119,44 @@ def main() -> None:
           f"{baseline:.2f} s")
     print(f"  verdicts agree at {agree} of {checked} poses")
     assert serial[0].stable == verdicts[0].stable
+    as_spec(configurations)
+
+
+def as_spec(configurations: np.ndarray) -> None:
+    """The configurations as the shipped spec's workspace: spec_workspace in this process, and
+    the whole command as a new one."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    from impedtool.evaluation.workspace import spec_workspace
+
+    text = (ROOT / "specs" / "iiwa_peg_workspace.yaml").read_text().split("    configurations:")[0]
+    rows = "\n".join("      - [" + ", ".join(f"{v:.6f}" for v in q) + "]" for q in configurations)
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "robots").mkdir()
+        shutil.copy(ROOT / "specs" / "robots" / "iiwa14.urdf", Path(tmp) / "robots")
+        spec = Path(tmp) / "workspace.yaml"
+        spec.write_text(text + "    configurations:\n" + rows + "\n")
+        loaded = load_spec(spec)
+        _, loops, designs, options = judged(loaded)
+        times = []
+        for _ in range(3):
+            spec_robot._loaded_arm.cache_clear()  # the model loaded anew, as in a new process
+            start = time.perf_counter()
+            workspace = spec_workspace(loaded, loops, designs, options)
+            times.append(time.perf_counter() - start)
+        assert workspace is not None
+        whole = []
+        for _ in range(3):
+            start = time.perf_counter()
+            run = subprocess.run([sys.executable, "-m", "impedtool", "stability", str(spec),
+                                  "--json", "-"], capture_output=True, check=False)
+            whole.append(time.perf_counter() - start)
+            assert run.returncode in (0, 1), run.stderr
+    print(f"as a spec of {len(configurations)} configurations ({default_jobs()} cores, best of 3):")
+    print(f"  the workspace as stability judges it (spec_workspace): {min(times):.2f} s")
+    print(f"  the whole `impedtool stability SPEC --json -`, a new process: {min(whole):.2f} s")
 
 
 if __name__ == "__main__":

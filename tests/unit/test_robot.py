@@ -63,6 +63,30 @@ def test_planar_arm_cartesian_inertia_equals_its_closed_form():
             1.0 / np.linalg.inv(expected)[0, 0], rel=1e-9)
 
 
+def test_the_friction_seen_along_an_axis_is_the_power_it_dissipates():
+    # Independent reference: the joint velocity of least kinetic energy that moves the
+    # end-effector at 1 m/s along the axis (the other task directions free), from the KKT
+    # system [[M, J_e^T], [J_e, 0]] [q', -lambda] = [0, 1]; its dissipated power q'^T B q' at
+    # unit speed is the friction seen along the axis (N*s/m). Not Jbar^T B Jbar's formula.
+    import dataclasses
+
+    arm = Arm(RobotSetup(str(IIWA), "tool"))
+    rng = np.random.default_rng(3)
+    ranges = np.array(list(arm.joint_ranges()))
+    friction = rng.uniform(0.05, 2.0, size=arm.dof)
+    for q in rng.uniform(0.8 * ranges[:, 0], 0.8 * ranges[:, 1], size=(20, arm.dof)):
+        pose = dataclasses.replace(arm.pose(q), friction=friction)
+        inertias, frictions = pose.along_axes(AXES)
+        for k, axis in enumerate(AXES):
+            row = pose.jacobian[k]
+            kkt = np.block([[pose.mass_matrix, row[:, None]], [row[None, :], np.zeros((1, 1))]])
+            qdot = np.linalg.solve(kkt, np.r_[np.zeros(arm.dof), 1.0])[:arm.dof]
+            assert frictions[k] == pytest.approx(qdot @ (friction * qdot), rel=1e-9)
+            # ... and twice its kinetic energy at unit speed is the effective inertia.
+            assert inertias[k] == pytest.approx(qdot @ pose.mass_matrix @ qdot, rel=1e-9)
+            assert pose.effective_damping(axis) == pytest.approx(frictions[k], rel=1e-12)
+
+
 def test_planar_arm_torque_limits_come_from_the_mjcf():
     assert list(Arm(RobotSetup(str(PLANAR), "tip")).torque_limits) == [40.0, 20.0]
 

@@ -163,11 +163,24 @@ class PoseDynamics:
         """Lambda over ``axes`` (the other directions free): (J M^-1 J^T)^-1."""
         return np.linalg.inv(self.inverse_inertia(axes))
 
+    def along_axes(self, axes: tuple[Axis, ...]) -> tuple[FloatArray, FloatArray]:
+        """Each axis alone, the other task directions free: the effective inertia
+        1 / (e^T J M^-1 J^T e) (kg, kg*m^2; inf where the joints cannot move the end-effector
+        along it) and the joint friction seen along it, Jbar^T B_q Jbar with the dynamically
+        consistent Jbar = M^-1 J^T Lambda (N*s/m, N*m*s/rad); one solve for all axes."""
+        rows = self._rows(axes)
+        through = np.linalg.solve(self.mass_matrix, rows.T)  # M^-1 J^T, one column per axis
+        inverse = np.einsum("kj,jk->k", rows, through)
+        singular = inverse <= 1e-300
+        inertia = np.where(singular, math.inf, 1.0 / np.where(singular, 1.0, inverse))
+        if not np.any(self.friction):
+            return inertia, np.zeros(len(axes))
+        seen = np.einsum("j,jk->k", self.friction, through**2)
+        return inertia, np.where(singular, math.inf, inertia**2 * seen)
+
     def effective_inertia(self, axis: Axis) -> float:
-        """1 / (e^T Lambda^-1 e): kg, or kg*m^2 on a rotational axis; inf where the joints
-        cannot move the end-effector along ``axis`` (a singular direction)."""
-        value = float(self.inverse_inertia((axis,))[0, 0])
-        return math.inf if value <= 1e-300 else 1.0 / value
+        """1 / (e^T Lambda^-1 e) along ``axis`` (:meth:`along_axes`)."""
+        return float(self.along_axes((axis,))[0][0])
 
     def cartesian_friction(self, axes: tuple[Axis, ...]) -> FloatArray:
         """Jbar^T B_q Jbar over ``axes``, Jbar = M^-1 J^T Lambda (dynamically consistent)."""
@@ -176,10 +189,8 @@ class PoseDynamics:
         return jbar.T @ (self.friction[:, None] * jbar)
 
     def effective_damping(self, axis: Axis) -> float:
-        """The joint friction seen along ``axis`` alone (N*s/m, N*m*s/rad)."""
-        if not np.any(self.friction):
-            return 0.0
-        return float(self.cartesian_friction((axis,))[0, 0])
+        """The joint friction seen along ``axis`` alone (:meth:`along_axes`)."""
+        return float(self.along_axes((axis,))[1][0])
 
     def singular_axes(self, axes: tuple[Axis, ...]) -> tuple[Axis, ...]:
         """The axes along which the arm can hardly move its end-effector here: e^T Lambda^-1 e

@@ -253,7 +253,7 @@ def _analyse_chunk(tasks: list[PoseTask]) -> list[PoseVerdict]:
     return [analyse_pose(t, k) for t, k in zip(tasks, known, strict=True)]
 
 
-POSE_CHUNK = 25
+POSE_CHUNK = 50
 """Poses per piece of work handed to a worker process (and per step of the progress bar)."""
 
 

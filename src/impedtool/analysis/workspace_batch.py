@@ -34,17 +34,17 @@ from impedtool.core.records import ContactLoop, Impedance
 
 def batchable(loops: Sequence[ContactLoop]) -> bool:
     """Loops this module takes: torque-based, sampled, one period and delay, no series
-    compliance, plants of one order."""
+    compliance (so each plant is of the second order: the arm's inertia is positive)."""
     if not loops:
         return False
     first = loops[0]
     control = first.controller
     if not (control.torque_based and control.sampled):
         return False
-    orders = {sampled._loop_state_space(loop)[0].shape[0] for loop in loops}
-    return (len(orders) == 1 and all(
-        loop.controller == control and loop.arm.delay == first.arm.delay
-        and loop.end_effector.series_stiffness is None for loop in loops))
+    return all(loop.controller == control and loop.arm.delay == first.arm.delay
+               and loop.end_effector.series_stiffness is None
+               and loop.arm.inertia + loop.environment.inertia + loop.end_effector.added_inertia
+               > 0 for loop in loops)
 
 
 def _augmented(A: FloatArray, b: FloatArray, t: FloatArray) -> FloatArray:
@@ -64,8 +64,7 @@ TAYLOR_TERMS = 18
 def _expm_many(M: FloatArray) -> FloatArray:
     """e^M of each of many small matrices at once: scaling by 2^-s (the largest 1-norm to 1/2),
     the Taylor series in Horner's form, s squarings; all loops' matrices in one array, where
-    scipy's expm takes one matrix at a time. Used for the edges' refinement only (to rounding
-    scipy's, the scan keeping scipy's for the same arithmetic as the per-loop path)."""
+    scipy's expm takes one matrix at a time (to rounding scipy's: the test of the two paths)."""
     norm = float(np.max(np.sum(np.abs(M), axis=-2))) if M.size else 0.0
     squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
     X = M / 2.0**squarings
@@ -78,16 +77,13 @@ def _expm_many(M: FloatArray) -> FloatArray:
     return E
 
 
-def _gammas(A: FloatArray, b: FloatArray, h: float, frac: FloatArray, fast: bool = False
+def _gammas(A: FloatArray, b: FloatArray, h: float, frac: FloatArray
             ) -> tuple[FloatArray, FloatArray]:
     """Gamma0 = int_0^(h-tau) e^{As} ds b and Gamma1 = e^{A(h-tau)} int_0^tau e^{As} ds b per
-    loop, each loop its own fraction tau (``fast``: by :func:`_expm_many`)."""
-    from scipy.linalg import expm
-
-    exp = _expm_many if fast else expm
+    loop, each loop its own fraction tau."""
     n = A.shape[1]
-    after = exp(_augmented(A, b, h - frac))
-    before = exp(_augmented(A, b, frac))
+    after = _expm_many(_augmented(A, b, h - frac))
+    before = _expm_many(_augmented(A, b, frac))
     gamma0 = after[:, :n, n]
     gamma1 = np.einsum("lij,lj->li", after[:, :n, :n], before[:, :n, n])
     gamma1[frac <= 0] = 0.0
@@ -98,15 +94,42 @@ class _Loops:
     """The loops' period-only parts, stacked: (A, b), det(zI - Phi) and the adjugate rows."""
 
     def __init__(self, loops: Sequence[ContactLoop]) -> None:
-        parts = [sampled._loop_discrete(loop) for loop in loops]
-        self.A = np.array([p[0] for p in parts])
-        self.b = np.array([p[1] for p in parts])
-        self.den = np.array([p[2] for p in parts])
-        # rows[l][o] = (C, d): o = 0 position, 1 velocity.
-        self.C = np.array([[p[3][o][0] for o in range(2)] for p in parts])
-        self.d = np.array([[p[3][o][1] for o in range(2)] for p in parts])
-        self.h = float(loops[0].controller.sample_period or 0.0)
-        self.n = self.A.shape[1]
+        # sampled._plant's torque-based loop without series compliance, for all loops at once:
+        # den(s) = (J + Je + Ja) s^2 + (b + Be) s + Ke, outputs position 1 / den and velocity
+        # s / den; the controllable canonical form of sampled._state_space.
+        L = len(loops)
+        self.h = h = float(loops[0].controller.sample_period or 0.0)
+        self.n = n = 2
+        stiff = np.array([loop.environment.stiffness for loop in loops])
+        damp = np.array([loop.arm.damping + loop.environment.damping for loop in loops])
+        lead = np.array([loop.arm.inertia + (loop.environment.inertia
+                                            + loop.end_effector.added_inertia)
+                         for loop in loops])
+        self.A = np.zeros((L, n, n))
+        self.A[:, 0, 1] = 1.0
+        self.A[:, 1, 0] = -((0.0 + stiff) / lead)
+        self.A[:, 1, 1] = -(damp / lead)
+        self.b = np.zeros((L, n))
+        self.b[:, 1] = 1.0
+        c = np.zeros((L, 2, n))  # per output o (0 position, 1 velocity): c_o
+        c[:, 0, 0] = 1.0 / lead
+        c[:, 1, 1] = 1.0 / lead
+        self.d = np.zeros((L, 2))
+        # sampled._loop_discrete: Phi = e^{A h}, det(zI - Phi) by Faddeev-LeVerrier, and the
+        # rows C[o][k] = c_o^T B_k of the adjugate.
+        phi = _expm_many(_augmented(self.A, self.b, np.full(L, h)))[:, :n, :n]
+        eye = np.eye(n)
+        den = np.empty((L, n + 1))
+        den[:, 0] = 1.0
+        work = np.zeros_like(phi)
+        for k in range(1, n + 1):
+            work = phi @ work + den[:, k - 1, None, None] * eye
+            den[:, k] = -np.trace(phi @ work, axis1=1, axis2=2) / k
+        self.den = den
+        blocks = [np.broadcast_to(eye, phi.shape)]
+        for k in range(1, n):
+            blocks.append(phi @ blocks[-1] + den[:, k, None, None] * eye)
+        self.C = np.stack([np.einsum("loj,ljm->lom", c, block) for block in blocks], axis=2)
 
     def q(self, gamma0: FloatArray, gamma1: FloatArray, damping: FloatArray,
           stiffness: FloatArray) -> FloatArray:
@@ -198,45 +221,62 @@ def batch_margins(loops: Sequence[ContactLoop], designs: Sequence[Impedance],
     return out
 
 
+def _polymul_rows(a: FloatArray, b: FloatArray) -> FloatArray:
+    """np.polymul of each row of ``a`` by the same row of ``b`` (rows of one length)."""
+    L, S = a.shape
+    out = np.zeros((L, 2 * S - 1))
+    for j in range(S):
+        out[:, j:j + S] += a * b[:, j:j + 1]
+    return out
+
+
+def _polyval_rows(p: FloatArray, z: np.ndarray) -> np.ndarray:
+    """np.polyval of each row of ``p`` at each of the same row's points ``z`` (L, R)."""
+    out = np.zeros(z.shape, dtype=complex)
+    for j in range(p.shape[1]):
+        out = out * z + p[:, j:j + 1]
+    return out
+
+
 def _slices(p0: FloatArray, pb: FloatArray, pk: FloatArray, damping: FloatArray,
             limits: list[tuple[float, float] | None]) -> list[DampingSlice]:
     """:func:`sampled.damping_slices` at each loop's own damping."""
     L = len(p0)
     q = p0 + damping[:, None] * pb
-    crossing_rows = []
-    for i in range(L):
-        r = np.polysub(np.polymul(q[i], pk[i][::-1]), np.polymul(pk[i], q[i][::-1]))
-        crossing_rows.append(np.trim_zeros(r, "f"))
-    ks_all: list[list[float]] = []
-    # Group by length: the companion eigenvalues of each group at once.
+    crossing = _polymul_rows(q, pk[:, ::-1]) - _polymul_rows(pk, q[:, ::-1])
+    # np.trim_zeros(r, "f") of each row: its leading zeros dropped.
+    nonzero = crossing != 0
+    starts = np.where(nonzero.any(axis=1), np.argmax(nonzero, axis=1), crossing.shape[1])
     found: dict[int, np.ndarray] = {}
-    by_length: dict[int, list[int]] = {}
-    for i, r in enumerate(crossing_rows):
-        by_length.setdefault(r.size, []).append(i)
-    for length, members in by_length.items():
-        if length > 1:
-            roots = _roots(np.array([crossing_rows[i] for i in members]))
-            for j, i in enumerate(members):
-                found[i] = roots[j]
+    # Grouped by length: the companion eigenvalues of each group at once.
+    for first in np.unique(starts):
+        members = np.flatnonzero(starts == first)
+        if crossing.shape[1] - first > 1:
+            roots = _roots(crossing[members, first:])
+            found.update(zip(members.tolist(), roots, strict=True))
         else:
-            for i in members:
-                found[i] = np.zeros(0, dtype=complex)
+            found.update((member, np.zeros(0, dtype=complex)) for member in members.tolist())
+    # Each loop's candidate crossings z = +-1 and its roots near the circle (on the circle),
+    # padded with NaN to one width, and the stiffness -q(z) / pk(z) at each.
+    width = 2 + max((r.size for r in found.values()), default=0)
+    points = np.full((L, width), np.nan, dtype=complex)
+    points[:, 0], points[:, 1] = 1.0, -1.0
     for i in range(L):
         roots = found[i]
-        near = roots[np.abs(np.abs(roots) - 1.0) < sampled.UNIT_CIRCLE_TOLERANCE]
-        candidates: list[complex] = [1.0 + 0j, -1.0 + 0j]
-        candidates += [complex(z) / abs(z) for z in near if z.imag >= 0]
+        near = roots[(np.abs(np.abs(roots) - 1.0) < sampled.UNIT_CIRCLE_TOLERANCE)
+                     & (roots.imag >= 0)]
+        points[i, 2:2 + near.size] = near / np.abs(near)
+    den = _polyval_rows(pk, points)
+    with np.errstate(all="ignore"):
+        k_all = -_polyval_rows(q, points) / den
+    ks_all: list[list[float]] = []
+    for i in range(L):
         limit = limit_at(limits[i], float(damping[i]))
         top = sampled.MAX_STIFFNESS if limit is None else limit
-        ks = []
-        for z in candidates:
-            den = np.polyval(pk[i], z)
-            if den == 0:
-                continue
-            k = -np.polyval(q[i], z) / den
-            if np.isfinite(k) and 0 < k.real < top:
-                ks.append(float(k.real))
-        ks_all.append(sorted(set(ks)))
+        k = k_all[i]
+        keep = ~np.isnan(points[i].real) & (den[i] != 0) & np.isfinite(k) & (k.real > 0) & (
+            k.real < top)
+        ks_all.append(sorted({float(v) for v in k.real[keep]}))
     # The unstable roots between consecutive crossings, every sample of every loop at once.
     samples: list[tuple[int, float]] = []
     edges_all = []
@@ -262,8 +302,6 @@ def _delay_margins(data: _Loops, damping: FloatArray, stiffness: FloatArray,
                    tops: list[float]) -> list[DelayMargin | None]:
     """:func:`sampled.delay_margin` of every loop: the scan on the grid h / 8 (all loops'
     delays of a piece tested together), then the Illinois method on the spectral radius."""
-    from scipy.linalg import expm
-
     L, n, h = len(damping), data.n, data.h
     per = sampled.MARGIN_STEPS_PER_SAMPLE
     reach = np.array([min(t, sampled.MAX_DELAY_SAMPLES * h) for t in tops])
@@ -278,7 +316,7 @@ def _delay_margins(data: _Loops, damping: FloatArray, stiffness: FloatArray,
         if not at_zero[i]:
             out[i] = DelayMargin(0.0, None, False, (0.0,))
     # The scan's grid: fraction j h / per from powers of one exponential per loop.
-    E1 = expm(_augmented(data.A, data.b, np.full(L, h / per)))
+    E1 = _expm_many(_augmented(data.A, data.b, np.full(L, h / per)))
     powers = [np.broadcast_to(np.eye(n + 1), E1.shape).copy(), E1]
     for _ in range(2, per + 1):
         powers.append(powers[-1] @ E1)
@@ -331,25 +369,34 @@ def _delay_margins(data: _Loops, damping: FloatArray, stiffness: FloatArray,
     return out
 
 
+RADIUS_BUCKET = 4
+"""Whole delays (samples) of one companion call in :func:`_radius`."""
+
+
 def _radius(data: _Loops, damping: FloatArray, stiffness: FloatArray, members: list[int],
             delays: FloatArray) -> FloatArray:
     """Each member loop's largest root |z| at its own delay."""
     h, n = data.h, data.n
-    splits = [sampled.split_delay(float(t), h) for t in delays]
-    whole = np.array([m for m, _ in splits])
-    frac = np.array([f for _, f in splits])
+    # sampled.split_delay of each delay, in the same arithmetic.
+    whole = np.floor(delays / h + 1e-12).astype(int)
+    frac = np.maximum(delays - whole * h, 0.0)
+    frac[frac < 1e-12 * h] = 0.0
     sub = _Loops.__new__(_Loops)
     sub.A, sub.b, sub.den = data.A[members], data.b[members], data.den[members]
     sub.C, sub.d, sub.h, sub.n = data.C[members], data.d[members], h, n
-    g0, g1 = _gammas(sub.A, sub.b, h, frac, fast=True)
+    g0, g1 = _gammas(sub.A, sub.b, h, frac)
     q = sub.q(g0, g1, damping[members], stiffness[members])
     out = np.empty(len(members))
-    # Loops of one whole delay together: no padding, companions no larger than each needs.
-    for m in np.unique(whole):
-        same = np.flatnonzero(whole == m)
-        rows = np.zeros((len(same), n + int(m) + 2))
+    # Loops of nearby whole delays together, each row z^(top - m) p_m(z) (its added roots at
+    # 0 leave the largest |z| as it is): few companion calls, none much larger than it needs.
+    bucket = (whole + RADIUS_BUCKET - 1) // RADIUS_BUCKET
+    for b in np.unique(bucket):
+        same = np.flatnonzero(bucket == b)
+        top = int(whole[same].max())
+        rows = np.zeros((len(same), n + top + 2))
         rows[:, :n + 1] = sub.den[same]
-        rows[:, m:m + n + 2] += q[same]
+        cols = whole[same][:, None] + np.arange(n + 2)[None, :]
+        rows[np.arange(len(same))[:, None], cols] += q[same]
         out[same] = np.max(np.abs(_roots(rows)), axis=1)
     return out
 

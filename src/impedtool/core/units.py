@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -68,10 +69,32 @@ class QuantityError(ValueError):
     """A value is not a quantity of the expected kind; the message says what was found."""
 
 
+PINT_OPTIONAL = ("babel", "dask", "uncertainties")
+"""Packages pint imports at its own import when they are installed, for features impedtool does
+not use (locale formatting, dask arrays of quantities, uncertain magnitudes); with dask and
+babel present that is about 0.13 s of every command's start (`python -X importtime`)."""
+
+
+def _import_pint() -> Any:
+    """pint, imported with its optional packages hidden from it (each that is not imported
+    yet), then visible again: impedtool's own use of dask (Monte-Carlo's ``--scheduler``)
+    imports it as usual afterwards."""
+    hidden = [name for name in PINT_OPTIONAL if name not in sys.modules]
+    for name in hidden:
+        sys.modules[name] = None  # type: ignore[assignment]  # import and find_spec say absent
+    try:
+        import pint
+    finally:
+        for name in hidden:
+            if sys.modules.get(name, False) is None:
+                del sys.modules[name]
+    return pint
+
+
 @lru_cache(maxsize=1)
 def registry() -> Any:
     """The application's single pint UnitRegistry (built on first use: pint is slow to load)."""
-    import pint
+    pint = _import_pint()
 
     try:
         # pint's own on-disk cache of its parsed definitions makes a start about 0.2 s faster.

@@ -279,8 +279,9 @@ def _torque_loop(loaded: LoadedSpec, target: str, departures: Sequence[Departure
         from impedtool.analysis.workspace import pose_loops
 
         each = []
+        values_at = spec_robot.robot_axes_of(loaded)
         for index, q in enumerate(arm.setup.configurations):
-            values = spec_robot.robot_axes(loaded, arm.pose(q), index)
+            values = values_at(arm.pose(q), index)
             each.append((index, torque_loop_checks(pose_loops(loops, values), gains, rate,
                                                    required)))
         checks = tightest_checks(each)

@@ -9,6 +9,7 @@ values; without one, `manipulator.axes` as :mod:`impedtool.spec.resolve` gives t
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from functools import lru_cache
 
@@ -62,12 +63,18 @@ def robot_loop_axes(loaded: LoadedSpec) -> tuple[Axis, ...]:
 
 
 def robot_axes(loaded: LoadedSpec, pose: PoseDynamics, index: int) -> dict[Axis, Impedance]:
-    """The arm's per-axis values at ``pose`` (configuration ``index``) along each axis of
-    :func:`robot_loop_axes`: its effective inertia, and for the torque-based architecture the
-    joint friction there (no servo stiffness), for the position-based one the joint servos'
-    stiffness and damping (friction included) as the end-effector sees them along that axis
-    alone, 1 / (e^T J K^-1 J^T e). Values `manipulator.axes` also gives are refused: the model
-    gives them."""
+    """The arm's per-axis values at ``pose`` (configuration ``index``); see
+    :func:`robot_axes_of`."""
+    return robot_axes_of(loaded)(pose, index)
+
+
+def robot_axes_of(loaded: LoadedSpec) -> Callable[[PoseDynamics, int], dict[Axis, Impedance]]:
+    """The arm's per-axis values at a pose (configuration ``index``), the spec's own checks
+    made once, before any pose: along each axis of :func:`robot_loop_axes` its effective
+    inertia, and for the torque-based architecture the joint friction there (no servo
+    stiffness), for the position-based one the joint servos' stiffness and damping (friction
+    included) as the end-effector sees them along that axis alone, 1 / (e^T J K^-1 J^T e).
+    Values `manipulator.axes` also gives are refused: the model gives them."""
     control = controller(loaded)
     if control.admittance:
         raise SpecError([loaded.problem(("controller", "architecture"), (
@@ -75,11 +82,6 @@ def robot_axes(loaded: LoadedSpec, pose: PoseDynamics, index: int) -> dict[Axis,
             "controller's servo is not built from a robot's joints (give manipulator.axes for "
             "it)"))])
     position_based = not control.torque_based
-    if position_based and (pose.servo_stiffness is None or pose.servo_damping is None):
-        raise SpecError([loaded.problem(("robot", "joints"), (
-            "expected robot.joints.<name>.servo (the joint's position loop Kp, Kd) on every "
-            "joint with the position-based architecture: it commands those servos (report "
-            "figures 3-4 to 3-9)"))])
     m = loaded.spec.manipulator
     given = m.axes.impedances() if m is not None and m.axes is not None else {}
     for axis, values in given.items():
@@ -89,20 +91,30 @@ def robot_axes(loaded: LoadedSpec, pose: PoseDynamics, index: int) -> dict[Axis,
                 raise SpecError([loaded.problem(("manipulator", "axes", *m.axes.source(axis, name)), (
                     f"expected no manipulator {name} on axis {axis} with a robot model: the "
                     "model gives the arm's inertia and friction at each pose of the workspace"))])
-    out = {}
-    for axis in robot_loop_axes(loaded):
-        inertia = pose.effective_inertia(axis)
-        if not math.isfinite(inertia):
-            raise SpecError([loaded.problem(("robot", "workspace", "configurations", index), (
-                f"the arm cannot move its end-effector along {axis} at this pose (the "
-                "direction is singular or not among its joints' motions); expected the task's "
-                "axes to be ones the arm moves along"))])
-        if position_based:
-            stiffness, damping = pose.servo_along(axis)
-            out[axis] = Impedance(stiffness, damping, inertia)
-        else:
-            out[axis] = Impedance(0.0, pose.effective_damping(axis), inertia)
-    return out
+    axes = robot_loop_axes(loaded)
+
+    def at(pose: PoseDynamics, index: int) -> dict[Axis, Impedance]:
+        if position_based and (pose.servo_stiffness is None or pose.servo_damping is None):
+            raise SpecError([loaded.problem(("robot", "joints"), (
+                "expected robot.joints.<name>.servo (the joint's position loop Kp, Kd) on "
+                "every joint with the position-based architecture: it commands those servos "
+                "(report figures 3-4 to 3-9)"))])
+        inertias, frictions = pose.along_axes(axes)
+        out = {}
+        for axis, inertia, friction in zip(axes, inertias, frictions, strict=True):
+            if not math.isfinite(inertia):
+                raise SpecError([loaded.problem(("robot", "workspace", "configurations", index), (
+                    f"the arm cannot move its end-effector along {axis} at this pose (the "
+                    "direction is singular or not among its joints' motions); expected the "
+                    "task's axes to be ones the arm moves along"))])
+            if position_based:
+                stiffness, damping = pose.servo_along(axis)
+                out[axis] = Impedance(stiffness, damping, float(inertia))
+            else:
+                out[axis] = Impedance(0.0, float(friction), float(inertia))
+        return out
+
+    return at
 
 
 def robot_arm(loaded: LoadedSpec) -> Arm | None:
@@ -203,8 +215,8 @@ def workspace_spans(loaded: LoadedSpec) -> dict[Axis, dict[str, Span]]:
     arm = robot_arm(loaded)
     if arm is None:
         return {}
-    values = [robot_axes(loaded, arm.pose(q), i)
-              for i, q in enumerate(arm.setup.configurations)]
+    values_at = robot_axes_of(loaded)
+    values = [values_at(arm.pose(q), i) for i, q in enumerate(arm.setup.configurations)]
     out: dict[Axis, dict[str, Span]] = {}
     for axis in values[0]:
         inertias = [v[axis].j for v in values]

@@ -36,9 +36,10 @@ def spec_workspace(loaded: LoadedSpec, loops: dict[Axis, ContactLoop],
     setup = arm.setup
     tasks_of = resolve.task_design(loaded).task
     tasks = []
+    values_at = spec_robot.robot_axes_of(loaded)
     for index, q in enumerate(setup.configurations):
         pose = arm.pose(q)
-        values = spec_robot.robot_axes(loaded, pose, index)
+        values = values_at(pose, index)
         tasks.append(PoseTask(index, pose, pose_loops(base, values), judged, tasks_of, options))
     verdicts = analyse_poses(tasks, options.jobs, progress)
     worst = worst_cases(verdicts, setup.nominal)

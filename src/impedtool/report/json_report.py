@@ -129,6 +129,8 @@ def envelope(results: Sequence[CommandResult[Any, Any]]) -> dict[str, Any]:
 
 LEAF_LIST = 8
 """Lists of this many plain values (or lists of them) or more are written on one line each."""
+RECORD_LIST = 100
+"""Lists of this many objects or more (a workspace's poses) are written one object a line."""
 
 
 def encode(document: dict[str, Any]) -> str:
@@ -138,18 +140,24 @@ def encode(document: dict[str, Any]) -> str:
     The standard library's indenting encoder is pure Python; its C encoder runs only without
     indentation. So each such list is encoded apart by the C encoder and put in its place in the
     indented structure: the same JSON values, 10 to 20 times faster on a large report, and
-    as readable. NaN and infinity are refused as before (``allow_nan=False``)."""
+    as readable. A long list of objects (a workspace of 1000 poses) is written one object a
+    line, each by the C encoder. NaN and infinity are refused as before (``allow_nan=False``)."""
     leaves: list[str] = []
     # A token no input can know, so that no string of the report is taken for a placeholder.
     token = secrets.token_hex(8)
+
+    def leaf(value: Any) -> str:
+        leaves.append(json.dumps(value, allow_nan=False, separators=(", ", ": ")))
+        return f"\x00{token}:{len(leaves) - 1}\x00"
 
     def lift(node: Any) -> Any:
         if isinstance(node, dict):
             return {k: lift(v) for k, v in node.items()}
         if isinstance(node, (list, tuple)):
             if len(node) >= LEAF_LIST and _plain(node):
-                leaves.append(json.dumps(list(node), allow_nan=False, separators=(", ", ": ")))
-                return f"\x00{token}:{len(leaves) - 1}\x00"
+                return leaf(list(node))
+            if len(node) >= RECORD_LIST and all(type(v) is dict for v in node):
+                return [leaf(v) for v in node]
             return [lift(v) for v in node]
         return node
 
