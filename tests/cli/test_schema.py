@@ -64,6 +64,14 @@ REFUSED = [
     (BASE + "task:\n  insertion: {chamfer_angle: 90 deg, friction: 0.2,\n"
             "    lateral_misalignment: 1 cm, chamfer_end_depth: 1 cm, slot_end_depth: 2 cm,\n"
             "    reference_final_depth: 3 cm}\n", "chamfer"),
+    # A range written high..low, in SI, with the unit once, and with the same unit twice.
+    (BASE + "task:\n  insertion: {chamfer_angle: 45 deg, friction: 0.5..0.2,\n"
+            "    lateral_misalignment: 1 cm, chamfer_end_depth: 1 cm, slot_end_depth: 2 cm,\n"
+            "    reference_final_depth: 3 cm}\n", "LO <= HI"),
+    (BASE + "task:\n  insertion: {chamfer_angle: 49..41 deg, friction: 0.2,\n"
+            "    lateral_misalignment: 1 cm, chamfer_end_depth: 1 cm, slot_end_depth: 2 cm,\n"
+            "    reference_final_depth: 3 cm}\n", "LO <= HI"),
+    (BASE + "environment:\n  axes:\n    z: {stiffness: 3.5 kN/m..3 kN/m}\n", "LO <= HI"),
     # A right-angle chamfer, given in radians as a plain number.
     (BASE + "task:\n  insertion: {chamfer_angle: 1.5707963267948966, friction: 0.2,\n"
             "    lateral_misalignment: 1 cm, chamfer_end_depth: 1 cm, slot_end_depth: 2 cm,\n"
@@ -105,3 +113,38 @@ def test_each_property_has_its_description_and_quantities_their_unit(cli):
         if any(b.get("type") == "string" and "pattern" in b for b in branches):
             assert prop.get("x-unit"), where
             assert prop["x-unit"] in prop["description"], where
+
+
+def test_the_schema_tells_a_descending_range_as_the_loader_does():
+    # Reference: the loader's own comparison of the two ends (exact decimals here), on ranges
+    # a pattern can compare: plain decimals, in SI or with the same unit. hypothesis draws the
+    # ends (derandomised in CI), half of them sharing leading digits with the other end.
+    import re
+    from decimal import Decimal
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from impedtool.spec.models import descending_range_pattern
+
+    pattern = re.compile(descending_range_pattern())
+    integer = st.one_of(st.just("0"), st.integers(1, 10**12).map(str))
+    fraction = st.text("0123456789", min_size=1, max_size=6)
+    decimal = st.builds(lambda i, f, has: f"{i}.{f}" if has else i, integer, fraction,
+                        st.booleans())
+
+    @settings(max_examples=3000)
+    @given(decimal, decimal, st.integers(0, 12), st.booleans(),
+           st.sampled_from(["{a}..{b}", "{a} .. {b} N/m", "{a} cm..{b} cm", "{a}..{b}deg"]))
+    def check(a: str, b: str, keep: int, share: bool, form: str) -> None:
+        if share:  # the high end starts with the low end's first digits
+            b = a[:keep] + b[min(keep, len(b)):]
+            if not re.fullmatch(r"(0|[1-9]\d*)(\.\d+)?", b):
+                return
+        assert bool(pattern.search(form.format(a=a, b=b))) == (Decimal(a) > Decimal(b))
+
+    check()
+    # What a pattern cannot compare is left to the loader (which refuses it): two units,
+    # exponents, signs.
+    for text in ("3.5 cm..30 mm", "5e-1..2e-1", "+0.5..0.2"):
+        assert not pattern.search(text)

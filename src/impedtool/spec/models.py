@@ -84,6 +84,8 @@ def _quantity_schema(kind_name: str, sign: Sign) -> WithJsonSchema:
     # What the loader refuses and a pattern can see: a power above MAX_EXPONENT (13 and up,
     # and towers such as 10**10**10), and an angle in a translational quantity's unit.
     lead += r"(?!.*(\*\*|\^)\s*\(?\s*[-+]?(1[3-9]|[2-9]\d|\d{3,}))"
+    # A range is not one value ('3.5 kN/m..3 kN/m' would pass as a number and a unit).
+    lead += r"(?!.*\.\.)"
     if not kind_name.startswith(("rot_", "angle", "angular")) and kind_name != "torque":
         lead += r"(?!.*\b(rad|radian|radians|deg|degree|degrees)\b)"
     if kind_name == "dimensionless":
@@ -145,6 +147,45 @@ def _convert_span(kind_name: str, sign: Sign) -> BeforeValidator:
     return BeforeValidator(convert, json_schema_input_type=float | str | dict[str, float | str])
 
 
+RANGE_INTEGER_DIGITS = 15
+"""Integer digits up to which :func:`descending_range_pattern` compares a range's two ends
+(every magnitude the tool takes in SI, MAX_MAGNITUDE = 1e15, has at most 16)."""
+
+
+def descending_range_pattern() -> str:
+    """A pattern matching a range ``LO..HI`` written high..low that a pattern can compare: both
+    ends plain decimals (no sign, exponent or leading zero, up to RANGE_INTEGER_DIGITS integer
+    digits), in SI or with one unit after the high end or the same unit after both
+    ('0.5..0.2', '49..41 deg', '3.5 cm..3 cm'). A range in two units ('3.5 cm..30 mm') or with
+    exponents is left to the loader, which converts and compares.
+
+    No regular language compares two unbounded numbers written one after the other, but with
+    back-references (ECMA-262 and Python alike) three cases can be told: the low end's integer
+    part has more digits; as many digits, and the first that differs is the larger; the same
+    integer part, and the low end's fraction is the larger at the first digit that differs
+    (the shorter fraction read with trailing zeros)."""
+    number = r"(?:0|[1-9]\d*)(?:\.\d+)?"
+    unit = r"(?![eE][+-]?\d)[^\d\s.+-][^.]*?"  # not an exponent ('5e-1..2e-1')
+    # Group 1: the low end's unit where both ends have one.
+    shape = (rf"(?=\s*(?:{number}\s*\.\.\s*{number}(?:\s*{unit})?"
+             rf"|{number}\s*({unit})\s*\.\.\s*{number}\s*\1)\s*$)")
+    fraction = r"(?:\.\d+)?"
+    between = r"(?:\s*[^\d\s.][^.]*)?\s*\.\.\s*"  # the low end's unit, if any, and '..'
+    digits = RANGE_INTEGER_DIGITS
+    longer = "|".join(rf"[1-9]\d{{{k},}}{fraction}{between}(?:0|[1-9]\d{{0,{k - 1}}})(?!\d)"
+                      for k in range(1, digits))
+    as_long = "|".join(rf"\d{{{k}}}{fraction}{between}\d{{{k}}}(?!\d)"
+                       for k in range(1, digits + 1))
+    # Group 2: the integer parts' common digits.
+    larger_digit = "|".join(rf"{x}\d*{fraction}{between}\2[0-{x - 1}]" for x in range(1, 10))
+    larger_integer = rf"(?=(?:{as_long}))(\d*)(?:{larger_digit})"
+    # Groups 3 and 4: the integer part, the fractions' common digits.
+    larger_fraction = "|".join(rf"{x}\d*{between}\3\.\4[0-{x - 1}]" for x in range(1, 10))
+    fraction_beyond = rf"\d*[1-9]\d*{between}\3(?:\.\4(?!\d)|(?![.\d]))"
+    same_integer = rf"(0|[1-9]\d*)\.(\d*)(?:{larger_fraction}|{fraction_beyond})"
+    return rf"^{shape}\s*(?:{longer}|{larger_integer}|{same_integer})"
+
+
 def _span_schema(kind_name: str, sign: Sign, below: float | None = None) -> WithJsonSchema:
     """One value (as :func:`_quantity_schema`), a string range ``LO..HI`` or ``{min, max}``;
     ``below``: an exclusive upper bound (SI) of a value given as a plain number."""
@@ -165,8 +206,9 @@ def _span_schema(kind_name: str, sign: Sign, below: float | None = None) -> With
     return WithJsonSchema({
         "anyOf": [*single["anyOf"],
                   {"type": "string", "pattern": r"^.*[0-9][^.]*\.\.\s*\+?\.?[0-9].*$",
-                   "description": f"a range LO..HI of {kind.describe()}, e.g. '1..2 "
-                                  f"{kind.si_unit}'"},
+                   "not": {"pattern": descending_range_pattern()},
+                   "description": f"a range LO..HI of {kind.describe()} (LO <= HI), e.g. "
+                                  f"'1..2 {kind.si_unit}'"},
                   {"type": "object", "properties": {"min": single, "max": single},
                    "required": ["min", "max"], "additionalProperties": False,
                    "description": "a range {min: LO, max: HI}"}],
