@@ -604,12 +604,18 @@ def test_a_position_based_arm_brackets_its_coupled_edge_in_simulation(cli, tmp_p
     assert all(r["agrees"] for r in arm["runs"])
 
 
-def test_the_batched_workspace_margins_equal_the_per_loop_analysis():
-    # impedtool.analysis.workspace_batch judges many loops at once (batched matrix
-    # exponentials, Schur-Cohn tests and companion eigenvalues, the Illinois method for the
-    # delay margin's edge); pose_margins judges one loop by the single-axis code. Equal to 1e-9
-    # on the shipped arm's loops at random poses, at the design's stiffness and at two with
-    # a delay margin to refine.
+@pytest.mark.parametrize(("poses", "delay", "contact"), [
+    (8, None, {}),  # the shipped spec's 1 ms, one whole sample
+    (3, 0.0, {}),
+    (3, 0.0004, {"damping": 30.0}),  # a fraction of the period, a damped contact
+    (3, 0.0025, {"inertia": 0.3, "damping": 5.0}),  # whole samples and a fraction, a mass
+])
+def test_the_batched_workspace_margins_equal_the_per_loop_analysis(poses, delay, contact):
+    # impedtool.analysis.workspace_batch judges many loops at once (the plants and their
+    # discretisations as arrays, batched matrix exponentials, Schur-Cohn tests and companion
+    # eigenvalues, the Illinois method for the delay margin's edge); pose_margins judges one
+    # loop by the single-axis code. Equal to 1e-9 on the shipped arm's loops at random poses,
+    # at the design's stiffness and at two with a delay margin to refine.
     from dataclasses import replace
 
     from impedtool.analysis.stability.analysis import StabilityOptions
@@ -627,9 +633,13 @@ def test_the_batched_workspace_margins_equal_the_per_loop_analysis():
     ranges = np.array(arm.joint_ranges())
     rng = np.random.default_rng(4)
     loops, chosen, axes = [], [], []
-    for i, q in enumerate(rng.uniform(0.8 * ranges[:, 0], 0.8 * ranges[:, 1], size=(8, 7))):
+    for i, q in enumerate(rng.uniform(0.8 * ranges[:, 0], 0.8 * ranges[:, 1],
+                                      size=(poses, 7))):
         pose = arm.pose(q)
         for axis, loop in pose_loops(base, spec_robot.robot_axes(loaded, pose, i)).items():
+            if delay is not None:
+                loop = replace(loop, arm=replace(loop.arm, delay=delay))
+            loop = replace(loop, environment=replace(loop.environment, **contact))
             for k in (1500.0, 30000.0, 60000.0):
                 loops.append(loop)
                 chosen.append(replace(designs[axis], stiffness=k))
