@@ -48,8 +48,9 @@ def test_derive_and_check_write_nothing_of_impedtools_under_home(tmp_path):
 
 
 def test_pints_optional_packages_are_hidden_from_its_import_and_only_from_it():
-    # A fresh process: pint loads without dask or babel (about 0.13 s of every start), the
-    # quantity is still parsed, and dask imports as usual afterwards (Monte-Carlo's --scheduler).
+    # A fresh process: pint loads without dask, babel or scipy (about 0.15 s of every start),
+    # the quantity is still parsed, and each imports as usual afterwards (Monte-Carlo's
+    # --scheduler, the sampled analyses).
     code = (
         "import sys\n"
         "from impedtool.core.units import KINDS, to_si\n"
@@ -57,11 +58,11 @@ def test_pints_optional_packages_are_hidden_from_its_import_and_only_from_it():
         "k = to_si('50 lbf/in', KINDS['stiffness'])\n"
         "assert abs(k - 50 * 4.4482216152605 / 0.0254) <= 1e-12 * k, k\n"
         "import pint.compat\n"
-        "assert 'dask' not in sys.modules and 'babel' not in sys.modules, sys.modules.keys()\n"
+        "assert not {'dask', 'babel', 'scipy'} & set(sys.modules), sys.modules.keys()\n"
         "assert not pint.compat.HAS_DASK and not pint.compat.HAS_BABEL\n"
-        "import dask, babel\n"
-        "print(dask.__name__, babel.__name__)\n")
+        "import dask, babel, scipy.linalg\n"
+        "print(dask.__name__, babel.__name__, scipy.linalg.__name__)\n")
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=120)
     assert run.returncode == 0, run.stderr
-    assert run.stdout.split() == ["dask", "babel"]
+    assert run.stdout.split() == ["dask", "babel", "scipy.linalg"]

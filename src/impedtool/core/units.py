@@ -69,16 +69,17 @@ class QuantityError(ValueError):
     """A value is not a quantity of the expected kind; the message says what was found."""
 
 
-PINT_OPTIONAL = ("babel", "dask", "uncertainties")
+PINT_OPTIONAL = ("babel", "dask", "scipy", "uncertainties")
 """Packages pint imports at its own import when they are installed, for features impedtool does
-not use (locale formatting, dask arrays of quantities, uncertain magnitudes); with dask and
-babel present that is about 0.13 s of every command's start (`python -X importtime`)."""
+not use (locale formatting, dask arrays of quantities, nothing at all of scipy's, uncertain
+magnitudes); with dask, babel and scipy present that is about 0.15 s of every command's start
+(`python -X importtime`), and a continuous-time analysis needs no scipy."""
 
 
 def _import_pint() -> Any:
     """pint, imported with its optional packages hidden from it (each that is not imported
-    yet), then visible again: impedtool's own use of dask (Monte-Carlo's ``--scheduler``)
-    imports it as usual afterwards."""
+    yet), then visible again: impedtool's own use of dask (Monte-Carlo's ``--scheduler``) and
+    scipy imports them as usual afterwards."""
     hidden = [name for name in PINT_OPTIONAL if name not in sys.modules]
     for name in hidden:
         sys.modules[name] = None  # type: ignore[assignment]  # import and find_spec say absent
