@@ -578,7 +578,9 @@ def test_dual_arm_against_the_coupled_delay_equation(case):
 
 def test_the_bounded_scan_finds_the_same_window_as_the_exact_method():
     # The scan that incommensurate delays fall back on looks both ways from the nominal delay:
-    # on the window case it finds the exact method's ends, to the 30 bisections' 1e-8.
+    # on the window case it finds the exact method's ends (the commensurate crossings), to
+    # 1e-8 (Brent's method on the rightmost root's real part refines each edge), and the same
+    # ends whether its counts run in this process or over two.
     from impedtool.analysis.stability.boundary import _scanned_delay_margin
 
     arm = ArmDynamics(14.665, 35.67, 15280.0, 0.07)
@@ -588,6 +590,7 @@ def test_the_bounded_scan_finds_the_same_window_as_the_exact_method():
     assert not scanned.exact
     assert scanned.delay == pytest.approx(exact.delay, rel=1e-8)
     assert scanned.lower == pytest.approx(exact.lower, rel=1e-8)
+    assert _scanned_delay_margin(model, 420.8, 342.8, 10.0, jobs=2) == scanned
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -29,12 +29,20 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
+_in_worker = False
+"""True in a worker of :func:`parallel_map`: work it hands on runs in that worker."""
+
+
 def _one_thread_each() -> None:
     """A worker's BLAS and OpenMP pools at one thread: the processes already use every core,
     and OpenBLAS's own threads, two per process on two cores, spin against each other (the
-    workspace analysis ran eight times slower on two processes than on one)."""
+    workspace analysis ran eight times slower on two processes than on one). A worker's own
+    parallel_map runs in the worker, for the same reason (`check`'s files over the cores, each
+    file's sweeps inside)."""
+    global _in_worker
     from threadpoolctl import threadpool_limits
 
+    _in_worker = True
     threadpool_limits(1)
 
 
@@ -49,7 +57,7 @@ def parallel_map(fn: Callable[[T], U], items: Sequence[T], jobs: int | None = No
     workers = jobs if jobs is not None else default_jobs()
     total = len(items)
     out: list[U] = []
-    if workers <= 1 or total < threshold or sys.platform == "win32":
+    if workers <= 1 or total < threshold or sys.platform == "win32" or _in_worker:
         for item in items:
             out.append(fn(item))
             if progress is not None:

@@ -412,7 +412,7 @@ def design_margins(model: LoopModel | None, design: PlanePoint, at_design: Dampi
     margin = None if below is None or above is None else min(below, above)
     if dm is None:
         assert model is not None
-        dm = delay_margin(model, b, k, progress=progress)
+        dm = delay_margin(model, b, k, progress=progress, jobs=options.jobs)
     excess = dm.delay - nominal_delay
     by_arm = excess_by_arm = None
     if len(model_delays) > 1 and len(dm.delays) == len(model_delays) and dm.searched_to is None:

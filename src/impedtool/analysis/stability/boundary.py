@@ -32,7 +32,7 @@ from impedtool.analysis.stability.models import LoopModel
 from impedtool.analysis.stability.quasipoly import NeutralTypeError, compose
 from impedtool.analysis.stability.spectral import RootCount, count_unstable
 from impedtool.core.arrays import FloatArray
-from impedtool.core.parallel import Progress
+from impedtool.core.parallel import Progress, default_jobs, parallel_map
 
 ComplexArray = NDArray[Any]
 
@@ -855,7 +855,8 @@ def commensurate(delays: Sequence[float]) -> tuple[tuple[int, ...], float] | Non
 
 
 def delay_margin(model: LoopModel, damping: float, stiffness: float,
-                 max_delay: float = 10.0, progress: Progress | None = None) -> DelayMargin:
+                 max_delay: float = 10.0, progress: Progress | None = None,
+                 jobs: int | None = 1) -> DelayMargin:
     """The stable window of delays, scaled in proportion, that holds the model's delays.
 
     Commensurate delays n_i tau (single arm, or dual arm in a ratio of small integers): exact.
@@ -865,12 +866,13 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
     delays tau = (arg(1/z) + 2 pi n) / w at which a pair of roots crosses the imaginary axis,
     in the direction of Re(ds/dtau) = -Re(f_tau / f_s). Counting from the roots without delay,
     the windows where none is unstable follow; the one holding the nominal delays is returned,
-    its count checked against a direct count there. Incommensurate delays are scanned.
+    its count checked against a direct count there. Incommensurate delays are scanned (their
+    root counts over ``jobs`` processes; None: every core).
     """
     nvars = len(model.delays)
     ratio = commensurate(model.delays)
     if ratio is None:
-        return _scanned_delay_margin(model, damping, stiffness, max_delay, progress)
+        return _scanned_delay_margin(model, damping, stiffness, max_delay, progress, jobs)
     multiples, tau_nominal = ratio
     if all(n == 0 for n in multiples):  # no delay at all: scale them as equal
         multiples, tau_nominal = (1,) * nvars, 0.0
@@ -878,7 +880,7 @@ def delay_margin(model: LoopModel, damping: float, stiffness: float,
     if window is None:
         # The counts carried across the crossings disagree with a direct count: a crossing
         # was missed (a double root on |z| = 1, a tangency). The scan decides instead.
-        return _scanned_delay_margin(model, damping, stiffness, max_delay, progress)
+        return _scanned_delay_margin(model, damping, stiffness, max_delay, progress, jobs)
     return window
 
 
@@ -1022,45 +1024,91 @@ def _exact_window(model: LoopModel, damping: float, stiffness: float,
 
 
 SCAN_STEPS = 60
-"""Root counts of the proportional scan before its bisection (incommensurate delays only)."""
+"""Root counts of the proportional scan before its edges' refinement (incommensurate delays
+only)."""
+EDGE_COUNTS = 30
+"""Root counts at most for one edge's refinement (Brent's method, and the checks of its ends)."""
 SCAN_PHASE = 40.0
 """The scan goes up to the largest delay times the loop's frequency scale equal to this (the
 analysis bound of `impedtool.analysis.stability.analysis.MAX_DELAY_PHASE`)."""
 
 
 def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
-                          max_delay: float, progress: Progress | None = None) -> DelayMargin:
+                          max_delay: float, progress: Progress | None = None,
+                          jobs: int | None = 1) -> DelayMargin:
     """The stable window around the delays as given, the delays kept in proportion
     (incommensurate delays): root counts in SCAN_STEPS steps of the largest delay up to
     SCAN_PHASE / frequency scale (or ``max_delay``), upward from the nominal delays for the
-    upper end and downward for the lower end, each refined by bisection: a bounded count of
-    root counts, never a time limit, so the answer is the same on every machine. Where no
-    instability is found above, the margin is not determined (nan), never infinite, and
-    ``searched_to`` says how far the design is known to be stable."""
+    upper end and downward for the lower end, each edge refined by Brent's method on the
+    rightmost root's real part: a bounded count of root counts, never a time limit, so the
+    answer is the same on every machine (and for any ``jobs``: the scan's counts are spread
+    over that many processes, in order). Where no instability is found above, the margin is
+    not determined (nan), never infinite, and ``searched_to`` says how far the design is known
+    to be stable."""
     base = np.asarray(model.delays, dtype=float)
     top = float(base.max())
 
-    counted = [0]
-    # At most SCAN_STEPS down, SCAN_STEPS up, and a bisection each: the bar's whole.
-    whole = 2 * SCAN_STEPS + 60
+    counts: dict[float, RootCount] = {}
+    # At most SCAN_STEPS down, SCAN_STEPS up, and EDGE_COUNTS for each edge: the bar's whole.
+    whole = 2 * SCAN_STEPS + 2 * EDGE_COUNTS
+
+    def count(t: float) -> RootCount:
+        if t not in counts:
+            counts[t] = root_count(model, damping, stiffness, delays=tuple(base * t / top))
+            if progress is not None:
+                progress(min(len(counts), whole), whole)
+        return counts[t]
 
     def unstable(t: float) -> bool:
-        counted[0] += 1
-        if progress is not None:
-            progress(min(counted[0], whole), whole)
-        return root_count(model, damping, stiffness, delays=tuple(base * t / top)).unstable > 0
+        return count(t).unstable > 0
 
     def at(t: float) -> tuple[float, ...]:
         return tuple(float(d) for d in base * t / top)
 
     def edge(stable_t: float, unstable_t: float) -> float:
-        for _ in range(30):
-            mid = 0.5 * (stable_t + unstable_t)
-            if unstable(mid):
-                unstable_t = mid
-            else:
-                stable_t = mid
-        return unstable_t
+        """The delay between a stable and an unstable one where the rightmost root crosses
+        the imaginary axis: Brent's method on its real part (continuous in the delay, where
+        the counts' bisection needed 30 counts; each count is a spectral discretisation), to
+        1e-12 of the delay; the unstable end is returned, as a bisection's would be."""
+        from scipy.optimize import brentq
+
+        def real_part(t: float) -> float:
+            return float(count(t).rightmost.real)
+
+        if not (real_part(stable_t) < 0 < real_part(unstable_t)):
+            return unstable_t  # the polished roots' rounding against the counts: keep the step
+        t = float(brentq(real_part, min(stable_t, unstable_t), max(stable_t, unstable_t),
+                         xtol=1e-15, rtol=1e-12, maxiter=EDGE_COUNTS - 3, disp=False))
+        if unstable(t):
+            return t
+        nudged = t + math.copysign(1e-12 * abs(t) + 1e-16, unstable_t - stable_t)
+        return nudged if unstable(nudged) else unstable_t
+
+    workers = max(1, jobs if jobs is not None else default_jobs())
+
+    def first_unstable(ts: list[float]) -> int | None:
+        """The index of the first unstable delay of ``ts``, counted in order in batches of
+        two per worker (a batch past the first unstable one costs at most its own counts)."""
+        batch = 2 * workers if workers > 1 else 1
+        for start in range(0, len(ts), batch):
+            piece = ts[start:start + batch]
+            missing = [t for t in piece if t not in counts]
+            found = parallel_map(_count_at, [(model, damping, stiffness, at(t)) for t in missing],
+                                 workers, threshold=2, chunksize=1)
+            counts.update(zip(missing, found, strict=True))
+            if progress is not None:
+                progress(min(len(counts), whole), whole)
+            for i, t in enumerate(piece):
+                if counts[t].unstable > 0:
+                    return start + i
+        return None
+
+    def steps(first: float, delta: float, keep: Callable[[float], bool]) -> list[float]:
+        out, t = [], first
+        while keep(t):
+            out.append(t)
+            t += delta
+        return out
 
     reach = min(max_delay, SCAN_PHASE / model.frequency_scale)
     nan = (math.nan,) * len(base)
@@ -1069,31 +1117,34 @@ def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
     step = reach / SCAN_STEPS
     if unstable(top):
         # Unstable as given: the smallest delay at which it is, from no delay up.
-        t = step
-        while t <= top:
-            if unstable(t):
-                hi = edge(t - step, t) if t > step and not unstable(t - step) else t
-                return DelayMargin(at(hi)[0], None, False, at(hi))
-            t += step
-        return DelayMargin(at(top)[0], None, False, at(top))
+        ts = steps(step, step, lambda t: t <= top)
+        i = first_unstable(ts)
+        if i is None:
+            return DelayMargin(at(top)[0], None, False, at(top))
+        hi = edge(ts[i - 1], ts[i]) if i > 0 else ts[i]
+        return DelayMargin(at(hi)[0], None, False, at(hi))
     lower = 0.0
-    t = top - step
-    while t > 0:
-        if unstable(t):
-            lower = edge(t + step if t + step < top else top, t)
-            break
-        t -= step
-    t = top + step
-    while t <= max(reach, top + step) + 1e-12:
-        if unstable(t):
-            hi = edge(t - step, t)
-            return DelayMargin(at(hi)[0], None, False, at(hi),
-                               lower=at(lower)[0] if lower else 0.0,
-                               lower_delays=at(lower) if lower else ())
-        t += step
-    return DelayMargin(math.nan, None, False, nan, searched_to=t - step,
+    down = steps(top - step, -step, lambda t: t > 0)
+    i = first_unstable(down)
+    if i is not None:
+        lower = edge(down[i - 1] if i > 0 else top, down[i])
+    limit = max(reach, top + step) + 1e-12
+    up = steps(top + step, step, lambda t: t <= limit)
+    i = first_unstable(up)
+    if i is not None:
+        hi = edge(up[i - 1] if i > 0 else top, up[i])
+        return DelayMargin(at(hi)[0], None, False, at(hi),
+                           lower=at(lower)[0] if lower else 0.0,
+                           lower_delays=at(lower) if lower else ())
+    return DelayMargin(math.nan, None, False, nan, searched_to=up[-1] if up else top,
                        lower=at(lower)[0] if lower else 0.0,
                        lower_delays=at(lower) if lower else ())
+
+
+def _count_at(item: tuple[LoopModel, float, float, tuple[float, ...]]) -> RootCount:
+    """:func:`root_count` at given delays (a worker's piece of a delay scan)."""
+    model, damping, stiffness, delays = item
+    return root_count(model, damping, stiffness, delays=delays)
 
 
 __all__ = [
