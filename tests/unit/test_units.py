@@ -49,20 +49,20 @@ def test_derive_and_check_write_nothing_of_impedtools_under_home(tmp_path):
 
 def test_pints_optional_packages_are_hidden_from_its_import_and_only_from_it():
     # A fresh process: pint loads without dask, babel or scipy (about 0.15 s of every start),
-    # the quantity is still parsed, and each imports as usual afterwards (Monte-Carlo's
-    # --scheduler, the sampled analyses).
+    # the quantity is still parsed, and each installed one imports as usual afterwards
+    # (Monte-Carlo's --scheduler, the sampled analyses; scipy is always installed).
     code = (
-        "import sys\n"
-        "from impedtool.core.units import KINDS, to_si\n"
+        "import importlib, importlib.util, sys\n"
+        "from impedtool.core.units import KINDS, PINT_OPTIONAL, to_si\n"
         # 1 lbf = 4.4482216152605 N and 1 in = 0.0254 m exactly (NIST SP 811).
         "k = to_si('50 lbf/in', KINDS['stiffness'])\n"
         "assert abs(k - 50 * 4.4482216152605 / 0.0254) <= 1e-12 * k, k\n"
         "import pint.compat\n"
-        "assert not {'dask', 'babel', 'scipy'} & set(sys.modules), sys.modules.keys()\n"
+        "assert not set(PINT_OPTIONAL) & set(sys.modules), sys.modules.keys()\n"
         "assert not pint.compat.HAS_DASK and not pint.compat.HAS_BABEL\n"
-        "import dask, babel, scipy.linalg\n"
-        "print(dask.__name__, babel.__name__, scipy.linalg.__name__)\n")
+        "installed = [n for n in PINT_OPTIONAL if importlib.util.find_spec(n) is not None]\n"
+        "print(' '.join(importlib.import_module(n).__name__ for n in installed))\n")
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=120)
     assert run.returncode == 0, run.stderr
-    assert run.stdout.split() == ["dask", "babel", "scipy.linalg"]
+    assert "scipy" in run.stdout.split()
