@@ -235,14 +235,16 @@ def test_torque_based_continuous_and_sampled_agree_as_h_shrinks() -> None:
     assert errors[2] < 0.003
 
 
-def test_sampled_delay_margin_against_the_reference_state_matrix() -> None:
+@pytest.mark.parametrize("filter_name", ["backward-euler", "tustin"])
+def test_sampled_delay_margin_against_the_reference_state_matrix(filter_name: str) -> None:
     """The sampled delay margin of designs on random loops: the reference loop is stable at
     every delay on a grid of h/40 below it and unstable just above it (the delay entering the
-    reference's hold exactly, fractional part included)."""
+    reference's hold exactly, fractional part included). The scan tests its delays in batches
+    (:func:`sampled._stable_at_delays`), the reference one state matrix at a time."""
     rng = np.random.default_rng(5)
     judged = 0
     for _ in range(12):
-        loop, _, b = _random_position_loop(rng, "backward-euler")
+        loop, _, b = _random_position_loop(rng, filter_name)
         h = loop.controller.sample_period
         assert h is not None
         poly = sampled.polynomials(loop, 0.0)
@@ -273,3 +275,34 @@ def test_schur_cohn_agrees_with_the_roots() -> None:
                 continue
             assert sampled.schur_stable(np.real(np.poly(roots))) == bool(
                 np.all(np.abs(roots) < 1.0))
+
+
+@pytest.mark.parametrize("filter_name", ["backward-euler", "tustin"])
+def test_the_batched_delay_scan_equals_each_delays_own_polynomial(filter_name: str) -> None:
+    """The scan's rows z^(M - m) (z^(m+1) L + Q), built per fraction for a whole batch of
+    delays, against :func:`sampled.polynomials` built at each delay on its own: the same
+    coefficients to 1e-14 and the same Schur-Cohn verdict, on random position-based loops at
+    random delays (whole samples and fractions), dampings and stiffnesses."""
+    rng = np.random.default_rng(11)
+    unstable = stable = 0
+    for _ in range(20):
+        loop, _, b = _random_position_loop(rng, filter_name)
+        h = loop.controller.sample_period
+        assert h is not None
+        k = float(rng.uniform(100, 3e4))
+        delays = np.sort(rng.uniform(0.0, 12 * h, 10))
+        batched = sampled._stable_at_delays(loop, b, k, delays)
+        for t, verdict in zip(delays, batched, strict=True):
+            own = sampled.polynomials(loop, float(t)).at(b, k)
+            whole, frac = sampled.split_delay(float(t), h)
+            lead, q = sampled._scan_terms(loop, frac, b, k)
+            row = np.zeros(lead.size + whole + 1)
+            row[:lead.size] = lead
+            row[whole:whole + q.size] += q
+            own, row = np.trim_zeros(own, "f"), np.trim_zeros(row, "f")
+            assert own.size == row.size
+            assert np.max(np.abs(own - row)) <= 1e-14 * np.max(np.abs(own))
+            assert bool(verdict) == sampled.schur_stable(own)
+            stable += bool(verdict)
+            unstable += not verdict
+    assert stable > 20 and unstable > 20  # both verdicts met

@@ -529,14 +529,18 @@ def delay_margin(loop: ContactLoop, damping: float, stiffness: float, top: float
     count = math.floor(top / step * (1 + 1e-12) + 1e-9)
     delays = step * np.arange(1, count + 1)
     first: int | None = None
-    if loop.controller.torque_based:
-        # In pieces of SCAN_PIECE delays, all of a piece at once, up to the first unstable one.
-        for start in range(0, delays.size, SCAN_PIECE):
-            verdicts = _stable_at_delays(loop, damping, stiffness, delays,
-                                         start, min(start + SCAN_PIECE, delays.size))
+    if not loop.controller.admittance:
+        # In pieces, all of a piece at once, up to the first unstable one: the first pieces
+        # short (a scan that ends within a few samples costs a few rows), doubling to
+        # SCAN_PIECE.
+        start, piece = 0, FIRST_SCAN_PIECE
+        while start < delays.size:
+            stop = min(start + piece, delays.size)
+            verdicts = _stable_at_delays(loop, damping, stiffness, delays, start, stop)
             if not verdicts.all():
                 first = start + int(np.argmin(verdicts))
                 break
+            start, piece = stop, min(2 * piece, SCAN_PIECE)
     else:  # one delay at a time, up to the first unstable one
         first = next((i for i, t in enumerate(delays) if unstable(float(t))), None)
     if first is None:
@@ -567,16 +571,48 @@ def _first_crossing(loop: ContactLoop, damping: float, stiffness: float, lo: flo
 
 
 SCAN_PIECE = 64
-"""Delays of a torque-based scan tested together (one Schur-Cohn recursion over the piece)."""
+"""Delays of a scan tested together at most (one Schur-Cohn recursion over the piece)."""
+FIRST_SCAN_PIECE = 8
+"""Delays of a scan's first piece (then twice as many each piece, up to SCAN_PIECE)."""
+
+
+def _scan_terms(loop: ContactLoop, frac: float, damping: float, stiffness: float,
+                parts: tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float], ...]]
+                | None = None) -> tuple[FloatArray, FloatArray]:
+    """p(z) = z^(m+1) L(z) + Q(z) of the design at any whole delay m, the fraction's part
+    given (L of the period alone, Q with one coefficient more), highest power first: what
+    :func:`polynomials` builds, split by its shift.
+
+    Torque-based: L = det(zI - Phi), Q = B QB + K QK. Position-based, the impedance filter's
+    (B, K) on the delayed force: L = det(zI - Phi) (B (z - 1) + K h z) and Q = h z N_F
+    (backward Euler), L = det(zI - Phi) (2 B (z - 1) + K h (z + 1)) and Q = h (z + 1) N_F
+    (Tustin), N_F the sensed force's numerator."""
+    if loop.controller.torque_based:
+        den, _, qb, qk = _fraction_terms(loop, frac, parts)
+        return den, damping * qb + stiffness * qk
+    h = loop.controller.sample_period
+    assert h is not None
+    den, ((n0, n1, d),) = parts or _fraction_parts(loop, frac)
+    size = den.size + 1
+    nf = _place(n0, size, 1) + _place(n1, size) + d * _place(den, size)
+    up, full = _place(den, size, 1), _place(den, size)  # z det(zI - Phi) and det(zI - Phi)
+    if loop.controller.filter == "tustin":
+        lead = damping * (2.0 * (up - full)) + stiffness * (h * (up + full))
+        q = h * (np.append(nf, 0.0) + np.insert(nf, 0, 0.0))
+    else:
+        lead = damping * (up - full) + stiffness * (h * up)
+        q = h * np.append(nf, 0.0)
+    return lead, q
 
 
 def _stable_at_delays(loop: ContactLoop, damping: float, stiffness: float, delays: FloatArray,
                       start: int = 0, stop: int | None = None) -> np.ndarray:
-    """Whether the torque-based design is stable at each of ``delays[start:stop]``, all at
-    once: p(z) = z^(m+1) D(z) + B QB(z) + K QK(z) with (D, QB, QK) per fraction, each row
+    """Whether the design is stable at each of ``delays[start:stop]``, all at once:
+    p(z) = z^(m+1) L(z) + Q(z) with (L, Q) per fraction (:func:`_scan_terms`), each row
     padded to the piece's largest m. ``delays`` must be whole steps of the first (the scan's
-    grid) or any delays (each then split on its own)."""
-    assert loop.controller.torque_based
+    grid) or any delays (each then split on its own). Torque- and position-based loops (the
+    admittance law's polynomial is built otherwise)."""
+    assert not loop.controller.admittance
     h = loop.controller.sample_period
     assert h is not None
     per_sample = h / float(delays[0]) if delays.size else 0.0
@@ -594,15 +630,15 @@ def _stable_at_delays(loop: ContactLoop, damping: float, stiffness: float, delay
     terms: dict[float, tuple[FloatArray, FloatArray]] = {}
     for _, frac in splits:
         if frac not in terms:
-            den, _, qb, qk = _fraction_terms(loop, frac, grid.get(frac) if grid else None)
-            terms[frac] = (den, damping * qb + stiffness * qk)
+            terms[frac] = _scan_terms(loop, frac, damping, stiffness,
+                                      grid.get(frac) if grid else None)
     n = next(iter(terms.values()))[0].size
-    # z^(largest - m) p_m(z), highest power first: D(z) leads, then Q(z) shifted by m, the
+    # z^(largest - m) p_m(z), highest power first: L(z) leads, then Q(z) shifted by m, the
     # padding only roots at z = 0.
     rows = np.zeros((len(splits), n + largest + 1))
     for i, (whole, frac) in enumerate(splits):
-        den, q = terms[frac]
-        rows[i, :n] = den
+        lead, q = terms[frac]
+        rows[i, :n] = lead
         rows[i, whole:whole + q.size] += q
     return schur_stable_rows(rows)
 
