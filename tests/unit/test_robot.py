@@ -276,11 +276,17 @@ def test_the_shipped_workspace_reports_its_worst_poses_and_agrees_when_coupled(s
     robot = shipped["results"]["robot"]
     assert len(robot["poses"]) == 18
     assert all(c["agrees"] and c["stable"] for c in robot["coupled"])
-    # Every worst case is the minimum over the poses it names (the stiffness margins).
+    # Every worst case is the minimum over the poses (the stiffness margins), the first of
+    # the poses that tie with it to 1e-9: poses 5, 11 and 17 are one reach at three base
+    # angles, the same along z but for rounding, and pose 5 is named.
     for w in robot["worst"]:
         if w["constraint"] == "stiffness_margin":
             values = [p["stiffness_margin"][w["axis"]] for p in robot["poses"]]
-            assert w["value"] == min(values)
+            ties = [i for i, v in enumerate(values) if v <= min(values) * (1 + 1e-9)]
+            assert w["pose"] == ties[0] and w["value"] == values[ties[0]]
+    z = next(w for w in robot["worst"] if w["constraint"] == "stiffness_margin"
+             and w["axis"] == "z")
+    assert z["pose"] == 5
     lo, hi = robot["inertia_range"]["z"]
     assert lo == min(p["effective_inertia"]["z"] for p in robot["poses"]) and hi > lo
 

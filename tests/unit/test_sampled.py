@@ -279,10 +279,11 @@ def test_schur_cohn_agrees_with_the_roots() -> None:
 
 @pytest.mark.parametrize("filter_name", ["backward-euler", "tustin"])
 def test_the_batched_delay_scan_equals_each_delays_own_polynomial(filter_name: str) -> None:
-    """The scan's rows z^(M - m) (z^(m+1) L + Q), built per fraction for a whole batch of
-    delays, against :func:`sampled.polynomials` built at each delay on its own: the same
-    coefficients to 1e-14 and the same Schur-Cohn verdict, on random position-based loops at
-    random delays (whole samples and fractions), dampings and stiffnesses."""
+    """The scan's rows z^(M - m) (z^(m+1) L + Q), built for a whole batch of delays (the
+    fractions' hold integrals by one batched exponential), against :func:`sampled.polynomials`
+    built at each delay on its own (scipy's expm, one matrix at a time): the same coefficients
+    to 1e-14 and the same Schur-Cohn verdict, on random position-based loops at random delays
+    (whole samples and fractions), dampings and stiffnesses."""
     rng = np.random.default_rng(11)
     unstable = stable = 0
     for _ in range(20):
@@ -295,7 +296,9 @@ def test_the_batched_delay_scan_equals_each_delays_own_polynomial(filter_name: s
         for t, verdict in zip(delays, batched, strict=True):
             own = sampled.polynomials(loop, float(t)).at(b, k)
             whole, frac = sampled.split_delay(float(t), h)
-            lead, q = sampled._scan_terms(loop, frac, b, k)
+            numerators = sampled._numerator_rows(
+                loop, *sampled._fraction_gammas(loop, np.array([frac])))
+            lead, (q,) = sampled._scan_rows(loop, b, k, numerators)
             row = np.zeros(lead.size + whole + 1)
             row[:lead.size] = lead
             row[whole:whole + q.size] += q

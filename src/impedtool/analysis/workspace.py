@@ -19,7 +19,7 @@ agree).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import ClassVar
 
@@ -289,14 +289,32 @@ def worst_cases(poses: Sequence[PoseVerdict], nominal: int) -> list[WorstCase]:
     measures = {"stiffness_margin": stiffness, "delay_margin": delay, "force_capacity": capacity}
     for axis in axes:
         for name, measure in measures.items():
-            worst = min(poses, key=lambda v, a=axis, f=measure: (f(v, a), v.index))  # type: ignore[misc]
+            worst = _first_of_least(poses, lambda v, a=axis, f=measure: f(v, a))  # type: ignore[misc]
             label = "force_capacity_over_need" if (
                 name == "force_capacity" and worst.force_needed.get(axis)) else name
             out.append(WorstCase(label, axis, worst.index, float(measure(worst, axis)),
                                  float(measure(home, axis))))
-    worst = max(poses, key=lambda v: (v.condition, -v.index))
+    worst = _first_of_least(poses, lambda v: -v.condition)
     out.append(WorstCase("condition", None, worst.index, worst.condition, home.condition))
     return out
+
+
+TIE_TOLERANCE = 1e-9
+"""Poses whose values agree to this (relative) tie for the worst; the first is named. A pose
+and the same pose turned about the base's vertical axis are equal along z but for rounding,
+and which of them rounding made the smaller is no answer."""
+
+
+def _first_of_least(poses: Sequence[PoseVerdict], value: Callable[[PoseVerdict], float]
+                    ) -> PoseVerdict:
+    """The first pose whose ``value`` is within TIE_TOLERANCE of the least."""
+    values = [value(v) for v in poses]
+    known = [x for x in values if not math.isnan(x)]
+    if not known:
+        return poses[0]
+    least = min(known)
+    band = TIE_TOLERANCE * abs(least) if math.isfinite(least) else 0.0
+    return next(v for v, x in zip(poses, values, strict=True) if x <= least + band)
 
 
 def inertia_ranges(poses: Sequence[PoseVerdict]) -> dict[Axis, tuple[float, float]]:

@@ -47,43 +47,13 @@ def batchable(loops: Sequence[ContactLoop]) -> bool:
                > 0 for loop in loops)
 
 
-def _augmented(A: FloatArray, b: FloatArray, t: FloatArray) -> FloatArray:
-    """[[A t, b t], [0, 0]] for each loop (L, n+1, n+1)."""
-    L, n, _ = A.shape
-    M = np.zeros((L, n + 1, n + 1))
-    M[:, :n, :n] = A * t[:, None, None]
-    M[:, :n, n] = b * t[:, None]
-    return M
-
-
-TAYLOR_TERMS = 18
-"""Terms of :func:`_expm_many`'s series at a scaled norm of at most 1/2 (its remainder below
-1e-25)."""
-
-
-def _expm_many(M: FloatArray) -> FloatArray:
-    """e^M of each of many small matrices at once: scaling by 2^-s (the largest 1-norm to 1/2),
-    the Taylor series in Horner's form, s squarings; all loops' matrices in one array, where
-    scipy's expm takes one matrix at a time (to rounding scipy's: the test of the two paths)."""
-    norm = float(np.max(np.sum(np.abs(M), axis=-2))) if M.size else 0.0
-    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-    X = M / 2.0**squarings
-    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
-    E = eye + X / TAYLOR_TERMS
-    for k in range(TAYLOR_TERMS - 1, 0, -1):
-        E = eye + (X @ E) / k
-    for _ in range(squarings):
-        E = E @ E
-    return E
-
-
 def _gammas(A: FloatArray, b: FloatArray, h: float, frac: FloatArray
             ) -> tuple[FloatArray, FloatArray]:
     """Gamma0 = int_0^(h-tau) e^{As} ds b and Gamma1 = e^{A(h-tau)} int_0^tau e^{As} ds b per
     loop, each loop its own fraction tau."""
     n = A.shape[1]
-    after = _expm_many(_augmented(A, b, h - frac))
-    before = _expm_many(_augmented(A, b, frac))
+    after = sampled.expm_many(sampled.hold_matrices(A, b, h - frac))
+    before = sampled.expm_many(sampled.hold_matrices(A, b, frac))
     gamma0 = after[:, :n, n]
     gamma1 = np.einsum("lij,lj->li", after[:, :n, :n], before[:, :n, n])
     gamma1[frac <= 0] = 0.0
@@ -107,7 +77,7 @@ class _Loops:
                          for loop in loops])
         self.A = np.zeros((L, n, n))
         self.A[:, 0, 1] = 1.0
-        self.A[:, 1, 0] = -((0.0 + stiff) / lead)
+        self.A[:, 1, 0] = -(stiff / lead)
         self.A[:, 1, 1] = -(damp / lead)
         self.b = np.zeros((L, n))
         self.b[:, 1] = 1.0
@@ -117,7 +87,7 @@ class _Loops:
         self.d = np.zeros((L, 2))
         # sampled._loop_discrete: Phi = e^{A h}, det(zI - Phi) by Faddeev-LeVerrier, and the
         # rows C[o][k] = c_o^T B_k of the adjugate.
-        phi = _expm_many(_augmented(self.A, self.b, np.full(L, h)))[:, :n, :n]
+        phi = sampled.expm_many(sampled.hold_matrices(self.A, self.b, np.full(L, h)))[:, :n, :n]
         eye = np.eye(n)
         den = np.empty((L, n + 1))
         den[:, 0] = 1.0
@@ -316,7 +286,7 @@ def _delay_margins(data: _Loops, damping: FloatArray, stiffness: FloatArray,
         if not at_zero[i]:
             out[i] = DelayMargin(0.0, None, False, (0.0,))
     # The scan's grid: fraction j h / per from powers of one exponential per loop.
-    E1 = _expm_many(_augmented(data.A, data.b, np.full(L, h / per)))
+    E1 = sampled.expm_many(sampled.hold_matrices(data.A, data.b, np.full(L, h / per)))
     powers = [np.broadcast_to(np.eye(n + 1), E1.shape).copy(), E1]
     for _ in range(2, per + 1):
         powers.append(powers[-1] @ E1)

@@ -286,6 +286,38 @@ def hold_integrals(A: FloatArray, B: FloatArray, t: float) -> tuple[FloatArray, 
     return E[:n, :n], gamma.reshape(B.shape)
 
 
+def hold_matrices(A: FloatArray, b: FloatArray, t: FloatArray) -> FloatArray:
+    """[[A t, b t], [0, 0]] for each of many (A, b, t) (L, n+1, n+1): e^ of it holds Phi(t)
+    and Gamma(t) (:func:`hold_integrals`)."""
+    L, n, _ = A.shape
+    M = np.zeros((L, n + 1, n + 1))
+    M[:, :n, :n] = A * t[:, None, None]
+    M[:, :n, n] = b * t[:, None]
+    return M
+
+
+TAYLOR_TERMS = 18
+"""Terms of :func:`expm_many`'s series at a scaled norm of at most 1/2 (its remainder below
+1e-25)."""
+
+
+def expm_many(M: FloatArray) -> FloatArray:
+    """e^M of each of many small matrices at once: scaling by 2^-s (the largest 1-norm to 1/2),
+    the Taylor series in Horner's form, s squarings; all the matrices in one array, where
+    scipy's expm takes one matrix at a time (to rounding scipy's: the tests of the batched
+    workspace and of the delay scan against each delay's own polynomial)."""
+    norm = float(np.max(np.sum(np.abs(M), axis=-2))) if M.size else 0.0
+    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    X = M / 2.0**squarings
+    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
+    E = eye + X / TAYLOR_TERMS
+    for k in range(TAYLOR_TERMS - 1, 0, -1):
+        E = eye + (X @ E) / k
+    for _ in range(squarings):
+        E = E @ E
+    return E
+
+
 @lru_cache(maxsize=256)
 def _loop_discrete(loop: ContactLoop
                    ) -> tuple[FloatArray, FloatArray, FloatArray,
@@ -363,21 +395,6 @@ def _grid_parts(loop: ContactLoop, count: int
         gamma1 = after[:n, :n] @ powers[j][:n, n] if j else np.zeros(n)
         out[j * h / count] = _numerators(loop, gamma0, gamma1)
     return out
-
-
-def _fraction_terms(loop: ContactLoop, frac: float,
-                    parts: tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float], ...]]
-                    | None = None) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """p(z) = z^(m+1) D(z) + Q0(z) + B QB(z) + K QK(z) at any whole delay m, for the torque-
-    based loop (u = -(K x + D v)): (D, Q0, QB, QK), highest power first, Q0 = 0. ``parts``:
-    the fraction's :func:`_fraction_parts` if already known."""
-    den, ((nx0, nx1, dx), (nv0, nv1, dv)) = parts or _fraction_parts(loop, frac)
-    size = den.size + 1
-
-    def q(n0: FloatArray, n1: FloatArray, d: float) -> FloatArray:
-        return _place(n0, size, 1) + _place(n1, size) + d * _place(den, size)
-
-    return den, np.zeros(size), q(nv0, nv1, dv), q(nx0, nx1, dx)
 
 
 def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
@@ -576,70 +593,108 @@ FIRST_SCAN_PIECE = 8
 """Delays of a scan's first piece (then twice as many each piece, up to SCAN_PIECE)."""
 
 
-def _scan_terms(loop: ContactLoop, frac: float, damping: float, stiffness: float,
-                parts: tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float], ...]]
-                | None = None) -> tuple[FloatArray, FloatArray]:
-    """p(z) = z^(m+1) L(z) + Q(z) of the design at any whole delay m, the fraction's part
-    given (L of the period alone, Q with one coefficient more), highest power first: what
-    :func:`polynomials` builds, split by its shift.
+def _numerator_rows(loop: ContactLoop, gamma0: FloatArray, gamma1: FloatArray) -> FloatArray:
+    """Per fraction f (rows of ``gamma0``, ``gamma1``) and sampled output o, the held input's
+    polynomial z N0 + N1 + d det(zI - Phi) (n + 2 coefficients, highest power first;
+    :func:`_numerators` with ``_place``'s shifts), all fractions at once: (F, outputs, n + 2)."""
+    _, _, den, rows = _loop_discrete(loop)
+    size = den.size + 1
+    out = np.zeros((gamma0.shape[0], len(rows), size))
+    for o, (C, d) in enumerate(rows):
+        # N0 = [0, C gamma0] placed one power up, N1 = [0, C gamma1], then d det(zI - Phi).
+        out[:, o, 1:size - 1] += gamma0 @ C.T
+        out[:, o, 2:] += gamma1 @ C.T
+        out[:, o, 1:] += d * den
+    return out
+
+
+def _fraction_gammas(loop: ContactLoop, fracs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Gamma0 = Gamma(h - tau) and Gamma1 = Phi(h - tau) Gamma(tau) of each fraction tau (the
+    input held before and after kh + tau; :func:`_fraction_parts`), from two batched matrix
+    exponentials (:func:`expm_many`)."""
+    h = loop.controller.sample_period
+    assert h is not None
+    A, b, _, _ = _loop_discrete(loop)
+    n = A.shape[0]
+    stack_a = np.broadcast_to(A, (fracs.size, n, n))
+    stack_b = np.broadcast_to(b, (fracs.size, n))
+    after = expm_many(hold_matrices(stack_a, stack_b, h - fracs))
+    before = expm_many(hold_matrices(stack_a, stack_b, fracs))
+    gamma1 = np.einsum("fij,fj->fi", after[:, :n, :n], before[:, :n, n])
+    gamma1[fracs <= 0] = 0.0
+    return after[:, :n, n], gamma1
+
+
+def _scan_rows(loop: ContactLoop, damping: float, stiffness: float, numerators: FloatArray
+               ) -> tuple[FloatArray, FloatArray]:
+    """p(z) = z^(m+1) L(z) + Q(z) of the design at any whole delay m, from each fraction's
+    :func:`_numerator_rows`: L of the period alone, and Q per fraction with one coefficient
+    more than L, highest power first: what :func:`polynomials` builds, split by its shift.
 
     Torque-based: L = det(zI - Phi), Q = B QB + K QK. Position-based, the impedance filter's
     (B, K) on the delayed force: L = det(zI - Phi) (B (z - 1) + K h z) and Q = h z N_F
     (backward Euler), L = det(zI - Phi) (2 B (z - 1) + K h (z + 1)) and Q = h (z + 1) N_F
     (Tustin), N_F the sensed force's numerator."""
+    _, _, den, _ = _loop_discrete(loop)
     if loop.controller.torque_based:
-        den, _, qb, qk = _fraction_terms(loop, frac, parts)
-        return den, damping * qb + stiffness * qk
+        # outputs: position (K's), velocity (B's)
+        return den, damping * numerators[:, 1] + stiffness * numerators[:, 0]
     h = loop.controller.sample_period
     assert h is not None
-    den, ((n0, n1, d),) = parts or _fraction_parts(loop, frac)
     size = den.size + 1
-    nf = _place(n0, size, 1) + _place(n1, size) + d * _place(den, size)
+    nf = numerators[:, 0]
     up, full = _place(den, size, 1), _place(den, size)  # z det(zI - Phi) and det(zI - Phi)
+    shifted = np.zeros((nf.shape[0], size + 1))
+    shifted[:, :size] = nf  # z N_F
     if loop.controller.filter == "tustin":
         lead = damping * (2.0 * (up - full)) + stiffness * (h * (up + full))
-        q = h * (np.append(nf, 0.0) + np.insert(nf, 0, 0.0))
-    else:
-        lead = damping * (up - full) + stiffness * (h * up)
-        q = h * np.append(nf, 0.0)
-    return lead, q
+        plain = np.zeros_like(shifted)
+        plain[:, 1:] = nf
+        return lead, h * (shifted + plain)
+    return damping * (up - full) + stiffness * (h * up), h * shifted
 
 
 def _stable_at_delays(loop: ContactLoop, damping: float, stiffness: float, delays: FloatArray,
                       start: int = 0, stop: int | None = None) -> np.ndarray:
     """Whether the design is stable at each of ``delays[start:stop]``, all at once:
-    p(z) = z^(m+1) L(z) + Q(z) with (L, Q) per fraction (:func:`_scan_terms`), each row
-    padded to the piece's largest m. ``delays`` must be whole steps of the first (the scan's
-    grid) or any delays (each then split on its own). Torque- and position-based loops (the
+    p(z) = z^(m+1) L(z) + Q(z) (:func:`_scan_rows`), each row padded to the piece's largest
+    m. ``delays`` whole steps of h / n (the scan's grid) take their fractions' parts from
+    powers of one exponential (:func:`_grid_parts`); any other delays are split each on its
+    own, their fractions' hold integrals batched. Torque- and position-based loops (the
     admittance law's polynomial is built otherwise)."""
     assert not loop.controller.admittance
     h = loop.controller.sample_period
     assert h is not None
+    delays = np.asarray(delays, dtype=float)
     per_sample = h / float(delays[0]) if delays.size else 0.0
-    grid = None
     if delays.size and abs(per_sample - round(per_sample)) < 1e-9 and np.allclose(
             delays, delays[0] * np.arange(1, delays.size + 1), rtol=1e-12, atol=0.0):
         # Whole steps of h / n: each fraction one of n values, exactly (and computed once).
         n = round(per_sample)
-        splits = [(i // n, (i % n) * h / n) for i in range(1, delays.size + 1)]
+        index = np.arange(1, delays.size + 1)[start:stop]
+        whole, slot = index // n, index % n
         grid = _grid_parts(loop, n)
+        used = np.unique(slot)
+        parts = [grid[j * h / n] for j in used]
+        numerators = np.array([[_place(n0, n0.size + 1, 1) + _place(n1, n0.size + 1)
+                                + d * _place(den, n0.size + 1) for n0, n1, d in outputs]
+                               for den, outputs in parts])
+        which = np.searchsorted(used, slot)
     else:
-        splits = [split_delay(float(t), h) for t in delays]
-    splits = splits[start:stop]
-    largest = max(m for m, _ in splits)
-    terms: dict[float, tuple[FloatArray, FloatArray]] = {}
-    for _, frac in splits:
-        if frac not in terms:
-            terms[frac] = _scan_terms(loop, frac, damping, stiffness,
-                                      grid.get(frac) if grid else None)
-    n = next(iter(terms.values()))[0].size
+        chosen = delays[start:stop]
+        whole = np.floor(chosen / h + 1e-12).astype(int)  # split_delay, for every delay
+        fracs = np.maximum(chosen - whole * h, 0.0)
+        fracs[fracs < 1e-12 * h] = 0.0
+        used, which = np.unique(fracs, return_inverse=True)
+        numerators = _numerator_rows(loop, *_fraction_gammas(loop, used))
+    lead, q = _scan_rows(loop, damping, stiffness, numerators)
+    largest = int(whole.max())
     # z^(largest - m) p_m(z), highest power first: L(z) leads, then Q(z) shifted by m, the
     # padding only roots at z = 0.
-    rows = np.zeros((len(splits), n + largest + 1))
-    for i, (whole, frac) in enumerate(splits):
-        lead, q = terms[frac]
-        rows[i, :n] = lead
-        rows[i, whole:whole + q.size] += q
+    rows = np.zeros((whole.size, lead.size + largest + 1))
+    rows[:, :lead.size] = lead
+    cols = whole[:, None] + np.arange(q.shape[1])[None, :]
+    rows[np.arange(whole.size)[:, None], cols] += q[which]
     return schur_stable_rows(rows)
 
 
