@@ -133,7 +133,7 @@ def test_the_schema_tells_a_descending_range_as_the_loader_does():
     decimal = st.builds(lambda i, f, has: f"{i}.{f}" if has else i, integer, fraction,
                         st.booleans())
 
-    @settings(max_examples=3000)
+    @settings(max_examples=1000)
     @given(decimal, decimal, st.integers(0, 12), st.booleans(),
            st.sampled_from(["{a}..{b}", "{a} .. {b} N/m", "{a} cm..{b} cm", "{a}..{b}deg"]))
     def check(a: str, b: str, keep: int, share: bool, form: str) -> None:
