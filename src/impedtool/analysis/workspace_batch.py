@@ -347,10 +347,7 @@ def _radius(data: _Loops, damping: FloatArray, stiffness: FloatArray, members: l
             delays: FloatArray) -> FloatArray:
     """Each member loop's largest root |z| at its own delay."""
     h, n = data.h, data.n
-    # sampled.split_delay of each delay, in the same arithmetic.
-    whole = np.floor(delays / h + 1e-12).astype(int)
-    frac = np.maximum(delays - whole * h, 0.0)
-    frac[frac < 1e-12 * h] = 0.0
+    whole, frac = sampled.split_delays(delays, h)
     sub = _Loops.__new__(_Loops)
     sub.A, sub.b, sub.den = data.A[members], data.b[members], data.den[members]
     sub.C, sub.d, sub.h, sub.n = data.C[members], data.d[members], h, n

@@ -217,6 +217,14 @@ def split_delay(delay: float, period: float) -> tuple[int, float]:
     return whole, frac
 
 
+def split_delays(delays: FloatArray, period: float) -> tuple[np.ndarray, FloatArray]:
+    """:func:`split_delay` of each of ``delays``, in the same arithmetic: (m, tau) arrays."""
+    whole = np.floor(delays / period + 1e-12).astype(int)
+    frac = np.maximum(delays - whole * period, 0.0)
+    frac[frac < 1e-12 * period] = 0.0
+    return whole, frac
+
+
 def _state_space(den: FloatArray, nums: list[FloatArray]
                  ) -> tuple[FloatArray, FloatArray, list[tuple[FloatArray, float]]]:
     """Controllable canonical form (A, b) and per output (c, d) of nums[i] / den."""
@@ -681,10 +689,7 @@ def _stable_at_delays(loop: ContactLoop, damping: float, stiffness: float, delay
                                for den, outputs in parts])
         which = np.searchsorted(used, slot)
     else:
-        chosen = delays[start:stop]
-        whole = np.floor(chosen / h + 1e-12).astype(int)  # split_delay, for every delay
-        fracs = np.maximum(chosen - whole * h, 0.0)
-        fracs[fracs < 1e-12 * h] = 0.0
+        whole, fracs = split_delays(delays[start:stop], h)
         used, which = np.unique(fracs, return_inverse=True)
         numerators = _numerator_rows(loop, *_fraction_gammas(loop, used))
     lead, q = _scan_rows(loop, damping, stiffness, numerators)
