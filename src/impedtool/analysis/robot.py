@@ -182,12 +182,6 @@ class PoseDynamics:
         """1 / (e^T Lambda^-1 e) along ``axis`` (:meth:`along_axes`)."""
         return float(self.along_axes((axis,))[0][0])
 
-    def cartesian_friction(self, axes: tuple[Axis, ...]) -> FloatArray:
-        """Jbar^T B_q Jbar over ``axes``, Jbar = M^-1 J^T Lambda (dynamically consistent)."""
-        rows = self._rows(axes)
-        jbar = np.linalg.solve(self.mass_matrix, rows.T) @ self.cartesian_inertia(axes)
-        return jbar.T @ (self.friction[:, None] * jbar)
-
     def effective_damping(self, axis: Axis) -> float:
         """The joint friction seen along ``axis`` alone (:meth:`along_axes`)."""
         return float(self.along_axes((axis,))[1][0])

@@ -47,19 +47,6 @@ def batchable(loops: Sequence[ContactLoop]) -> bool:
                > 0 for loop in loops)
 
 
-def _gammas(A: FloatArray, b: FloatArray, h: float, frac: FloatArray
-            ) -> tuple[FloatArray, FloatArray]:
-    """Gamma0 = int_0^(h-tau) e^{As} ds b and Gamma1 = e^{A(h-tau)} int_0^tau e^{As} ds b per
-    loop, each loop its own fraction tau."""
-    n = A.shape[1]
-    after = sampled.expm_many(sampled.hold_matrices(A, b, h - frac))
-    before = sampled.expm_many(sampled.hold_matrices(A, b, frac))
-    gamma0 = after[:, :n, n]
-    gamma1 = np.einsum("lij,lj->li", after[:, :n, :n], before[:, :n, n])
-    gamma1[frac <= 0] = 0.0
-    return gamma0, gamma1
-
-
 class _Loops:
     """The loops' period-only parts, stacked: (A, b), det(zI - Phi) and the adjugate rows."""
 
@@ -150,7 +137,7 @@ def batch_margins(loops: Sequence[ContactLoop], designs: Sequence[Impedance],
     damping = np.array([float(d.damping or 0.0) for d in designs])
     stiffness = np.array([float(d.stiffness or 0.0) for d in designs])
     fracs = np.full(L, frac)
-    gamma0, gamma1 = _gammas(data.A, data.b, h, fracs)
+    gamma0, gamma1 = sampled.hold_gammas(data.A, data.b, h, fracs)
     # The nominal delay's p(z) = z^(m+1) D + B QB + K QK, as three coefficient arrays.
     zero = np.zeros(L)
     qb = data.q(gamma0, gamma1, np.ones(L), zero)
@@ -279,7 +266,7 @@ def _delay_margins(data: _Loops, damping: FloatArray, stiffness: FloatArray,
     out: list[DelayMargin | None] = [None] * L
     # Unstable with no delay: margin 0.
     zeros = np.zeros(L)
-    g0, g1 = _gammas(data.A, data.b, h, zeros)
+    g0, g1 = sampled.hold_gammas(data.A, data.b, h, zeros)
     q0 = data.q(g0, g1, damping, stiffness)
     at_zero = sampled.schur_stable_rows(data.rows(np.zeros(L, dtype=int), q0, 0))
     for i in range(L):
@@ -351,7 +338,7 @@ def _radius(data: _Loops, damping: FloatArray, stiffness: FloatArray, members: l
     sub = _Loops.__new__(_Loops)
     sub.A, sub.b, sub.den = data.A[members], data.b[members], data.den[members]
     sub.C, sub.d, sub.h, sub.n = data.C[members], data.d[members], h, n
-    g0, g1 = _gammas(sub.A, sub.b, h, frac)
+    g0, g1 = sampled.hold_gammas(sub.A, sub.b, h, frac)
     q = sub.q(g0, g1, damping[members], stiffness[members])
     out = np.empty(len(members))
     # Loops of nearby whole delays together, each row z^(top - m) p_m(z) (its added roots at

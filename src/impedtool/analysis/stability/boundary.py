@@ -1054,7 +1054,7 @@ def _scanned_delay_margin(model: LoopModel, damping: float, stiffness: float,
 
     def count(t: float) -> RootCount:
         if t not in counts:
-            counts[t] = root_count(model, damping, stiffness, delays=tuple(base * t / top))
+            counts[t] = root_count(model, damping, stiffness, delays=at(t))
             if progress is not None:
                 progress(min(len(counts), whole), whole)
         return counts[t]

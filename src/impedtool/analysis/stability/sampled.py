@@ -378,12 +378,10 @@ def _fraction_parts(loop: ContactLoop, frac: float
 
 
 @lru_cache(maxsize=64)
-def _grid_parts(loop: ContactLoop, count: int
-                ) -> dict[float, tuple[FloatArray, tuple[tuple[FloatArray, FloatArray, float],
-                                                         ...]]]:
-    """:func:`_fraction_parts` at every fraction j h / count of a scan, from one matrix
-    exponential: e^{M j h / count} is the j-th power of e^{M h / count} (M the hold's
-    augmented matrix), so Gamma and e^{A t} at every grid point come from products."""
+def _grid_gammas(loop: ContactLoop, count: int) -> tuple[FloatArray, FloatArray]:
+    """Gamma0 and Gamma1 (:func:`hold_gammas`) at every fraction j h / count of a scan, rows j,
+    from one matrix exponential: e^{M j h / count} is the j-th power of e^{M h / count} (M the
+    hold's augmented matrix), so Gamma and e^{A t} at every grid point come from products."""
     from scipy.linalg import expm
 
     h = loop.controller.sample_period
@@ -396,13 +394,10 @@ def _grid_parts(loop: ContactLoop, count: int
     powers = [np.eye(n + 1), expm(M)]
     for _ in range(2, count + 1):
         powers.append(powers[-1] @ powers[1])
-    out = {}
-    for j in range(count):
-        after = powers[count - j]  # t = h - tau
-        gamma0 = after[:n, n]
-        gamma1 = after[:n, :n] @ powers[j][:n, n] if j else np.zeros(n)
-        out[j * h / count] = _numerators(loop, gamma0, gamma1)
-    return out
+    gamma0 = np.array([powers[count - j][:n, n] for j in range(count)])  # t = h - tau
+    gamma1 = np.array([powers[count - j][:n, :n] @ powers[j][:n, n] if j else np.zeros(n)
+                       for j in range(count)])
+    return gamma0, gamma1
 
 
 def polynomials(loop: ContactLoop, delay: float) -> SampledPolynomials:
@@ -616,21 +611,26 @@ def _numerator_rows(loop: ContactLoop, gamma0: FloatArray, gamma1: FloatArray) -
     return out
 
 
+def hold_gammas(A: FloatArray, b: FloatArray, h: float, frac: FloatArray
+                ) -> tuple[FloatArray, FloatArray]:
+    """Gamma0 = int_0^(h-tau) e^{As} ds b and Gamma1 = e^{A(h-tau)} int_0^tau e^{As} ds b, the
+    input held before and after kh + tau, for each of many (A, b) (L, n, n) and fractions tau
+    (L,), from two batched matrix exponentials (:func:`expm_many`)."""
+    n = A.shape[1]
+    after = expm_many(hold_matrices(A, b, h - frac))
+    before = expm_many(hold_matrices(A, b, frac))
+    gamma1 = np.einsum("lij,lj->li", after[:, :n, :n], before[:, :n, n])
+    gamma1[frac <= 0] = 0.0
+    return after[:, :n, n], gamma1
+
+
 def _fraction_gammas(loop: ContactLoop, fracs: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Gamma0 = Gamma(h - tau) and Gamma1 = Phi(h - tau) Gamma(tau) of each fraction tau (the
-    input held before and after kh + tau; :func:`_fraction_parts`), from two batched matrix
-    exponentials (:func:`expm_many`)."""
+    """:func:`hold_gammas` of ``loop`` at each of ``fracs``."""
     h = loop.controller.sample_period
     assert h is not None
     A, b, _, _ = _loop_discrete(loop)
-    n = A.shape[0]
-    stack_a = np.broadcast_to(A, (fracs.size, n, n))
-    stack_b = np.broadcast_to(b, (fracs.size, n))
-    after = expm_many(hold_matrices(stack_a, stack_b, h - fracs))
-    before = expm_many(hold_matrices(stack_a, stack_b, fracs))
-    gamma1 = np.einsum("fij,fj->fi", after[:, :n, :n], before[:, :n, n])
-    gamma1[fracs <= 0] = 0.0
-    return after[:, :n, n], gamma1
+    return hold_gammas(np.broadcast_to(A, (fracs.size, *A.shape)),
+                       np.broadcast_to(b, (fracs.size, *b.shape)), h, fracs)
 
 
 def _scan_rows(loop: ContactLoop, damping: float, stiffness: float, numerators: FloatArray
@@ -667,7 +667,7 @@ def _stable_at_delays(loop: ContactLoop, damping: float, stiffness: float, delay
     """Whether the design is stable at each of ``delays[start:stop]``, all at once:
     p(z) = z^(m+1) L(z) + Q(z) (:func:`_scan_rows`), each row padded to the piece's largest
     m. ``delays`` whole steps of h / n (the scan's grid) take their fractions' parts from
-    powers of one exponential (:func:`_grid_parts`); any other delays are split each on its
+    powers of one exponential (:func:`_grid_gammas`); any other delays are split each on its
     own, their fractions' hold integrals batched. Torque- and position-based loops (the
     admittance law's polynomial is built otherwise)."""
     assert not loop.controller.admittance
@@ -681,13 +681,9 @@ def _stable_at_delays(loop: ContactLoop, damping: float, stiffness: float, delay
         n = round(per_sample)
         index = np.arange(1, delays.size + 1)[start:stop]
         whole, slot = index // n, index % n
-        grid = _grid_parts(loop, n)
-        used = np.unique(slot)
-        parts = [grid[j * h / n] for j in used]
-        numerators = np.array([[_place(n0, n0.size + 1, 1) + _place(n1, n0.size + 1)
-                                + d * _place(den, n0.size + 1) for n0, n1, d in outputs]
-                               for den, outputs in parts])
-        which = np.searchsorted(used, slot)
+        gamma0, gamma1 = _grid_gammas(loop, n)
+        used, which = np.unique(slot, return_inverse=True)
+        numerators = _numerator_rows(loop, gamma0[used], gamma1[used])
     else:
         whole, fracs = split_delays(delays[start:stop], h)
         used, which = np.unique(fracs, return_inverse=True)
