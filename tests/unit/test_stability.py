@@ -31,6 +31,7 @@ from impedtool.analysis.stability.models import (
     routh_min_stiffness,
     routh_unconditionally_stable,
     single_arm,
+    torque_based,
 )
 from impedtool.analysis.stability.quasipoly import compose
 from impedtool.analysis.stability.spectral import count_unstable
@@ -414,7 +415,7 @@ def _fast_slices(model, dampings):
     omega = boundary._phase_resolved(model, boundary.frequency_grid(
         model, float(dampings.min()), damping_max=float(dampings.max())))
     curves = boundary._CrossingCurves(model, omega)
-    slices = boundary._label_carried(model, dampings, curves.crossings(dampings), curves)
+    slices = boundary._label_carried(model, dampings, curves.crossing_arrays(dampings), curves)
     assert slices is not None
     return slices
 
@@ -625,3 +626,61 @@ def test_delay_margins_on_random_loops_are_where_the_spectral_count_changes(arm,
 
     assert root_count(model, b, k, delays=delays(margin.delay * (1 - 1e-6))).unstable == 0
     assert root_count(model, b, k, delays=delays(margin.delay * (1 + 1e-6))).unstable > 0
+
+
+TABLE_LOOPS = {
+    # (model, dampings): a plain loop, a loop with two stable intervals on some lines, a
+    # torque-based loop (every line ends at its stiffness limit), and a dual arm; the dampings
+    # unsorted and one repeated, as a user's --damping list may be.
+    "plain": (single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.05), Environment(stiffness=5000.0)),
+              [300.0, 1.0, 50.0, 50.0, 2.0, 499.0, 120.0]),
+    "two-windows": (single_arm(ArmDynamics(17.56, 292.2, 12165.0, 0.00889),
+                               Environment(1.224, 0.0, 40835.0), series_stiffness=19283.0,
+                               added_inertia=19.57), list(np.geomspace(20.0, 300.0, 16))),
+    "torque": (torque_based(ArmDynamics(3.0, 2.0, 0.0, 0.002), Environment(stiffness=3e4)),
+               list(np.geomspace(1.0, 300.0, 30))),
+    # No K stable on any line: the franka example's arm with a 60 ms delay.
+    "none-stable": (torque_based(ArmDynamics(3.0, 2.0, 0.0, 0.06), Environment(stiffness=5e3)),
+                    [10.0, 40.0]),
+    "dual": (dual_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.05),
+                      ArmDynamics(12.0, 500.0, 9000.0, 0.1), 2e4), [40.0, 700.0]),
+}
+
+
+@pytest.mark.parametrize("name", TABLE_LOOPS)
+def test_the_slice_tables_columns_are_its_lines_and_the_spectral_counts(name):
+    # The columns a boundary table reports (lowest stable K, stable intervals) come from the
+    # table's arrays without an object per line; references: (1) the same table's lines as
+    # DampingSlice objects, each merged by _slice from its own crossings and counts, and (2) the
+    # spectral count (an independent method): no unstable root inside any stable interval, some
+    # between two of them and above a finite one (where the line has no stiffness limit).
+    from impedtool.analysis.stability import boundary
+
+    model, dampings = TABLE_LOOPS[name]
+    table = _fast_slices(model, np.array(dampings))
+    assert isinstance(table, boundary.SliceTable)
+    columns = boundary.table_columns(table)
+    lines = list(table)
+    assert columns == boundary.table_columns(lines)
+    for line in lines:
+        limit = model.limit_at(line.damping)
+        edges = [0.0, *(c.stiffness for c in line.crossings), math.inf if limit is None else limit]
+        merged = boundary._slice(line.damping, list(line.crossings), edges, list(line.counts))
+        assert merged == line
+    if name == "two-windows":
+        assert sum(len(intervals) == 2 for intervals in columns[2]) >= 5
+    if name == "none-stable":
+        assert columns[1] == (None, None) and columns[2] == ((), ())
+    b, k, stable = [], [], []
+    for damping, intervals in zip(columns[0], columns[2], strict=True):
+        for (lo, hi), after in itertools.zip_longest(intervals, intervals[1:]):
+            b.append(damping)
+            k.append(math.sqrt(lo * hi) if lo > 0 and math.isfinite(hi) else
+                     (hi / 2 if lo == 0 and math.isfinite(hi) else 2 * lo + 1.0))
+            stable.append(True)
+            if math.isfinite(hi) and (after is not None or model.limit_at(damping) is None):
+                b.append(damping)
+                k.append(math.sqrt(hi * after[0]) if after is not None else 2 * hi)
+                stable.append(False)
+    for bi, ki, expected in zip(b, k, stable, strict=True):
+        assert (root_count(model, bi, ki).unstable == 0) == expected, (bi, ki)

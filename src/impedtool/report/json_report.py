@@ -66,12 +66,20 @@ def jsonable(value: Any) -> Any:
                 _torque_names(jsonable(v)) if isinstance(k, Axis) and k.rotational
                 else jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        if value and all(type(v) is float for v in value):
-            return [v if math.isfinite(v) else _non_finite(v) for v in value]
-        if value and all(type(v) is tuple and all(type(x) is float for x in v)
-                         for v in value):
-            # Pairs of floats (intervals), the other common shape of a large table.
-            return [[x if math.isfinite(x) else _non_finite(x) for x in v] for v in value]
+        # The shapes of a large table first, each recognised by the types it holds: a column
+        # of numbers (None where a line has none), lines of float pairs, lines of lists of
+        # float pairs (a boundary's stable intervals), at tens of nanoseconds a number.
+        # (x - x == 0.0 is false exactly for the non-finite floats.)
+        kinds = {type(v) for v in value}
+        if kinds <= _NUMBERS:
+            return [v if v is None or v - v == 0.0 else _non_finite(v) for v in value]
+        if kinds <= _SEQUENCES:
+            inner = {type(x) for v in value for x in v}
+            if inner <= _FLOAT:
+                return [[x if x - x == 0.0 else _non_finite(x) for x in v] for v in value]
+            if inner <= _SEQUENCES and {type(y) for v in value for x in v for y in x} <= _FLOAT:
+                return [[[y if y - y == 0.0 else _non_finite(y) for y in x] for x in v]
+                        for v in value]
         return [jsonable(v) for v in value]
     if hasattr(value, "tolist"):
         return jsonable(value.tolist())
@@ -82,6 +90,11 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, float):
         return value if math.isfinite(value) else _non_finite(value)
     return str(value)
+
+
+_NUMBERS = frozenset({float, type(None)})
+_FLOAT = frozenset({float})
+_SEQUENCES = frozenset({list, tuple})
 
 
 def _non_finite(value: float) -> str:
@@ -171,7 +184,7 @@ def encode(document: dict[str, Any]) -> str:
 def _plain(node: list[Any] | tuple[Any, ...]) -> bool:
     """No object among the items (plain values, or lists of them: a boundary's stable
     intervals): one pass over the top level, as a large report's lists are uniform."""
-    return not any(type(v) is dict for v in node)
+    return dict not in {type(v) for v in node}
 
 
 def write_json(document: dict[str, Any], target: str) -> None:

@@ -22,6 +22,7 @@ from impedtool.analysis.stability.boundary import (
     damping_slices,
     delay_margin,
     root_count,
+    table_columns,
 )
 from impedtool.analysis.stability.loops import contact_delay_margin, contact_root_count, contact_slices
 from impedtool.analysis.stability.models import (
@@ -326,7 +327,8 @@ BOUNDARY_CHUNK = 1000
 advance the progress bar."""
 
 
-def _sampled_piece(task: tuple[ContactLoop, float, tuple[float, ...]]) -> list[DampingSlice]:
+def _sampled_piece(task: tuple[ContactLoop, float, tuple[float, ...]]
+                   ) -> Sequence[DampingSlice]:
     """One piece of a sampled loop's table (:func:`_boundary`)."""
     loop, delay, dampings = task
     return contact_slices(loop, delay, dampings)
@@ -335,13 +337,14 @@ def _sampled_piece(task: tuple[ContactLoop, float, tuple[float, ...]]) -> list[D
 def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
               dampings: Sequence[float], routh: list[float] | None,
               loop: ContactLoop | None = None, jobs: int | None = None,
-              progress: Progress | None = None) -> tuple[Boundary, list[DampingSlice]]:
+              progress: Progress | None = None) -> tuple[Boundary, Sequence[DampingSlice]]:
     """The boundary of ``model`` at ``delays``; of the sampled loop when ``loop`` is sampled,
     with the continuous one beside it. The continuous table is one D-subdivision shared by
     every damping; a sampled loop's costs per damping, so a long one is computed in pieces of
     BOUNDARY_CHUNK dampings over ``jobs`` processes, each piece reported to ``progress``."""
     from impedtool.core.parallel import parallel_map
 
+    continuous: Sequence[DampingSlice]
     if loop is not None and loop.controller.admittance:
         # No continuous loop to put beside it: the admittance law exists per update only.
         continuous = []
@@ -355,20 +358,21 @@ def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
                   for i in range(0, len(values), BOUNDARY_CHUNK)]
         found = parallel_map(_sampled_piece, pieces, jobs, progress, threshold=4, chunksize=1)
         slices = [s for piece in found for s in piece]
-        beside = tuple(s.stiffness_min for s in continuous) if continuous else None
+        beside = table_columns(continuous)[1] if continuous else None
     controller = loop.controller if loop is not None else Controller()
+    damping, stiffness_min, stable_intervals = table_columns(slices)
     return Boundary(
         delay=delay,
-        damping=tuple(s.damping for s in slices),
-        stiffness_min=tuple(s.stiffness_min for s in slices),
-        stable_intervals=tuple(tuple(s.stable_intervals) for s in slices),
+        damping=damping,
+        stiffness_min=stiffness_min,
+        stable_intervals=stable_intervals,
         stiffness_min_zero_delay_closed_form=None if routh is None else tuple(routh),
         sample_period=controller.sample_period,
         filter=(controller.filter if controller.sampled and not controller.torque_based
                 else None),
         continuous_stiffness_min=beside,
         stiffness_searched_to=(None if model.stiffness_limit is None else
-                               tuple(float(model.limit_at(s.damping) or 0.0) for s in slices)),
+                               tuple(float(model.limit_at(b) or 0.0) for b in damping)),
     ), slices
 
 
@@ -508,6 +512,7 @@ def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]
                     for s in contact_slices(member, member.arm.delay, grid))))
     curves, kmins, kmaxs = [], [], []
     for delay_set in delay_sets:
+        slices: Sequence[DampingSlice]
         if loop is not None and loop.controller.sampled:
             poly = sampled.polynomials(loop, delay_set[0])
             slices = sampled.damping_slices(poly, grid)

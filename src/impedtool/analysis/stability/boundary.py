@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numpy.polynomial import polynomial as P
@@ -191,7 +191,8 @@ def _zero_frequency_crossings(model: LoopModel) -> list[float]:
 
 def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
                    grid: FloatArray | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> list[DampingSlice]:
+                   progress: Callable[[int, int], None] | None = None
+                   ) -> Sequence[DampingSlice]:
     """The stable stiffness intervals for each damping B > 0 (exact crossings, counted regions).
 
     The crossing curves are computed once over frequency and split into pieces on which
@@ -212,8 +213,8 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
                                                   damping_max=float(b.max()))) \
         if grid is None else grid
     curves = _CrossingCurves(model, omega)
-    crossings = curves.crossings(b)
-    slices = _label_carried(model, b, crossings, curves)
+    crossings = curves.crossing_arrays(b)
+    slices: Sequence[DampingSlice] | None = _label_carried(model, b, crossings, curves)
     if slices is None:
         slices = damping_slices_direct(model, b, grid=omega)
     if progress is not None:
@@ -342,6 +343,16 @@ class _CrossingCurves:
 
     def crossings(self, dampings: FloatArray) -> list[list[Crossing]]:
         """Every damping's crossings (w > 0, K > 0 below any stiffness limit), unsorted."""
+        found = self.crossing_arrays(dampings)
+        out: list[list[Crossing]] = [[] for _ in dampings]
+        for w, k, row, direction in zip(found.omega.tolist(), found.stiffness.tolist(),
+                                        found.row.tolist(), found.direction.tolist(),
+                                        strict=True):
+            out[row].append(Crossing(w, k, direction))
+        return out
+
+    def crossing_arrays(self, dampings: FloatArray) -> _Found:
+        """:meth:`crossings` as flat arrays, without an object per crossing."""
         model, omega = self.model, self.omega
         order = np.argsort(dampings)
         sorted_b = dampings[order]
@@ -366,38 +377,35 @@ class _CrossingCurves:
             ref_lo.append(self.u[br, index])
             ref_hi.append(self.u[br, index + 1])
             g_lo.append(self.u[br, index].imag - queries * omega[index])
-        out: list[list[Crossing]] = [[] for _ in dampings]
+        tops = stiffness_tops(self.model, dampings)
+        parts: list[_Found] = []
         if lo_w:
             lo = np.concatenate(lo_w)
             hi = np.concatenate(hi_w)
             row = np.concatenate(rows)
             w, u = _regula_falsi(model, lo, hi, dampings[row], np.concatenate(ref_lo),
                                  np.concatenate(ref_hi), np.concatenate(g_lo))
-            self._collect(out, w, u, row, dampings)
+            parts.append(self._accepted(w, u, row, dampings, tops))
         if self.jumps:
-            self._jump_crossings(out, dampings)
-        return out
+            parts.extend(self._jump_crossings(dampings, tops))
+        return _Found.join(parts)
 
-    def _collect(self, out: list[list[Crossing]], w: FloatArray, u: ComplexArray,
-                 row: NDArray[np.int_], dampings: FloatArray,
-                 keep: NDArray[np.bool_] | None = None) -> None:
-        limits = np.array([np.inf if (x := self.model.limit_at(float(d))) is None else x
-                           for d in dampings])
-        accept = (u.real > 0) & (u.real < limits[row]) & np.isfinite(u)
+    def _accepted(self, w: FloatArray, u: ComplexArray, row: NDArray[np.int_],
+                  dampings: FloatArray, tops: FloatArray,
+                  keep: NDArray[np.bool_] | None = None) -> _Found:
+        accept = (u.real > 0) & (u.real < tops[row]) & np.isfinite(u)
         if keep is not None:
             accept &= keep
-        if not np.any(accept):
-            return
         directions = _crossing_directions(self.model, w[accept], dampings[row[accept]],
                                           u[accept])
-        for wi, ui, ri, di in zip(w[accept], u[accept], row[accept], directions, strict=True):
-            out[int(ri)].append(Crossing(float(wi), float(ui.real), int(di)))
+        return _Found(row[accept], w[accept], u[accept].real, directions)
 
-    def _jump_crossings(self, out: list[list[Crossing]], dampings: FloatArray) -> None:
+    def _jump_crossings(self, dampings: FloatArray, tops: FloatArray) -> list[_Found]:
         omega = self.omega
         branch = np.array([j[0] for j in self.jumps])
         index = np.array([j[1] for j in self.jumps])
         u_lo, u_hi = self.u[branch, index], self.u[branch, index + 1]
+        parts = []
         # In blocks of dampings: memory (jumps x block) whatever the number of dampings.
         for first in range(0, dampings.size, 4096):
             block = np.arange(first, min(first + 4096, dampings.size))
@@ -410,7 +418,36 @@ class _CrossingCurves:
             w, u = _bisect_crossings(self.model, omega[index[jump_i]],
                                      omega[index[jump_i] + 1], dampings[row],
                                      g_lo[jump_i, column], u_lo[jump_i], u_hi[jump_i])
-            self._collect(out, w, u, row, dampings, _genuine(self.model, w, u, dampings[row]))
+            parts.append(self._accepted(w, u, row, dampings, tops,
+                                        _genuine(self.model, w, u, dampings[row])))
+        return parts
+
+
+@dataclass(frozen=True)
+class _Found:
+    """Crossings of many damping lines, flat: each one's line (an index into the dampings), its
+    frequency (rad/s), its stiffness K and its direction (the change of the unstable count)."""
+
+    row: NDArray[np.int_]
+    omega: FloatArray
+    stiffness: FloatArray
+    direction: NDArray[np.int_]
+
+    @staticmethod
+    def join(parts: Sequence[_Found]) -> _Found:
+        if not parts:
+            return _Found(np.zeros(0, dtype=int), np.zeros(0), np.zeros(0),
+                          np.zeros(0, dtype=int))
+        return _Found(*(np.concatenate([getattr(p, name) for p in parts])
+                        for name in ("row", "omega", "stiffness", "direction")))
+
+
+def stiffness_tops(model: LoopModel, dampings: FloatArray) -> FloatArray:
+    """The largest K analysed at each damping (:meth:`LoopModel.limit_at`; inf: no limit)."""
+    if model.stiffness_limit is None:
+        return np.full(dampings.shape, math.inf)
+    base, per_damping = model.stiffness_limit
+    return base + per_damping * dampings
 
 
 def _pick_branch(model: LoopModel, omega: FloatArray, guess: ComplexArray) -> ComplexArray:
@@ -493,45 +530,53 @@ def _zero_frequency_directions(model: LoopModel, dampings: FloatArray, k0: float
     return np.where(np.real(ds_dk) > 0, 1, -1)
 
 
-def _label_carried(model: LoopModel, dampings: FloatArray, crossings: list[list[Crossing]],
-                   curves: _CrossingCurves) -> list[DampingSlice] | None:
+def _label_carried(model: LoopModel, dampings: FloatArray, found: _Found,
+                   curves: _CrossingCurves) -> SliceTable | None:
     """Counts carried up each line from its lowest gap; None where a check fails."""
-    zero_k = _zero_frequency_crossings(model)
-    zero_dirs = {k0: _zero_frequency_directions(model, dampings, k0) for k0 in zero_k}
-    for i, cross in enumerate(crossings):
-        cross.extend(Crossing(0.0, k0, int(zero_dirs[k0][i])) for k0 in zero_k)
-        cross.sort(key=lambda c: c.stiffness)
+    n = dampings.size
+    parts = [found]
+    for k0 in _zero_frequency_crossings(model):
+        parts.append(_Found(np.arange(n), np.zeros(n), np.full(n, k0),
+                            _zero_frequency_directions(model, dampings, k0)))
+    every = _Found.join(parts)
+    # By line, and along each line by stiffness; stable, so that crossings at one stiffness
+    # keep the order in which they were found.
+    order = np.argsort(every.stiffness, kind="stable")
+    order = order[np.argsort(every.row[order], kind="stable")]
+    row = every.row[order]
+    per_line = np.bincount(row, minlength=n)
+    offsets = np.concatenate([[0], np.cumsum(per_line)])
+    table = SliceTable(dampings, offsets, every.omega[order], every.stiffness[order],
+                       every.direction[order], np.zeros(n + row.size, dtype=int),
+                       stiffness_tops(model, dampings))
     # The lowest gap's count changes with B only where a curve passes K = 0 (B > 0 there).
     breaks = curves.stiffness_zero_dampings()
     edges = np.sort(np.array(breaks)) if breaks else np.zeros(0)
     interval = np.searchsorted(edges, dampings)
-    lowest = np.zeros(dampings.size, dtype=int)
+    lowest = np.zeros(n, dtype=int)
     for group in np.unique(interval):
         members = np.nonzero(interval == group)[0]
         # One line inside the interval, away from its ends: the median damping.
         pick = int(members[np.argsort(dampings[members])[members.size // 2]])
-        edges_k, samples = _gap_samples(model, crossings[pick], float(dampings[pick]))
+        _, samples = _gap_samples(model, table.crossings_of(pick), float(dampings[pick]))
         count = _direct_counts(model, np.array([dampings[pick]]), np.array([samples[0]]))[0]
         lowest[members] = count
-    counts_all: list[list[int]] = []
-    for i, cross in enumerate(crossings):
-        running = int(lowest[i])
-        counts = [running]
-        for c in cross:
-            running += c.direction
-            if running < 0:
-                return None
-            counts.append(running)
-        counts_all.append(counts)
+    # The count above each crossing: the line's lowest, plus the directions crossed so far.
+    crossed = np.cumsum(every.direction[order])
+    before = np.concatenate([[0], crossed])[offsets[:-1]]
+    above = lowest[row] + crossed - np.repeat(before, per_line)
+    if np.any(above < 0):
+        return None
+    table.counts[offsets[:-1] + np.arange(n)] = lowest
+    table.counts[np.arange(row.size) + row + 1] = above
     # Check: every gap of a few lines, counted directly.
-    check = np.unique(np.linspace(0, dampings.size - 1, min(CHECK_LINES, dampings.size))
-                      .round().astype(int))
+    check = np.unique(np.linspace(0, n - 1, min(CHECK_LINES, n)).round().astype(int))
     b_check, k_check, expected = [], [], []
     for i in check:
-        _, samples = _gap_samples(model, crossings[i], float(dampings[i]))
+        _, samples = _gap_samples(model, table.crossings_of(int(i)), float(dampings[i]))
         b_check.extend([float(dampings[i])] * len(samples))
         k_check.extend(samples)
-        expected.extend(counts_all[i])
+        expected.extend(table.counts_of(int(i)))
     # By the argument principle only, where it is reliable: a recount by spectral
     # discretisation of a near-neutral loop costs seconds per point, and the lowest gaps,
     # which everything is carried from, are counted in full already.
@@ -540,12 +585,102 @@ def _label_carried(model: LoopModel, dampings: FloatArray, crossings: list[list[
     direct, reliable = argument_counts(model, np.array(b_check), np.array(k_check), coarse)
     if np.any(reliable & (direct != np.array(expected))):
         return None
-    out = []
-    for d, cross, counts in zip(dampings, crossings, counts_all, strict=True):
-        limit = model.limit_at(float(d))
-        edges_k = [0.0, *(c.stiffness for c in cross), math.inf if limit is None else limit]
-        out.append(_slice(float(d), cross, edges_k, counts))
-    return out
+    return table
+
+
+class SliceTable(Sequence[DampingSlice]):
+    """Many damping lines in columns: each line a :class:`DampingSlice` when asked for, and the
+    columns a boundary table reports (:meth:`stiffness_min`, :meth:`stable_intervals`) without
+    an object per line or per crossing (20 010 dampings in a few milliseconds).
+
+    Line i's crossings, lowest stiffness first, are ``omega``, ``stiffness`` and ``direction``
+    at ``offsets[i]:offsets[i + 1]``; its gap counts (one more than its crossings) are ``counts``
+    at ``offsets[i] + i:offsets[i + 1] + i + 1``; ``tops`` the largest K analysed on each line
+    (inf: no limit).
+    """
+
+    def __init__(self, dampings: FloatArray, offsets: NDArray[np.int_], omega: FloatArray,
+                 stiffness: FloatArray, direction: NDArray[np.int_], counts: NDArray[np.int_],
+                 tops: FloatArray) -> None:
+        self.dampings, self.offsets, self.omega = dampings, offsets, omega
+        self.stiffness, self.direction, self.counts, self.tops = (stiffness, direction, counts,
+                                                                  tops)
+        self._intervals: tuple[tuple[tuple[float, float], ...], ...] | None = None
+
+    def __len__(self) -> int:
+        return int(self.dampings.size)
+
+    @overload
+    def __getitem__(self, index: int) -> DampingSlice: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[DampingSlice]: ...
+
+    def __getitem__(self, index: int | slice) -> DampingSlice | list[DampingSlice]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        i = range(len(self))[index]  # negative indices, and IndexError past the end
+        return DampingSlice(float(self.dampings[i]), tuple(self.crossings_of(i)),
+                            self.stable_intervals()[i], tuple(self.counts_of(i)))
+
+    def __iter__(self) -> Iterator[DampingSlice]:
+        return (self[i] for i in range(len(self)))
+
+    def crossings_of(self, i: int) -> list[Crossing]:
+        lo, hi = int(self.offsets[i]), int(self.offsets[i + 1])
+        return [Crossing(w, k, d) for w, k, d in zip(
+            self.omega[lo:hi].tolist(), self.stiffness[lo:hi].tolist(),
+            self.direction[lo:hi].tolist(), strict=True)]
+
+    def counts_of(self, i: int) -> list[int]:
+        return self.counts[int(self.offsets[i]) + i: int(self.offsets[i + 1]) + i + 1].tolist()
+
+    def stable_intervals(self) -> tuple[tuple[tuple[float, float], ...], ...]:
+        """Each line's stable intervals (K_lo, K_hi): its gaps of count 0, neighbours merged
+        where one ends at the stiffness the next begins (as :func:`_slice` does)."""
+        if self._intervals is None:
+            self._intervals = self._merge_stable_gaps()
+        return self._intervals
+
+    def stiffness_min(self) -> tuple[float | None, ...]:
+        """Each line's lowest stable K (:attr:`DampingSlice.stiffness_min`)."""
+        return tuple(line[0][0] if line else None for line in self.stable_intervals())
+
+    def _merge_stable_gaps(self) -> tuple[tuple[tuple[float, float], ...], ...]:
+        n, offsets = len(self), self.offsets
+        per_line = np.diff(offsets)
+        first_gap = offsets[:-1] + np.arange(n)
+        line_of_crossing = np.repeat(np.arange(n), per_line)
+        gap_above = np.arange(self.stiffness.size) + line_of_crossing + 1
+        gap_lo = np.zeros(self.counts.size)
+        gap_lo[gap_above] = self.stiffness
+        gap_hi = np.empty(self.counts.size)
+        gap_hi[gap_above - 1] = self.stiffness
+        gap_hi[first_gap + per_line] = self.tops
+        gap_line = np.repeat(np.arange(n), per_line + 1)
+        stable = np.nonzero(self.counts == 0)[0]
+        if stable.size == 0:
+            return ((),) * n
+        line, lo, hi = gap_line[stable], gap_lo[stable], gap_hi[stable]
+        starts = np.ones(stable.size, dtype=bool)
+        starts[1:] = (line[1:] != line[:-1]) | (lo[1:] != hi[:-1])
+        begin = np.nonzero(starts)[0]
+        end = np.append(begin[1:], stable.size) - 1
+        pairs = list(zip(lo[begin].tolist(), hi[end].tolist(), strict=True))
+        bounds = np.searchsorted(line[begin], np.arange(n + 1)).tolist()
+        return tuple(tuple(pairs[bounds[i]:bounds[i + 1]]) for i in range(n))
+
+
+def table_columns(slices: Sequence[DampingSlice]
+                  ) -> tuple[tuple[float, ...], tuple[float | None, ...],
+                             tuple[tuple[tuple[float, float], ...], ...]]:
+    """The dampings, lowest stable stiffnesses and stable intervals of many lines, as a
+    boundary table reports them: from a :class:`SliceTable`'s columns, or line by line."""
+    if isinstance(slices, SliceTable):
+        return (tuple(slices.dampings.tolist()), slices.stiffness_min(),
+                slices.stable_intervals())
+    return (tuple(s.damping for s in slices), tuple(s.stiffness_min for s in slices),
+            tuple(tuple(s.stable_intervals) for s in slices))
 
 
 def _direct_counts(model: LoopModel, dampings: FloatArray, stiffness: FloatArray

@@ -24,7 +24,7 @@ from impedtool.core.records import ContactLoop
 
 
 def contact_slices(loop: ContactLoop, delay: float,
-                   dampings: Sequence[float] | NDArray[np.float64]) -> list[DampingSlice]:
+                   dampings: Sequence[float] | NDArray[np.float64]) -> Sequence[DampingSlice]:
     """The stable stiffness intervals at each damping, at delay ``delay``."""
     if loop.controller.sampled:
         return sampled.damping_slices(sampled.polynomials(loop, delay), dampings)
