@@ -684,3 +684,23 @@ def test_the_slice_tables_columns_are_its_lines_and_the_spectral_counts(name):
                 stable.append(False)
     for bi, ki, expected in zip(b, k, stable, strict=True):
         assert (root_count(model, bi, ki).unstable == 0) == expected, (bi, ki)
+
+
+@pytest.mark.parametrize("name", ["plain", "two-windows", "torque"])
+def test_the_fallback_finds_what_the_fast_path_finds(name, monkeypatch):
+    # Where the carried counts fail their check, every line is searched and counted on its own
+    # (damping_slices_direct). Forced here, it must find the same stable intervals as the fast
+    # path (to 1e-9 relative): on the two-windows loop, before the fallback was given the grid
+    # refined where u jumps, it missed both crossings of 3 of these 16 lines and called every
+    # K stable there (the spectral count says 2 unstable roots between them).
+    from impedtool.analysis.stability import boundary
+
+    model, dampings = TABLE_LOOPS[name]
+    fast = boundary.table_columns(damping_slices(model, dampings))
+    monkeypatch.setattr(boundary, "_label_carried", lambda *args: None)
+    fallback = boundary.table_columns(damping_slices(model, dampings))
+    for found, reference in zip(fallback[2], fast[2], strict=True):
+        assert len(found) == len(reference)
+        for (lo, hi), (rlo, rhi) in zip(found, reference, strict=True):
+            assert lo == pytest.approx(rlo, rel=1e-9, abs=1e-9)
+            assert hi == (pytest.approx(rhi, rel=1e-9) if math.isfinite(rhi) else rhi)

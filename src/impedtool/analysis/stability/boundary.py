@@ -216,7 +216,9 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
     crossings = curves.crossing_arrays(b)
     slices: Sequence[DampingSlice] | None = _label_carried(model, b, crossings, curves)
     if slices is None:
-        slices = damping_slices_direct(model, b, grid=omega)
+        # On the grid refined where u jumps: on the coarser one the line-by-line search misses
+        # pairs of crossings that one step spans (a resonance of the load).
+        slices = damping_slices_direct(model, b, grid=curves.omega)
     if progress is not None:
         progress(len(b), len(b))
     return slices
