@@ -1,6 +1,6 @@
 """Benchmark: (B, K) stability boundaries with computational delay, per boundary point.
 
-Run:  python benchmarks/bench_stability.py   (about 45 s)
+Run:  python benchmarks/bench_stability.py   (about 50 s)
 Compares, in the same run and on the same systems:
 
 1. The report's testbed arm (Jm 10 kg, Bm 600 N*s/m, Km 8000 N/m) against a 50 lbf/in spring
@@ -160,12 +160,19 @@ environment: {axes: {x: {stiffness: 5000 N/m}}}
 
 
 def whole_process(points: int) -> float:
-    """The wall time of the whole command, JSON report written, as a user runs it."""
+    """The wall time of the whole command, JSON report written, as a user runs it: from an
+    install whose modules are byte-compiled, as pip leaves a package (an editable checkout
+    under PYTHONDONTWRITEBYTECODE, as on this project's machines, otherwise compiles all of
+    impedtool's sources again in every run: about 0.04 s)."""
+    import compileall
     import subprocess
     import sys
     import tempfile
     from pathlib import Path
 
+    import impedtool
+
+    compileall.compile_dir(Path(impedtool.__file__).parent, quiet=1)
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "issue.yaml"
         spec.write_text(ISSUE_SPEC)
