@@ -704,3 +704,68 @@ def test_the_fallback_finds_what_the_fast_path_finds(name, monkeypatch):
         for (lo, hi), (rlo, rhi) in zip(found, reference, strict=True):
             assert lo == pytest.approx(rlo, rel=1e-9, abs=1e-9)
             assert hi == (pytest.approx(rhi, rel=1e-9) if math.isfinite(rhi) else rhi)
+
+
+PASSAGE_LOOPS = {
+    # Loops whose curves pass K = 0 several times over B = 1..3000 N*s/m (5 to 7 intervals of B
+    # with different counts below the lowest crossing).
+    "testbed, 0.15 s": single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.15),
+                                  Environment(stiffness=8756.35)),
+    "mass-spring-damper": single_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.05),
+                                     Environment(inertia=1.0, damping=5.0, stiffness=2e4)),
+    "dual, unequal": dual_arm(ArmDynamics(10.0, 600.0, 8000.0, 0.05),
+                              ArmDynamics(12.0, 500.0, 9000.0, 0.1), 2e4),
+}
+
+
+@pytest.mark.parametrize("name", PASSAGE_LOOPS)
+def test_the_lowest_count_carried_across_passages_is_the_direct_count(name, monkeypatch):
+    # The count below each line's lowest crossing is counted directly on one interval of B and
+    # carried across the passages of the curves through K = 0 by their direction (Re ds/dB).
+    # Reference: every interval's own direct count (argument principle, spectral where that is
+    # not reliable), as it was computed before; and the carried counts must have held their
+    # checks (no interval counted directly beyond the checks).
+    from impedtool.analysis.stability import boundary
+
+    model = PASSAGE_LOOPS[name]
+    dampings = np.geomspace(1.0, 3000.0, 60)
+    omega = boundary._phase_resolved(model, frequency_grid(model, 1.0, damping_max=3000.0))
+    curves = boundary._CrossingCurves(model, omega)
+    direct_calls = []
+    counted = boundary._direct_counts
+    monkeypatch.setattr(boundary, "_direct_counts",
+                        lambda *args: direct_calls.append(1) or counted(*args))
+    table = _fast_slices(model, dampings)
+    monkeypatch.undo()
+    # One interval counted and at most LOWEST_CHECKS checked: none fell back to counting all.
+    assert len(direct_calls) <= 1 + boundary.LOWEST_CHECKS
+    passages, _ = curves.stiffness_zero_passages()
+    interval = np.searchsorted(passages, dampings)
+    assert np.unique(interval).size >= 5
+    direct = []
+    for i in range(dampings.size):
+        _, samples = boundary._gap_samples(model, table.crossings_of(i), float(dampings[i]))
+        direct.append(int(boundary._direct_counts(model, dampings[i:i + 1],
+                                                  np.array(samples[:1]))[0]))
+    assert [line.counts[0] for line in table] == direct
+    assert len(set(direct)) >= 3  # the count does change from interval to interval
+
+
+def test_a_turn_of_the_curve_inside_one_grid_step_is_found():
+    # Where B(w) = Im u / w turns between two grid points, a damping between the grid's largest
+    # value and the true one meets the curve twice inside one step. A random loop of a
+    # hypothesis-like search (series compliance, added inertia, 8.9 ms delay) at B = 237.86
+    # N*s/m: the grid saw no crossing and called every K stable; the spectral count (an
+    # independent method) finds 2 unstable roots (Re s = +5e-4 rad/s) at K = 74 150 and 90 000
+    # N/m, none at 50 000 or 100 000. With the turns found, the line has both crossings.
+    model = single_arm(ArmDynamics(17.555448157164733, 292.20492691625526, 12164.589310540654,
+                                   0.008887746351825543),
+                       Environment(1.2241322232211134, 0.0, 40835.271380571874),
+                       series_stiffness=19282.58549174047, added_inertia=19.574957688224433)
+    damping = 237.86145633626938
+    (line,) = damping_slices(model, [damping])
+    (lo, first), (second, hi) = line.stable_intervals
+    assert lo == 0.0 and hi == math.inf
+    assert first == pytest.approx(59474.85, rel=1e-6) and second == pytest.approx(92444.46, rel=1e-6)
+    for k, unstable in ((5e4, 0), (74150.0, 2), (9e4, 2), (1e5, 0)):
+        assert root_count(model, damping, k).unstable == unstable

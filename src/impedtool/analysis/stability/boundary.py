@@ -262,8 +262,8 @@ class _CrossingCurves:
         # Where u jumps between grid points it is resolved further (a resonance of an undamped
         # environment sweeps u through thousands of N/m within one step): up to REFINE_LEVELS
         # times 32 points in each such step. What still jumps is a true pole or u through 0.
+        u = self._curves(omega)
         for _ in range(REFINE_LEVELS):
-            u = self._curves(omega)
             jumping = np.zeros(omega.size - 1, dtype=bool)
             for ub in u:
                 with np.errstate(invalid="ignore", over="ignore"):
@@ -275,8 +275,16 @@ class _CrossingCurves:
             inserted = (omega[where, None] + (omega[where + 1] - omega[where])[:, None]
                         * np.arange(1, 32)[None, :] / 32.0).ravel()
             omega = np.sort(np.concatenate([omega, inserted]))
+            u = self._curves(omega)
+        # Where B(w) turns between two grid points, a damping between the grid's largest value
+        # and the true one meets the curve twice inside one step, which no search of the grid
+        # finds (a fold near K = 0 of a loop with a long delay): each turn is found and put
+        # in the grid, so that the pieces end where B(w) truly turns.
+        turns = _turning_points(model, omega, u)
+        if turns.size and omega.size + turns.size <= MAX_GRID:
+            omega = np.unique(np.concatenate([omega, turns]))
+            u = self._curves(omega)
         self.omega = omega
-        u = self._curves(omega)
         self.u = u
         # (branch, first index, last index, increasing) of each monotone piece.
         self.pieces: list[tuple[int, int, int, bool]] = []
@@ -316,10 +324,12 @@ class _CrossingCurves:
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             return _track(_solve_u(_u_coefficients(self.model, omega)))
 
-    def stiffness_zero_dampings(self) -> list[float]:
+    def stiffness_zero_passages(self) -> tuple[FloatArray, NDArray[np.int_]]:
         """The dampings B > 0 at which a curve passes K = 0 (Re u = 0), each bisected on the
-        frequency to machine precision: where the count below the lowest crossing changes."""
-        out: list[float] = []
+        frequency to machine precision: where the count below the lowest crossing changes;
+        and by how much it changes as B increases through each (+2 or -2: the root pair on
+        the axis there moves right or left, the sign of Re(ds/dB) at K = 0)."""
+        dampings, directions = [], []
         for br in range(self.u.shape[0]):
             k = self.u[br].real
             with np.errstate(invalid="ignore"):
@@ -338,10 +348,19 @@ class _CrossingCurves:
                     hi, u_hi = np.where(left, hi, mid), np.where(left, u_hi, u_mid)
                 at = 0.5 * (lo + hi)
                 u_at = 0.5 * (u_lo + u_hi)
+                b_at = u_at.imag / at
             # A sign change through a pole (u -> infinity) is not a passage through K = 0.
             finite = np.abs(u_at) < 1e6 * (np.abs(self.u[br, change]) + np.abs(self.u[br, change + 1]))
-            out.extend(float(b) for b in (u_at.imag / at)[finite] if b > 0)
-        return out
+            keep = finite & (b_at > 0)
+            dampings.append(b_at[keep])
+            # d/dB of f(s; B s + K) is s f_u, so ds/dB = s ds/dK.
+            slope = 1j * at[keep] * _root_slopes(self.model, at[keep], b_at[keep], u_at[keep])
+            directions.append(np.where(np.real(slope) > 0, 2, -2))
+        if not dampings:
+            return np.zeros(0), np.zeros(0, dtype=int)
+        b_all, d_all = np.concatenate(dampings), np.concatenate(directions)
+        order = np.argsort(b_all, kind="stable")
+        return b_all[order], d_all[order]
 
     def crossings(self, dampings: FloatArray) -> list[list[Crossing]]:
         """Every damping's crossings (w > 0, K > 0 below any stiffness limit), unsorted."""
@@ -452,6 +471,57 @@ def stiffness_tops(model: LoopModel, dampings: FloatArray) -> FloatArray:
     return base + per_damping * dampings
 
 
+TURN_ITERATIONS = 30
+"""Golden-section steps for a turn of B(w) in its two grid steps: to 0.618^30 = 5e-7 of them,
+where B, flat at its turn, is within about 1e-13 (relative) of its extremum."""
+
+
+def _turning_points(model: LoopModel, omega: FloatArray, u: ComplexArray) -> FloatArray:
+    """The frequencies of the local extrema of B(w) = Im u(w) / w on each branch, one per turn
+    seen on the grid (between clean steps), each by golden-section search in its two steps."""
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    found = []
+    for ub in u:
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            bw = ub.imag / omega
+            valid = np.isfinite(ub) & np.isfinite(bw)
+            jump = np.abs(ub[1:] - ub[:-1]) > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) + 1e-300
+        clean = valid[:-1] & valid[1:] & ~jump
+        step = np.sign(np.diff(bw))
+        turn = np.nonzero((step[:-1] * step[1:] < 0) & clean[:-1] & clean[1:])[0] + 1
+        if turn.size == 0:
+            continue
+        # +1 where B has a maximum there (it rose into the grid point), -1 a minimum.
+        sign = np.where(step[turn - 1] > 0, 1.0, -1.0)
+        guess = ub[turn]
+
+        def height(w: FloatArray, guess: ComplexArray = guess, sign: FloatArray = sign
+                   ) -> FloatArray:
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                return sign * _pick_branch(model, w, guess).imag / w
+
+        a, b = omega[turn - 1].copy(), omega[turn + 1].copy()
+        c, d = b - golden * (b - a), a + golden * (b - a)
+        fc, fd = height(c), height(d)
+        for _ in range(TURN_ITERATIONS):
+            left = fc >= fd  # the extremum lies in [a, d]
+            a, b = np.where(left, a, c), np.where(left, d, b)
+            c_new = np.where(left, b - golden * (b - a), d)
+            d_new = np.where(left, c, a + golden * (b - a))
+            evaluate_c, evaluate_d = left, ~left
+            fc_new, fd_new = np.where(left, 0.0, fd), np.where(left, fc, 0.0)
+            if np.any(evaluate_c):
+                fc_new[evaluate_c] = height(c_new[evaluate_c],
+                                            guess[evaluate_c], sign[evaluate_c])
+            if np.any(evaluate_d):
+                fd_new[evaluate_d] = height(d_new[evaluate_d],
+                                            guess[evaluate_d], sign[evaluate_d])
+            c, d, fc, fd = c_new, d_new, fc_new, fd_new
+        at = 0.5 * (a + b)
+        found.append(at[np.isfinite(at) & (at > omega[turn - 1]) & (at < omega[turn + 1])])
+    return np.concatenate(found) if found else np.zeros(0)
+
+
 def _pick_branch(model: LoopModel, omega: FloatArray, guess: ComplexArray) -> ComplexArray:
     u_all = _solve_u(_u_coefficients(model, omega))
     if u_all.shape[0] == 1:
@@ -509,14 +579,19 @@ def _crossing_directions(model: LoopModel, omega: FloatArray, damping: FloatArra
                          u: ComplexArray) -> NDArray[np.int_]:
     """+2 where raising K through the crossing adds a root pair to the right half-plane, else
     -2 (the sign of Re(ds/dK) = -Re(f_u / f_s) at s = j w), for many crossings at once."""
+    return np.where(np.real(_root_slopes(model, omega, damping, u)) > 0, 2, -2)
+
+
+def _root_slopes(model: LoopModel, omega: FloatArray, damping: FloatArray,
+                 u: ComplexArray) -> ComplexArray:
+    """ds/dK of the root s = j w where u = B s + K solves f(s; u) = 0: -f_u / (f_s + B f_u)."""
     s = 1j * omega
     values = [c(s) for c in model.numeric]
     slopes = [c.derivative(s) for c in model.numeric]
     f_u = sum(m * u ** (m - 1) * values[m] for m in range(1, len(values)))
     f_s = sum(u**m * slopes[m] for m in range(len(values))) + damping * f_u
     with np.errstate(invalid="ignore", divide="ignore"):
-        ds_dk = -f_u / f_s
-    return np.where(np.real(ds_dk) > 0, 2, -2)
+        return -f_u / f_s
 
 
 def _zero_frequency_directions(model: LoopModel, dampings: FloatArray, k0: float
@@ -551,18 +626,7 @@ def _label_carried(model: LoopModel, dampings: FloatArray, found: _Found,
     table = SliceTable(dampings, offsets, every.omega[order], every.stiffness[order],
                        every.direction[order], np.zeros(n + row.size, dtype=int),
                        stiffness_tops(model, dampings))
-    # The lowest gap's count changes with B only where a curve passes K = 0 (B > 0 there).
-    breaks = curves.stiffness_zero_dampings()
-    edges = np.sort(np.array(breaks)) if breaks else np.zeros(0)
-    interval = np.searchsorted(edges, dampings)
-    lowest = np.zeros(n, dtype=int)
-    for group in np.unique(interval):
-        members = np.nonzero(interval == group)[0]
-        # One line inside the interval, away from its ends: the median damping.
-        pick = int(members[np.argsort(dampings[members])[members.size // 2]])
-        _, samples = _gap_samples(model, table.crossings_of(pick), float(dampings[pick]))
-        count = _direct_counts(model, np.array([dampings[pick]]), np.array([samples[0]]))[0]
-        lowest[members] = count
+    lowest = _lowest_counts(model, dampings, table, curves)
     # The count above each crossing: the line's lowest, plus the directions crossed so far.
     crossed = np.cumsum(every.direction[order])
     before = np.concatenate([[0], crossed])[offsets[:-1]]
@@ -588,6 +652,45 @@ def _label_carried(model: LoopModel, dampings: FloatArray, found: _Found,
     if np.any(reliable & (direct != np.array(expected))):
         return None
     return table
+
+
+LOWEST_CHECKS = 2
+"""Intervals of B whose lowest count is counted directly to check the carried ones (the first
+and the last), besides the one it is carried from."""
+
+
+def _lowest_counts(model: LoopModel, dampings: FloatArray, table: SliceTable,
+                   curves: _CrossingCurves) -> NDArray[np.int_]:
+    """Each line's unstable count below its lowest crossing. It changes with B only where a
+    curve passes K = 0, by that passage's direction: counted directly on one line (the median
+    interval of B's median damping), carried across the passages to every other interval, and
+    checked by a direct count in the first and the last; where a check disagrees or a count
+    would turn negative, every interval is counted directly. A loop with long delays has
+    dozens of passages over a range of B, and a direct count of one of its many unstable roots
+    can take seconds (the spectral method): three counts instead of one per interval."""
+    passages, steps = curves.stiffness_zero_passages()
+    interval = np.searchsorted(passages, dampings)
+    groups = np.unique(interval)
+    carried = np.concatenate([[0], np.cumsum(steps)])  # [g]: the steps of the first g passages
+    picks = {}
+    for group in groups:
+        members = np.nonzero(interval == group)[0]
+        # One line inside the interval, away from its ends: the median damping.
+        picks[int(group)] = int(members[np.argsort(dampings[members])[members.size // 2]])
+
+    def direct(group: int) -> int:
+        pick = picks[group]
+        _, samples = _gap_samples(model, table.crossings_of(pick), float(dampings[pick]))
+        return int(_direct_counts(model, np.array([dampings[pick]]), np.array([samples[0]]))[0])
+
+    base = int(groups[groups.size // 2])
+    base_count = direct(base)
+    by_group = {int(g): base_count + int(carried[g] - carried[base]) for g in groups}
+    checks = {int(groups[0]), int(groups[-1])} - {base}
+    if (min(by_group.values()) < 0
+            or any(direct(g) != by_group[g] for g in sorted(checks)[:LOWEST_CHECKS])):
+        by_group = {int(g): direct(int(g)) for g in groups}
+    return np.array([by_group[int(g)] for g in interval], dtype=int)
 
 
 class SliceTable(Sequence[DampingSlice]):
