@@ -769,3 +769,27 @@ def test_a_turn_of_the_curve_inside_one_grid_step_is_found():
     assert first == pytest.approx(59474.85, rel=1e-6) and second == pytest.approx(92444.46, rel=1e-6)
     for k, unstable in ((5e4, 0), (74150.0, 2), (9e4, 2), (1e5, 0)):
         assert root_count(model, damping, k).unstable == unstable
+
+
+def test_the_fallbacks_spectral_counts_are_reported_and_agree(monkeypatch):
+    # Where the argument principle is not reliable the fallback counts a gap spectrally, which
+    # can take seconds a gap on a loop with hundreds of unstable roots: each such count is
+    # reported to the progress callback (the command line's bar). Forced here for every gap of
+    # the plain loop, the spectral counts must give the table the argument principle gives.
+    from impedtool.analysis.stability import boundary
+
+    model, dampings = TABLE_LOOPS["plain"]
+    reference = boundary.table_columns(damping_slices(model, dampings))
+    counted = boundary.argument_counts
+    monkeypatch.setattr(boundary, "_label_carried", lambda *args: None)
+    monkeypatch.setattr(boundary, "argument_counts", lambda *args: (
+        counted(*args)[0], np.zeros(len(args[1]), dtype=bool)))
+    reports: list[tuple[int, int]] = []
+    table = damping_slices(model, dampings, progress=lambda done, total: reports.append(
+        (done, total)))
+    gaps = sum(len(line.counts) for line in table)
+    assert reports[:gaps] == [(i + 1, gaps) for i in range(gaps)]
+    assert reports[-1] == (len(dampings), len(dampings))
+    found = boundary.table_columns(table)
+    assert found[1] == pytest.approx(reference[1], rel=1e-9)
+    assert [len(line) for line in found[2]] == [len(line) for line in reference[2]]

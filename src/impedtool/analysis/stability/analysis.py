@@ -349,7 +349,7 @@ def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
         # No continuous loop to put beside it: the admittance law exists per update only.
         continuous = []
     else:
-        continuous = damping_slices(model.with_delays(delays), dampings)
+        continuous = damping_slices(model.with_delays(delays), dampings, progress=progress)
     if loop is None or not loop.controller.sampled:
         slices, beside = continuous, None
     else:

@@ -214,11 +214,12 @@ def damping_slices(model: LoopModel, dampings: Sequence[float] | FloatArray,
         if grid is None else grid
     curves = _CrossingCurves(model, omega)
     crossings = curves.crossing_arrays(b)
-    slices: Sequence[DampingSlice] | None = _label_carried(model, b, crossings, curves)
+    slices: Sequence[DampingSlice] | None = _label_carried(model, b, crossings, curves,
+                                                           progress)
     if slices is None:
         # On the grid refined where u jumps: on the coarser one the line-by-line search misses
         # pairs of crossings that one step spans (a resonance of the load).
-        slices = damping_slices_direct(model, b, grid=curves.omega)
+        slices = damping_slices_direct(model, b, grid=curves.omega, progress=progress)
     if progress is not None:
         progress(len(b), len(b))
     return slices
@@ -608,7 +609,8 @@ def _zero_frequency_directions(model: LoopModel, dampings: FloatArray, k0: float
 
 
 def _label_carried(model: LoopModel, dampings: FloatArray, found: _Found,
-                   curves: _CrossingCurves) -> SliceTable | None:
+                   curves: _CrossingCurves, progress: Callable[[int, int], None] | None = None
+                   ) -> SliceTable | None:
     """Counts carried up each line from its lowest gap; None where a check fails."""
     n = dampings.size
     parts = [found]
@@ -626,7 +628,7 @@ def _label_carried(model: LoopModel, dampings: FloatArray, found: _Found,
     table = SliceTable(dampings, offsets, every.omega[order], every.stiffness[order],
                        every.direction[order], np.zeros(n + row.size, dtype=int),
                        stiffness_tops(model, dampings))
-    lowest = _lowest_counts(model, dampings, table, curves)
+    lowest = _lowest_counts(model, dampings, table, curves, progress)
     # The count above each crossing: the line's lowest, plus the directions crossed so far.
     crossed = np.cumsum(every.direction[order])
     before = np.concatenate([[0], crossed])[offsets[:-1]]
@@ -660,7 +662,8 @@ and the last), besides the one it is carried from."""
 
 
 def _lowest_counts(model: LoopModel, dampings: FloatArray, table: SliceTable,
-                   curves: _CrossingCurves) -> NDArray[np.int_]:
+                   curves: _CrossingCurves, progress: Callable[[int, int], None] | None = None
+                   ) -> NDArray[np.int_]:
     """Each line's unstable count below its lowest crossing. It changes with B only where a
     curve passes K = 0, by that passage's direction: counted directly on one line (the median
     interval of B's median damping), carried across the passages to every other interval, and
@@ -689,7 +692,11 @@ def _lowest_counts(model: LoopModel, dampings: FloatArray, table: SliceTable,
     checks = {int(groups[0]), int(groups[-1])} - {base}
     if (min(by_group.values()) < 0
             or any(direct(g) != by_group[g] for g in sorted(checks)[:LOWEST_CHECKS])):
-        by_group = {int(g): direct(int(g)) for g in groups}
+        by_group = {}
+        for done, group in enumerate(groups):
+            by_group[int(group)] = direct(int(group))
+            if progress is not None:
+                progress(done + 1, int(groups.size))
     return np.array([by_group[int(g)] for g in interval], dtype=int)
 
 
@@ -850,7 +857,7 @@ def damping_slices_direct(model: LoopModel, dampings: Sequence[float] | FloatArr
     for cross in crossings_by_b:
         cross.extend(Crossing(0.0, k0, 0) for k0 in zero_k)
         cross.sort(key=lambda c: c.stiffness)
-    slices = _label_all(model, b, crossings_by_b)
+    slices = _label_all(model, b, crossings_by_b, progress)
     if progress is not None:
         progress(len(b), len(b))
     return slices
@@ -989,8 +996,8 @@ def _root_radius_bound(model: LoopModel, damping: FloatArray, stiffness: FloatAr
     return 2.0 * np.max(ratios ** exponents[None, :], axis=1)
 
 
-def _label_all(model: LoopModel, dampings: FloatArray,
-               crossings: list[list[Crossing]]) -> list[DampingSlice]:
+def _label_all(model: LoopModel, dampings: FloatArray, crossings: list[list[Crossing]],
+               progress: Callable[[int, int], None] | None = None) -> list[DampingSlice]:
     """Count the unstable roots in every gap of every damping line, vectorised."""
     gaps = [_gap_samples(model, c, float(d)) for c, d in zip(crossings, dampings, strict=True)]
     b_all = np.concatenate([[d] * len(g[1]) for d, g in zip(dampings, gaps, strict=True)])
@@ -1005,8 +1012,13 @@ def _label_all(model: LoopModel, dampings: FloatArray,
              for i in range(0, b_all.size, chunk)]
     counts = np.concatenate([p[0] for p in parts])
     reliable = np.concatenate([p[1] for p in parts])
-    for i in np.nonzero(~reliable)[0]:
+    # A loop with a long delay and hundreds of unstable roots can leave hundreds of gaps to the
+    # spectral count, seconds each: each one is reported, for the command line's bar.
+    unreliable = np.nonzero(~reliable)[0]
+    for done, i in enumerate(unreliable):
         counts[i] = root_count(model, float(b_all[i]), float(k_all[i])).unstable
+        if progress is not None:
+            progress(done + 1, int(unreliable.size))
     out, at = [], 0
     for d, (edges, samples), cross in zip(dampings, gaps, crossings, strict=True):
         slice_counts = [int(c) for c in counts[at: at + len(samples)]]
