@@ -267,9 +267,7 @@ class _CrossingCurves:
         for _ in range(REFINE_LEVELS):
             jumping = np.zeros(omega.size - 1, dtype=bool)
             for ub in u:
-                with np.errstate(invalid="ignore", over="ignore"):
-                    jumping |= (np.abs(ub[1:] - ub[:-1])
-                                > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) + 1e-300)
+                jumping |= _jumps(ub)
             where = np.nonzero(jumping)[0]
             if where.size == 0 or omega.size + 31 * where.size > MAX_GRID:
                 break
@@ -291,13 +289,7 @@ class _CrossingCurves:
         self.pieces: list[tuple[int, int, int, bool]] = []
         self.jumps: list[tuple[int, int]] = []  # (branch, interval index)
         for br in range(u.shape[0]):
-            ub = u[br]
-            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                bw = ub.imag / omega
-                valid = np.isfinite(ub) & np.isfinite(bw)
-                jump = np.abs(ub[1:] - ub[:-1]) > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) \
-                    + 1e-300
-            good = valid[:-1] & valid[1:]
+            bw, good, jump = _branch_steps(u[br], omega)
             self.jumps.extend((br, int(i)) for i in np.nonzero(good & jump)[0])
             clean = good & ~jump
             # Runs of clean intervals, each split where B(w) turns.
@@ -363,18 +355,9 @@ class _CrossingCurves:
         order = np.argsort(b_all, kind="stable")
         return b_all[order], d_all[order]
 
-    def crossings(self, dampings: FloatArray) -> list[list[Crossing]]:
-        """Every damping's crossings (w > 0, K > 0 below any stiffness limit), unsorted."""
-        found = self.crossing_arrays(dampings)
-        out: list[list[Crossing]] = [[] for _ in dampings]
-        for w, k, row, direction in zip(found.omega.tolist(), found.stiffness.tolist(),
-                                        found.row.tolist(), found.direction.tolist(),
-                                        strict=True):
-            out[row].append(Crossing(w, k, direction))
-        return out
-
     def crossing_arrays(self, dampings: FloatArray) -> _Found:
-        """:meth:`crossings` as flat arrays, without an object per crossing."""
+        """Every damping's crossings (w > 0, K > 0 below any stiffness limit), unsorted, as
+        flat arrays without an object per crossing."""
         model, omega = self.model, self.omega
         order = np.argsort(dampings)
         sorted_b = dampings[order]
@@ -472,6 +455,23 @@ def stiffness_tops(model: LoopModel, dampings: FloatArray) -> FloatArray:
     return base + per_damping * dampings
 
 
+def _jumps(ub: ComplexArray) -> NDArray[np.bool_]:
+    """Grid steps across which u changes by more than its size: a pole, a branch cut, u
+    through 0, or a resonance the grid does not resolve."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.abs(ub[1:] - ub[:-1]) > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) + 1e-300
+
+
+def _branch_steps(ub: ComplexArray, omega: FloatArray
+                  ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+    """B(w) = Im u / w on a branch, whether each grid step has finite ends, and whether u
+    jumps across it."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        bw = ub.imag / omega
+    valid = np.isfinite(ub) & np.isfinite(bw)
+    return bw, valid[:-1] & valid[1:], _jumps(ub)
+
+
 TURN_ITERATIONS = 30
 """Golden-section steps for a turn of B(w) in its two grid steps: to 0.618^30 = 5e-7 of them,
 where B, flat at its turn, is within about 1e-13 (relative) of its extremum."""
@@ -483,11 +483,8 @@ def _turning_points(model: LoopModel, omega: FloatArray, u: ComplexArray) -> Flo
     golden = (math.sqrt(5.0) - 1.0) / 2.0
     found = []
     for ub in u:
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            bw = ub.imag / omega
-            valid = np.isfinite(ub) & np.isfinite(bw)
-            jump = np.abs(ub[1:] - ub[:-1]) > 0.5 * (np.abs(ub[1:]) + np.abs(ub[:-1])) + 1e-300
-        clean = valid[:-1] & valid[1:] & ~jump
+        bw, good, jump = _branch_steps(ub, omega)
+        clean = good & ~jump
         step = np.sign(np.diff(bw))
         turn = np.nonzero((step[:-1] * step[1:] < 0) & clean[:-1] & clean[1:])[0] + 1
         if turn.size == 0:
@@ -681,10 +678,16 @@ def _lowest_counts(model: LoopModel, dampings: FloatArray, table: SliceTable,
         # One line inside the interval, away from its ends: the median damping.
         picks[int(group)] = int(members[np.argsort(dampings[members])[members.size // 2]])
 
+    counted: dict[int, int] = {}
+
     def direct(group: int) -> int:
-        pick = picks[group]
-        _, samples = _gap_samples(model, table.crossings_of(pick), float(dampings[pick]))
-        return int(_direct_counts(model, np.array([dampings[pick]]), np.array([samples[0]]))[0])
+        # Each interval counted once: the fallback below reuses the counts of the checks.
+        if group not in counted:
+            pick = picks[group]
+            _, samples = _gap_samples(model, table.crossings_of(pick), float(dampings[pick]))
+            counted[group] = int(_direct_counts(model, np.array([dampings[pick]]),
+                                                np.array([samples[0]]))[0])
+        return counted[group]
 
     base = int(groups[groups.size // 2])
     base_count = direct(base)
