@@ -21,6 +21,6 @@ REQUIRED = os.environ.get("IMPEDTOOL_REQUIRE_COMPILED", "") not in ("", "0")
 
 setup(ext_modules=cythonize(
     [Extension("impedtool.analysis.insertion_kernel",
-               ["src/impedtool/analysis/insertion_kernel.py"], extra_compile_args=FLAGS,
+               ["impedtool/analysis/insertion_kernel.py"], extra_compile_args=FLAGS,
                optional=not REQUIRED)],
     compiler_directives={"language_level": 3}, quiet=True))

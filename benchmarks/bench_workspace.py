@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT))
 
 from impedtool.analysis.stability.analysis import StabilityOptions  # noqa: E402
 from impedtool.analysis.workspace import PoseTask, analyse_poses, pose_loops  # noqa: E402

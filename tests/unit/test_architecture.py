@@ -15,7 +15,7 @@ from impedtool.core.jsonfields import figure_data, flattened, omitted_when_none
 from impedtool.report.json_report import jsonable
 
 PACKAGE = Path(impedtool.__file__).resolve().parent
-"""The installed package (the tests import it, not the checkout: the source is under src/)."""
+"""The installed package (with the editable install of the README, the checkout's `impedtool/`)."""
 LAYERS = ("core", "spec", "data", "analysis", "evaluation", "report", "check", "commands", "cli")
 """impedtool's packages, lowest first: a module imports from its own package and those below
 it, never above. core: records, errors, files, units, JSON rules; spec and data: the input
