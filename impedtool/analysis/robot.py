@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -77,33 +77,324 @@ def _urdf_efforts(path: Path) -> dict[str, float]:
     return out
 
 
-def load_model(path: Path) -> tuple[mujoco.MjModel, dict[str, float]]:
-    """The compiled model of a URDF (meshes dropped) or MJCF file, and the effort limits the
-    file gives per joint name (a URDF's <limit effort>, an MJCF joint's actuatorfrcrange or its
-    motor's forcerange)."""
+@dataclass(frozen=True)
+class ModelActuator:
+    """One of the model's own actuators, as read. impedtool never runs it: the controller's
+    law is the spec's, and two controllers on one joint would fight."""
+
+    name: str
+    target: str
+    """The joint (or tendon, site, body) it acts on."""
+    kind: str
+    """'position servo', 'velocity servo', 'motor' or 'other' (from its gain and bias)."""
+    stiffness: float | None = None
+    """A position servo's joint-space Kp = gain * gear^2 (N*m/rad; N/m on a slide joint)."""
+    damping: float | None = None
+    """A position servo's joint-space Kv = -bias_2 * gear^2 (N*m*s/rad; N*s/m)."""
+    prismatic: bool = False
+    """It drives a slide joint (its gains in N/m and N*s/m)."""
+
+
+@dataclass(frozen=True)
+class LockedJoint:
+    """A joint held still at one position: off the base-to-end-effector chain, or named so."""
+
+    name: str
+    value: float
+    """rad for a hinge, m for a slide."""
+    prismatic: bool
+    source: str
+    """Where the value came from: 'spec', 'configurations' or 'model qpos0'."""
+    on_chain: bool
+
+
+@dataclass(frozen=True)
+class ModelReading:
+    """What the tool did with the model file to use it for dynamics, for the reports' notes."""
+
+    actuators: tuple[ModelActuator, ...] = ()
+    """The model's own actuators: read, and removed from the model that is analysed and
+    simulated (the spec's law drives the joints)."""
+    locked: tuple[LockedJoint, ...] = ()
+    missing_meshes: tuple[str, ...] = ()
+    """Mesh files the model names that are not on disk: their geoms were dropped (every body
+    that has one gives its inertia explicitly, so its dynamics do not depend on them)."""
+    servos_from_model: tuple[str, ...] = ()
+    """Joints whose position servo (Kp, Kd) is the model's position actuator's."""
+
+
+def _parse(path: Path) -> mujoco.MjSpec:
     import mujoco
 
-    suffix = path.suffix.lower()
     try:
-        if suffix == ".urdf":
-            model = mujoco.MjModel.from_xml_string(_urdf_without_meshes(path))
-            efforts = _urdf_efforts(path)
-        else:
-            model = mujoco.MjModel.from_xml_path(str(path))
-            efforts = _mjcf_efforts(model)
+        if path.suffix.lower() == ".urdf":
+            return mujoco.MjSpec.from_string(_urdf_without_meshes(path))
+        return mujoco.MjSpec.from_file(str(path))
     except RobotModelError:
         raise
     except ValueError as exc:
+        raise RobotModelError(f"MuJoCo cannot read it: {str(exc).strip()}") from None
+
+
+def _compile(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except ValueError as exc:
         raise RobotModelError(f"MuJoCo cannot load it: {str(exc).strip()}") from None
+
+
+def _drop_missing_meshes(spec: mujoco.MjSpec, path: Path) -> tuple[str, ...]:
+    """Remove the geoms of every mesh whose file is not on disk, where their bodies' inertia is
+    explicit; refuse where a body's inertia would come from such a mesh."""
+    import mujoco
+
+    directory = path.parent / (spec.meshdir or "")
+    missing = {m.name or Path(m.file).stem: m.file for m in spec.meshes
+               if m.file and not (directory / m.file).is_file()
+               and not (path.parent / m.file).is_file()}
+    if not missing:
+        return ()
+    from_geoms = spec.compiler.inertiafromgeom == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
+    for geom in list(spec.geoms):
+        if geom.type != mujoco.mjtGeom.mjGEOM_MESH or geom.meshname not in missing:
+            continue
+        body = geom.parent
+        if from_geoms or not body.explicitinertial:
+            raise RobotModelError(
+                f"body '{body.name}' takes its inertia from mesh file "
+                f"'{missing[geom.meshname]}', which is not in {directory}: expected the "
+                "mesh files beside the model, or an <inertial> on that body")
+        spec.delete(geom)
+    for mesh in list(spec.meshes):
+        if mesh.file in missing.values() and (mesh.name or Path(mesh.file).stem) in missing:
+            spec.delete(mesh)
+    return tuple(sorted(set(missing.values())))
+
+
+def _actuators(model: mujoco.MjModel) -> tuple[ModelActuator, ...]:
+    import mujoco
+
+    names = {int(mujoco.mjtTrn.mjTRN_JOINT): mujoco.mjtObj.mjOBJ_JOINT,
+             int(mujoco.mjtTrn.mjTRN_TENDON): mujoco.mjtObj.mjOBJ_TENDON,
+             int(mujoco.mjtTrn.mjTRN_SITE): mujoco.mjtObj.mjOBJ_SITE,
+             int(mujoco.mjtTrn.mjTRN_BODY): mujoco.mjtObj.mjOBJ_BODY}
+    out = []
+    for a in range(model.nu):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"actuator {a}"
+        kind_of_target = names.get(int(model.actuator_trntype[a]))
+        target = (mujoco.mj_id2name(model, kind_of_target, int(model.actuator_trnid[a, 0]))
+                  if kind_of_target is not None else None) or "?"
+        gain, bias = model.actuator_gainprm[a], model.actuator_biasprm[a]
+        fixed = int(model.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+        plain = int(model.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
+        affine = int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE)
+        unbiased = int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
+        g = float(gain[0])
+        gear = float(model.actuator_gear[a, 0])
+        on_joint = int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+        if fixed and plain and affine and g > 0 and bias[0] == 0 \
+                and math.isclose(-bias[1], g, rel_tol=1e-9) and on_joint:
+            slide = int(model.jnt_type[model.actuator_trnid[a, 0]]) == int(
+                mujoco.mjtJoint.mjJNT_SLIDE)
+            out.append(ModelActuator(name, target, "position servo", g * gear**2,
+                                     -float(bias[2]) * gear**2, slide))
+        elif fixed and plain and affine and g > 0 and bias[0] == 0 and bias[1] == 0 \
+                and math.isclose(-bias[2], g, rel_tol=1e-9):
+            out.append(ModelActuator(name, target, "velocity servo"))
+        elif fixed and unbiased:
+            out.append(ModelActuator(name, target, "motor"))
+        else:
+            out.append(ModelActuator(name, target, "other"))
+    return tuple(out)
+
+
+def _chain_bodies(model: mujoco.MjModel, end_effector: str) -> set[int]:
+    """The bodies from the end-effector's up to the world: those whose joints move it."""
+    import mujoco
+
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, end_effector)
+    body = (int(model.site_bodyid[site]) if site >= 0
+            else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, end_effector))
+    if body < 0:
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
+        names += [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i)
+                  for i in range(1, model.nbody)]
+        raise RobotModelError(f"no site, body or link named '{end_effector}' (the model's: "
+                              f"{', '.join(n for n in names if n)})")
+    out = set()
+    while body > 0:
+        out.add(body)
+        body = int(model.body_parentid[body])
+    return out
+
+
+def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def _quat_matrix(q: FloatArray) -> FloatArray:
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _fold_locked(spec: mujoco.MjSpec, model: mujoco.MjModel, names: tuple[str, ...],
+                 values: dict[str, float]) -> None:
+    """Hold each joint of ``values`` at its value by moving its body's frame there (as MuJoCo's
+    kinematics would, a hinge about its anchor, a slide along its axis, in the body's joint
+    order) and deleting the joint, with what names it: equalities, tendons, the model's
+    keyframes (their qpos no longer fit)."""
+    import mujoco
+
+    hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
+    locked_ids = {names.index(n) for n in values}
+    for body in sorted({int(model.jnt_bodyid[j]) for j in locked_ids}):
+        joints = [j for j in range(model.njnt) if int(model.jnt_bodyid[j]) == body]
+        free = [names[j] for j in joints if j not in locked_ids]
+        if free:
+            raise RobotModelError(
+                f"joint {', '.join(names[j] for j in joints if j in locked_ids)} is locked but "
+                f"shares its body with {', '.join(free)}: expected all of a body's joints "
+                "locked, or none")
+        body_spec = spec.body(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body))
+        if body_spec.frame is not None:
+            raise RobotModelError(f"body '{body_spec.name}' sits in a <frame>: a joint of it "
+                                  "cannot be locked here; expected it outside any frame")
+        pos = np.array(model.body_pos[body], dtype=float)
+        quat = np.array(model.body_quat[body], dtype=float)
+        for j in joints:
+            turn = values[names[j]] - float(model.qpos0[model.jnt_qposadr[j]])
+            axis, anchor = np.array(model.jnt_axis[j]), np.array(model.jnt_pos[j])
+            rotation = _quat_matrix(quat)
+            if int(model.jnt_type[j]) == hinge:
+                local = np.concatenate([[math.cos(turn / 2)], math.sin(turn / 2) * axis])
+                pos = pos + rotation @ (anchor - _quat_matrix(local) @ anchor)
+                quat = _quat_mul(quat, local)
+            else:
+                pos = pos + rotation @ axis * turn
+        body_spec.pos = pos
+        body_spec.quat = quat
+        body_spec.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+    gone = set(values)
+    tendons = {t.name for t in spec.tendons
+               if any(w.type == mujoco.mjtWrap.mjWRAP_JOINT and w.target.name in gone
+                      for w in t.path)}
+    for equality in list(spec.equalities):
+        if {equality.name1, equality.name2} & (gone | tendons):
+            spec.delete(equality)
+    for tendon in list(spec.tendons):
+        if tendon.name in tendons:
+            spec.delete(tendon)
+    for joint in list(spec.joints):
+        if joint.name in gone:
+            spec.delete(joint)
+    for key in list(spec.keys):
+        spec.delete(key)
+
+
+@dataclass
+class LoadedModel:
+    """The model as analysed (off-chain joints locked, actuators removed, missing meshes
+    dropped), the effort limits its file gives, and what was done to it."""
+
+    model: mujoco.MjModel
+    efforts: dict[str, float]
+    reading: ModelReading
+    prismatic: dict[str, bool]
+    """Every joint of the file, by name: a slide joint (True) or a hinge."""
+    all_joints: tuple[str, ...]
+    """Every joint of the file, in its order (the chain's and the locked ones)."""
+
+
+def load_model(path: Path, end_effector: str | None = None,
+               locked: dict[str, tuple[float, str | None]] | None = None,
+               configurations: tuple[tuple[float, ...], ...] = ()) -> LoadedModel:
+    """Read a URDF (meshes dropped) or MJCF file for its dynamics.
+
+    Its own actuators are read and removed, meshes whose files are missing dropped where the
+    bodies' inertia is explicit, and the joints not on the path from the base to
+    ``end_effector`` locked: at the spec's value (``locked``), else at their value in
+    ``configurations`` where those list every joint of the file (the same in all), else at the
+    model's qpos0. The effort limits are a URDF's <limit effort>, an MJCF joint's
+    actuatorfrcrange or its actuator's forcerange times the gear."""
+    import mujoco
+
+    spec = _parse(path)
+    missing = _drop_missing_meshes(spec, path) if path.suffix.lower() != ".urdf" else ()
+    full = _compile(spec)
     allowed = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     bad = [{0: "a free joint", 1: "a ball joint"}.get(int(t), f"joint type {int(t)}")
-           for t in model.jnt_type if int(t) not in allowed]
+           for t in full.jnt_type if int(t) not in allowed]
     if bad:
         raise RobotModelError(f"expected a fixed-base arm of hinge and slide joints; the model "
                               f"has {', '.join(sorted(set(bad)))}")
-    if model.nv == 0:
+    if full.nv == 0:
         raise RobotModelError("the model has no joints")
-    return model, efforts
+    names = tuple(mujoco.mj_id2name(full, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
+                  for j in range(full.njnt))
+    prismatic = {n: int(full.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE)
+                 for j, n in enumerate(names)}
+    efforts = _urdf_efforts(path) if path.suffix.lower() == ".urdf" else _mjcf_efforts(full)
+    actuators = _actuators(full)
+    given = dict(locked or {})
+    unknown = sorted(set(given) - set(names))
+    if unknown:
+        raise RobotModelError(f"no joint named {', '.join(unknown)} in the model (its joints: "
+                              f"{', '.join(names)})")
+    for name, (_, dimension) in given.items():
+        expected = "length" if prismatic[name] else "angle"
+        if dimension is not None and dimension != expected:
+            raise RobotModelError(
+                f"joint {name} is a {'slide' if prismatic[name] else 'hinge'} joint: expected "
+                f"its locked position as {'a length' if prismatic[name] else 'an angle'}, got "
+                f"{'a length' if dimension == 'length' else 'an angle'}")
+    chain = (_chain_bodies(full, end_effector) if end_effector is not None
+             else set(range(1, full.nbody)))
+    off = [j for j in range(full.njnt) if int(full.jnt_bodyid[j]) not in chain]
+    full_length = bool(configurations) and all(len(q) == full.njnt for q in configurations)
+    values: dict[str, float] = {}
+    locks = []
+    for j, name in enumerate(names):
+        if name in given:
+            values[name], source = given[name][0], "spec"
+            if full_length and any(not math.isclose(q[j], values[name], abs_tol=1e-12)
+                                   for q in configurations):
+                raise RobotModelError(
+                    f"joint {name} is locked at {values[name]:.6g} by the spec, but a "
+                    "configuration gives it another value: expected the same value, or "
+                    "configurations of the chain's joints only")
+        elif j in off and full_length:
+            seen = {q[j] for q in configurations}
+            if len(seen) > 1:
+                raise RobotModelError(
+                    f"joint {name} is off the chain to '{end_effector}' and so held still, but "
+                    f"the configurations give it {len(seen)} different values: expected one "
+                    f"(or robot.joints.{name}.locked)")
+            values[name], source = float(next(iter(seen))), "configurations"
+        elif j in off:
+            values[name], source = float(full.qpos0[full.jnt_qposadr[j]]), "model qpos0"
+        else:
+            continue
+        locks.append(LockedJoint(name, values[name], prismatic[name], source, j not in off))
+    for actuator in list(spec.actuators):
+        spec.delete(actuator)
+    for sensor in list(spec.sensors):
+        spec.delete(sensor)
+    if values:
+        _fold_locked(spec, full, names, values)
+    elif spec.keys:
+        for key in list(spec.keys):
+            spec.delete(key)
+    model = _compile(spec)
+    # The press's contact is the spec's environment, applied as a force: the model's own
+    # geometry is for drawing, and its collisions would be a second, unmodelled contact.
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    return LoadedModel(model, efforts, ModelReading(actuators, tuple(locks), missing),
+                       prismatic, names)
 
 
 def _mjcf_efforts(model: mujoco.MjModel) -> dict[str, float]:
@@ -261,29 +552,59 @@ class Arm:
     def __init__(self, setup: RobotSetup) -> None:
         import mujoco
 
-        self.setup = setup
-        self.model, efforts = load_model(Path(setup.model))
+        loaded = load_model(Path(setup.model), setup.end_effector,
+                            {n: (v, d) for n, v, d in setup.locked}, setup.configurations)
+        self.model = model = loaded.model
         self.data = mujoco.MjData(self.model)
-        model = self.model
         self.joint_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
                                  or f"joint{j}" for j in range(model.njnt))
-        given_limits, given_friction = dict(setup.torque_limits), dict(setup.friction)
+        self.file_joints = loaded.all_joints
+        """Every joint of the file, the locked ones too, in its order."""
+        locked = {lock.name for lock in loaded.reading.locked}
+        torques, forces = dict(setup.torque_limits), dict(setup.force_limits)
+        given_friction = dict(setup.friction)
         servos = {name: (kp, kd) for name, kp, kd in setup.servos}
-        unknown = sorted((set(given_limits) | set(given_friction) | set(servos))
-                         - set(self.joint_names))
+        named = set(torques) | set(forces) | set(given_friction) | set(servos)
+        unknown = sorted(named - set(loaded.all_joints))
         if unknown:
             raise RobotModelError(f"no joint named {', '.join(unknown)} in the model (its "
-                                  f"joints: {', '.join(self.joint_names)})")
-        limits = {**efforts, **given_limits}
+                                  f"joints: {', '.join(loaded.all_joints)})")
+        still = sorted(named & locked)
+        if still:
+            raise RobotModelError(
+                f"joint {', '.join(still)} is locked (off the chain from the base to "
+                f"'{setup.end_effector}', or named locked), so it takes no limit, friction or "
+                "servo: expected none for it")
+        for name in sorted(torques):
+            if loaded.prismatic[name]:
+                raise RobotModelError(f"joint {name} is a slide joint: its limit is a force; "
+                                      f"expected robot.joints.{name}.force_limit, not "
+                                      "torque_limit")
+        for name in sorted(forces):
+            if not loaded.prismatic[name]:
+                raise RobotModelError(f"joint {name} is a hinge joint: its limit is a torque; "
+                                      f"expected robot.joints.{name}.torque_limit, not "
+                                      "force_limit")
+        limits = {**loaded.efforts, **torques, **forces}
         missing = [n for n in self.joint_names if n not in limits]
         if missing:
-            raise RobotModelError(f"no torque limit for joint {', '.join(missing)}: the model "
-                                  "gives none; set robot.joints.<name>.torque_limit")
+            fields = sorted({"force_limit" if loaded.prismatic[n] else "torque_limit"
+                             for n in missing})
+            raise RobotModelError(f"no effort limit for joint {', '.join(missing)}: the model "
+                                  "gives none; set robot.joints.<name>."
+                                  + " or ".join(fields))
         self.torque_limits = np.array([limits[n] for n in self.joint_names])
         self.torque_limits_from_model = tuple(n for n in self.joint_names
-                                              if n not in given_limits)
+                                              if n not in torques and n not in forces)
         self.friction = np.array([given_friction.get(n, float(model.dof_damping[j]))
                                   for j, n in enumerate(self.joint_names)])
+        model_servos = {a.target: (a.stiffness, a.damping) for a in loaded.reading.actuators
+                        if a.kind == "position servo" and a.stiffness is not None}
+        from_model = tuple(n for n in self.joint_names if n not in servos and n in model_servos)
+        for name in from_model:
+            kp, kv = model_servos[name]
+            servos[name] = (float(kp or 0.0), float(kv or 0.0))
+        self.reading = replace(loaded.reading, servos_from_model=from_model)
         self.servo_stiffness = self.servo_damping = None
         if servos and all(n in servos for n in self.joint_names):
             self.servo_stiffness = np.array([servos[n][0] for n in self.joint_names])
@@ -292,14 +613,26 @@ class Arm:
         self.body = -1
         if self.site < 0:
             self.body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, setup.end_effector)
-        if self.site < 0 and self.body < 0:
-            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i)
-                     for i in range(model.nsite)]
-            names += [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i)
-                      for i in range(1, model.nbody)]
-            raise RobotModelError(f"no site, body or link named '{setup.end_effector}' (the "
-                                  f"model's: {', '.join(n for n in names if n)})")
         self.rotation = np.array(setup.task_rotation, dtype=float).reshape(3, 3)
+        self.setup = replace(setup, configurations=tuple(
+            self.chain_configuration(q) for q in setup.configurations))
+
+    def chain_configuration(self, configuration: tuple[float, ...] | FloatArray
+                            ) -> tuple[float, ...]:
+        """The chain's joints of a configuration that lists every joint of the file (the
+        locked ones' values are the locks'); one of the chain's length as it is."""
+        values = tuple(float(v) for v in configuration)
+        if len(values) == len(self.file_joints) != self.dof:
+            return tuple(v for v, n in zip(values, self.file_joints, strict=True)
+                         if n in self.joint_names)
+        return values
+
+    def file_configuration(self, chain: tuple[float, ...] | FloatArray) -> tuple[float, ...]:
+        """Every joint of the file: the chain's from ``chain``, the locked ones at their
+        locks (the inverse of :meth:`chain_configuration`)."""
+        locks = {lock.name: lock.value for lock in self.reading.locked}
+        values = iter(float(v) for v in chain)
+        return tuple(locks[n] if n in locks else next(values) for n in self.file_joints)
 
     @property
     def dof(self) -> int:
@@ -393,6 +726,71 @@ def solve_pose(arm: Arm, position: tuple[float, float, float], rotation: FloatAr
     error = residual(found.x)
     turned = float(np.linalg.norm(error[3:])) if rotation is not None else 0.0
     return found.x, float(np.linalg.norm(error[:3])), turned
+
+
+IK_STARTS = 32
+"""Starts drawn within the joints' ranges (a fixed seed: the same on every machine) that a
+region point tries after the neighbour's solution and the nominal pose fail."""
+IK_SEED = 20261222
+
+
+@dataclass(frozen=True)
+class PoseSolution:
+    """One region point's inverse kinematics: the joints, or the best miss."""
+
+    configuration: tuple[float, ...] | None
+    """The chain's joints within their ranges (None: no start reached the point)."""
+    position_error: float
+    """m, of the solution or of the best miss."""
+    angle_error: float
+    """rad, likewise."""
+    start: str
+    """Which start it came from: 'neighbour', 'nominal' or 'start k' (of IK_STARTS)."""
+    nearest_limit: tuple[str, float] | None = None
+    """A miss's joint nearest its range's end, and how far (rad or m)."""
+
+
+def starts(arm: Arm) -> FloatArray:
+    """IK_STARTS joint vectors drawn uniformly within the joints' ranges (an unbounded joint
+    within -pi .. pi), from a fixed seed."""
+    ranges = arm.joint_ranges()
+    low = np.array([r[0] if r is not None else -math.pi for r in ranges])
+    high = np.array([r[1] if r is not None else math.pi for r in ranges])
+    drawn = np.random.default_rng(IK_SEED).random((IK_STARTS, arm.dof))
+    out: FloatArray = low + (high - low) * drawn
+    return out
+
+
+def solve_region_point(arm: Arm, position: tuple[float, float, float],
+                       rotation: FloatArray | None, neighbour: FloatArray | None,
+                       nominal: FloatArray, drawn: FloatArray) -> PoseSolution:
+    """The joints for one region point: :func:`solve_pose` from the neighbour's solution and
+    from the nominal pose, the solution nearest the nominal kept (joint-space distance); where
+    both miss, from each of ``drawn`` in order until one reaches it. Bounded by count: at most
+    2 + len(drawn) solves of IK_EVALUATIONS evaluations each."""
+    tried: list[tuple[str, FloatArray, float, float]] = []
+    for label, seed in (("neighbour", neighbour), ("nominal", nominal)):
+        if seed is not None:
+            tried.append((label, *solve_pose(arm, position, rotation, seed)))
+    found = [(label, q, dp, dr) for label, q, dp, dr in tried
+             if dp <= IK_TOLERANCE and dr <= IK_TOLERANCE]
+    if not found:
+        for k, seed in enumerate(drawn):
+            label, (q, dp, dr) = f"start {k}", solve_pose(arm, position, rotation, seed)
+            tried.append((label, q, dp, dr))
+            if dp <= IK_TOLERANCE and dr <= IK_TOLERANCE:
+                found = [(label, q, dp, dr)]
+                break
+    if found:
+        label, q, dp, dr = min(found, key=lambda f: float(np.linalg.norm(f[1] - nominal)))
+        return PoseSolution(tuple(float(v) for v in q), dp, dr, label)
+    label, q, dp, dr = min(tried, key=lambda f: f[2] + f[3])
+    nearest = None
+    ends = [(arm.joint_names[j], min(q[j] - r[0], r[1] - q[j]))
+            for j, r in enumerate(arm.joint_ranges()) if r is not None]
+    if ends:
+        nearest = min(ends, key=lambda e: e[1])
+    return PoseSolution(None, dp, dr, label, nearest)
 
 
 def describe_engine() -> dict[str, Any]:

@@ -25,7 +25,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from impedtool.analysis.robot import PoseDynamics
+from impedtool.analysis.robot import ModelReading, PoseDynamics
 from impedtool.analysis.stability.analysis import (
     MAX_DELAY_PHASE,
     DesignMargins,
@@ -141,6 +141,9 @@ class WorkspaceStability:
     coupled: tuple[CoupledCheck, ...]
     inertia_range: dict[Axis, tuple[float, float]]
     torque_limits_from_model: tuple[str, ...]
+    reading: ModelReading
+    """What was done to the model file to use it: its actuators removed, joints locked,
+    missing meshes dropped."""
 
     @property
     def passed(self) -> bool:

@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from rich.console import Console
 
     from impedtool.analysis.workspace import WorkspaceStability
+from impedtool.evaluation.robot import reading_notes
 from impedtool.evaluation.stability import StabilityResult, design_findings, spec_analysis
 
 # Built-in default: a manipulator like the report's testbed (Jm = 10 kg, Bm = 600 N*s/m,
@@ -237,8 +238,9 @@ def robot_notes(robot: WorkspaceStability) -> list[str]:
              f"{robot.model} ({robot.engine}), each axis's arm its effective inertia "
              "1/(e^T Lambda^-1 e) and joint friction there"]
     if robot.torque_limits_from_model:
-        notes.append("robot: torque limits taken from the model's effort limits for "
+        notes.append("robot: effort limits taken from the model for "
                      + ", ".join(robot.torque_limits_from_model))
+    notes += reading_notes(robot.reading)
     failed = [p for p in robot.poses if not p.passed]
     if failed:
         notes.append(f"robot: the design fails at {len(failed)} of {len(robot.poses)} poses: "

@@ -357,7 +357,13 @@ class RobotSetup:
     """The task axes in the base frame: a 3 x 3 rotation, row-major, its columns the task's
     x, y, z."""
     torque_limits: tuple[tuple[str, float], ...] = ()
-    """(joint, N*m or N) where the spec gives one (else the model's effort limit)."""
+    """(hinge joint, N*m) where the spec gives one (else the model's effort limit)."""
+    force_limits: tuple[tuple[str, float], ...] = ()
+    """(slide joint, N) where the spec gives one (else the model's effort limit)."""
+    locked: tuple[tuple[str, float, str | None], ...] = ()
+    """(joint, position, its dimension as written: 'length', 'angle' or None for a plain SI
+    number): joints held still at that position. Joints off the kinematic path from the base
+    to the end-effector are locked at the model's qpos0 where the spec names none."""
     friction: tuple[tuple[str, float], ...] = ()
     """(joint, viscous friction) where the spec gives one (else the model's joint damping)."""
     servos: tuple[tuple[str, float, float], ...] = ()

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from impedtool.analysis.arm_simulation import PressOutcome, PressSetup, press, run_duration
-from impedtool.analysis.robot import Arm, PoseDynamics
+from impedtool.analysis.robot import Arm, ModelReading, PoseDynamics
 from impedtool.analysis.workspace import (
     WorkspaceStability,
     coupled_check,
@@ -83,6 +83,9 @@ class ArmSimulation:
     edge: float | None
     """The coupled loop's stiffness edge on the press axis at the worst pose (N/m, N*m/rad)."""
     bracket_agrees: bool | None
+    reading: ModelReading
+    """What was done to the model file: its own actuators are not run (the spec's law drives
+    the joints), off-chain joints locked, missing meshes dropped."""
 
 
 def _run(task: tuple[RobotSetup, PressSetup]) -> PressOutcome:
@@ -171,13 +174,13 @@ def spec_arm_simulation(loaded: LoadedSpec, robot: WorkspaceStability,
 
     step = period / physics_substeps(arm, setups[0][1])
     return ArmSimulation(f"{engine['engine']} {engine['version']}", step, period,
-                         delay, axis, depth, records, tuple(checks), edge, agrees)
+                         delay, axis, depth, records, tuple(checks), edge, agrees, arm.reading)
 
 
 def arm_verdict(report: ArmSimulation) -> tuple[bool | None, list[str]]:
     """The simulation's verdict on the design (its runs at the nominal and worst pose stable and
     within the force limits), and the notes a reader needs."""
-    notes = []
+    notes = spec_robot.reading_notes(report.reading)
     design_runs = report.runs[:2]
     for r in design_runs:
         o = r.outcome

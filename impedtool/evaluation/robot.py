@@ -15,7 +15,17 @@ from functools import lru_cache
 
 import numpy as np
 
-from impedtool.analysis.robot import Arm, PoseDynamics, RobotModelError
+from impedtool.analysis.robot import (
+    IK_STARTS,
+    Arm,
+    ModelActuator,
+    ModelReading,
+    PoseDynamics,
+    PoseSolution,
+    RobotModelError,
+    solve_region_point,
+    starts,
+)
 from impedtool.core.errors import SpecError
 from impedtool.core.records import (
     AXES,
@@ -133,7 +143,9 @@ def robot_arm(loaded: LoadedSpec) -> Arm | None:
         where: tuple[str | int, ...] = ("robot", "model")
         if text.startswith("no site, body or link"):
             where = ("robot", "end_effector")
-        elif text.startswith(("no joint named", "no torque limit")):
+        elif "configuration" in text:
+            where = ("robot", "workspace", "configurations")
+        elif text.startswith(("no joint named", "no effort limit", "joint ")):
             where = ("robot", "joints") if loaded.spec.robot and loaded.spec.robot.joints \
                 else ("robot",)
         raise SpecError([loaded.problem(where, text)]) from None
@@ -142,9 +154,11 @@ def robot_arm(loaded: LoadedSpec) -> Arm | None:
     ranges = arm.joint_ranges()
     for i, q in enumerate(setup.configurations):
         if len(q) != arm.dof:
+            every = (f", or all {len(arm.file_joints)} of the file's"
+                     if len(arm.file_joints) != arm.dof else "")
             problems.append(loaded.problem(("robot", "workspace", "configurations", i), (
-                f"expected {arm.dof} joint positions ({', '.join(arm.joint_names)}), got "
-                f"{len(q)}")))
+                f"expected {arm.dof} joint positions ({', '.join(arm.joint_names)}{every}), "
+                f"got {len(q)}")))
             continue
         for j, (value, limit) in enumerate(zip(q, ranges, strict=True)):
             if limit is not None and not limit[0] - 1e-9 <= value <= limit[1] + 1e-9:
@@ -167,44 +181,50 @@ def _loaded_arm(setup: RobotSetup) -> Arm:
 
 def _solved(loaded: LoadedSpec, arm: Arm, setup: RobotSetup) -> Arm:
     """The arm whose configurations are the spec's and then the region's points, each solved
-    by :func:`impedtool.analysis.robot.solve_pose` from its neighbour's solution."""
+    by :func:`impedtool.analysis.robot.solve_region_point`."""
     solved = _region_solutions(setup)
-    failed = [(i, p, e) for i, (p, q, e) in enumerate(solved) if q is None]
+    failed = [(i, p, s) for i, (p, s) in enumerate(solved) if s.configuration is None]
     if failed:
-        i, point, (dp, dr) = failed[0]
+        i, point, miss = failed[0]
+        limit = (f"; joint {miss.nearest_limit[0]} is {miss.nearest_limit[1]:.3g} from the end "
+                 "of its range there" if miss.nearest_limit is not None else "")
         raise SpecError([loaded.problem(("robot", "workspace", "region"), (
             f"{len(failed)} of {len(solved)} positions have no solution within the joints' "
-            f"ranges; the first, point {i} at ({', '.join(f'{v:.4g}' for v in point)}) m, is "
-            f"{dp:.3g} m and {dr:.3g} rad away after the solve (outside the arm's reach, or a "
-            "seed too far from it)"))])
-    full = replace(setup, configurations=(*setup.configurations,
-                                          *(tuple(q) for _, q, _ in solved if q is not None)),
-                   region=None)
+            f"ranges from the neighbour's solution, the nominal pose or any of "
+            f"{IK_STARTS} fixed starts; the first, point {i} at "
+            f"({', '.join(f'{v:.4g}' for v in point)}) m, is {miss.position_error:.3g} m and "
+            f"{miss.angle_error:.3g} rad away at best (from the {miss.start}){limit}: outside "
+            "the arm's reach"))])
+    # In the form the spec's configurations take: every joint of the file where they list
+    # every joint (the locked ones at their locks), else the chain's.
+    whole = bool(setup.configurations) and len(setup.configurations[0]) == len(arm.file_joints)
+    found = tuple(arm.file_configuration(s.configuration) if whole else s.configuration
+                  for _, s in solved if s.configuration is not None)
+    full = replace(setup, configurations=(*setup.configurations, *found), region=None)
     return _loaded_arm(full)
 
 
 @lru_cache(maxsize=8)
 def _region_solutions(setup: RobotSetup
-                      ) -> list[tuple[tuple[float, float, float], tuple[float, ...] | None,
-                                      tuple[float, float]]]:
-    from impedtool.analysis.robot import IK_TOLERANCE, solve_pose
-
+                      ) -> list[tuple[tuple[float, float, float], PoseSolution]]:
     region = setup.region
     assert region is not None
     arm = Arm(replace(setup, region=None))
     rotation = (np.array(region.rotation).reshape(3, 3) if region.rotation is not None
                 else None)
-    seed: tuple[float, ...] | np.ndarray = region.seed or ()
+    seed = arm.chain_configuration(region.seed or ())
     if len(seed) != arm.dof:
         raise RobotModelError(f"the region's seed has {len(seed)} joint positions; expected "
                               f"{arm.dof} ({', '.join(arm.joint_names)})")
+    nominal = np.array(seed, dtype=float)
+    drawn = starts(arm)
     out = []
+    neighbour: np.ndarray | None = None
     for point in region.positions():
-        q, dp, dr = solve_pose(arm, point, rotation, seed)
-        ok = dp <= IK_TOLERANCE and dr <= IK_TOLERANCE
-        out.append((point, tuple(float(v) for v in q) if ok else None, (dp, dr)))
-        if ok:
-            seed = q
+        solution = solve_region_point(arm, point, rotation, neighbour, nominal, drawn)
+        out.append((point, solution))
+        if solution.configuration is not None:
+            neighbour = np.array(solution.configuration)
     return out
 
 
@@ -228,3 +248,43 @@ def workspace_spans(loaded: LoadedSpec) -> dict[Axis, dict[str, Span]]:
             spans["damping"] = Span(min(dampings), max(dampings))
         out[axis] = spans
     return out
+
+
+def reading_notes(reading: ModelReading) -> list[str]:
+    """What a reader must know of how the model file was used (see
+    :class:`impedtool.analysis.robot.ModelReading`)."""
+    notes = []
+    if reading.actuators:
+        kinds: dict[str, int] = {}
+        for a in reading.actuators:
+            kinds[a.kind] = kinds.get(a.kind, 0) + 1
+        notes.append(
+            f"robot: the model's own {len(reading.actuators)} actuators ("
+            + ", ".join(f"{n} {k}{'s' if n > 1 else ''}" for k, n in kinds.items())
+            + f": {', '.join(a.name for a in reading.actuators[:8])}"
+            + (" ..." if len(reading.actuators) > 8 else "")
+            + ") are not run: the controller's law drives the joints (torque-based: its "
+            "torques applied directly; position-based: the joint servos)")
+    if reading.servos_from_model:
+        servos = {a.target: a for a in reading.actuators if a.kind == "position servo"}
+        notes.append("robot: joint servos where the spec gives none, from the model's "
+                     "position actuators (Kp, Kv; used by the position-based architecture): "
+                     + ", ".join(_servo_text(servos[n]) for n in reading.servos_from_model))
+    if reading.locked:
+        notes.append("robot: joints held still (" + ", ".join(sorted({
+            "off the chain to the end-effector" if not lock.on_chain else "named locked"
+            for lock in reading.locked})) + "): " + ", ".join(
+            f"{lock.name} at {lock.value:.6g} {'m' if lock.prismatic else 'rad'} "
+            f"({lock.source})" for lock in reading.locked))
+    if reading.missing_meshes:
+        files = reading.missing_meshes
+        notes.append(f"robot: {len(files)} mesh files the model names are not on disk ("
+                     + ", ".join(files[:4]) + (" ..." if len(files) > 4 else "")
+                     + "): their geoms are dropped; every body with one gives its inertia "
+                     "explicitly, so the dynamics do not depend on them")
+    return notes
+
+
+def _servo_text(a: ModelActuator) -> str:
+    units = ("N/m", "N*s/m") if a.prismatic else ("N*m/rad", "N*m*s/rad")
+    return f"{a.target} {a.stiffness:.4g} {units[0]}, {a.damping:.4g} {units[1]}"

@@ -53,4 +53,4 @@ def spec_workspace(loaded: LoadedSpec, loops: dict[Axis, ContactLoop],
     return WorkspaceStability(
         f"{engine['engine']} {engine['version']}", resolve.display_path(Path(setup.model)),
         setup.end_effector, tuple(base), setup.nominal, tuple(verdicts), tuple(worst), coupled,
-        inertia_ranges(verdicts), arm.torque_limits_from_model)
+        inertia_ranges(verdicts), arm.torque_limits_from_model, arm.reading)

@@ -802,11 +802,46 @@ class JointServo(StrictModel):
     """Kd (N*m*s/rad; N*s/m for a slide joint)."""
 
 
+def _joint_position(value: object) -> tuple[float, str | None]:
+    """A joint's position: a length (a slide joint) or an angle (a hinge), with the dimension
+    it was written in so that the robot layer can check it against the joint's type (a plain
+    number is SI either way: m or rad)."""
+    if isinstance(value, bool):
+        raise PydanticCustomError("quantity", f"expected a joint position, got {value!r}")
+    if isinstance(value, int | float):
+        if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
+            raise PydanticCustomError("quantity", f"expected a finite joint position, got "
+                                                  f"{value!r}")
+        return float(value), None
+    for dimension in ("length", "angle"):
+        try:
+            return to_si(value, KINDS[dimension]), dimension
+        except QuantityError:
+            continue
+    raise PydanticCustomError("quantity", (
+        f"expected a joint position: a length for a slide joint ('0.04 m') or an angle for a "
+        f"hinge ('30 deg'), got {value!r}"))
+
+
+JointPosition = Annotated[tuple[float, str | None],
+                          BeforeValidator(_joint_position, json_schema_input_type=float | str),
+                          WithJsonSchema({"anyOf": [{"type": "number"}, {"type": "string"}],
+                                          "description": "a length (slide joint) or an angle "
+                                                         "(hinge joint), e.g. '0.04 m'"})]
+
+
 class RobotJoint(StrictModel):
     """One joint of the robot's model, by the model's joint name."""
 
     torque_limit: PositiveTorque | None = None
-    """The joint's torque limit (N*m; N for a slide joint); default the model's effort limit."""
+    """A hinge joint's torque limit (N*m); default the model's effort limit."""
+    force_limit: PositiveForce | None = None
+    """A slide joint's force limit (N); default the model's effort limit."""
+    locked: JointPosition | None = None
+    """Hold the joint still at this position (m for a slide joint, rad for a hinge). Joints
+    off the path from the base to the end-effector (a gripper's fingers) are locked without
+    it, at their value in configurations that list every joint, else at the model's qpos0;
+    a locked joint takes no limit, friction or servo."""
     friction: RotDamping | None = None
     """Viscous friction (N*m*s/rad; N*s/m for a slide joint); default the model's joint damping."""
     servo: JointServo | None = None

@@ -438,6 +438,9 @@ def robot_setup(loaded: LoadedSpec) -> RobotSetup | None:
         str(path), robot.end_effector, _rpy_matrix(roll, pitch, yaw),
         torque_limits=tuple((n, j.torque_limit) for n, j in joints.items()
                             if j.torque_limit is not None),
+        force_limits=tuple((n, j.force_limit) for n, j in joints.items()
+                           if j.force_limit is not None),
+        locked=tuple((n, *j.locked) for n, j in joints.items() if j.locked is not None),
         friction=tuple((n, j.friction) for n, j in joints.items() if j.friction is not None),
         servos=tuple((n, j.servo.stiffness, j.servo.damping) for n, j in joints.items()
                      if j.servo is not None),

@@ -323,7 +323,7 @@ def _spec(tmp_path: Path, robot: str, controller: str = "torque-based") -> Path:
     ("model: ../../etc/passwd.urdf", "robot.model", "leaves the project"),
     ("model: robots/iiwa14.urdf\n  end_effector: flange", "robot.end_effector",
      "no site, body or link named 'flange'"),
-    ("model: robots/planar2.xml", "robot.joints", "no joint named joint1"),
+    ("model: robots/planar2.xml\n  end_effector: tip", "robot.joints", "no joint named joint1"),
     ("model: robots/iiwa14.urdf\n  workspace:\n    configurations: [[0, 0.5, 0, -1.5, 0, 1]]"
      "\n  end_effector: tool", "robot.workspace.configurations", "expected 7 joint positions"),
 ])
