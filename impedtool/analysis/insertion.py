@@ -253,7 +253,7 @@ def loop_step(dt: float, controller: Controller | None) -> tuple[float, int]:
 
 def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
              rotation: Impedance, loop: ArmDynamics | None = None,
-             duration: float | None = None, dt: float = 1e-3, record_every: int = 10,
+             duration: float | None = None, dt: float = 1e-3, record_every: int = 1,
              initial_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0),
              initial_pose: tuple[float, float, float] | None = None,
              applied: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -268,6 +268,12 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
     contact is stable at any step). A bristle whose implicit force leaves the friction cone is
     switched to sliding (force mu f_n against the sliding) and the step solved again.
 
+    Every ``record_every``-th step is recorded (default every step: the peaks judged and the
+    time histories written are the forces at the simulation's step). The interface force is
+    what a wrist force sensor between the arm and the peg reads: the peg's own inertia less
+    the contact and applied loads on it (in free motion, the peg's m a: 0 for a massless peg),
+    never the impedance's or the servo's effort, which also moves the arm's inertia.
+
     ``initial_pose`` (l, d, theta) replaces the reference's start, and ``applied`` adds a
     constant force (lateral, axial) and moment at the tip: with zero impedances this is
     Whitney's quasi-static setting of a peg pushed by given loads.
@@ -281,9 +287,7 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
     """
     from impedtool.analysis.insertion_kernel import integrate
 
-    asked = dt
     dt, sample_steps = loop_step(dt, controller if loop is not None else None)
-    record_every = max(1, round(record_every * asked / dt))  # the same time between records
     t_end = duration if duration is not None else task.duration
     steps = math.ceil(t_end / dt - 1e-9)
     segs, env_corners = _environment(task)
@@ -310,7 +314,8 @@ def simulate(task: PegTask, lateral: Impedance, insertion: Impedance,
                   task.compliance_offset]),
         np.array([masses[0], masses[1], springs[0], springs[1], dampers[0], dampers[1],
                   task.peg_rotational_inertia + rotation.j, rotation.k, rotation.b,
-                  applied[0], applied[1], applied[2]]),
+                  applied[0], applied[1], applied[2], task.peg_mass,
+                  task.peg_rotational_inertia]),
         np.array([task.lateral_offset, d0, task.insertion_speed,
                   task.geometry.reference_final_depth, ramp_end, task.angular_misalignment]),
         np.array([0.0 if loop is None else 2.0 if torque else 1.0, lateral.b, lateral.k,
@@ -344,9 +349,18 @@ def wedges(task: PegTask, depth: float, tilt: float) -> bool:
     return abs(tilt) + math.atan2(below, across) < math.atan(task.geometry.friction)
 
 
+COMPLETION_FRACTION = 0.1
+"""Of the depth the reference goes past the slot's end (Z_R - Z_E): the most a peg may stop
+short of Z_E and count as inserted."""
+
+
 def completion_tolerance(task: PegTask) -> float:
-    """How close to the slot end (m) counts as inserted: a quarter of the clearance + 0.1 mm."""
-    return 0.25 * task.clearance + 1e-4
+    """How close to the slot end Z_E (m) counts as inserted: a quarter of the clearance + 0.1
+    mm (the contact model's settling at the bottom), but never more than COMPLETION_FRACTION
+    of the remaining depth Z_R - Z_E: with the reference only 0.05 mm past the slot's end, a
+    peg 0.02 mm short of it has not arrived (0 where the reference does not go past Z_E)."""
+    remaining = task.geometry.reference_final_depth - task.geometry.slot_end_depth
+    return max(min(0.25 * task.clearance + 1e-4, COMPLETION_FRACTION * remaining), 0.0)
 
 
 STALL_SPEED = 1e-5
@@ -455,8 +469,12 @@ def _outcome(task: PegTask, traj: Trajectory, active: bool) -> InsertionOutcome:
                       f"{window:.3g} s before; at rest it would be below "
                       f"{max(OSCILLATION_FLOOR, 0.05 * mean_force):.3g} N)")
     elif success:
-        decided_by = (f"reached the slot end within {tol * 1e3:.3g} mm at "
-                      f"t = {t_insert:.4g} s")
+        remaining = task.geometry.reference_final_depth - task.geometry.slot_end_depth
+        decided_by = (f"reached the slot end Z_E = {task.geometry.slot_end_depth * 1e3:.4g} mm "
+                      f"within {tol * 1e3:.3g} mm at t = {t_insert:.4g} s (the tolerance: a "
+                      f"quarter of the clearance + 0.1 mm, at most "
+                      f"{COMPLETION_FRACTION:.0%} of the {remaining * 1e3:.4g} mm the reference "
+                      "goes past Z_E)")
     elif undecided:
         decided_by = (f"still moving over the last {window:.3g} s of the run (mean "
                       f"{speed * 1e3:.3g} mm/s in, {moving * 1e3:.3g} mm/s along its path; "

@@ -43,12 +43,13 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
               initial_in: FloatArray, steps: cython.Py_ssize_t, record_every: cython.Py_ssize_t,
               delay_steps: cython.Py_ssize_t) -> tuple[FloatArray, float, FloatArray]:
     """Integrate; returns the record rows (t, l, d, theta, reference l and d, contact forces
-    l and d, interface forces l and d, interface moment, contacts, energy dissipated), the
+    l and d, the wrist's force l and d and moment, contacts, energy dissipated), the
     energy dissipated and the final velocities.
 
     ``geometry``: w, length, kc, cc, mu, kt, ct, dt, h (compliance offset).
     ``dynamics``: masses (l, d), springs (l, d), dampers (l, d), rotational mass, rotational
-    k and b, applied force (l, d) and moment.
+    k and b, applied force (l, d) and moment, the peg's own mass and rotational inertia (what
+    the wrist's reading carries of the peg's motion).
     ``reference``: lateral offset, start depth, speed, final depth, time the ramp ends, tilt.
     ``loop``: the controller: 0 the ideal impedance, 1 the position-based loop (the arm's
     position servo commanded by the reference less the impedance filter's output driven by the
@@ -86,6 +87,8 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
     app0: cython.double = dynamics[9]
     app1: cython.double = dynamics[10]
     app2: cython.double = dynamics[11]
+    peg_m: cython.double = dynamics[12]
+    peg_i: cython.double = dynamics[13]
     ref_l: cython.double = reference[0]
     ref_d0: cython.double = reference[1]
     ref_speed: cython.double = reference[2]
@@ -236,9 +239,10 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
     fd: cython.double
     cvl: cython.double
     cvd: cython.double
-    fil: cython.double
-    fid: cython.double
-    mi: cython.double
+    mc: cython.double
+    wl: cython.double
+    wd: cython.double
+    wm: cython.double
     rl0: cython.double
     rd0: cython.double
     ce0: cython.double
@@ -470,6 +474,7 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
         # Contact forces actually applied, bristle updates and the energy they dissipated.
         fl = 0.0
         fd = 0.0
+        mc = 0.0
         for c in range(nc):
             key = c_key[c]
             vn = c_gn[c, 0] * v0 + c_gn[c, 1] * v1 + c_gn[c, 2] * v2
@@ -489,6 +494,7 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
             dissipated += cc * vn * vn * dt
             fl += fn * c_n[c, 0] - ft * c_n[c, 1]
             fd += fn * c_n[c, 1] + ft * c_n[c, 0]
+            mc += fn * c_gn[c, 2] + ft * c_gt[c, 2]
         for key in range(nkeys):
             if active[key] and not seen[key]:
                 active[key] = False
@@ -496,9 +502,6 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
             seen[key] = False
         cvl = g00 * v0 + g01 * v1 + g02 * v2
         cvd = g10 * v0 + g11 * v1 + g12 * v2
-        fil = -k0 * (e0 + dt * cvl) - b0 * cvl + push0
-        fid = -k1 * (e1 + dt * cvd) - b1 * (cvd - vdr) + push1
-        mi = -rot_k * (th + dt * v2 - thr) - rot_b * v2
         if has_loop:
             # The force sensor reads what the peg pushes on the environment, the joint sensors
             # the compliance point's new position and velocity; the ring buffer returns them
@@ -525,9 +528,15 @@ def integrate(segs_in: FloatArray, env_corners_in: FloatArray, geometry_in: Floa
             rec[ri, 5] = rd0
             rec[ri, 6] = fl
             rec[ri, 7] = fd
-            rec[ri, 8] = fil
-            rec[ri, 9] = fid
-            rec[ri, 10] = mi
+            # What a wrist sensor between the arm and the peg reads: the peg's own inertia
+            # less the contact and applied loads on it (the peg's equation of motion), not the
+            # impedance's or the servo's effort, which also moves the arm's own inertia.
+            wl = peg_m * (v0 - vl) / dt - fl - app0
+            wd = peg_m * (v1 - vd) / dt - fd - app1
+            wm = peg_i * (v2 - om) / dt - mc - app2
+            rec[ri, 8] = wl
+            rec[ri, 9] = wd
+            rec[ri, 10] = wm
             rec[ri, 11] = nc
             rec[ri, 12] = dissipated
             ri += 1

@@ -159,7 +159,9 @@ def test_simulate_judges_the_task_force_limits(cli, tmp_path):
     report = run.json()
     assert report["results"]["success"] is True
     z = next(c for c in report["results"]["limits"] if c["axis"] == "z")
-    assert z["limit"] == 8.0 and z["peak"] == pytest.approx(8.71, abs=0.01) and not z["pass"]
+    # 8.71 N as recorded every 10 ms; 9.32 N is the peak at the simulation's 1 ms step (issue
+    # 38: the verdict judges the force at the step). Both from the wrist's reading.
+    assert z["limit"] == 8.0 and z["peak"] == pytest.approx(9.32, abs=0.01) and not z["pass"]
     assert report["findings"][0]["where"] == "results.limits[0]"
     assert any(n.startswith("rx: no force or torque limit") for n in report["notes"])
     # The shipped design stays within both limits.
