@@ -25,11 +25,13 @@ step (see :class:`PressSetup`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from impedtool.analysis.robot import Arm
+from impedtool.core.arrays import FloatArray
+from impedtool.core.jsonfields import figure_data
 from impedtool.core.records import AXES, Axis, Environment
 
 SUBSTEPS = 10
@@ -81,6 +83,13 @@ class PressOutcome:
     lifted_off: bool
     steps: int
     delay_steps: int
+    step: float = 0.0
+    """The physics step (s): the histories' spacing."""
+    press_force: FloatArray | None = figure_data(None)
+    """The contact force along the press axis at every physics step (N, or N*m)."""
+    deviation: FloatArray | None = figure_data(None)
+    """The end-effector's displacement along the press axis from where the run started, at
+    every physics step (m, or rad)."""
 
 
 def press(arm: Arm, setup: PressSetup) -> PressOutcome:
@@ -136,6 +145,7 @@ def press(arm: Arm, setup: PressSetup) -> PressOutcome:
             held = np.array(data.qfrc_bias)  # gravity held until the first command arrives
         sensed_of = [env_axes.index(a) if a in env_axes else None for a in axes]
         forces = np.zeros((steps, len(env_axes)))
+        moved = np.zeros(steps)
         saturated = lifted = False
         for step in range(steps):
             mujoco.mj_step1(model, data)
@@ -180,17 +190,21 @@ def press(arm: Arm, setup: PressSetup) -> PressOutcome:
             else:
                 torque = held
             forces[step] = contact
+            moved[step] = x[p] - origin[p]
             wrench = np.zeros(6)
             wrench[env_rows] = contact
             data.qfrc_applied[:] = torque + jac.T @ wrench
             mujoco.mj_step2(model, data)
             if not np.all(np.isfinite(data.qpos)):
-                forces = forces[:step + 1]
+                forces, moved = forces[:step + 1], moved[:step + 1]
                 break
     finally:
         model.opt.timestep, model.opt.integrator = saved[0], saved[1]
         model.dof_damping[:] = saved[2]
-    return _judge(forces, press_index, env_axes, saturated, lifted, len(forces), delay_steps)
+    outcome = _judge(forces, press_index, env_axes, saturated, lifted, len(forces),
+                     delay_steps)
+    column = forces[:, press_index] if press_index is not None else np.zeros(len(forces))
+    return replace(outcome, step=dt, press_force=column, deviation=moved)
 
 
 def physics_substeps(arm: Arm, setup: PressSetup) -> int:

@@ -25,6 +25,18 @@ from typing import ClassVar
 
 import numpy as np
 
+from impedtool.analysis.coupled_loop import (
+    CoupledMargins,
+    coupled_applies,
+    coupled_margins,
+    coupled_matrices,
+    coupled_problems,
+    coupled_radius,
+    design_gain,
+    neutral_modes,
+    position_generator,
+    without_cyclic,
+)
 from impedtool.analysis.robot import ModelReading, PoseDynamics
 from impedtool.analysis.stability.analysis import (
     MAX_DELAY_PHASE,
@@ -43,7 +55,7 @@ from impedtool.analysis.stability.models import contact_model
 from impedtool.core.arrays import FloatArray
 from impedtool.core.jsonfields import figure_data, omitted_when_none
 from impedtool.core.parallel import Progress, parallel_map
-from impedtool.core.records import AXES, ArmDynamics, Axis, AxisTask, ContactLoop, Impedance
+from impedtool.core.records import ArmDynamics, Axis, AxisTask, ContactLoop, Impedance
 
 
 def pose_margins(axis: Axis, loop: ContactLoop, design: Impedance,
@@ -73,6 +85,11 @@ class PoseVerdict:
     configuration: tuple[float, ...]
     position: tuple[float, float, float]
     effective_inertia: dict[Axis, float]
+    """1 / (e^T Lambda^-1 e): along the axis with the other directions free, what the per-axis
+    loop takes (each axis's loop is judged alone, the others not holding it)."""
+    held_inertia: dict[Axis, float]
+    """e^T Lambda e over the task's axes: along the axis with the other task axes held (as the
+    design's stiffness holds them); the whole arm's loop has both, and every coupling."""
     effective_damping: dict[Axis, float]
     """The torque-based arm's joint friction along each axis; the position-based arm's servo
     damping Bm (friction included)."""
@@ -96,7 +113,14 @@ class PoseVerdict:
     delay_margin_excess: dict[Axis, float]
     delay_margin_searched_to: dict[Axis, float | None]
     passed: bool
+    """The pose's verdict: the whole arm's loop (``coupled``) where it is computed, else the
+    per-axis loops; and every axis's force capacity."""
     problems: tuple[str, ...] = figure_data(())
+    coupled: CoupledMargins | None = omitted_when_none()
+    """The whole arm's loop at this pose (sampled loops): the verdict; the per-axis fields
+    above are its explanation."""
+    coupled_not_computed: str | None = omitted_when_none()
+    """Why ``coupled`` is absent."""
 
 
 @dataclass(frozen=True)
@@ -147,11 +171,17 @@ class WorkspaceStability:
 
     @property
     def passed(self) -> bool:
-        """Every pose passes on every axis and every coupled check is stable (an undecided
-        coupled check does not pass)."""
+        """Every pose passes (the whole arm's loop, or the per-axis loops where it is not
+        computed) and every coupled check is stable (an undecided one does not pass)."""
         return all(p.passed for p in self.poses) and all(c.stable is True for c in self.coupled)
 
-    json_properties: ClassVar[tuple[str, ...]] = ("passed",)
+    @property
+    def whole_arm_governs(self) -> bool:
+        """The whole arm's loop is the verdict at every pose: the per-axis loops (the nominal
+        pose's among them) are its explanation, not a verdict of their own."""
+        return all(p.coupled is not None for p in self.poses)
+
+    json_properties: ClassVar[tuple[str, ...]] = ("passed", "whole_arm_governs")
 
 
 @dataclass(frozen=True)
@@ -180,7 +210,8 @@ def analyse_pose(task: PoseTask, known: dict[Axis, DesignMargins] | None = None
     excess: dict[Axis, float] = {}
     capacity, needed = {}, {}
     problems: list[str] = []
-    passed = True
+    axis_problems: list[str] = []
+    passed = axis_passed = True
     singular = pose.singular_axes(axes)
     for axis, loop in task.loops.items():
         design = task.designs[axis]
@@ -201,8 +232,8 @@ def analyse_pose(task: PoseTask, known: dict[Axis, DesignMargins] | None = None
         edge[axis] = _nearer_edge(m)
         delay[axis], excess[axis] = m.delay_margin, m.delay_margin_excess
         searched[axis] = m.delay_margin_searched_to
-        passed &= m.passed
-        problems += [f"{axis}: {p}" for p in m.problems]
+        axis_passed &= m.passed
+        axis_problems += [f"{axis}: {p}" for p in m.problems]
         capacity[axis] = pose.force_capacity(axis)
         from impedtool.analysis.requirements import peak_force
 
@@ -216,13 +247,29 @@ def analyse_pose(task: PoseTask, known: dict[Axis, DesignMargins] | None = None
                 problems.append(f"{axis}: the design needs {need:.4g} {unit} at the task's "
                                 f"errors; the joints' torque limits allow {capacity[axis]:.4g} "
                                 f"{unit} here")
+    coupled, why = None, coupled_applies(task.loops)
+    if why is None and singular:
+        why = f"the pose is singular along {' '.join(singular)}"
+    if why is None:
+        guides = [d for d in delay.values() if math.isfinite(d)]
+        coupled = coupled_margins(pose, task.loops, task.designs, min(guides) if guides else None)
+        whole = coupled_problems(coupled, task.options.required_stiffness_margin,
+                                 task.options.required_delay_margin)
+        passed &= not whole
+        problems = whole + problems
+    else:
+        passed &= axis_passed
+        problems = axis_problems + problems
+    held = (dict.fromkeys(axes, math.inf) if singular else
+            dict(zip(axes, (float(v) for v in np.diag(pose.cartesian_inertia(axes))),
+                     strict=True)))
     return PoseVerdict(
         task.index, pose.configuration, pose.position,
-        {a: loop.arm.inertia for a, loop in task.loops.items()},
+        {a: loop.arm.inertia for a, loop in task.loops.items()}, held,
         {a: loop.arm.damping for a, loop in task.loops.items()},
         {a: loop.arm.stiffness for a, loop in task.loops.items()},
         pose.condition(axes), pose.singular_value(axes), capacity, needed, stable, margin,
-        edge, delay, excess, searched, passed, tuple(problems))
+        edge, delay, excess, searched, passed, tuple(problems), coupled, why)
 
 
 def _nearer_edge(m: DesignMargins) -> float | None:
@@ -269,9 +316,11 @@ def analyse_poses(tasks: Sequence[PoseTask], jobs: int | None = None,
 
 
 def worst_cases(poses: Sequence[PoseVerdict], nominal: int) -> list[WorstCase]:
-    """For each axis: the pose of the smallest stiffness margin (an unstable pose counts as
-    0), the smallest delay margin beyond the nominal delay, the smallest force capacity over
-    need (or capacity where no need is known); and the pose of the largest condition."""
+    """The whole arm's: the pose of the smallest coupled stiffness margin and of the smallest
+    coupled delay margin beyond the nominal delay (where computed; an unstable pose counts as
+    0). For each axis, the per-axis loops' (their explanation): the smallest stiffness margin,
+    the smallest delay margin beyond the nominal, the smallest force capacity over need (or
+    capacity where no need is known); and the pose of the largest condition."""
     out = []
     home = poses[nominal]
     axes = tuple(home.stable)
@@ -289,6 +338,22 @@ def worst_cases(poses: Sequence[PoseVerdict], nominal: int) -> list[WorstCase]:
         stable)."""
         return v.delay_margin_excess[a]
 
+    if any(v.coupled is not None for v in poses):
+        def whole_k(v: PoseVerdict) -> float:
+            c = v.coupled
+            if c is None:
+                return math.nan
+            return 0.0 if not c.stable or c.stiffness_margin is None else c.stiffness_margin
+
+        def whole_t(v: PoseVerdict) -> float:
+            c = v.coupled
+            return math.nan if c is None else (0.0 if not c.stable else c.delay_margin_excess)
+
+        for name, whole in (("coupled_stiffness_margin", whole_k),
+                            ("coupled_delay_margin", whole_t)):
+            least = _first_of_least(poses, whole)
+            out.append(WorstCase(name, None, least.index, float(whole(least)),
+                                 float(whole(home))))
     measures = {"stiffness_margin": stiffness, "delay_margin": delay, "force_capacity": capacity}
     for axis in axes:
         for name, measure in measures.items():
@@ -326,234 +391,6 @@ def inertia_ranges(poses: Sequence[PoseVerdict]) -> dict[Axis, tuple[float, floa
                 max(v.effective_inertia[a] for v in poses)) for a in axes}
 
 
-# The coupled loop.
-
-def _coupled_matrices(pose: PoseDynamics, loops: dict[Axis, ContactLoop]
-                      ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(A, B, C) of the torque-based coupled plant in joint space, linearised at the pose:
-    X = [q, qdot], X' = A X + B u(t - T) with u the commanded wrench on the task's axes
-    (tau = J^T u), and C X = [x, v] their positions and velocities. The environment acts
-    through the Jacobian (its inertia as mass at the end-effector): every joint mode is kept,
-    the null space of a redundant arm included."""
-    axes = tuple(loops)
-    rows = pose.jacobian[[AXES.index(a) for a in axes], :]
-    joints = rows.shape[1]
-    env = [loops[a].environment for a in axes]
-    added = [loops[a].end_effector.added_inertia for a in axes]
-    mass = pose.mass_matrix + rows.T @ np.diag([e.inertia + j for e, j in
-                                                zip(env, added, strict=True)]) @ rows
-    inverse = np.linalg.inv(mass)
-    A = np.zeros((2 * joints, 2 * joints))
-    A[:joints, joints:] = np.eye(joints)
-    A[joints:, :joints] = -inverse @ rows.T @ np.diag([e.stiffness for e in env]) @ rows
-    A[joints:, joints:] = -inverse @ (np.diag(pose.friction)
-                                      + rows.T @ np.diag([e.damping for e in env]) @ rows)
-    B = np.zeros((2 * joints, len(axes)))
-    B[joints:, :] = inverse @ rows.T
-    C = np.zeros((2 * len(axes), 2 * joints))
-    C[:len(axes), :joints] = rows
-    C[len(axes):, joints:] = rows
-    return A, B, C
-
-
-def _servo_matrices(pose: PoseDynamics, loops: dict[Axis, ContactLoop]
-                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(A, B, C) of the position-based coupled plant in joint space: M q'' + (Kd + B_q) q' +
-    Kp q = Kp q_cmd - J^T Ke x, the joints commanded q_cmd = Kp^-1 J^T (J Kp^-1 J^T)^-1 u
-    for a commanded end-effector position u on the task's axes (the end-effector's compliance
-    through the servos), C X = x the positions. Every joint mode is kept: J G_joint(s) J^-1
-    as it is, not reduced to one inertia, damping and stiffness per axis."""
-    assert pose.servo_stiffness is not None and pose.servo_damping is not None
-    axes = tuple(loops)
-    rows = pose.jacobian[[AXES.index(a) for a in axes], :]
-    joints = rows.shape[1]
-    kp = pose.servo_stiffness
-    compliance = rows / kp[None, :]
-    to_joints = compliance.T @ np.linalg.inv(compliance @ rows.T)
-    env = np.diag([loops[a].environment.stiffness for a in axes])
-    inverse = np.linalg.inv(pose.mass_matrix)
-    A = np.zeros((2 * joints, 2 * joints))
-    A[:joints, joints:] = np.eye(joints)
-    A[joints:, :joints] = -inverse @ (np.diag(kp) + rows.T @ env @ rows)
-    A[joints:, joints:] = -inverse @ np.diag(pose.servo_damping + pose.friction)
-    B = np.zeros((2 * joints, len(axes)))
-    B[joints:, :] = inverse @ np.diag(kp) @ to_joints
-    C = np.zeros((len(axes), 2 * joints))
-    C[:, :joints] = rows
-    return A, B, C
-
-
-def _held_input(A: FloatArray, B: FloatArray, period: float, delay: float
-                ) -> tuple[int, FloatArray, FloatArray, FloatArray]:
-    """(m, Phi, Gamma0, Gamma1) of x[k+1] = Phi x[k] + Gamma0 u[k-m] + Gamma1 u[k-m-1], the
-    delay T = m h + tau (as :mod:`impedtool.analysis.stability.sampled` holds it)."""
-    from impedtool.analysis.stability.sampled import hold_integrals, split_delay
-
-    whole, frac = split_delay(delay, period)
-    phi_a, gamma_a = hold_integrals(A, B, period - frac)
-    if frac > 0:
-        phi_b, gamma_b = hold_integrals(A, B, frac)
-        return whole, phi_a @ phi_b, gamma_a, phi_a @ gamma_b
-    return whole, phi_a, gamma_a, np.zeros_like(gamma_a)
-
-
-def coupled_position_transition(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
-                                designs: dict[Axis, Impedance], period: float, delay: float,
-                                filter_name: str) -> FloatArray:
-    """The sampled position-based coupled loop's one-period transition: the sensed force
-    F[k] = Ke x[k] through each axis's filter B delta(y) + K y = F (backward Euler, or Tustin
-    with the last force as a state), the command u[k] = -y[k] held and delayed (the last m + 1
-    commands as states), the joint servos' plant exact in the hold integrals."""
-    axes = tuple(loops)
-    n = len(axes)
-    A, B, C = _servo_matrices(pose, loops)
-    whole, phi, gamma0, gamma1 = _held_input(A, B, period, delay)
-    b = np.array([float(designs[a].damping or 0.0) for a in axes])
-    k = np.array([float(designs[a].stiffness or 0.0) for a in axes])
-    sense = np.diag([loops[a].environment.stiffness for a in axes]) @ C  # F[k] = Ke x[k]
-    tustin = filter_name == "tustin"
-    s = A.shape[0]
-    y_prev = slice(s, s + n)
-    f_prev = slice(s + n, s + 2 * n) if tustin else None
-    start = s + (2 * n if tustin else n)
-    size = start + n * (whole + 1)
-
-    def block(i: int) -> slice:
-        """Buffer block i holds u[k-1-i], i = 0..whole."""
-        return slice(start + n * i, start + n * (i + 1))
-
-    # y[k] = Y_x x[k] + Y_y y[k-1] (+ Y_f F[k-1]) as rows over the state.
-    y_rows = np.zeros((n, size))
-    if tustin:
-        scale = 1.0 / (2.0 * b / period + k)
-        y_rows[:, :s] = scale[:, None] * sense
-        y_rows[:, y_prev] = np.diag(scale * (2.0 * b / period - k))
-        assert f_prev is not None
-        y_rows[:, f_prev] = np.diag(scale)
-    else:
-        scale = 1.0 / (b + period * k)
-        y_rows[:, :s] = (scale * period)[:, None] * sense
-        y_rows[:, y_prev] = np.diag(scale * b)
-    u_rows = -y_rows
-    T = np.zeros((size, size))
-    T[:s, :s] = phi
-    if whole == 0:
-        T[:s, :] += gamma0 @ u_rows
-    else:
-        T[:s, block(whole - 1)] += gamma0
-    T[:s, block(whole)] += gamma1
-    T[y_prev, :] = y_rows
-    if tustin:
-        assert f_prev is not None
-        T[f_prev, :s] = sense
-    T[block(0), :] = u_rows
-    for i in range(1, whole + 1):
-        T[block(i), block(i - 1)] = np.eye(n)
-    return T
-
-
-def _position_generator(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
-                        designs: dict[Axis, Impedance]) -> tuple[FloatArray, FloatArray]:
-    """(A0, A1) of the continuous position-based coupled loop X' = A0 X + A1 X(t - T), X =
-    [joint positions, joint velocities, filter outputs], B y' + K y = Ke x, the command -y
-    delayed."""
-    axes = tuple(loops)
-    n = len(axes)
-    A, B, C = _servo_matrices(pose, loops)
-    s = A.shape[0]
-    b = np.array([float(designs[a].damping or 0.0) for a in axes])
-    k = np.array([float(designs[a].stiffness or 0.0) for a in axes])
-    env = np.array([loops[a].environment.stiffness for a in axes])
-    A0 = np.zeros((s + n, s + n))
-    A0[:s, :s] = A
-    A0[s:, :s] = np.diag(env / b) @ C
-    A0[s:, s:] = -np.diag(k / b)
-    A1 = np.zeros((s + n, s + n))
-    A1[:s, s:] = -B
-    return A0, A1
-
-
-def _gain(loops: dict[Axis, ContactLoop], designs: dict[Axis, Impedance]) -> FloatArray:
-    """G of the design's law u = -G x = -(K x + D v), diagonal along the task's axes."""
-    axes = tuple(loops)
-    return np.hstack([np.diag([float(designs[a].stiffness or 0.0) for a in axes]),
-                      np.diag([float(designs[a].damping or 0.0) for a in axes])])
-
-
-def coupled_transition(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
-                       designs: dict[Axis, Impedance], period: float, delay: float) -> FloatArray:
-    """The sampled coupled loop's one-period transition matrix: the plant's joint-space
-    state, then the last m + 1 commands (m whole samples of delay), the fraction exact in the
-    hold integrals (as :mod:`impedtool.analysis.stability.sampled` builds the single-axis
-    loop)."""
-    n = len(loops)
-    A, B, C = _coupled_matrices(pose, loops)
-    gain = _gain(loops, designs) @ C  # u[k] = -(K x[k] + D v[k])
-    whole, phi, gamma0, gamma1 = _held_input(A, B, period, delay)
-    s = A.shape[0]
-    size = s + n * (whole + 1)
-    T = np.zeros((size, size))
-
-    def block(i: int) -> slice:
-        """Buffer block i holds u[k-1-i], i = 0..whole."""
-        return slice(s + n * i, s + n * (i + 1))
-
-    T[:s, :s] = phi
-    if whole == 0:
-        T[:s, :s] -= gamma0 @ gain
-    else:
-        T[:s, block(whole - 1)] += gamma0
-    T[:s, block(whole)] += gamma1
-    T[block(0), :s] = -gain
-    for i in range(1, whole + 1):
-        T[block(i), block(i - 1)] = np.eye(n)
-    return T
-
-
-NEUTRAL_TOLERANCE = 1e-6
-"""How close to z = 1 (s = 0) a null-space mode's eigenvalue must be to be left out (a double
-one, position and velocity without friction, splits by about the square root of rounding)."""
-
-
-def _without_cyclic(values: np.ndarray, count: int, at: complex) -> np.ndarray:
-    """``values`` less up to ``count`` eigenvalues of the null space's neutral modes: with the
-    torque-based law on n task axes, a redundant arm's N - n null-space coordinates appear in
-    no force, so their positions are neutral, exactly at z = 1 (s = 0), and without joint
-    friction their velocities too: drift without a force, not an instability. Only eigenvalues
-    within NEUTRAL_TOLERANCE of ``at`` are left out (with friction the velocities' decay, and
-    stay)."""
-    if count <= 0:
-        return values
-    order = np.argsort(np.abs(values - at))
-    near = [i for i in order[:count] if abs(values[i] - at) < NEUTRAL_TOLERANCE]
-    return np.delete(values, near)
-
-
-def _cyclic(pose: PoseDynamics, loops: dict[Axis, ContactLoop]) -> int:
-    """How many neutral null-space modes the torque-based coupled loop can have: 2 (N - rank
-    J_A), positions and velocities (the velocities only without friction: left out only where
-    they are at z = 1)."""
-    rows = pose.jacobian[[AXES.index(a) for a in loops], :]
-    return 2 * (int(rows.shape[1]) - int(np.linalg.matrix_rank(rows)))
-
-
-def coupled_radius(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
-                   designs: dict[Axis, Impedance]) -> tuple[float, int]:
-    """The sampled coupled loop's largest |z| (the null space's neutral modes left out) and
-    its transition matrix's size."""
-    first = next(iter(loops.values()))
-    control = first.controller
-    assert control.sample_period is not None
-    if control.torque_based:
-        T = coupled_transition(pose, loops, designs, control.sample_period, first.arm.delay)
-        values = _without_cyclic(np.linalg.eigvals(T), _cyclic(pose, loops), 1.0)
-    else:
-        T = coupled_position_transition(pose, loops, designs, control.sample_period,
-                                        first.arm.delay, control.filter)
-        values = np.linalg.eigvals(T)
-    return float(np.max(np.abs(values))), T.shape[0]
-
-
 COUPLED_NODES = (24, 48)
 """Chebyshev nodes of the continuous coupled check, at two sizes that must agree."""
 
@@ -574,7 +411,7 @@ def coupled_check(index: int, pose: PoseDynamics, loops: dict[Axis, ContactLoop]
                             "a series compliance is not modelled in the coupled loop")
     if not control.torque_based:
         return _coupled_position_check(index, pose, loops, designs, per_axis_stable)
-    cyclic = _cyclic(pose, loops)
+    cyclic = neutral_modes(pose, loops)
     if control.sampled:
         assert control.sample_period is not None
         radius, size = coupled_radius(pose, loops, designs)
@@ -586,10 +423,10 @@ def coupled_check(index: int, pose: PoseDynamics, loops: dict[Axis, ContactLoop]
         return CoupledCheck(index, method, stable, radius, per_axis_stable,
                             stable == per_axis_stable)
 
-    A, B, C = _coupled_matrices(pose, loops)
-    delayed = -B @ _gain(loops, designs) @ C
+    A, B, C = coupled_matrices(pose, loops)
+    delayed = -B @ design_gain(loops, designs) @ C
     if delay == 0:
-        values = _without_cyclic(np.linalg.eigvals(A + delayed), cyclic, 0.0)
+        values = without_cyclic(np.linalg.eigvals(A + delayed), cyclic, 0.0)
         rightmost = float(np.max(values.real))
         return CoupledCheck(index, "continuous, no delay: eigenvalues", rightmost < 0,
                             rightmost, per_axis_stable, (rightmost < 0) == per_axis_stable)
@@ -605,7 +442,7 @@ def _generator_check(index: int, blocks: dict[float, FloatArray], delay: float, 
 
     counts, rightmost = [], math.nan
     for nodes in COUPLED_NODES:
-        values = _without_cyclic(generator_eigenvalues(blocks, delay, nodes), cyclic, 0.0)
+        values = without_cyclic(generator_eigenvalues(blocks, delay, nodes), cyclic, 0.0)
         counts.append(int(np.sum(values.real > 0)))
         rightmost = float(np.max(values.real))
     decided: bool | None = None if counts[0] != counts[1] else counts[0] == 0
@@ -636,7 +473,7 @@ def _coupled_position_check(index: int, pose: PoseDynamics, loops: dict[Axis, Co
                   f"at {control.sample_period:g} s (joint space, {control.filter} filter)")
         return CoupledCheck(index, method, radius < 1.0, radius, per_axis_stable,
                             (radius < 1.0) == per_axis_stable)
-    A0, A1 = _position_generator(pose, loops, designs)
+    A0, A1 = position_generator(pose, loops, designs)
     if delay == 0:
         values = np.linalg.eigvals(A0 + A1)
         rightmost = float(np.max(values.real))

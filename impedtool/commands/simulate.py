@@ -50,7 +50,7 @@ from impedtool.evaluation.simulate import (
     limit_checks,
 )
 from impedtool.evaluation.stability import judge_design_stability
-from impedtool.report.figures.simulate import draw
+from impedtool.report.figures.simulate import draw, draw_arm
 
 MAX_SWEEP = 2000
 SWEEP_KINDS = dict.fromkeys(("stiffness_ratio", "friction", "lateral_misalignment",
@@ -255,8 +255,7 @@ def _run_arm(loaded: LoadedSpec, request: SimulateRequest, progress: Progress | 
     for name, given in (("--sweep", request.sweep), ("--monte-carlo", request.monte_carlo),
                         ("--jamming-diagram", request.jamming_depths),
                         ("--applied", request.applied), ("--initial-pose", request.initial_pose),
-                        ("--csv", request.csv), ("--duration", request.duration),
-                        ("--plot", request.plot)):
+                        ("--csv", request.csv), ("--duration", request.duration)):
         if given is not None:
             raise UsageError(name, "applies to the peg-insertion simulation (task.insertion); "
                                    "this spec's robot has no insertion to simulate")
@@ -455,8 +454,12 @@ def _render_jamming(d: JammingMap, console: Console) -> None:
 def write_files(result: SimulateResult, request: SimulateRequest) -> None:
     from impedtool.core.files import write_atomic
 
-    if isinstance(result.results, ArmSimulation) or not isinstance(result.inputs, Case):
-        return  # the arm's runs have no trajectory file or figure (refused in _run_arm)
+    if isinstance(result.results, ArmSimulation):
+        if request.plot is not None:
+            draw_arm(result, request.plot)
+        return  # the arm's runs have no trajectory file (refused in _run_arm)
+    if not isinstance(result.inputs, Case):
+        return
     if request.csv is not None and result.results.trajectory is not None:
         write_atomic(request.csv, trajectory_csv(result.inputs, result.results.trajectory),
                      option="--csv")

@@ -7,6 +7,7 @@ the curves the analysis computed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -152,7 +153,10 @@ def run(request: StabilityRequest, progress: Progress | None = None) -> Stabilit
         if inputs.axes[axis].series_stiffness is not None:
             notes.append(f"{axis}: with a series compliance the Routh closed form (eq. 5-11) "
                          "does not apply; the zero-delay column is left empty")
-        notes += [f"{axis}: {p}" for d in judged(entry) for p in d.problems]
+        # With the whole arm's verdict, the nominal pose's per-axis loops explain it.
+        explains = "" if report.per_axis_judged else " (per-axis loop at the nominal pose, " \
+            "not the verdict: the whole arm's is)"
+        notes += [f"{axis}{explains}: {p}" for d in judged(entry) for p in d.problems]
         disagree = [o for o in entry.observations if not o.agrees]
         if entry.observations:
             notes.append(f"{axis}: {len(entry.observations) - len(disagree)} of "
@@ -241,6 +245,7 @@ def robot_notes(robot: WorkspaceStability) -> list[str]:
         notes.append("robot: effort limits taken from the model for "
                      + ", ".join(robot.torque_limits_from_model))
     notes += reading_notes(robot.reading)
+    notes += whole_arm_notes(robot)
     failed = [p for p in robot.poses if not p.passed]
     if failed:
         notes.append(f"robot: the design fails at {len(failed)} of {len(robot.poses)} poses: "
@@ -256,18 +261,69 @@ def robot_notes(robot: WorkspaceStability) -> list[str]:
     return notes
 
 
+DIFFERENCE_NOTED = 0.01
+"""A per-axis margin that differs from the whole arm's by more than this fraction is said."""
+
+
+def whole_arm_notes(robot: WorkspaceStability) -> list[str]:
+    """How the whole arm's verdict was reached, and where the per-axis loops, its explanation,
+    differ from it by more than DIFFERENCE_NOTED."""
+    judged = [p for p in robot.poses if p.coupled is not None]
+    if not judged:
+        reasons = sorted({p.coupled_not_computed for p in robot.poses if p.coupled_not_computed})
+        return [f"robot: the verdict is the per-axis loops' at each pose ({'; '.join(reasons)})"]
+    notes = [f"robot: the verdict at each of {len(judged)} poses is the whole arm's loop in "
+             "joint space (every axis's impedance, every joint mode, sampled exactly: the "
+             "eigenvalues of its one-period transition matrix); its stiffness margin is the "
+             "factor on every stiffness at its edge, the per-axis margins explain it"]
+    differ = []
+    for p in judged:
+        c = p.coupled
+        assert c is not None
+        stable = [a for a in p.stable if p.stable[a] and p.stiffness_margin[a] is not None]
+        if not c.stable or c.stiffness_margin is None or not stable:
+            continue
+        axis = min(stable, key=lambda a: p.stiffness_margin[a] or math.inf)
+        per = p.stiffness_margin[axis]
+        assert per is not None
+        if math.isfinite(per) and math.isfinite(c.stiffness_margin) and \
+                abs(per / c.stiffness_margin - 1) > DIFFERENCE_NOTED:
+            differ.append((p.index, axis, per, c.stiffness_margin))
+    if differ:
+        index, axis, per, whole = min(differ, key=lambda d: d[3])
+        side = "optimistic" if per > whole else "pessimistic"
+        notes.append(f"robot: at {len(differ)} of {len(judged)} poses the per-axis stiffness "
+                     f"margin differs from the whole arm's by more than "
+                     f"{DIFFERENCE_NOTED:.0%}; the most at stake, pose {index}: {per:.4g} on "
+                     f"{axis} against the whole arm's {whole:.4g} (the per-axis loop "
+                     f"{side} by {abs(per / whole - 1):.1%})")
+    unjudged = [p.index for p in robot.poses if p.coupled is None]
+    if unjudged:
+        notes.append(f"robot: the whole arm's loop is not computed at {len(unjudged)} poses "
+                     f"({robot.poses[unjudged[0]].coupled_not_computed}): their verdict is "
+                     "the per-axis loops'")
+    return notes
+
+
 def render_robot(robot: WorkspaceStability, console: Console, full: bool = False) -> None:
     """The workspace: each axis's effective inertia over it, the worst poses, the coupled
     checks."""
     from impedtool.report.console import fmt, table
 
+    held = {a: (min(p.held_inertia[a] for p in robot.poses),
+                max(p.held_inertia[a] for p in robot.poses)) for a in robot.axes}
     console.print(table(
         f"  workspace: {len(robot.poses)} poses of {robot.model}, end-effector "
-        f"{robot.end_effector} (nominal pose {robot.nominal})",
-        ["axis", "effective inertia, least", "most"],
-        ([str(a), f"{fmt(lo)} {a.units.inertia}", f"{fmt(hi)} {a.units.inertia}"]
+        f"{robot.end_effector} (nominal pose {robot.nominal}); the per-axis loops take the "
+        "inertia with the other directions free, 1/(e^T Lambda^-1 e) (each axis alone); with "
+        "the other task axes held it is e^T Lambda e",
+        ["axis", "inertia, others free: least", "most", "others held: least", "most"],
+        ([str(a), f"{fmt(lo)} {a.units.inertia}", f"{fmt(hi)} {a.units.inertia}",
+          f"{fmt(held[a][0])} {a.units.inertia}", f"{fmt(held[a][1])} {a.units.inertia}"]
          for a, (lo, hi) in robot.inertia_range.items()), console))
-    labels = {"stiffness_margin": "stiffness margin", "delay_margin": "delay beyond T [s]",
+    labels = {"coupled_stiffness_margin": "stiffness margin, whole arm",
+              "coupled_delay_margin": "delay beyond T [s], whole arm",
+              "stiffness_margin": "stiffness margin", "delay_margin": "delay beyond T [s]",
               "force_capacity": "force capacity", "force_capacity_over_need":
               "force capacity / need", "condition": "condition of Lambda"}
 
@@ -286,15 +342,21 @@ def render_robot(robot: WorkspaceStability, console: Console, full: bool = False
         ["pose", "stable", "largest root", "per-axis verdict", "agrees", "method"],
         ([str(c.pose), fmt(c.stable), fmt(c.largest_root), fmt(c.per_axis_stable),
           fmt(c.agrees), c.method] for c in robot.coupled), console))
+    whole = any(p.coupled is not None for p in robot.poses)
     rows = [[str(p.index), " ".join(f"{q:.3g}" for q in p.configuration),
              " ".join(f"{v:.3g}" for v in p.position),
              *(f"{fmt(p.effective_inertia[a])}" for a in robot.axes),
-             *(fmt(p.stiffness_margin[a]) for a in robot.axes), fmt(p.passed)]
+             *(fmt(p.stiffness_margin[a]) for a in robot.axes),
+             *([fmt(p.coupled.stiffness_margin if p.coupled.stable else 0.0),
+                fmt(p.coupled.delay_margin_excess)] if p.coupled is not None
+               else ["-", "-"] if whole else []), fmt(p.passed)]
             for p in robot.poses]
     console.print(table(
         "  every pose", ["pose", "joints [rad]", "position [m]",
                          *(f"inertia {a} [{a.units.inertia}]" for a in robot.axes),
-                         *(f"K margin {a}" for a in robot.axes), "ok"],
+                         *(f"K margin {a}" for a in robot.axes),
+                         *(["K margin, whole arm", "delay beyond T [s], whole arm"]
+                           if whole else []), "ok"],
         elided(rows, console, full), console))
 
 

@@ -111,9 +111,15 @@ def spec_arm_simulation(loaded: LoadedSpec, robot: WorkspaceStability,
     base = {a: loop for a, loop in spec_robot.contact_loops(loaded, None, control).items()
             if a in designs}
     delay = next(iter(base.values())).arm.delay
-    worst = min((w for w in robot.worst if w.constraint == "stiffness_margin"),
-                key=lambda w: (w.value, w.pose))
-    axis = worst.axis
+    per_axis = min((w for w in robot.worst if w.constraint == "stiffness_margin"),
+                   key=lambda w: (w.value, w.pose))
+    whole = next((w for w in robot.worst if w.constraint == "coupled_stiffness_margin"), None)
+    # The worst pose is the whole arm's; the press axis there the one whose own loop is the
+    # tightest (the per-axis explanation of where the edge lies).
+    worst = whole if whole is not None else per_axis
+    there = robot.poses[worst.pose]
+    axis = (min(there.stiffness_margin, key=lambda a: (there.stiffness_margin[a] or 0.0)
+                if there.stable[a] else 0.0) if whole is not None else per_axis.axis)
     assert axis is not None
     tasks = resolve.task_design(loaded).task
     given = tasks.get(axis)

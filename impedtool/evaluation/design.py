@@ -328,6 +328,9 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
         notes.append(f"the recommendation is not usable: its own simulation fails ({failed}); "
                      "the margins above judge the quasi-static constraints and the loop's "
                      "linear stability, which this simulation does not bear out")
+    if usable:
+        whole = _whole_arm(loaded, solution, notes, findings)
+        usable = usable if whole is None else whole
     if usable and loaded.spec.dual_arm is not None and any(p.loops for p in problem.axes.values()):
         usable = None
     if solution.feasible is None:
@@ -344,6 +347,44 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
     return CommandResult("design", loaded.file, inputs,
                          DesignReport(solution, found, sims, current),
                          passed, tuple(notes), tuple(findings))
+
+
+def _whole_arm(loaded: LoadedSpec, solution: Solution, notes: list[str],
+               findings: list[Finding]) -> bool | None:
+    """The recommendation on the whole arm's loop at every pose of a robot's workspace (the
+    region above meets every end of the per-axis inertia and friction; the whole arm's
+    coupling is judged here, as `stability` judges the spec's design). None without a robot
+    or a recommendation with a loop."""
+    if loaded.spec.robot is None:
+        return None
+    from impedtool.analysis.stability.analysis import StabilityOptions
+    from impedtool.evaluation.workspace import spec_workspace
+
+    designs = {a: d.recommended for a, d in solution.axes.items() if d.recommended is not None}
+    loops = {a: loop for a, loop in spec_robot.contact_loops(loaded, None).items()
+             if a in designs}
+    if not loops:
+        return None
+    st = loaded.spec.stability
+    options = StabilityOptions(
+        required_stiffness_margin=st.required_stiffness_margin if st else None,
+        required_delay_margin=st.required_delay_margin if st else None)
+    robot = spec_workspace(loaded, loops, dict(designs), options)
+    if robot is None:
+        return None
+    failed = [p for p in robot.poses if not p.passed]
+    if failed:
+        notes.append(f"the recommendation fails on the whole arm at {len(failed)} of "
+                     f"{len(robot.poses)} poses: pose {failed[0].index}: "
+                     + ("; ".join(failed[0].problems[:2]) or "fails"))
+        findings.append(Finding("results.axes", notes[-1]))
+        return False
+    judged = sum(p.coupled is not None for p in robot.poses)
+    notes.append(f"the recommendation passes on the whole arm's loop at all {judged} poses "
+                 "where it is computed" + (f" (the per-axis loops at the other "
+                                           f"{len(robot.poses) - judged})"
+                                           if judged < len(robot.poses) else ""))
+    return True
 
 
 def _current(loaded: LoadedSpec, problem: DesignProblem, notes: list[str],

@@ -96,7 +96,8 @@ def _failed_designs(report: StabilityReport) -> list[tuple[str, str, Any]]:
     ("x", "dual arm x"), and the design."""
     out = []
     sections: list[tuple[str, str, Any]] = [(f"results.axes.{a}", str(a), e)
-                                            for a, e in report.axes.items()]
+                                            for a, e in report.axes.items()
+                                            if report.per_axis_judged]
     if report.dual_arm is not None:
         sections += [(f"results.dual_arm.axes.{a}", f"dual arm {a}", e)
                      for a, e in report.dual_arm.axes.items()]

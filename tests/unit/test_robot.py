@@ -172,8 +172,8 @@ def _diagonal_pose(inertias: list[float]) -> PoseDynamics:
 
 
 def test_the_sampled_coupled_loop_with_a_diagonal_inertia_is_its_axes_loops():
+    from impedtool.analysis.coupled_loop import coupled_transition
     from impedtool.analysis.stability import sampled
-    from impedtool.analysis.workspace import coupled_transition
     from impedtool.core.records import ArmDynamics
 
     inertias = [1.3, 2.0, 4.5]
@@ -496,8 +496,8 @@ def test_the_sampled_position_based_coupled_loop_with_diagonal_servos_is_its_axe
     # The report's testbed arm on three axes (Jm, Bm, Km as the joints' own inertia, Kd, Kp),
     # the spring fixture of section 5.1.1: the joint-space transition matrix's spectral radius
     # equals the largest root of the three single-axis p(z) (sampled.polynomials), to 1e-9.
+    from impedtool.analysis.coupled_loop import coupled_position_transition
     from impedtool.analysis.stability import sampled
-    from impedtool.analysis.workspace import coupled_position_transition
     from impedtool.core.records import ArmDynamics
 
     inertias, kp, kd = [10.0, 8.0, 12.0], [8000.0, 6000.0, 9000.0], [600.0, 500.0, 700.0]

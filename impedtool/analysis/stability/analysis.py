@@ -291,13 +291,21 @@ class StabilityReport:
     def passed(self) -> bool | None:
         """Every design judged passes, at every delay given and every pose of a workspace;
         None when no design was judged (boundaries alone are information, not a verdict)."""
-        entries: list[AxisStability | DualArmAxis] = list(self.axes.values())
+        entries: list[AxisStability | DualArmAxis] = list(self.axes.values()) \
+            if self.per_axis_judged else []
         if self.dual_arm is not None:
             entries += list(self.dual_arm.axes.values())
         verdicts = [d.passed for e in entries for d in judged(e)]
         if self.robot is not None:
             verdicts.append(self.robot.passed)
         return all(verdicts) if verdicts else None
+
+
+    @property
+    def per_axis_judged(self) -> bool:
+        """The single-arm axes' designs are a verdict: not where a robot's whole-arm loop is
+        judged at every pose (then they explain it)."""
+        return self.robot is None or not self.robot.whole_arm_governs
 
 
 def judged(entry: AxisStability | DualArmAxis) -> tuple[DesignMargins, ...]:

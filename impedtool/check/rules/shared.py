@@ -11,8 +11,10 @@ from impedtool.core.records import Axis
 
 
 def designs_judged(ctx: RuleContext) -> Iterator[tuple[Axis, DesignMargins]]:
+    """The single-arm designs that are a verdict (not where a robot's whole-arm loop is judged
+    at every pose: `workspace-stability` judges those)."""
     result = ctx.stability
-    if not isinstance(result, StabilityReport):
+    if not isinstance(result, StabilityReport) or not result.per_axis_judged:
         return
     for axis, entry in result.axes.items():
         if entry.design is not None:

@@ -1,7 +1,8 @@
-"""With a robot model, the design passes at every pose of `robot.workspace`: on each axis's loop
-with the pose's effective inertia and joint friction (stable, the required stiffness and delay
-margins, the force the joints allow against the force the task needs), and on the coupled
-loop of the full Cartesian inertia at the worst poses (`impedtool stability` shows them).
+"""With a robot model, the design passes at every pose of `robot.workspace`: on the whole arm's
+loop in joint space (stable, the required stiffness margin on every stiffness at once and the
+required delay margin; sampled controllers), else on each axis's loop with the pose's
+effective inertia and joint friction; and the force the joints allow against the force the
+task needs (`impedtool stability` shows every pose).
 
 Reported at the configuration that fails.
 

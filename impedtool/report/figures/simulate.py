@@ -16,7 +16,8 @@ from impedtool.evaluation.simulate import (
 
 def draw(result: SimulateResult, path: Path) -> None:
     """Position, force, tilt and moment time histories, reference dashed (report figures 4-4 to
-    4-7); forces and moment are those the peg exerts on the manipulator's impedance."""
+    4-7), at every simulation step; forces and moment as a wrist sensor reads them (the peg's
+    push on the arm)."""
     from impedtool.evaluation.simulate import Case, SimulationReport
     from impedtool.report.figures import pyplot, save
 
@@ -36,14 +37,14 @@ def draw(result: SimulateResult, path: Path) -> None:
     # The sign convention, stated on the axes: the force the peg exerts on the manipulator's
     # impedance, the negative of the impedance force on the peg (what the trial CSV writes).
     ax[1][0].plot(traj.t, -traj.interface_depth)
-    ax[1][0].set_ylabel(f"F{names['insertion']}, peg on impedance [N]")
+    ax[1][0].set_ylabel(f"F{names['insertion']} at the wrist, peg on arm [N]")
     ax[1][1].plot(traj.t, -traj.interface_lateral)
-    ax[1][1].set_ylabel(f"F{names['lateral']}, peg on impedance [N]")
+    ax[1][1].set_ylabel(f"F{names['lateral']} at the wrist, peg on arm [N]")
     # Tilt and interface moment: what a wedged peg shows.
     ax[2][0].plot(traj.t, np.degrees(traj.tilt))
     ax[2][0].set_ylabel(f"tilt {names['rotation']} [deg]")
     ax[2][1].plot(traj.t, -traj.interface_moment)
-    ax[2][1].set_ylabel(f"M{names['rotation']}, peg on impedance [N*m]")
+    ax[2][1].set_ylabel(f"M{names['rotation']} at the wrist, peg on arm [N*m]")
     for a in ax.ravel():
         a.grid(True, alpha=0.3)
     for a in ax[2]:
@@ -97,3 +98,42 @@ def _draw_jamming(diagrams: Sequence[JammingMap], path: Path) -> None:
     plt.close(fig)
 
 
+
+
+def draw_arm(result: SimulateResult, path: Path) -> None:
+    """The arm's runs (the design at the nominal and the worst pose, the bracket's two each
+    side of the coupled edge): the contact force along the press axis against the task's limit,
+    and the end-effector's displacement along it, at every physics step."""
+    from impedtool.evaluation.arm import ArmSimulation
+    from impedtool.report.figures import pyplot, save
+
+    report = result.results
+    assert isinstance(report, ArmSimulation)
+    plt = pyplot()
+    axis = report.press_axis
+    u = axis.units
+    fig, ax = plt.subplots(2, 1, figsize=(10, 7.5), sharex=True, layout="constrained")
+    for run in report.runs:
+        o = run.outcome
+        if o.press_force is None or o.deviation is None:
+            continue
+        t = np.arange(o.press_force.size) * o.step
+        state = {True: "stable", False: "unstable", None: "undecided"}[o.stable]
+        line = ax[0].plot(t, np.abs(o.press_force), lw=1, label=f"{run.label} ({state})")[0]
+        ax[1].plot(t, o.deviation * (1e3 if not axis.rotational else 1.0), lw=1,
+                   color=line.get_color())
+    limit = next((c.limit for c in report.limits if c.axis == axis), None)
+    if limit is not None:
+        ax[0].axhline(limit, color="k", ls="--", lw=1, label=f"the task's limit {limit:g} {u.force}")
+    ax[0].set_ylabel(f"contact {u.force_name} along {axis} [{u.force}]")
+    ax[1].set_ylabel(f"end-effector along {axis} from the start "
+                     f"[{'mm' if not axis.rotational else 'rad'}]")
+    ax[1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.suptitle(f"impedtool simulate: {result.spec}: the arm pressing along {axis} in "
+                 f"{report.engine} (physics every {report.step:g} s, the law every "
+                 f"{report.period:g} s, {report.delay:g} s delay)", fontsize=9)
+    save(fig, path)
+    plt.close(fig)
