@@ -651,8 +651,18 @@ class Arm:
         self.data.qacc[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
+    def kinematics(self, configuration: tuple[float, ...] | FloatArray) -> None:
+        """Positions, orientations and what the Jacobians need at ``configuration``, no
+        dynamics (MuJoCo's mj_kinematics and mj_comPos)."""
+        import mujoco
+
+        self.data.qpos[:] = configuration
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+
     def jacobian(self) -> FloatArray:
-        """The end-effector's 6 x n Jacobian at the last :meth:`forward`, in the task frame."""
+        """The end-effector's 6 x n Jacobian at the last :meth:`forward` (or
+        :meth:`kinematics`), in the task frame."""
         import mujoco
 
         jacp = np.zeros((3, self.dof))
@@ -686,46 +696,67 @@ class Arm:
 
 IK_TOLERANCE = 1e-7
 """A solved pose is accepted within this distance (m) and angle (rad) of its target."""
-IK_EVALUATIONS = 200
-"""The most residual evaluations one solve takes (a bound by count)."""
+IK_ITERATIONS = 200
+"""The most steps one solve takes (a bound by count)."""
+IK_DAMPING = (1e-9, 1e6)
+"""The Levenberg-Marquardt damping's range (of the scale of J^T J)."""
 
 
 def solve_pose(arm: Arm, position: tuple[float, float, float], rotation: FloatArray | None,
                seed: tuple[float, ...] | FloatArray) -> tuple[FloatArray, float, float]:
     """Joints that put the end-effector at ``position`` (m) with ``rotation`` (3 x 3; None:
-    any), both in the base frame, within the joints' ranges: SciPy's least_squares
-    (trust-region reflective) on the position error and the rotation vector of the
-    orientation error, its Jacobian MuJoCo's, from ``seed``. Returns the joints and the
-    remaining position (m) and angle (rad) errors."""
-    from scipy.optimize import least_squares
+    any), both in the base frame, within the joints' ranges, from ``seed``: damped least
+    squares (Levenberg-Marquardt) on the position error and the rotation vector of the
+    orientation error, its Jacobian MuJoCo's, each step projected into the ranges and kept
+    only where it lowers the error (else the damping grows tenfold; after a kept step it falls
+    tenfold). At most IK_ITERATIONS steps. Returns the joints and the remaining position (m)
+    and angle (rad) errors.
+
+    Near a solution the steps are Gauss-Newton's (quadratic convergence: a few steps to 1e-12
+    m); SciPy's bounded trust-region solver took about 125 evaluations a point on a 7-joint
+    arm's region, this about ten."""
     from scipy.spatial.transform import Rotation
 
     target = np.asarray(position, dtype=float)
     ranges = arm.joint_ranges()
     low = np.array([r[0] if r is not None else -np.inf for r in ranges])
     high = np.array([r[1] if r is not None else np.inf for r in ranges])
-    start = np.clip(np.asarray(seed, dtype=float), low + 1e-9, high - 1e-9)
-
     rows = 6 if rotation is not None else 3
 
-    def residual(q: FloatArray) -> FloatArray:
-        arm.forward(q)
+    def error(q: FloatArray) -> FloatArray:
+        arm.kinematics(q)
         if rotation is None:
             return np.asarray(arm.end_position() - target, dtype=float)
         turned = Rotation.from_matrix(arm.end_rotation() @ rotation.T).as_rotvec()
         return np.concatenate([arm.end_position() - target, turned])
 
-    def jacobian(q: FloatArray) -> FloatArray:
-        arm.forward(q)
-        task = arm.jacobian()
-        world = np.vstack([arm.rotation @ task[:3], arm.rotation @ task[3:]])
-        return world[:rows]
+    def size(e: FloatArray) -> float:
+        return float(e @ e)
 
-    found = least_squares(residual, start, jac=jacobian, bounds=(low, high), method="trf",
-                          xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=IK_EVALUATIONS)
-    error = residual(found.x)
-    turned = float(np.linalg.norm(error[3:])) if rotation is not None else 0.0
-    return found.x, float(np.linalg.norm(error[:3])), turned
+    q = np.clip(np.asarray(seed, dtype=float), low, high)
+    e = error(q)
+    damping = 1e-3
+    for _ in range(IK_ITERATIONS):
+        if np.linalg.norm(e[:3]) <= IK_TOLERANCE * 1e-3 and (
+                rotation is None or np.linalg.norm(e[3:]) <= IK_TOLERANCE * 1e-3):
+            break
+        task = arm.jacobian()  # at q: the last kinematics computed were q's
+        jac = np.vstack([arm.rotation @ task[:3], arm.rotation @ task[3:]])[:rows]
+        normal = jac.T @ jac
+        scale = float(np.trace(normal)) / normal.shape[0] or 1.0
+        step = np.linalg.solve(normal + damping * scale * np.eye(normal.shape[0]), -jac.T @ e)
+        trial = np.clip(q + step, low, high)
+        e_trial = error(trial)
+        if size(e_trial) < size(e):
+            q, e = trial, e_trial
+            damping = max(damping / 10.0, IK_DAMPING[0])
+        else:
+            error(q)  # the kinematics back at q, for the next step's Jacobian
+            if damping >= IK_DAMPING[1]:
+                break
+            damping = min(damping * 10.0, IK_DAMPING[1])
+    turned = float(np.linalg.norm(e[3:])) if rotation is not None else 0.0
+    return q, float(np.linalg.norm(e[:3])), turned
 
 
 IK_STARTS = 32
@@ -767,7 +798,7 @@ def solve_region_point(arm: Arm, position: tuple[float, float, float],
     """The joints for one region point: :func:`solve_pose` from the neighbour's solution and
     from the nominal pose, the solution nearest the nominal kept (joint-space distance); where
     both miss, from each of ``drawn`` in order until one reaches it. Bounded by count: at most
-    2 + len(drawn) solves of IK_EVALUATIONS evaluations each."""
+    2 + len(drawn) solves of IK_ITERATIONS steps each."""
     tried: list[tuple[str, FloatArray, float, float]] = []
     for label, seed in (("neighbour", neighbour), ("nominal", nominal)):
         if seed is not None:

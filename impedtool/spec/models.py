@@ -861,8 +861,8 @@ GridCount = Annotated[int, Field(ge=1, le=1000, strict=True)]
 
 class Region(StrictModel):
     """A box of end-effector positions at one orientation, each solved for the joints by
-    inverse kinematics (SciPy's least_squares, trust-region reflective within the joints'
-    ranges, from ``seed`` and then from each neighbour's solution)."""
+    inverse kinematics (damped least squares within the joints' ranges, from the neighbour's
+    solution and from ``seed``, the nearer to ``seed`` kept; then from 32 fixed starts)."""
 
     low: tuple[SignedLength, SignedLength, SignedLength]
     """The box's lowest corner in the base frame (m)."""

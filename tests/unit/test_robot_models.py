@@ -229,12 +229,17 @@ robot:
     assert "joint rail is a slide joint: its limit is a force" in bad.stderr
 
 
+LOWER = [-2.9, -1.7628, -2.9, -3.0718, -2.9, -0.0175, -2.9]
+"""The model's lower joint limits: a seed from which no point of the region is reached."""
+
+
 def test_the_flipped_tool_frame_region_solves_every_point(cli, tmp_path):
-    """27 points, the tool frame pointing down: each solved within the joints' ranges to
-    IK_TOLERANCE (checked here by forward kinematics), where a solve from the neighbour's
-    solution alone misses some (so the test is not vacuous)."""
+    """27 points, the tool frame pointing down, from a seed at the joints' lower limits: each
+    solved within the joints' ranges to IK_TOLERANCE (checked here by forward kinematics),
+    where a solve from that seed alone misses every one (so the fixed starts are what reach
+    them)."""
     region = ("    region:\n      low: [0.45, -0.15, 0.35]\n      high: [0.65, 0.15, 0.6]\n"
-              f"      points: [3, 3, 3]\n      rpy: {list(FLIPPED)}\n")
+              f"      points: [3, 3, 3]\n      rpy: {list(FLIPPED)}\n      seed: {LOWER}\n")
     run = cli("stability", _spec(tmp_path, region=region), "--json", "-")
     assert run.exit_code == 0, run.stdout + run.stderr
     poses = json.loads(run.stdout)["results"]["robot"]["poses"]
@@ -249,14 +254,11 @@ def test_the_flipped_tool_frame_region_solves_every_point(cli, tmp_path):
         assert np.allclose(arm.end_rotation(), rotation, atol=1e-6)
         assert all(r is None or r[0] - 1e-9 <= q <= r[1] + 1e-9
                    for q, r in zip(pose["configuration"], ranges, strict=True))
-    misses, seed = 0, np.array(HOME)
+    misses = 0
     for point in points:
-        q, dp, dr = solve_pose(arm, point, rotation, seed)
-        if dp <= IK_TOLERANCE and dr <= IK_TOLERANCE:
-            seed = q
-        else:
-            misses += 1
-    assert misses > 0
+        _, dp, dr = solve_pose(arm, point, rotation, np.array(LOWER))
+        misses += not (dp <= IK_TOLERANCE and dr <= IK_TOLERANCE)
+    assert misses == len(points)
 
 
 @pytest.mark.slow
