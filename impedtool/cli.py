@@ -339,6 +339,10 @@ def verify(
         help="An exogenous reference column (arm 2's position, a commanded position): the "
              "estimate Z = S_rf / S_rx uses it as instrument, unbiased by noise inside the "
              "loop.", metavar="COLUMN")] = None,
+    model: Annotated[str | None, typer.Option(
+        help="Fit exactly these parameters: K,B or K,B,T or K,B,J or K,B,J,T (default: the "
+             "spec's verification.model, else the F-test chooses).",
+        metavar="K,B[,J][,T]")] = None,
     plot: PlotOption = None,
     allow_path: Annotated[list[Path] | None, typer.Option(
         "--allow-path", help="A directory outside the spec's project whose files the spec may "
@@ -355,7 +359,7 @@ def verify(
     def run() -> Any:
         request = command.VerifyRequest.from_options(measurements, spec, axis, excitation, band,
                                                      column, fit_inertia, plot, allow_path or [],
-                                                     reference)
+                                                     reference, model)
         result = command.run(request)
         if request.plot is not None:
             figure.draw(result, request.plot)
@@ -598,7 +602,15 @@ def schema() -> None:
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point. SIGTERM (a CI job's timeout, `timeout`) ends the command as
+    an exit does, so its workers are stopped and its temporary files removed (SIGKILL: the
+    workers die with it, see :func:`impedtool.core.parallel.parallel_map`)."""
+    import signal
+
+    def terminated(signum: int, _frame: object) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, terminated)
     app(prog_name="impedtool")
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from impedtool.analysis.robot import PoseDynamics
 from impedtool.core.arrays import FloatArray
+from impedtool.core.numbers import against
 from impedtool.core.records import AXES, Axis, ContactLoop, Impedance
 
 
@@ -455,7 +456,7 @@ def coupled_problems(m: CoupledMargins, required_stiffness: float | None,
     """What fails of the whole arm's loop against the required margins."""
     if not m.stable:
         return [f"the whole arm's loop is unstable at the design (largest root "
-                f"{m.largest_root:.6g} >= 1)"]
+                f"{against(m.largest_root, 1.0)} >= 1)"]
     out = []
     if required_stiffness is not None and (m.stiffness_margin is None
                                            or m.stiffness_margin < required_stiffness):

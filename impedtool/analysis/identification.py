@@ -261,6 +261,9 @@ class ImpedanceFit:
     """The weighted sum of squared residuals (for comparing nested models)."""
     dof: int = 1
     """Its degrees of freedom: twice the bins less the parameters fitted."""
+    at_bound: tuple[str, ...] = ()
+    """Parameters held at their physical bound 0 ('inertia': J >= 0, 'delay': T >= 0) because
+    the unbounded fit would put them below it; the fit is then the model without them."""
 
 
 FREE = ("stiffness", "damping", "inertia")
@@ -346,7 +349,18 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
         # A model through zero (an undamped resonance) must not weigh one bin infinitely.
         magnitude = np.maximum(magnitude, 0.1 * _smoothed(np.abs(z), COHERENCE_SMOOTHING_BINS))
     weight = 1.0 / (magnitude ** 2 * rel_var)
+    # A causal arm has T >= 0 and a physical one J >= 0: the fit is bounded there, and a
+    # parameter at its bound is said (the fit is then the model without it).
     params, delay, residual = _fit_at_weights(w, z, weight, free, limit, fit_delay)
+    at_bound: list[str] = []
+    if fit_delay and delay == 0.0:
+        at_bound.append("delay")
+    if "inertia" in free and params[2] < 0:
+        held = tuple(n for n in free if n != "inertia")
+        params, delay, residual = _fit_at_weights(w, z, weight, held, limit, fit_delay)
+        at_bound.append("inertia")
+        if fit_delay and delay == 0.0 and "delay" not in at_bound:
+            at_bound.append("delay")
     dof = max(2 * f.size - (len(free) + int(fit_delay)), 1)
     residual_rms = math.sqrt(residual / dof)
     # A residual larger than the noise model predicts widens the intervals accordingly.
@@ -356,7 +370,10 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
     ci = {}
     for i, name in enumerate(names):
         half = Z95 * math.sqrt(max(cov[i, i], 0.0))
-        ci[name] = (values[name] - half, values[name] + half)
+        # J and T live at or above 0: their intervals too (one-sided at an active bound).
+        low = max(values[name] - half, 0.0) if name in ("inertia", "delay") else \
+            values[name] - half
+        ci[name] = (low, values[name] + half)
     correlations = {}
     for a, b in (("stiffness", "damping"), ("damping", "delay"), ("inertia", "delay"),
                  ("stiffness", "inertia"), ("stiffness", "delay")):
@@ -367,7 +384,7 @@ def fit_impedance(response: FrequencyResponse, band: tuple[float, float],
                 correlations[f"{a},{b}"] = float(cov[i, j] / scale)
     return ImpedanceFit(float(params[0]), float(params[1]), float(params[2]), delay, ci,
                         int(f.size), residual_rms, limit if fit_delay else math.inf,
-                        correlations, residual, dof)
+                        correlations, residual, dof, tuple(at_bound))
 
 
 COHERENCE_SMOOTHING_BINS = 25
@@ -401,14 +418,15 @@ def delay_search_limit(frequency: FloatArray) -> float:
 
 def _fit_at_weights(w: FloatArray, z: ComplexArray, weight: FloatArray, free: tuple[str, ...],
                     limit: float, fit_delay: bool) -> tuple[FloatArray, float, float]:
-    """(K, B, J), T and the weighted residual: the delay by a scan over +-limit refined by
-    golden section (0 when not fitted), the rest linear at that delay."""
+    """(K, B, J), T and the weighted residual: the delay by a scan over 0 .. limit (a causal
+    arm's T >= 0) refined by golden section, exactly 0 where no positive delay fits better (0
+    when not fitted), the rest linear at that delay."""
     delay = 0.0
     if fit_delay:
         # The cost oscillates in T with a period of about 1 / f_hi: a sixteenth of it per step
         # lands in the right basin.
-        steps = max(2, min(DELAY_SCAN_POINTS - 1, math.ceil(2 * limit * 16 * w[-1] / (2 * math.pi))))
-        grid = np.linspace(-limit, limit, steps + 1)
+        steps = max(2, min(DELAY_SCAN_POINTS - 1, math.ceil(limit * 16 * w[-1] / (2 * math.pi))))
+        grid = np.linspace(0.0, limit, steps + 1)
         costs = np.concatenate([_scan_costs(w, z, weight, grid[i:i + 512], free)
                                 for i in range(0, grid.size, 512)])
         best = int(np.argmin(costs))
@@ -416,6 +434,9 @@ def _fit_at_weights(w: FloatArray, z: ComplexArray, weight: FloatArray, free: tu
         hi = grid[min(best + 1, grid.size - 1)]
         delay = _golden_minimum(lambda t: _linear_fit(w, z, weight, t, free)[1], float(lo),
                                 float(hi), 1e-9)
+        if best == 0 and _linear_fit(w, z, weight, 0.0, free)[1] <= \
+                _linear_fit(w, z, weight, delay, free)[1]:
+            delay = 0.0
     params, residual = _linear_fit(w, z, weight, delay, free)
     return params, delay, residual
 
@@ -524,6 +545,38 @@ class SpecComparison:
     json_properties: ClassVar[tuple[str, ...]] = ("passed", "verdict")
 
 
+GROSS_DB = 20.0
+"""A measured |Z| this far from the spec's over most of the band (dB, the median) is no design
+error but a record read wrong: its likely cause is said."""
+
+
+def gross_mismatch(magnitude_db: FloatArray, phase_deg: FloatArray) -> str | None:
+    """The likely cause of a measured impedance grossly unlike the spec's: the median
+    departure over the band beyond GROSS_DB (a factor of 10, 100 or 1000 within 2 dB names a
+    column's units: a length in mm read as m is 60 dB), or a phase near 180 deg (a sign)."""
+    median = float(np.median(magnitude_db))
+    turned = float(np.median(np.abs(phase_deg)))
+    causes = []
+    if abs(median) > GROSS_DB:
+        decades = median / 20.0
+        nearest = round(decades)
+        if nearest != 0 and abs(decades - nearest) * 20.0 <= 2.0:
+            factor = 10.0 ** abs(nearest)
+            units = {1: "10 (mm and cm, N and daN)", 2: "100 (cm and m)",
+                     3: "1000 (mm and m, g and kg, N and kN)"}.get(abs(nearest), f"{factor:g}")
+            causes.append(f"|Z| is {median:+.1f} dB from the spec's over the band, a factor of "
+                          f"{units}: likely the units of a column (a position in metres under "
+                          "a mm header, or the reverse), or a force's")
+        else:
+            causes.append(f"|Z| is {median:+.1f} dB from the spec's over the band: likely a "
+                          "column's units, a swapped force and position column, or another "
+                          "axis's record")
+    if turned > 150.0:
+        causes.append(f"the phase is {turned:.0f} deg from the spec's: likely a sign (a force "
+                      "or position recorded with the opposite direction)")
+    return "; ".join(causes) if causes else None
+
+
 def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fit: ImpedanceFit,
                       stiffness: float, damping: float, inertia: float,
                       magnitude_db: float | None, phase_deg: float | None,
@@ -572,6 +625,9 @@ def compare_with_spec(response: FrequencyResponse, band: tuple[float, float], fi
                             f"{f[worst]:.3g} Hz, its 95 % interval {w.interval[0]:+{digits}} to "
                             f"{w.interval[1]:+{digits}} straddling the tolerance {tol:g} {unit}; "
                             "a longer record (more averages) would decide it")
+    cause = gross_mismatch(mag, phase)
+    if cause is not None:
+        failures.append(cause)
     errors: dict[str, float | None] = {}
     for name, specified, fitted in (("stiffness", stiffness, fit.stiffness),
                                     ("damping", damping, fit.damping),

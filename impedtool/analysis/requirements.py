@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 from impedtool.core.jsonfields import flattened, omitted_when_none
+from impedtool.core.numbers import against
 from impedtool.core.records import (
     Axis,
     AxisTask,
@@ -337,8 +338,10 @@ class ChamferCapture:
     def shortfall(self) -> str:
         """The failure in words: the misalignment against the width, at which ends."""
         ends = ", ".join(f"{n} at its {e}" for n, e in sorted(self.worst_case.items()))
-        return (f"the misalignment {self.lateral_misalignment * 1e3:.4g} mm is beyond the "
-                f"chamfer's lateral width Z_D tan(theta) = {self.chamfer_width * 1e3:.4g} mm"
+        return (f"the misalignment "
+                f"{against(self.lateral_misalignment * 1e3, self.chamfer_width * 1e3)} mm is "
+                f"beyond the chamfer's lateral width Z_D tan(theta) = "
+                f"{self.chamfer_width * 1e3:.4g} mm"
                 + (f" ({ends})" if ends else ""))
 
 

@@ -50,6 +50,9 @@ class VerifyOptions:
     candidate models with / without J."""
     reference: str | None = None
     """The exogenous reference column (`--reference`): Z = S_rf / S_rx, an instrument."""
+    model: tuple[bool, bool] | None = None
+    """(inertia, delay) fitted: the one model `--model` or verification.model fixes (None: the
+    model selection chooses among K B, K B T, K B J, K B J T)."""
 
 
 @dataclass(frozen=True)
@@ -286,6 +289,9 @@ def _resolve_corner(source: _Responses, axis: Axis, threshold: float,
     return chosen
 
 
+MODEL_FREE_ITEMS = ("magnitude", "phase")
+"""The judged items read off the measured Z itself, without a fitted model: their failure is
+evidence whatever the fit's doubts."""
 SELECTION_SIGNIFICANCE = 0.01
 """A candidate model with fewer parameters is chosen when the full model does not fit
 significantly better than it at this level (an F-test on the weighted residuals).
@@ -315,6 +321,8 @@ class CandidateModel:
     """Of the full model against this one (None for the full model itself)."""
     p_value: float | None
     chosen: bool
+    at_bound: tuple[str, ...] = ()
+    """Its parameters held at their bound 0 (J >= 0, T >= 0)."""
 
 
 def f_survival(statistic: float, dfn: int, dfd: int) -> float:
@@ -331,15 +339,32 @@ def _model_name(inertia: bool, delay: bool) -> str:
     return "K B" + (" J" if inertia else "") + (" T" if delay else "")
 
 
+MODEL_NAMES = {"K,B": (False, False), "K,B,T": (False, True), "K,B,J": (True, False),
+               "K,B,J,T": (True, True)}
+"""The models `--model` names, as (inertia, delay) fitted."""
+
+
+def parse_model(text: str) -> tuple[bool, bool] | None:
+    """A model's parameters, 'K,B,J' (any order, spaces allowed); None where not one of
+    MODEL_NAMES."""
+    names = {n.strip().upper() for n in text.replace(" ", ",").split(",") if n.strip()}
+    for key, shape in MODEL_NAMES.items():
+        if names == set(key.split(",")):
+            return shape
+    return None
+
+
 def select_model(response: FrequencyResponse, band: tuple[float, float],
-                 inertia: bool | None, prior_inertia: bool
+                 inertia: bool | None, prior_inertia: bool,
+                 fixed: tuple[bool, bool] | None = None
                  ) -> tuple[ImpedanceFit, bool, tuple[CandidateModel, ...]]:
     """The candidate models (K B, K B T, K B J, K B J T; only those with or without J where
     ``inertia`` says so) fitted over the band, and the one chosen: the fewest parameters whose
     fit the full model does not beat at SELECTION_SIGNIFICANCE (F-test on the weighted
     residuals); between two of as many parameters the design's (``prior_inertia``) is tried
     first. Returns the chosen fit, whether it has J, and every candidate."""
-    shapes = [m for m in MODELS if inertia is None or m[0] == inertia]
+    shapes = ([fixed] if fixed is not None else
+              [m for m in MODELS if inertia is None or m[0] == inertia])
     shapes.sort(key=lambda m: (m[0] + m[1], m[0] != prior_inertia))
     full_shape = max(shapes, key=lambda m: m[0] + m[1])
     # Every candidate is weighted by the full model's magnitude: weights that do not depend on
@@ -368,7 +393,7 @@ def select_model(response: FrequencyResponse, band: tuple[float, float],
     candidates = tuple(
         CandidateModel(_model_name(*m), f.stiffness, f.damping, f.inertia, f.delay, f.residual,
                        f.dof, f.residual_rms, tests.get(m, (None, None))[0],
-                       tests.get(m, (None, None))[1], m == chosen)
+                       tests.get(m, (None, None))[1], m == chosen, f.at_bound)
         for m, f in fits.items())
     return fits[chosen], chosen[0], candidates
 
@@ -420,7 +445,7 @@ def fit_findings(fit: ImpedanceFit, band: tuple[float, float], fit_inertia: bool
                        "the band is wrong)")
     if math.isfinite(fit.delay_limit) and abs(fit.delay) >= 0.98 * fit.delay_limit:
         out.append(f"the delay {fit.delay:.4g} s is at the end of its search range "
-                   f"(+-{fit.delay_limit:.4g} s): capped, not found")
+                   f"(0 to {fit.delay_limit:.4g} s): capped, not found")
     if fit.points < MIN_BAND_BINS:
         out.append(f"only {fit.points} frequencies in the band (at least {MIN_BAND_BINS} needed)")
     if band[0] > 0 and band[1] / band[0] < MIN_BAND_RATIO:
@@ -510,7 +535,8 @@ def _verify_axis(axis: Axis, source: _Responses, design: Impedance | None,
     # K B J and K B J T, the design's J (or --fit-inertia) a prior, not a constraint.
     prior = bool(design and design.inertia)
     try:
-        fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior)
+        fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior,
+                                                   options.model)
     except ValueError as exc:
         if options.band is None:
             raise
@@ -522,9 +548,19 @@ def _verify_axis(axis: Axis, source: _Responses, design: Impedance | None,
         refined = _resolve_corner(source, axis, threshold, response, band, fit, fit_j)
         if refined is not None:
             response, band, _, said = refined
-            fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior)
+            fit, fit_j, candidates = select_model(response, band, options.fit_inertia, prior,
+                                                   options.model)
             notes.append(f"{axis}: {said}")
     chosen_model = next(c.model for c in candidates if c.chosen)
+    bounded = [c for c in candidates if c.at_bound]
+    for c in bounded:
+        names = " and ".join(f"{n} ({'J' if n == 'inertia' else 'T'} >= 0)" for n in c.at_bound)
+        notes.append(f"{axis}: model {c.model}: the bound of {names} is active (the unbounded "
+                     "fit would put it below 0, which no causal, physical arm has): it fits as "
+                     f"the model without it{'; chosen' if c.chosen else ''}")
+    if options.model is not None:
+        notes.append(f"{axis}: model {chosen_model} as given (--model or verification.model), "
+                     "no selection")
     if from_matrix:
         notes.append(f"{axis}: Z_{axis}{axis} from the diagonal of the impedance matrix over "
                      f"{', '.join(source.common)} (multi-axis excitation), not {axis}'s own F/X, "
@@ -561,9 +597,14 @@ def _verify_axis(axis: Axis, source: _Responses, design: Impedance | None,
                                        tolerances.magnitude_db, tolerances.phase_deg,
                                        tolerances.parameter_percent)
         spec = design.filled()
-        # A fit that cannot be trusted earns no pass, however close its numbers, and shows no
-        # failure either: inconclusive.
-        verdict = "inconclusive" if doubts else comparison.verdict
+        # One order of verdicts: the measured Z's magnitude or phase wholly outside its
+        # tolerance fails the axis whatever else is doubtful (they need no model); a
+        # parameter's failure counts where its fit can be trusted. A fit that cannot be
+        # trusted earns no pass, however close its numbers: inconclusive where nothing fails.
+        model_free = any(i.verdict == "fail" and i.name in MODEL_FREE_ITEMS
+                         for i in comparison.items)
+        verdict = ("fail" if model_free or (comparison.verdict == "fail" and not doubts) else
+                   "inconclusive" if doubts else comparison.verdict)
         passed = verdict == "pass"
         notes.extend(f"{axis}: {f}" for f in comparison.failures)
     elif compare:

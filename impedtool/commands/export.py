@@ -19,6 +19,7 @@ from impedtool.analysis.export_targets import (
 )
 from impedtool.commands import options as opt
 from impedtool.core.errors import UsageError
+from impedtool.core.numbers import against
 from impedtool.spec import load_spec
 
 if TYPE_CHECKING:
@@ -90,8 +91,8 @@ def render(results: Sequence[ExportResult], console: Console) -> None:
                     f"margin: also at {fmt(u0.rate / RATE_MARGIN)} Hz)",
                     ["axis", "mass", "spectral radius", f"at {fmt(u0.rate / RATE_MARGIN)} Hz",
                      "stable", "|Z| within 10 % up to [Hz]"],
-                    ([u.axis, fmt(u.mass), fmt(u.spectral_radius, 6),
-                      fmt(u.spectral_radius_at_margin, 6), fmt(u.stable),
+                    ([u.axis, fmt(u.mass), against(u.spectral_radius, 1.0),
+                      against(u.spectral_radius_at_margin, 1.0), fmt(u.stable),
                       fmt(u.matching_bandwidth) if u.matching_bandwidth else "all"]
                      for u in result.results.update), console))
             if result.results.contact:
@@ -101,7 +102,8 @@ def render(results: Sequence[ExportResult], console: Console) -> None:
                     f"(filter_coefficient {fmt(a0.filter_coefficient)}), {a0.servo}",
                     ["axis", "radius in free space", "radius in contact", "environment K",
                      "ok"],
-                    ([c.axis, fmt(c.free_space_radius, 6), fmt(c.contact_radius, 6),
+                    ([c.axis, against(c.free_space_radius, 1.0),
+                      against(c.contact_radius, 1.0) if c.contact_radius is not None else '-',
                       f"{fmt(c.environment['stiffness'])} {c.axis.units.stiffness}"
                       if c.environment else "none", fmt(c.stable)]
                      for c in result.results.contact), console))

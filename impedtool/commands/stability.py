@@ -24,6 +24,7 @@ from impedtool.analysis.stability.analysis import (
 from impedtool.analysis.stability.sweep import SWEEP_PARAMETERS
 from impedtool.commands import options as opt
 from impedtool.core.errors import UsageError
+from impedtool.core.numbers import against
 from impedtool.core.parallel import Progress
 from impedtool.core.records import FILTERS, ArmDynamics, Axis, ContactLoop, Controller, Environment
 from impedtool.core.result import CommandResult
@@ -340,7 +341,9 @@ def render_robot(robot: WorkspaceStability, console: Console, full: bool = False
     console.print(table(
         "  coupled loop (full Cartesian inertia) at the worst poses",
         ["pose", "stable", "largest root", "per-axis verdict", "agrees", "method"],
-        ([str(c.pose), fmt(c.stable), fmt(c.largest_root), fmt(c.per_axis_stable),
+        ([str(c.pose), fmt(c.stable),
+          against(c.largest_root, 1.0 if c.method.startswith("sampled") else 0.0),
+          fmt(c.per_axis_stable),
           fmt(c.agrees), c.method] for c in robot.coupled), console))
     whole = any(p.coupled is not None for p in robot.poses)
     rows = [[str(p.index), " ".join(f"{q:.3g}" for q in p.configuration),

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from impedtool.analysis.verification import VerifyOptions
+from impedtool.analysis.verification import MODEL_NAMES, VerifyOptions, parse_model
 from impedtool.commands import options as opt
 from impedtool.core.errors import UsageError
 from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS
@@ -44,8 +44,8 @@ class VerifyRequest:
                      axis: str | None = None, excitation: str | None = None,
                      band: str | None = None, column: Sequence[str] | None = None,
                      fit_inertia: bool | None = None, plot: str | None = None,
-                     allow_path: Sequence[Path] = (), reference: str | None = None
-                     ) -> VerifyRequest:
+                     allow_path: Sequence[Path] = (), reference: str | None = None,
+                     model: str | None = None) -> VerifyRequest:
         if excitation is not None and excitation not in ("force", "position"):
             raise UsageError("--excitation", f"expected 'force' or 'position', got '{excitation}'")
         if not measurements and spec is None:
@@ -53,9 +53,18 @@ class VerifyRequest:
                                             "verification.measurements")
         if reference is not None and not reference.strip():
             raise UsageError("--reference", "expected a column name")
+        shape = None
+        if model is not None:
+            shape = parse_model(model)
+            if shape is None:
+                raise UsageError("--model", f"expected one of {', '.join(MODEL_NAMES)}, got "
+                                            f"'{model}'")
+            if fit_inertia is not None and shape[0] != fit_inertia:
+                raise UsageError("--model", f"'{model}' and --{'' if fit_inertia else 'no-'}"
+                                            "fit-inertia disagree about J")
         options = VerifyOptions(axis=opt.axis(axis), excitation=excitation or "force",
                                 band=parse_band(band) if band else None, fit_inertia=fit_inertia,
-                                reference=reference)
+                                reference=reference, model=shape)
         return cls(tuple(measurements or ()), spec, options, excitation is not None,
                    parse_mapping(column or []), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES,
                                    inputs=[*(measurements or ()), spec]), tuple(allow_path))

@@ -380,14 +380,30 @@ def load_trial(path: str | Path) -> Trial:
         raise DataError(file, "expected 'impedance' and 'target' to be mappings")
     depths = {}
     for k, v in target.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise DataError(file, f"expected '# target:' depths in m as numbers, got {k}: "
-                            f"{excerpt(repr(v))}")
+        if not _finite(v):
+            raise DataError(file, f"expected '# target:' depths in m as finite numbers, got "
+                            f"{k}: {excerpt(repr(v))}", row=_header_line(comments, "target"))
         depths[str(k)] = float(v)
     tolerance = meta.get("completion_tolerance")
-    if tolerance is not None and (isinstance(tolerance, bool) or not isinstance(
-            tolerance, (int, float)) or not tolerance >= 0):
+    if tolerance is not None and (not _finite(tolerance) or not tolerance >= 0):
         raise DataError(file, f"expected '# completion_tolerance:' in m, got "
-                        f"{excerpt(repr(tolerance))}")
+                        f"{excerpt(repr(tolerance))}",
+                        row=_header_line(comments, "completion_tolerance"))
     return Trial(file, columns, impedance, depths,
                  None if tolerance is None else float(tolerance))
+
+
+def _finite(value: object) -> bool:
+    """A finite number as YAML gives it (an integer of 400 digits is no float: not finite)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _header_line(comments: list[str], key: str) -> int | None:
+    """The file's line (1-based) of the comment header ``# key:``, where there is one."""
+    return next((i + 1 for i, line in enumerate(comments)
+                 if line.partition(":")[0].strip() == key), None)

@@ -27,6 +27,7 @@ from impedtool.analysis.export_targets import (
 from impedtool.analysis.stability.analysis import judged
 from impedtool.core.errors import BoundError, SpecError, UsageError
 from impedtool.core.jsonfields import figure_data, omitted_when_none
+from impedtool.core.numbers import against
 from impedtool.core.records import Axis, Impedance
 from impedtool.core.result import CommandResult, Finding, overall
 from impedtool.evaluation import robot as spec_robot
@@ -343,13 +344,14 @@ def _admittance_in_contact(loaded: LoadedSpec, departures: Sequence[Departure], 
                   "judged", None)
     failing = [c for c in judged if not c.stable]
     reason = "; ".join(
-        f"axis {c.axis}: spectral radius {c.contact_radius:.4g} per update at {rate:g} Hz "
+        f"axis {c.axis}: spectral radius {against(c.contact_radius or 0.0, 1.0)} per update "
+        f"at {rate:g} Hz "
         f"against {c.environment['stiffness']:.4g} {c.axis.units.stiffness} "  # type: ignore[index]
         f"(filter_coefficient {c.filter_coefficient:g}): diverges"
         for c in failing) or (
         f"every exported axis stable at {rate:g} Hz with filter_coefficient "
         f"{filter_coefficient:g} (largest spectral radius "
-        f"{max(c.contact_radius or 0.0 for c in judged):.4g} in contact)")
+        f"{against(max(c.contact_radius or 0.0 for c in judged), 1.0)} in contact)")
     return tuple(checks), DesignVerdict(name, reason, not failing)
 
 
@@ -495,7 +497,8 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
     diverging = [u for u in update if not u.stable]
     for u in diverging:
         notes.append(f"axis {u.axis}: the controller's update diverges at {u.rate / RATE_MARGIN:g} Hz "
-                     f"(spectral radius {u.spectral_radius_at_margin:.4g} with mass {u.mass:.4g})")
+                     f"(spectral radius {against(u.spectral_radius_at_margin, 1.0)} with mass "
+                     f"{u.mass:.4g})")
     findings = [Finding(f"results.departures[{export.departures.index(d)}]",
                         f"axis {d.axis}: departs from the spec by {d.worst_relative:.1%}")
                 for d in failing]
@@ -504,11 +507,19 @@ def export_spec(loaded: LoadedSpec, request: ExportOptions, judge_design: bool =
                  for u in diverging]
     findings += [Finding(f"results.design[{i}]", f"{v.analysis}: {v.reason}")
                  for i, v in enumerate(verdicts) if v.passed is False]
+    # A torque-controller target whose loop cannot be judged from the spec (a position-based
+    # design, no environment) runs gains nobody has shown stable: not a pass.
+    unjudged = [(i, v) for i, v in enumerate(verdicts)
+                if v.passed is None and v.analysis.endswith("torque loop")]
+    for i, v in unjudged:
+        notes.append(f"{v.analysis}: the exported gains' loop is not shown stable, so the "
+                     "export does not pass")
+        findings.append(Finding(f"results.design[{i}]", f"{v.analysis} not judged: {v.reason}"))
     if missing:
         findings.append(Finding("results.missing_parameters", "the merged file lacks "
                                 + ", ".join(missing)))
     faithful = not failing and not diverging and not missing
-    passed = overall([faithful, *(v.passed for v in verdicts)])
+    passed = False if unjudged else overall([faithful, *(v.passed for v in verdicts)])
     return CommandResult("export", loaded.file, inputs,
                          ExportResults(target, export.parameters, export.departures,
                                        request.tolerance, update, tuple(verdicts), torque,

@@ -46,6 +46,10 @@ def verify_records(records: Sequence[Measurement], loaded: LoadedSpec | None,
     verification = loaded.spec.verification if loaded is not None else None
     if not excitation_given and verification is not None:
         options = replace(options, excitation=verification.excitation)
+    if options.model is None and verification is not None and verification.model is not None:
+        from impedtool.analysis.verification import MODEL_NAMES
+
+        options = replace(options, model=MODEL_NAMES[verification.model])
     designs = resolve.designs(loaded) if loaded is not None else {}
     report, notes = verify(records, designs, resolve.tolerances(loaded), options,
                            compare=loaded is not None)

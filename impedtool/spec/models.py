@@ -721,6 +721,8 @@ class Verification(StrictModel):
     excitation: Literal["force", "position"] = "force"
     measurements: list[str] | None = None
     """Measurement files (CSV or NPZ), relative to the spec file."""
+    model: Literal["K,B", "K,B,T", "K,B,J", "K,B,J,T"] | None = None
+    """The parameters fitted (as `verify --model`); unset, the model selection chooses."""
 
 
 class Peg(StrictModel):

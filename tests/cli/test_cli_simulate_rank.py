@@ -338,3 +338,17 @@ def test_a_step_loop_run_as_python_is_said(cli, tmp_path, monkeypatch):
     assert "insertion step loop: compiled" in cli("--version").stdout
     notes = cli("simulate", spec, "--duration", "0.2", "--json", "-").json()["notes"]
     assert not any("step loop" in n for n in notes)
+
+
+def test_a_trial_target_too_large_for_a_float_is_refused_at_its_line(cli, tmp_path):
+    """Issue 40's corpus: `# target: {y: 1e400}` written as a YAML integer of 401 digits was an
+    internal error (exit 3); it is bad input, at the header's line."""
+    trial = tmp_path / "trial.csv"
+    assert cli("simulate", SPECS / "planar_insertion.yaml", "--csv", trial).exit_code in (0, 1)
+    lines = trial.read_text().splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("# target:"))
+    lines[at] = "# target: {y: 1" + "0" * 400 + "}"
+    trial.write_text("\n".join(lines) + "\n")
+    run = cli("rank", trial)
+    assert run.exit_code == 2
+    assert f"row {at + 1}" in run.stderr and "finite numbers" in run.stderr

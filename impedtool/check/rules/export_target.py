@@ -2,9 +2,12 @@
 
 With an `export` section (`target`, and `rate` or `controller.sample_period`): the parameters
 `impedtool export` would write reproduce the design's K and B within 1 %; for ros2-admittance
-the controller's own integration step is stable at the rate and at half of it; for franka and
-iiwa with a torque-based controller, the exported gains are stable on the spec's loop at the
-rate. A ros2-admittance target without a rate is a finding: its stability depends on the rate.
+the controller's own integration step is stable at the rate and at half of it, and the written
+law in contact with the spec's environment (every end of its ranges); for franka, iiwa and
+crisp the exported gains are stable on the spec's torque-based loop at the rate (a spec whose
+loop cannot be judged, position-based, is a finding). A ros2-admittance target without a rate
+is a finding: its stability depends on the rate. Every finding is `export`'s own on the same
+spec (`check` judges nothing of its own here), at the place in the spec.
 
 Passes::
 
@@ -26,10 +29,10 @@ from impedtool.core.errors import SpecError, UsageError
 ID = "export-target"
 SEVERITY = "error"
 TOLERANCE = 0.01
+"""The departure `export` allows by default (its --tolerance): the same judgement."""
 
 
 def check(ctx: RuleContext) -> Iterator[RuleFinding]:
-    from impedtool.analysis.export_targets import RATE_MARGIN
     from impedtool.evaluation.export import ExportOptions, ExportRefusal, export_spec
 
     section = ctx.spec.export
@@ -53,23 +56,13 @@ def check(ctx: RuleContext) -> Iterator[RuleFinding]:
         yield RuleFinding(("export", "target"), f"{section.target} cannot run the design: "
                                             f"{results.refused}")
         return
-    for d in results.departures:
-        if d.worst_relative > TOLERANCE:
-            yield RuleFinding(ctx.impedance_path(d.axis, "stiffness"), (
-                f"axis {d.axis}: {section.target} would run K = {d.stiffness_exported:.4g}, "
-                f"B = {d.damping_exported:.4g} against the design's {d.stiffness_spec:.4g}, "
-                f"{d.damping_spec:.4g} ({d.worst_relative:.1%} off)"))
-    for u in results.update:
-        if not u.stable:
-            yield RuleFinding(at_rate, (
-                f"axis {u.axis}: the controller's update diverges at {u.rate / RATE_MARGIN:g} Hz "
-                f"(half the rate {u.rate:g} Hz; spectral radius "
-                f"{u.spectral_radius_at_margin:.4g} with mass {u.mass:.4g})"))
-    for c in results.torque_loop:
-        if not c.passed:
-            state = "unstable" if not c.stable else (
-                f"stiffness margin {c.stiffness_margin:.4g} below the required "
-                f"{c.required_stiffness_margin:g}")
-            yield RuleFinding(at_rate, f"axis {c.axis}: the exported K = {c.stiffness:.4g}, D = "
-                                   f"{c.damping:.4g} is {state} on the torque-based loop at "
-                                   f"{c.rate:g} Hz")
+    # Every finding `export` makes on this spec (its judgement, not a second one here), at the
+    # spec's place: a departure at the axis's stiffness, the rest at the rate.
+    for finding in result.findings:
+        where: tuple[str | int, ...] = at_rate
+        if finding.where.startswith("results.departures["):
+            index = int(finding.where.split("[", 1)[1].split("]", 1)[0])
+            where = ctx.impedance_path(results.departures[index].axis, "stiffness")
+        elif finding.where == "results.missing_parameters":
+            where = ("export", "target")
+        yield RuleFinding(where, f"{section.target}: {finding.message}")

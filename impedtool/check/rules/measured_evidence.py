@@ -56,8 +56,10 @@ def check(ctx: RuleContext) -> Iterator[RuleFinding]:
     for axis, entry in result.results.axes.items():
         if entry.passed is False:
             index = next((i for i, p in enumerate(paths) if str(p) in entry.runs), 0)
-            failures = (entry.comparison.failures if entry.comparison else None) or [
-                "no coherent band to identify from"]
+            failures = (entry.comparison.failures if entry.comparison else None) or list(
+                entry.fit_findings) or ["no coherent band to identify from"]
+            said = ("measured impedance does not match the spec" if entry.verdict == "fail"
+                    else "the record cannot decide whether the measured impedance matches the "
+                         "spec (inconclusive)")
             yield RuleFinding(("verification", "measurements", index),
-                          f"axis {axis}: measured impedance does not match the spec: "
-                          + "; ".join(failures))
+                              f"axis {axis}: {said}: " + "; ".join(failures))
