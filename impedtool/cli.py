@@ -317,7 +317,8 @@ def stability(
 @app.command()
 def verify(
     measurements: Annotated[list[Path] | None, typer.Argument(
-        help="Measurement files (CSV with a header row, or NPZ); several = several runs. "
+        help="Measurement files (CSV with a header row, NPZ, or a ROS 2 bag: a rosbag2 "
+             "folder, .mcap or .db3); several = several runs. "
              "Default: the spec's verification.measurements.",
         metavar="MEASUREMENT.csv")] = None,
     spec: Annotated[Path | None, typer.Option(
@@ -343,6 +344,12 @@ def verify(
         help="Fit exactly these parameters: K,B or K,B,T or K,B,J or K,B,J,T (default: the "
              "spec's verification.model, else the F-test chooses).",
         metavar="K,B[,J][,T]")] = None,
+    force_topic: Annotated[str | None, typer.Option(
+        help="A ROS 2 bag's geometry_msgs/msg/WrenchStamped topic (default: its only one).",
+        metavar="TOPIC")] = None,
+    pose_topic: Annotated[str | None, typer.Option(
+        help="A ROS 2 bag's geometry_msgs/msg/PoseStamped topic (default: its only one).",
+        metavar="TOPIC")] = None,
     plot: PlotOption = None,
     allow_path: Annotated[list[Path] | None, typer.Option(
         "--allow-path", help="A directory outside the spec's project whose files the spec may "
@@ -359,7 +366,8 @@ def verify(
     def run() -> Any:
         request = command.VerifyRequest.from_options(measurements, spec, axis, excitation, band,
                                                      column, fit_inertia, plot, allow_path or [],
-                                                     reference, model)
+                                                     reference, model, force_topic,
+                                                     pose_topic)
         result = command.run(request)
         if request.plot is not None:
             figure.draw(result, request.plot)

@@ -474,9 +474,17 @@ def _stiffest_best(values: Array) -> int:
     return int(np.nonzero(_ties(values))[0][-1])
 
 
-def solve(problem: DesignProblem, detail: bool = True) -> Solution:
+def solve(problem: DesignProblem, detail: bool = True, floor: float | None = None
+          ) -> Solution:
     """The feasible region of every axis, and the design that maximises the smallest margin;
-    ``detail`` False: the design and its margins only (no region, figure or worst ends)."""
+    ``detail`` False: the design and its margins only (no region, figure or worst ends).
+
+    ``floor``: only whether the smallest margin reaches it matters (the remedies ask "feasible
+    with this change?", floor 0). A delay or transient margin can only lower a design's other
+    margins, so where those are already below the floor on some axis no delay margin is
+    computed, and on each axis a damping whose other margins are below it is not capped: the
+    margin returned is then exact where it reaches the floor, and below the floor (not
+    exact) where it does not."""
     searches = {axis: _axis_search(p) for axis, p in problem.axes.items()}
     jam = _jamming(problem.jamming) if problem.jamming is not None else None
     chosen: dict[Axis, tuple[float, int]] = {}
@@ -501,7 +509,10 @@ def solve(problem: DesignProblem, detail: bool = True) -> Solution:
             chosen.update(_pair(searches[pair.insertion], searches[pair.lateral],
                                 jam.required_stiffness_ratio))
         paired = {pair.insertion, pair.lateral} if coupled and pair is not None else set()
-        if not (_cap_delays(searches, chosen) | _cap_transients(searches, chosen, paired)):
+        if floor is not None and _below(searches, chosen, floor):
+            break  # infeasible whatever the delay margins: none needed
+        if not (_cap_delays(searches, chosen, floor)
+                | _cap_transients(searches, chosen, paired)):
             break
     return _assemble(problem, searches, chosen, jam, pair if coupled else None, detail)
 
@@ -538,15 +549,23 @@ def _pair(ins: _AxisSearch, lat: _AxisSearch, ratio: float | None
 
 def _delay_margin(problem: AxisProblem, b: float, k: float) -> tuple[float, bool]:
     """The smallest delay margin over the environment's ends, and whether it is a lower
-    bound (a sampled loop's bounded scan found no instability)."""
+    bound (a sampled loop's bounded scan found no instability). It depends on the loops
+    alone: remembered across the solves of one process (the remedies re-solve the same loops
+    with another force limit or friction; each delay margin costs tens of ms at long delays)."""
+    return _loops_delay_margin(problem.loops, problem.delay, problem.delay_top, b, k)
+
+
+@functools.lru_cache(maxsize=65536)
+def _loops_delay_margin(loops: tuple[ContactLoop, ...], delay: float, top: float, b: float,
+                        k: float) -> tuple[float, bool]:
     worst, searched = math.inf, False
-    for loop in problem.loops:
-        dm: DelayMargin = contact_delay_margin(loop, b, k, problem.delay_top)
+    for loop in loops:
+        dm: DelayMargin = contact_delay_margin(loop, b, k, top)
         value = dm.searched_to if dm.searched_to is not None else dm.delay
         if dm.lower > 0:
             # Stable only from dm.lower up: the nearer side of the window, as the upper end
             # that would leave the same room above the nominal delay.
-            value = min(value, 2 * problem.delay - dm.lower)
+            value = min(value, 2 * delay - dm.lower)
         if dm.searched_to is not None:
             searched = True
         if value < worst:
@@ -561,17 +580,29 @@ def _normalised_delay(problem: AxisProblem, margin: float) -> float | None:
     return (margin - problem.delay - problem.required_delay_margin) / scale
 
 
+def _below(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[float, int]],
+           floor: float) -> bool:
+    """Whether some axis's chosen design is below ``floor`` before any delay or transient
+    cap: caps only lower margins, so the problem cannot reach the floor."""
+    for axis, s in searches.items():
+        if axis in chosen:
+            k, row = chosen[axis]
+            if s.grid(np.array([k]))[s.rows.index(row), 0] < floor:
+                return True
+    return False
+
+
 def _cap_rows(s: _AxisSearch, caps: dict[int, float],
-              margin_at: Callable[[float, float], float]) -> None:
+              margin_at: Callable[[float, float], float], floor: float | None = None) -> None:
     """Cap each damping row's smallest margin by ``margin_at(B, K)`` at its best K, best rows
     first, stopping at the first whose other margins are no better than the best capped value
-    found: no row after it can win (a cap can only lower it)."""
+    found (no row after it can win: a cap can only lower it), or below ``floor``."""
     grid = s.k_grid
     values = s.grid(grid)
     tops = values.max(axis=1)
     best = -math.inf
     for j in np.argsort(-tops):
-        if tops[j] <= best:
+        if tops[j] <= best or (floor is not None and tops[j] < floor):
             break
         r = s.rows[j]
         kr = float(grid[_stiffest_best(values[j])])
@@ -579,8 +610,8 @@ def _cap_rows(s: _AxisSearch, caps: dict[int, float],
         best = max(best, min(float(tops[j]), caps[r]))
 
 
-def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[float, int]]
-                ) -> bool:
+def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[float, int]],
+                floor: float | None = None) -> bool:
     """Where the delay margin of the chosen design is below its other margins, evaluate it at
     each damping's best K and cap that damping with it; True when any cap was added.
 
@@ -601,7 +632,7 @@ def _cap_delays(searches: dict[Axis, _AxisSearch], chosen: dict[Axis, tuple[floa
             d = _normalised_delay(s.problem, s.delay_margin(b, k)[0])
             return -math.inf if d is None else d
 
-        _cap_rows(s, s.delay_cap, delay_at)
+        _cap_rows(s, s.delay_cap, delay_at, floor)
         added = True
     return added
 

@@ -53,39 +53,58 @@ regions are remembered from the first solve), the others label new ones."""
 
 
 def remedies(problem: DesignProblem, solution: Solution, jobs: int | None = None
-             ) -> tuple[tuple[Remedy, ...], tuple[str, ...]]:
+             ) -> tuple[tuple[Remedy, ...], tuple[tuple[str, str], ...]]:
     """Every option whose change makes the problem feasible, each at its smallest change, and
-    the options whose search reached :data:`MAX_SOLVES` (searched on ``jobs`` processes)."""
+    the options whose search ended at a bound, with which ('bound': :data:`MAX_SOLVES`;
+    'work': :data:`REMEDY_WORK`), searched on ``jobs`` processes."""
     stability = bool([a for a, p in problem.axes.items() if p.loops])
     options = [o for o in OPTIONS
                if (o not in ("delay", "series_stiffness", "added_inertia") or stability)
                and (o != "friction" or problem.jamming is not None)]
     found = parallel_map(_search, [(o, problem, solution) for o in options], jobs, threshold=2)
     out = tuple(r for r in found if isinstance(r, Remedy))
-    unfinished = tuple(o for o, r in zip(options, found, strict=True) if r == "bound")
+    unfinished = tuple((o, str(r)) for o, r in zip(options, found, strict=True)
+                       if r in ("bound", "work"))
     return out, unfinished
+
+
+REMEDY_WORK = 4e9
+"""The spectral work one option's search may do (the sum of N^3 over its eigenvalue problems
+of N states, :func:`impedtool.analysis.stability.spectral.bounded_work`): about 3 s on a
+2-core machine of 2026. A heavier change (10 kg added to a loop with a 0.09 s delay costs a
+solve of minutes) ends the search there, said to be unfinished."""
 
 
 def _search(args: tuple[str, DesignProblem, Solution]) -> Remedy | str:
     """One option's search: its remedy, 'none' when no change of it helps, or 'bound' where it
-    reached :data:`MAX_SOLVES`."""
+    reached :data:`MAX_SOLVES` or :data:`REMEDY_WORK`."""
+    from impedtool.analysis.stability.spectral import WorkBoundError, bounded_work
+
     option, problem, solution = args
     global _solves
     _solves = 0
     axes = [a for a, p in problem.axes.items() if p.loops]
     try:
-        if option == "delay":
-            found = _delay(problem)
-        elif option == "series_stiffness":
-            found = _series(problem, axes)
-        elif option == "added_inertia":
-            found = _added_inertia(problem, axes)
-        elif option == "force_limit":
-            found = _force_limit(problem, solution)
-        else:
-            found = _friction(problem)
+        with bounded_work(REMEDY_WORK):
+            return _found(option, problem, solution, axes)
     except _OutOfWorkError:
         return "bound"
+    except WorkBoundError:
+        return "work"
+
+
+def _found(option: str, problem: DesignProblem, solution: Solution, axes: list[Axis]
+           ) -> Remedy | str:
+    if option == "delay":
+        found = _delay(problem)
+    elif option == "series_stiffness":
+        found = _series(problem, axes)
+    elif option == "added_inertia":
+        found = _added_inertia(problem, axes)
+    elif option == "force_limit":
+        found = _force_limit(problem, solution)
+    else:
+        found = _friction(problem)
     return "none" if found is None else found
 
 
@@ -98,7 +117,12 @@ def _margin(problem: DesignProblem) -> float:
     if _solves >= MAX_SOLVES:
         raise _OutOfWorkError
     _solves += 1
-    s = solve(problem, detail=False)
+    # Feasible or not is the question: margins below 0 need no delay margin (floor 0). Where
+    # the floor's answer is feasible, the full solve decides (the two can differ near 0 by the
+    # refinement of the design's grid, and the remedy must hold when applied and re-solved).
+    s = solve(problem, detail=False, floor=0.0)
+    if s.smallest_margin is not None and s.smallest_margin >= 0:
+        s = solve(problem, detail=False)
     if s.smallest_margin is None:
         return -math.inf
     if s.jamming is not None and s.jamming.required_stiffness_ratio is None:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 from impedtool.analysis.verification import MODEL_NAMES, VerifyOptions, parse_model
 from impedtool.commands import options as opt
 from impedtool.core.errors import UsageError
+from impedtool.data.bags import BagTopics
 from impedtool.data.measurements import FORCE_OF, POSITION_COLUMNS
 from impedtool.spec import load_spec
 
@@ -38,6 +39,8 @@ class VerifyRequest:
     column_mapping: dict[str, str]
     plot: Path | None = None
     allowed_paths: tuple[Path, ...] = ()
+    topics: BagTopics | None = None
+    """A ROS 2 bag's force and pose topics (`--force-topic`, `--pose-topic`)."""
 
     @classmethod
     def from_options(cls, measurements: Sequence[Path] | None, spec: Path | None,
@@ -45,7 +48,8 @@ class VerifyRequest:
                      band: str | None = None, column: Sequence[str] | None = None,
                      fit_inertia: bool | None = None, plot: str | None = None,
                      allow_path: Sequence[Path] = (), reference: str | None = None,
-                     model: str | None = None) -> VerifyRequest:
+                     model: str | None = None, force_topic: str | None = None,
+                     pose_topic: str | None = None) -> VerifyRequest:
         if excitation is not None and excitation not in ("force", "position"):
             raise UsageError("--excitation", f"expected 'force' or 'position', got '{excitation}'")
         if not measurements and spec is None:
@@ -65,9 +69,14 @@ class VerifyRequest:
         options = VerifyOptions(axis=opt.axis(axis), excitation=excitation or "force",
                                 band=parse_band(band) if band else None, fit_inertia=fit_inertia,
                                 reference=reference, model=shape)
+        for name, topic in (("--force-topic", force_topic), ("--pose-topic", pose_topic)):
+            if topic is not None and not topic.startswith("/"):
+                raise UsageError(name, f"expected a ROS 2 topic name starting with '/', got "
+                                       f"'{topic}'")
         return cls(tuple(measurements or ()), spec, options, excitation is not None,
                    parse_mapping(column or []), opt.output_path(plot, "--plot", opt.PLOT_SUFFIXES,
-                                   inputs=[*(measurements or ()), spec]), tuple(allow_path))
+                                   inputs=[*(measurements or ()), spec]), tuple(allow_path),
+                   BagTopics(force_topic, pose_topic))
 
 
 def parse_band(text: str) -> tuple[float, float]:
@@ -98,7 +107,8 @@ def run(request: VerifyRequest) -> VerifyResult:
     paths: list[Path] = list(request.measurements)
     if not paths and loaded is not None:
         paths = require_spec_measurements(loaded, request.allowed_paths)
-    records = load_measurements(paths, request.column_mapping, request.options.reference)
+    records = load_measurements(paths, request.column_mapping, request.options.reference,
+                                request.topics)
     return verify_records(records, loaded, request.options, request.excitation_given)
 
 

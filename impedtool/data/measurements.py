@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from impedtool.core.errors import DataError, SpecError, excerpt
 from impedtool.core.units import KINDS, QuantityError, to_si
+from impedtool.data.bags import BagTopics, is_bag, read_bag
 from impedtool.spec.yamlpos import load_yaml, parse_yaml
 
 POSITION_COLUMNS = ("x", "y", "z", "rx", "ry", "rz")
@@ -89,8 +90,10 @@ REFERENCE = "reference"
 
 
 def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
-                     reference: str | None = None) -> Measurement:
-    """Read a CSV (header row, comma-separated) or NPZ record and check it.
+                     reference: str | None = None, topics: BagTopics | None = None
+                     ) -> Measurement:
+    """Read a CSV (header row, comma-separated), NPZ or ROS 2 bag record (a rosbag2 folder, an
+    .mcap or .db3 file: :mod:`impedtool.data.bags`, ``topics``) and check it.
 
     Raises
     ------
@@ -100,11 +103,18 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
     """
     file = str(path)
     p = Path(path)
-    _require_regular(file, p)
+    bag = is_bag(p)
+    if not bag:
+        _require_regular(file, p)
+    elif not p.exists():
+        raise DataError(file, "no such file or folder")
     mapping = dict(mapping or {})
     leading: list[str] = []
-    csv = p.suffix.lower() != ".npz"
-    if not csv:
+    csv = p.suffix.lower() != ".npz" and not bag
+    read_notes: list[str] = []
+    if bag:
+        names, data, read_notes = read_bag(file, p, topics or BagTopics())
+    elif not csv:
         names, data = _read_npz(file, p)
     else:
         names, data = _read_csv(file, p, leading)
@@ -154,7 +164,7 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
                               f"{t[bad[0]]:g} s", column=raw_names["t"],
                         row=line_of(int(bad[0]) + 1))
     step = float(np.median(dt))
-    notes = []
+    notes = list(read_notes)
     # Nothing read is dropped silently: a column impedtool does not use is named.
     unused = [raw for i, ((name, _), raw) in enumerate(zip(parsed, names, strict=True))
               if not name and (reference is None or i != found[0])]
@@ -174,7 +184,7 @@ def load_measurement(path: str | Path, mapping: Mapping[str, str] | None = None,
                             f"would resample the record to {length:.3g} samples (a typo in t?); "
                             f"at most {MAX_RESAMPLE_FACTOR} times its {n} are made",
                             column=raw_names["t"],
-                            row=None if p.suffix.lower() == ".npz" else _file_line(p, 0, jump + 1))
+                            row=_file_line(p, 0, jump + 1) if csv else None)
         uniform = t[0] + step * np.arange(math.floor((t[-1] - t[0]) / step) + 1)
         for name in list(columns):
             if name != "t":
@@ -381,8 +391,9 @@ def load_trial(path: str | Path) -> Trial:
     depths = {}
     for k, v in target.items():
         if not _finite(v):
-            raise DataError(file, f"expected '# target:' depths in m as finite numbers, got "
-                            f"{k}: {excerpt(repr(v))}", row=_header_line(comments, "target"))
+            raise DataError(file, f"expected '# target:' depths in m as numbers, got "
+                            f"{k}: {excerpt(repr(v))} (not a finite number)",
+                            row=_header_line(comments, "target"))
         depths[str(k)] = float(v)
     tolerance = meta.get("completion_tolerance")
     if tolerance is not None and (not _finite(tolerance) or not tolerance >= 0):

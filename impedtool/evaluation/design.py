@@ -17,7 +17,7 @@ from impedtool.analysis.design import (
     judge,
     solve,
 )
-from impedtool.analysis.remedies import MAX_SOLVES, Remedy, remedies
+from impedtool.analysis.remedies import MAX_SOLVES, REMEDY_WORK, Remedy, remedies
 from impedtool.core.errors import ImpedtoolError, UsageError
 from impedtool.core.jsonfields import flattened, omitted_when_none
 from impedtool.core.parallel import parallel_map
@@ -303,10 +303,13 @@ def design_spec(loaded: LoadedSpec, problem: DesignProblem, inputs: DesignInputs
                      "impedance, decides whether the peg is captured")
     elif solution.feasible is False:
         found, unfinished = remedies(problem, solution, jobs)
-        for option in unfinished:
-            notes.append(f"remedy {option}: not searched to the end: its search reached its "
-                         f"bound of {MAX_SOLVES} solves; whether a larger change would help is "
-                         "not known")
+        for option, which in unfinished:
+            bound = (f"its bound of {MAX_SOLVES} solves" if which == "bound" else
+                     f"its bound of spectral work ({REMEDY_WORK:.3g}, the sum of N^3 over its "
+                     "eigenvalue problems of N states: the heavier changes make each solve "
+                     "cost more)")
+            notes.append(f"remedy {option}: not searched to the end: its search reached "
+                         f"{bound}; whether a larger change would help is not known")
         if not found:
             notes.append("no single change of delay, force limit, series compliance, added "
                          "inertia or friction that this tool searches makes the task feasible")

@@ -17,6 +17,7 @@ from impedtool.core.errors import SpecError
 from impedtool.core.records import Axis
 from impedtool.core.result import CommandResult, Finding
 from impedtool.data import load_each
+from impedtool.data.bags import BagTopics
 from impedtool.data.measurements import Measurement, load_measurement
 from impedtool.spec import LoadedSpec, resolve
 
@@ -24,9 +25,11 @@ VerifyResult = CommandResult[VerifyInputs, VerifyReport]
 
 
 def load_measurements(paths: Sequence[str | Path], mapping: dict[str, str],
-                      reference: str | None = None) -> list[Measurement]:
-    """Load every measurement, collecting every file's problem before failing."""
-    return load_each(paths, lambda p: load_measurement(p, mapping, reference))
+                      reference: str | None = None, topics: BagTopics | None = None
+                      ) -> list[Measurement]:
+    """Load every measurement (CSV, NPZ or ROS 2 bag), collecting every file's problem before
+    failing."""
+    return load_each(paths, lambda p: load_measurement(p, mapping, reference, topics))
 
 
 def require_spec_measurements(loaded: LoadedSpec, allowed: Sequence[Path] = ()) -> list[Path]:

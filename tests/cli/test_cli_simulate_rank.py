@@ -351,4 +351,4 @@ def test_a_trial_target_too_large_for_a_float_is_refused_at_its_line(cli, tmp_pa
     trial.write_text("\n".join(lines) + "\n")
     run = cli("rank", trial)
     assert run.exit_code == 2
-    assert f"row {at + 1}" in run.stderr and "finite numbers" in run.stderr
+    assert f"row {at + 1}" in run.stderr and "not a finite number" in run.stderr

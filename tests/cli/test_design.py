@@ -230,3 +230,25 @@ def test_bad_axis_is_a_usage_error(cli):
 def test_design_json_is_only_json(cli):
     run = cli("design", UNCERTAIN, "--json", "-")
     json.loads(run.stdout)
+
+
+@pytest.mark.slow
+def test_an_infeasible_design_is_bounded_by_counts(cli, tmp_path):
+    """Issue 40: a z force limit of 0.05 N with a 0.09 s delay, a 10 kg arm against 50 lbf/in,
+    friction 0.2..0.5: `design` ran past 15 minutes. Every remedy's search is bounded by a count
+    of solves and of spectral work (the same on any machine): the series compliance is found,
+    the added inertia's search ends at its work bound and says so."""
+    text = (SPECS / "planar_insertion_uncertain.yaml").read_text().replace(
+        "z: {max_velocity_error: 0.2 cm/s, force_limit: 8 N}",
+        "z: {max_velocity_error: 0.2 cm/s, force_limit: 0.05 N}")
+    text += ("manipulator:\n  delay: 0.09 s\n  axes:\n"
+             "    z: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8 kN/m}\n"
+             "environment:\n  axes:\n    z: {stiffness: 50 lbf/in}\n")
+    spec = tmp_path / "infeasible.yaml"
+    spec.write_text(text)
+    run = cli("design", spec, "--json", "-")
+    assert run.exit_code == 1
+    report = run.json()
+    assert [r["option"] for r in report["results"]["remedies"]] == ["series_stiffness"]
+    assert any("remedy added_inertia: not searched to the end" in n and "spectral work" in n
+               for n in report["notes"])

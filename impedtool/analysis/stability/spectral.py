@@ -22,6 +22,8 @@ characteristic roots of delay differential equations", SIAM J. Sci. Comput.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -135,6 +137,34 @@ def _generator_eigenvalues(f: NumericQuasiPolynomial, nodes: int | None) -> Comp
     return generator_eigenvalues(blocks, tau_max, m)
 
 
+class WorkBoundError(Exception):
+    """The work counted under :func:`bounded_work` reached its bound."""
+
+
+_budgets: list[float] = []
+"""The remaining work of each :func:`bounded_work` open in this process, innermost last."""
+
+
+@contextmanager
+def bounded_work(limit: float) -> Iterator[None]:
+    """Count the spectral solves' work inside: each eigenvalue problem of N states costs N^3
+    (its flops, to a constant); past ``limit`` the next one raises :class:`WorkBoundError`. A bound
+    by count, the same on every machine (a search that needs more is said to be unfinished,
+    not left to run for minutes)."""
+    _budgets.append(limit)
+    try:
+        yield
+    finally:
+        _budgets.pop()
+
+
+def _charge(size: int) -> None:
+    if _budgets:
+        _budgets[-1] -= float(size) ** 3
+        if _budgets[-1] < 0:
+            raise WorkBoundError
+
+
 def generator_eigenvalues(blocks: dict[float, FloatArray], tau_max: float, m: int
                           ) -> ComplexArray:
     """Eigenvalues of the Chebyshev discretisation, on m + 1 nodes of [-tau_max, 0], of the
@@ -144,6 +174,7 @@ def generator_eigenvalues(blocks: dict[float, FloatArray], tau_max: float, m: in
     x, d = _cheb(m)
     theta = tau_max * (x - 1.0) / 2.0  # theta_0 = 0, theta_m = -tau_max
     size = n * (m + 1)
+    _charge(size)
     big = np.zeros((size, size))
     big[n:, :] = np.kron((2.0 / tau_max) * d[1:, :], np.eye(n))
     for tau, a in blocks.items():
