@@ -251,7 +251,10 @@ def analyse_pose(task: PoseTask, known: dict[Axis, DesignMargins] | None = None
     if why is None and singular:
         why = f"the pose is singular along {' '.join(singular)}"
     if why is None:
-        guides = [d for d in delay.values() if math.isfinite(d)]
+        # How far the per-axis loops saw the delay: their margin, or where their scan stopped
+        # having found none (the whole arm's scan must reach as far).
+        guides = [d if math.isfinite(d) else (searched[a] or math.nan) for a, d in delay.items()]
+        guides = [g for g in guides if math.isfinite(g)]
         coupled = coupled_margins(pose, task.loops, task.designs, min(guides) if guides else None)
         whole = coupled_problems(coupled, task.options.required_stiffness_margin,
                                  task.options.required_delay_margin)

@@ -250,3 +250,24 @@ def test_the_multibody_arm_each_side_of_the_coupled_edge(iiwa, fraction, stable)
         {a: base[a].environment for a in axes}, z, -1.0, 0.02 * 1500.0 / gains[z], 1e-3, 1e-3,
         run_duration(rho, 1e-3)))
     assert outcome.stable is stable, outcome
+
+
+def test_the_whole_arms_delay_scan_reaches_as_far_as_the_per_axis_one(cli, tmp_path):
+    """Joints heavily damped (200 N*m*s/rad, as a UR5e's model has them): the per-axis loops
+    find no delay instability up to their scan's end. The whole arm's scan reaches at least as
+    far, so a required delay margin inside that reach is judged met, not 'not determined' (it
+    stopped at two periods, 4 ms beyond the delay, before)."""
+    spec = _gripper_spec(tmp_path, None)
+    text = spec.read_text().replace("stiffness: 1500 N/m, damping: 60 N*s/m",
+                                    "stiffness: 1000 N/m, damping: 200 N*s/m").replace(
+        "sample_period: 1 ms", "sample_period: 2 ms").replace("delay: 1 ms", "delay: 2 ms")
+    text = text.replace("  task_frame:", "  joints:\n" + "".join(
+        f"    joint{i}: {{friction: 200 N*m*s/rad}}\n" for i in range(1, 8)) + "  task_frame:")
+    spec.write_text(text + "stability: {required_delay_margin: 40 ms}\n")
+    code, robot = _report(cli, spec)
+    for pose in robot["poses"]:
+        reach = min(pose["delay_margin_searched_to"].values())
+        assert all(v == "nan" for v in pose["delay_margin"].values())
+        assert pose["coupled"]["delay_searched_to"] >= reach > 0.042
+        assert pose["pass"] is True
+    assert code == 0
