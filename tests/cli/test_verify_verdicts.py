@@ -120,3 +120,52 @@ def test_no_fit_has_a_negative_delay_or_inertia(seed):
     fit = fit_impedance(response, (0.2, 4.0))
     assert fit.delay >= 0.0 and fit.inertia >= 0.0
     assert fit.ci["delay"][0] >= 0.0 and fit.ci["inertia"][0] >= 0.0
+
+
+@pytest.mark.slow
+def test_intervals_through_a_reference_hold_the_truth_95_percent_of_the_time():
+    """Issue 39: over 400 seeded closed-loop records (an arm of 1500 N/m, 600 N*s/m against a
+    50 kN/m coupling moved by a reference, an in-loop disturbance of half its RMS), the
+    instrumental-variable estimate's 95 % intervals hold the truth 93 to 97 % of the time, and
+    none has zero width."""
+    from impedtool.analysis.identification import coherent_band, impedance_response
+    from impedtool.analysis.verification import select_model
+    from tests.synthetic import closed_loop_record
+
+    held = {"stiffness": 0, "damping": 0}
+    count = 0
+    for seed in range(400):
+        _, x, f, r = closed_loop_record(1500.0, 600.0, 5e4, 0.5, fs=200.0, duration=120.0,
+                                        seed=seed)
+        response = impedance_response([x], [f], 200.0, references=[r])
+        band = coherent_band(response, 0.9)
+        assert band is not None
+        fit, _, _ = select_model(response, band, False, False, (False, False))
+        count += 1
+        for name, truth in (("stiffness", 1500.0), ("damping", 600.0)):
+            lo, hi = fit.ci[name]
+            assert hi - lo > 1e-3 * truth
+            held[name] += lo <= truth <= hi
+    for name, hits in held.items():
+        assert 0.93 <= hits / count <= 0.97, (name, hits / count)
+
+
+@pytest.mark.parametrize(("position", "force"), [(1000.0, 1.0), (1e-3, 1.0), (1.0, 1000.0)])
+def test_every_interval_scales_with_its_value(position, force):
+    """The same evidence in other units (a position column 1000 times too large, as under a
+    mm header): every parameter and every interval scales with it, to 1e-9."""
+    from impedtool.analysis.identification import coherent_band, impedance_response
+    from impedtool.analysis.verification import select_model
+
+    _, x, f = record(1500.0, 600.0, fs=500.0, duration=60.0, seed=2, cutoff=10.0)
+
+    def fitted(sx: float, sf: float):
+        response = impedance_response([x * sx], [f * sf], 500.0)
+        return select_model(response, coherent_band(response, 0.9), None, False)[0]
+
+    base, scaled = fitted(1.0, 1.0), fitted(position, force)
+    factor = force / position
+    for name in ("stiffness", "damping"):
+        assert getattr(scaled, name) == pytest.approx(getattr(base, name) * factor, rel=1e-9)
+        for a, b in zip(scaled.ci[name], base.ci[name], strict=True):
+            assert a == pytest.approx(b * factor, rel=1e-9)
