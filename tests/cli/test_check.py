@@ -318,3 +318,34 @@ def test_first_sentence_keeps_equation_references_whole():
         "It jams (eq. 4-16) unless K is larger."
     short = first_sentence(RULES["chamfer-jam"].doc)
     assert "(eq." not in short or short.count("(") == short.count(")")
+
+
+def test_a_misalignment_in_the_wrong_unit_reads_as_one(tmp_path):
+    """Issue 40: 0.6 (m) of misalignment for a 12 mm peg: `chamfer-jam` said the design
+    'tolerates friction up to -0.768' and `plausible-units` was silent."""
+    spec = tmp_path / "mis.yaml"
+    spec.write_text("""\
+name: misaligned
+task:
+  axes:
+    z: {max_position_error: 3 mm, force_limit: 40 N}
+  insertion:
+    insertion_axis: y
+    lateral_axis: z
+    chamfer_angle: 45 deg
+    friction: 0.2
+    lateral_misalignment: 0.6
+    chamfer_end_depth: 1.5 mm
+    slot_end_depth: 20 mm
+    reference_final_depth: 25 mm
+impedance:
+  y: {stiffness: 2000 N/m, damping: 400 N*s/m}
+  z: {stiffness: 500 N/m, damping: 400 N*s/m}
+simulation:
+  peg: {width: 12 mm}
+""")
+    result = run(spec, "--select", "chamfer-jam,plausible-units")
+    assert result.exit_code == 1
+    jam = next(line for line in result.stdout.splitlines() if "chamfer-jam" in line)
+    assert "at any friction, even none" in jam and "up to -" not in jam
+    assert "plausible-units lateral misalignment 0.6 m" in result.stdout

@@ -339,3 +339,28 @@ def test_dual_arm_sweeps_of_delay_and_coupling(cli, tmp_path):
     result = coupled.json()["results"]["dual_arm"]["axes"]["x"]["sweep"]
     assert result["delay"] == 0.05 and result["nominal"] == 3222.0
     assert len(result["stiffness_min"]) == 3
+
+
+NEUTRAL_SPEC = """\
+name: neutral
+impedance:
+  x: {stiffness: 500 N/m, damping: 200 N*s/m}
+manipulator:
+  delay: 0.02 s
+  axes:
+    x: {inertia: 10 kg, damping: 600 N*s/m, stiffness: 8000 N/m}
+environment:
+  axes:
+    x: {stiffness: 20000 N/m%s}
+"""
+
+
+@pytest.mark.parametrize(("inertia", "bound"), [("", 0.0), (", inertia: 2 kg", 8000 * 2 / 12)])
+def test_the_neutral_edge_is_km_je_over_jeq_and_none_without_je(cli, tmp_path, inertia, bound):
+    """The B -> 0 edge's neutral limit Km Je / (Jm + Je) (issue 40: a residue of |u| at high
+    frequency read 1.7e-4 N/m for Je = 0, as if a bound)."""
+    spec = tmp_path / "n.yaml"
+    spec.write_text(NEUTRAL_SPEC % inertia)
+    run = cli("stability", spec, "--json", "-")
+    found = run.json()["results"]["axes"]["x"]["neutral_stiffness_bound"]
+    assert found == pytest.approx(bound, rel=1e-6, abs=0.0)

@@ -385,12 +385,23 @@ def _boundary(model: LoopModel, delays: tuple[float, ...], delay: float,
 
 
 def neutral_bound(model: LoopModel) -> float:
-    """lim |u(j w)| as w -> infinity: K below which small enough B is unstable (B -> 0 edge)."""
+    """lim |u(j w)| as w -> infinity: K below which small enough B is unstable (B -> 0 edge).
+
+    Read at two frequencies an octave apart far above the loop's: a limit that is not 0 (Km
+    Je / Jeq, with an environment inertia Je) holds |u| still between them; a |u| that still
+    falls there (as 1/w where Je = 0) goes to 0, whatever its value at either."""
     w = np.array([1e7, 2e7]) * model.frequency_scale
     s = 1j * w
     values = [c(s, model.delays) for c in model.coefficients]
     u = np.abs(values[0] / values[1]) if len(values) == 2 else np.abs(values[1] / values[2])
-    return float(u[-1]) if u[-1] > 1e-9 * (1 + u[0]) else 0.0
+    if not u[-1] > 1e-9 * (1 + u[0]) or u[-1] < NEUTRAL_SETTLED * u[0]:
+        return 0.0
+    return float(u[-1])
+
+
+NEUTRAL_SETTLED = 0.99
+"""|u| at twice the frequency above this fraction of its value: settled at its limit (a decay
+as 1/w halves it)."""
 
 
 def design_margins(model: LoopModel | None, design: PlanePoint, at_design: DampingSlice,

@@ -36,6 +36,14 @@ def check(ctx: RuleContext) -> Iterator[RuleFinding]:
     if a.min_stiffness_ratio is None:
         yield RuleFinding(path, f"friction {geometry.friction:g} >= cot(chamfer angle) "
                             f"= {a.friction_limit:.4g}: every design jams on the chamfer")
+    elif a.chamfer_ok is False and a.max_friction is not None and a.max_friction < 0:
+        # No friction at all would let this design slide: a negative "tolerance" is no number
+        # a reader can use.
+        yield RuleFinding(path, f"the design jams on the chamfer at any friction, even none "
+                            f"(the largest friction it tolerates by eq. 4-16 is below 0: "
+                            f"K_{ins.insertion_axis}/K_{ins.lateral_axis} = "
+                            f"{a.stiffness_ratio:.4g}, where friction {geometry.friction:g} "
+                            f"needs >= {a.min_stiffness_ratio:.4g})")
     elif a.chamfer_ok is False:
         yield RuleFinding(path, f"friction {geometry.friction:g} jams on the chamfer: "
                             f"the design tolerates up to {a.max_friction:.4g} "

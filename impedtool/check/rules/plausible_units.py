@@ -1,7 +1,8 @@
 """Values are of a plausible size for a manipulator (a plain number is SI: 0.62 is N/m).
 
 Flags translational stiffness outside 1e-3 to 1e8 N/m, damping outside 1e-3 to 1e6 N*s/m,
-inertia above 1e4 kg, delays above 1 s and friction above 2: most often a unit left out.
+inertia above 1e4 kg, delays above 1 s, friction above 2 and a lateral misalignment over 10
+times the peg's and the chamfer's width: most often a unit left out.
 
 Passes::
 
@@ -15,6 +16,7 @@ Fails (0.0001 N/m is far softer than any controller; "1e-4 N/mm" was meant?)::
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import Any
 
 from impedtool.check.context import RuleContext, RuleFinding
 from impedtool.core.records import Span
@@ -58,3 +60,28 @@ def check(ctx: RuleContext) -> Iterator[RuleFinding]:
     if friction > 2.0:
         yield RuleFinding(("task", "insertion", "friction"),
                       f"friction coefficient {friction:g} is implausibly high")
+    if ins is not None:
+        yield from _misalignment(spec, ins)
+
+
+MISALIGNMENT_FACTOR = 10.0
+"""A lateral misalignment this many times the larger of the peg's width and the chamfer's
+lateral width is no insertion a chamfer captures: a unit left out (0.6 for 0.6 mm)."""
+
+
+def _misalignment(spec: Any, ins: Any) -> Iterator[RuleFinding]:
+    import math
+
+    def largest(value: Any) -> float:
+        return max(abs(v) for v in (value.ends() if isinstance(value, Span) else (value,)))
+
+    angle, depth = largest(ins.chamfer_angle), largest(ins.chamfer_end_depth)
+    chamfer = depth * math.tan(angle) if angle < math.pi / 2 else math.inf
+    peg = spec.simulation.peg.width if spec.simulation is not None else 0.0
+    scale = max(peg, chamfer)
+    misalignment = largest(ins.lateral_misalignment)
+    if scale > 0 and misalignment > MISALIGNMENT_FACTOR * scale:
+        yield RuleFinding(("task", "insertion", "lateral_misalignment"),
+                          f"lateral misalignment {misalignment:g} m is over "
+                          f"{MISALIGNMENT_FACTOR:g} times the peg's width and the chamfer's "
+                          f"lateral width (the larger {scale:.4g} m): a unit missing (mm)?")
