@@ -95,8 +95,11 @@ def render(results: Sequence[RankResult], console: Console) -> None:
             rows.append([str(i), m.name, fmt(m.completed), fmt(m.peak_force), fmt(m.rms_force),
                          fmt(m.stall_time), fmt(m.force_oscillation), fmt(m.rms_jerk),
                          impedance_text(ranked.impedance)])
-        console.print(table("Trials ranked: completion, then peak force, then smoothness",
-                            ["#", "trial", "completed", "peak F [N]", "RMS F [N]", "stall [s]",
+        console.print(table("Trials ranked: completion, then peak force, then smoothness "
+                            "(|F| the norm of the interface force over the axes, "
+                            "sqrt(f_1^2 + f_2^2 + ...))",
+                            ["#", "trial", "completed", "peak |F| [N]", "RMS |F| [N]",
+                             "stall [s]",
                              "oscillation [N]", "RMS jerk [m/s^3]", "impedance"], rows, console))
         rec = result.results.recommended
         if rec:
