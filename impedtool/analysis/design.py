@@ -61,6 +61,7 @@ from numpy.typing import NDArray
 from impedtool.analysis.requirements import (
     ChamferCapture,
     chamfer_capture,
+    eq_4_6,
     peak_force,
     worst_jamming,
 )
@@ -327,10 +328,9 @@ def _margins(problem: AxisProblem, b: Array, k: Array, stable: _Stable | None,
     bb = b[list(rows)][:, None]
     kk = k[None, :]
     out: dict[str, Array] = {}
-    f, dx, dv, da = (task.force_limit, task.max_position_error, task.max_velocity_error,
-                     task.max_acceleration_error)
-    if f is not None and (dx is not None or dv is not None or da is not None):
-        peak = problem.inertia * (da or 0.0) + bb * (dv or 0.0) + kk * (dx or 0.0)
+    f, dx, dv = task.force_limit, task.max_position_error, task.max_velocity_error
+    peak = eq_4_6(task, kk, bb, problem.inertia)
+    if f is not None and peak is not None:
         out["force"] = np.broadcast_to(1.0 - peak / f, (len(rows), k.size)).copy()
     if dv and dx and np.any(bb > 0):
         with np.errstate(divide="ignore"):
@@ -863,10 +863,9 @@ def _assemble(problem: DesignProblem, searches: dict[Axis, _AxisSearch],
         if jam is not None and axis in (pair.insertion, pair.lateral if pair else ()):  # type: ignore[union-attr]
             worst["jamming"] = jam.worst_case
         task = p.task
-        peak = None
-        if task.max_position_error is not None or task.max_velocity_error is not None:
-            peak = (p.inertia * (task.max_acceleration_error or 0.0)
-                    + b * (task.max_velocity_error or 0.0) + k * (task.max_position_error or 0.0))
+        # Eq. 4-6 at the recommendation, every term the task gives (J da alone included).
+        at = eq_4_6(task, k, b, p.inertia)
+        peak = None if at is None else float(at)
         tol = TIE * max(1.0, abs(smallest)) if smallest is not None else 0.0
         binding = tuple(n for n, v in margins.present().items()
                         if smallest is not None and v <= smallest + max(tol, BINDING))
@@ -916,8 +915,9 @@ def _figure(s: _AxisSearch, lows: list[float], highs: list[float], jam_min: floa
     b = s.table
     force = tracking = smin = smax = None
     if task.force_limit is not None and task.max_position_error:
-        left = task.force_limit - p.inertia * (task.max_acceleration_error or 0.0) - b * (
-            task.max_velocity_error or 0.0)
+        # Eq. 4-6 solved for K at each damping: the force limit less J da and B dv, over dx.
+        used = eq_4_6(replace(task, max_position_error=0.0), 0.0, b, p.inertia)
+        left = task.force_limit - (used if used is not None else 0.0)
         force = tuple(float(v) for v in np.maximum(left, 0.0) / task.max_position_error)
     if task.max_velocity_error and task.max_position_error:
         tracking = tuple(float(v) for v in b * task.max_velocity_error / task.max_position_error)

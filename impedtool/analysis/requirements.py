@@ -20,9 +20,10 @@ Notes on the report's equations
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, ClassVar
 
+from impedtool.core.arrays import FloatArray
 from impedtool.core.jsonfields import flattened, omitted_when_none
 from impedtool.core.numbers import against
 from impedtool.core.records import (
@@ -71,19 +72,38 @@ def _ratio(force: float | None, error: float | None) -> float | None:
     return math.inf if error == 0 else force / error
 
 
-def peak_force(task: AxisTask, design: Impedance) -> float | None:
-    """Worst-case interface force J da + B dv + K dx (eq. 4-6); None when no error is known.
+Number = float | FloatArray
 
-    Terms whose error or whose parameter is not given contribute nothing.
-    """
-    terms = [
-        (design.stiffness, task.max_position_error),
-        (design.damping, task.max_velocity_error),
-        (design.inertia, task.max_acceleration_error),
-    ]
-    if all(error is None for _, error in terms):
+
+def eq_4_6(task: AxisTask, stiffness: Number, damping: Number, inertia: Number
+           ) -> Number | None:
+    """The worst-case interface force J da + B dv + K dx of eq. 4-6 (N, or N*m on a
+    rotational axis), on numbers or on arrays of designs alike (the one home of the formula:
+    `derive`, `design`'s margins, its table and its figure all take it from here).
+
+    Parameters
+    ----------
+    task : AxisTask
+        The largest errors dx (m), dv (m/s), da (m/s^2), or their rotational units.
+    stiffness, damping, inertia : float or array
+        K, B, J of the designs (arrays broadcast together).
+
+    Returns
+    -------
+    float, array or None
+        The force; None when the task gives no error at all (a term whose error is not
+        given contributes nothing)."""
+    dx, dv, da = task.max_position_error, task.max_velocity_error, task.max_acceleration_error
+    if dx is None and dv is None and da is None:
         return None
-    return sum((param or 0.0) * (error or 0.0) for param, error in terms)
+    return inertia * (da or 0.0) + damping * (dv or 0.0) + stiffness * (dx or 0.0)
+
+
+def peak_force(task: AxisTask, design: Impedance) -> float | None:
+    """Worst-case interface force J da + B dv + K dx (eq. 4-6, :func:`eq_4_6`) of one
+    design; None when no error is known. A parameter not given contributes nothing."""
+    value = eq_4_6(task, design.stiffness or 0.0, design.damping or 0.0, design.inertia or 0.0)
+    return None if value is None else float(value)
 
 
 def axis_bounds(task: AxisTask, design: Impedance | None) -> AxisBounds:
@@ -123,8 +143,8 @@ def stiffness_budget(task: AxisTask, damping: float = 0.0, inertia: float = 0.0)
     """
     if task.force_limit is None or task.max_position_error is None:
         return None
-    left = task.force_limit - damping * (task.max_velocity_error or 0.0) - inertia * (
-        task.max_acceleration_error or 0.0)
+    used = eq_4_6(replace(task, max_position_error=None), 0.0, damping, inertia)
+    left = task.force_limit - (float(used) if used is not None else 0.0)
     if left <= 0:
         return 0.0
     return math.inf if task.max_position_error == 0 else left / task.max_position_error

@@ -252,3 +252,63 @@ def test_an_infeasible_design_is_bounded_by_counts(cli, tmp_path):
     assert [r["option"] for r in report["results"]["remedies"]] == ["series_stiffness"]
     assert any("remedy added_inertia: not searched to the end" in n and "spectral work" in n
                for n in report["notes"])
+
+
+ERRORS = {"dx": "max_position_error: 2 cm", "dv": "max_velocity_error: 5 cm/s",
+          "da": "max_acceleration_error: 2 m/s^2"}
+VALUES = {"dx": 0.02, "dv": 0.05, "da": 2.0}
+
+
+@pytest.mark.parametrize("given", [("dx",), ("dv",), ("da",), ("dx", "dv"), ("dx", "da"),
+                                   ("dv", "da"), ("dx", "dv", "da")])
+def test_derive_and_design_give_the_same_peak_force(cli, tmp_path, given):
+    """Eq. 4-6, J da + B dv + K dx, from one function: derive's peak force of the spec's design
+    equals design's (`results.current`), for each combination of errors the task gives; and the
+    recommendation's peak is the formula at its K, B, J (computed here). design reported
+    `peak_force: null` for an axis with only da before."""
+    errors = ", ".join(ERRORS[g] for g in given)
+    spec = tmp_path / "peak.yaml"
+    spec.write_text(f"""\
+name: peak
+task:
+  axes:
+    z: {{force_limit: 10 N, {errors}}}
+impedance:
+  z: {{stiffness: 100 N/m, damping: 20 N*s/m, inertia: 0.5 kg}}
+""")
+    derived = cli("derive", spec, "--json", "-").json()["results"]["axes"]["z"]["peak_force"]
+    expected = sum({"dx": 100.0, "dv": 20.0, "da": 0.5}[g] * VALUES[g] for g in given)
+    assert derived == pytest.approx(expected, rel=1e-12)
+    designed = cli("design", spec, "--json", "-").json()["results"]
+    assert designed["current"]["axes"]["z"]["peak_force"] == pytest.approx(derived, rel=1e-12)
+    axis = designed["axes"]["z"]
+    if axis["recommended"] is not None:
+        r = axis["recommended"]
+        own = {"dx": r["stiffness"], "dv": r["damping"], "da": r["inertia"]}
+        assert axis["peak_force"] == pytest.approx(
+            sum(own[g] * VALUES[g] for g in given), rel=1e-12)
+
+
+def test_a_recommendation_with_only_an_acceleration_error_has_its_peak_force(cli, tmp_path):
+    """With a loop to bound K, an axis whose task gives only da has a recommendation: its peak
+    force is J da (it read null)."""
+    spec = tmp_path / "da.yaml"
+    spec.write_text("""\
+name: da-only
+task:
+  axes:
+    x: {force_limit: 10 N, max_acceleration_error: 2 m/s^2}
+impedance:
+  x: {stiffness: 1500 N/m, damping: 60 N*s/m, inertia: 0.5 kg}
+controller: {architecture: torque-based, sample_period: 1 ms}
+manipulator:
+  delay: 1 ms
+  axes:
+    x: {inertia: 5 kg, damping: 1 N*s/m}
+environment:
+  axes:
+    x: {stiffness: 20000 N/m}
+""")
+    axis = cli("design", spec, "--json", "-").json()["results"]["axes"]["x"]
+    assert axis["recommended"] is not None
+    assert axis["peak_force"] == pytest.approx(axis["recommended"]["inertia"] * 2.0, rel=1e-12)
