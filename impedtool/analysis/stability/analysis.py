@@ -239,6 +239,9 @@ class BoundaryFigure:
     """(parameter value, K_min over ``grid``) for up to FAMILY_SIZE of the sweep's values,
     as the report's figures 5-2 and 5-3 draw them."""
     observed: tuple[ObservedPoint, ...] = ()
+    sample_period: float | None = None
+    """The controller's period (s) where the curves are the sampled loop's (None: the
+    continuous loop's)."""
 
 
 @dataclass(frozen=True)
@@ -545,9 +548,11 @@ def _figure(title: str, model: LoopModel, delay_sets: Sequence[tuple[float, ...]
         kmaxs.append(tuple(s.stable_intervals[0][1] if s.stable_intervals
                            and math.isfinite(s.stable_intervals[0][1]) else math.nan
                            for s in slices))
+    period = (loop.controller.sample_period if loop is not None and loop.controller.sampled
+              else None)
     return BoundaryFigure(title, tuple(float(g) for g in grid), tuple(delays), tuple(kmins),
                           tuple(curves), design, tuple(kmaxs), axis, zero_delay, family_label,
-                          tuple(family))
+                          tuple(family), sample_period=period)
 
 
 def _point(design: Impedance | None) -> PlanePoint | None:

@@ -27,7 +27,7 @@ def draw(result: StabilityResult, path: Path) -> None:
     ncols = 3 if sweeps else 1
     robot = report.robot
     rows = len(panels) + (1 if robot is not None else 0)
-    fig, axes = plt.subplots(rows, ncols, figsize=(6.0 * ncols, 4.8 * rows),
+    fig, axes = plt.subplots(rows, ncols, figsize=(6.0 * ncols + 3.5, 4.8 * rows),
                              squeeze=False, layout="constrained")
     if robot is not None:
         required = next((e.design.required_stiffness_margin for e in report.axes.values()
@@ -72,6 +72,9 @@ def _draw_workspace(row: Any, robot: Any, required: float | None) -> None:
 
 
 HATCHES = ("", "//", "\\\\", "xx", "..")
+LOG_SPAN = 30.0
+"""A plot whose top stiffness is more than this many times the design's is drawn on a log
+K axis (else the design sits on the floor)."""
 """One hatch per delay, so that overlapping shaded regions stay apart."""
 
 
@@ -93,7 +96,9 @@ def _draw_boundary(ax: Any, panel: Any, plt: Any) -> None:
         colour, hatch = colours[i % len(colours)], HATCHES[i % len(HATCHES)]
         ax.fill_between(grid, 0, kmin, facecolor=colour, alpha=0.15, hatch=hatch,
                         edgecolor=colour, lw=0)
-        ax.plot(grid, kmin, color=colour, lw=2, label=f"K_min, T = {delay:g} s")
+        how = (f"sampled at {panel.sample_period:g} s" if panel.sample_period is not None
+               else "continuous")
+        ax.plot(grid, kmin, color=colour, lw=2, label=f"K_min, T = {delay:g} s, {how}")
         for j, (b_curve, k_curve) in enumerate(panel.crossing_curves[i]):
             keep = (b_curve >= lo) & (b_curve <= hi) & (k_curve > 0)
             ax.plot(np.where(keep, b_curve, np.nan), np.where(keep, k_curve, np.nan),
@@ -105,7 +110,7 @@ def _draw_boundary(ax: Any, panel: Any, plt: Any) -> None:
         kmax = np.asarray(panel.stiffness_max[i]) if panel.stiffness_max else None
         if kmax is not None and np.any(np.isfinite(kmax)):
             ax.plot(grid, kmax, color=colour, lw=2, ls="--",
-                    label=f"K_max, T = {delay:g} s (unstable above)")
+                    label=f"K_max, T = {delay:g} s, {how} (unstable above)")
             uppers.append((kmax, colour, hatch))
             top = max(top, float(np.nanmax(kmax)))
     if panel.zero_delay is not None:
@@ -129,10 +134,14 @@ def _draw_boundary(ax: Any, panel: Any, plt: Any) -> None:
     for kmax, colour, hatch in uppers:
         ax.fill_between(grid, kmax, top * 1.3, facecolor=colour, alpha=0.15, hatch=hatch,
                         edgecolor=colour, lw=0)
-    if uppers:
-        # An upper edge spans decades over the damping range: a log axis shows the design.
-        low = min([float(np.nanmin(k)) for k, _, _ in uppers]
-                  + ([panel.design.stiffness] if panel.design is not None else []))
+    # Where the stiffnesses drawn span decades (an upper edge at 30 000 N/m, designs at 400 to
+    # 1500), a log axis keeps the design and its distance to the edge readable.
+    shown = [float(np.nanmin(k)) for k, _, _ in uppers if np.any(np.isfinite(k))]
+    design_k = panel.design.stiffness if panel.design is not None else 0.0
+    if design_k > 0:
+        shown.append(design_k)
+    low = min(shown) if shown else 0.0
+    if uppers or (design_k > 0 and top / design_k > LOG_SPAN):
         ax.set_yscale("log")
         ax.set_ylim(low / 10.0, top * 1.3)
     if hi / lo > 20:
@@ -141,7 +150,8 @@ def _draw_boundary(ax: Any, panel: Any, plt: Any) -> None:
     ax.set_ylabel(f"impedance stiffness K [{u.stiffness}]")
     ax.set_title(f"{panel.title}: unstable in the shaded regions", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    # Outside the data: a legend over the plane would hide the design's marker.
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
 
 def _draw_family(ax: Any, panel: Any, plt: Any) -> None:
