@@ -18,7 +18,7 @@ def draw(result: Any, path: Path) -> None:
     plt = pyplot()
     solution = result.results.solution
     panels = [(axis, d) for axis, d in solution.axes.items() if d.figure is not None]
-    fig, axes = plt.subplots(len(panels) or 1, 1, figsize=(6.4, 4.6 * max(len(panels), 1)),
+    fig, axes = plt.subplots(len(panels) or 1, 1, figsize=(9.6, 4.6 * max(len(panels), 1)),
                              squeeze=False, layout="constrained")
     for (axis, d), ax in zip(panels, axes[:, 0], strict=False):
         f = d.figure
@@ -79,7 +79,8 @@ def draw(result: Any, path: Path) -> None:
         ax.set_ylabel(f"stiffness K [{u.stiffness}]")
         ax.set_title(f"axis {axis}" + (" (damping held at the design's)" if d.damping_held
                                        else ""), fontsize=10)
-        ax.legend(fontsize=7, loc="best")
+        # Outside the data: inside, it covered the spec's design marker.
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.suptitle(f"impedtool design: {result.spec}", fontsize=10)
     save(fig, path)
     plt.close(fig)
