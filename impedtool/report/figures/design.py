@@ -44,7 +44,8 @@ def draw(result: Any, path: Path) -> None:
                     label="force limit (eq. 4-6): K below")
         if f.tracking_bound is not None:
             ax.plot(b, series(f.tracking_bound), color="tab:purple", lw=1.5, ls="--",
-                    label="tracking lag B dv / K = dx: K above")
+                    label="tracking lag B dv / K = dx: K above\n(the recommendation's "
+                          "preference; not judged on the spec's design)")
         if f.stability_min is not None:
             ax.plot(b, series(f.stability_min), color="tab:blue", lw=2,
                     label="stability, worst end, with the required margin: K above")
