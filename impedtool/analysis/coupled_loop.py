@@ -9,9 +9,10 @@ samples as states, its fraction exact in the hold integrals), and its margins.
   EDGE_STEPS upward, DOWN_STEPS and then s = 0 downward; the downward scan's matrices in one
   batch), then the edge by Brent's method on rho(s) - 1 to a relative EDGE_TOLERANCE.
 * **Delay margin**: the smallest delay above the nominal at which the loop is unstable, on a
-  scan at DELAY_FRACTIONS of the per-axis loops' smallest delay margin beyond the nominal (up
-  to twice it), then Brent's method; where no scanned delay is unstable, the margin is not
-  found and the delay up to which the loop was seen stable is given.
+  scan at DELAY_FRACTIONS of how far the per-axis loops saw the delay beyond the nominal
+  (their smallest margin, or their scan's end; up to twice it), then Brent's method; where
+  no scanned delay is unstable, the margin is not found and the delay up to which the loop
+  was seen stable is given.
 
 Bounded by counts, the same on every machine. Nothing here prints.
 """
@@ -19,6 +20,7 @@ Bounded by counts, the same on every machine. Nothing here prints.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -245,6 +247,23 @@ def neutral_modes(pose: PoseDynamics, loops: dict[Axis, ContactLoop]) -> int:
     return 2 * (int(rows.shape[1]) - int(np.linalg.matrix_rank(rows)))
 
 
+def spectral_radii(stack: FloatArray, neutral: int) -> FloatArray:
+    """The largest |z| of each of a stack of transition matrices, up to ``neutral`` of each
+    one's eigenvalues within NEUTRAL_TOLERANCE of z = 1 left out (the null space's neutral
+    modes, as :func:`without_cyclic` leaves them out), in one eigenvalue call."""
+    values = np.linalg.eigvals(stack)
+    size = np.abs(values)
+    if neutral:
+        near = np.abs(values - 1.0)
+        order = np.argsort(near, axis=-1)[..., :neutral]
+        left_out = np.take_along_axis(near, order, axis=-1) < NEUTRAL_TOLERANCE
+        np.put_along_axis(size, order, np.where(left_out, 0.0,
+                                                np.take_along_axis(size, order, axis=-1)),
+                          axis=-1)
+    largest: FloatArray = np.max(size, axis=-1)
+    return largest
+
+
 def coupled_radius(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
                    designs: dict[Axis, Impedance]) -> tuple[float, int]:
     """The sampled coupled loop's largest |z| (the null space's neutral modes left out) and
@@ -254,12 +273,12 @@ def coupled_radius(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
     assert control.sample_period is not None
     if control.torque_based:
         T = coupled_transition(pose, loops, designs, control.sample_period, first.arm.delay)
-        values = without_cyclic(np.linalg.eigvals(T), neutral_modes(pose, loops), 1.0)
+        neutral = neutral_modes(pose, loops)
     else:
         T = coupled_position_transition(pose, loops, designs, control.sample_period,
                                         first.arm.delay, control.filter)
-        values = np.linalg.eigvals(T)
-    return float(np.max(np.abs(values))), T.shape[0]
+        neutral = 0
+    return float(spectral_radii(T[None], neutral)[0]), T.shape[0]
 
 
 
@@ -343,20 +362,7 @@ class _Loop:
                                            self.filter, held, self.plant)
 
     def radii(self, stack: FloatArray) -> FloatArray:
-        """The largest |z| of each of a stack of transition matrices (the null space's
-        neutral modes at z = 1 left out, as :func:`impedtool.analysis.workspace.
-        without_cyclic` leaves them)."""
-        values = np.linalg.eigvals(stack)
-        size = np.abs(values)
-        if self.cyclic:
-            near = np.abs(values - 1.0)
-            order = np.argsort(near, axis=-1)[..., :self.cyclic]
-            neutral = np.take_along_axis(near, order, axis=-1) < NEUTRAL_TOLERANCE
-            np.put_along_axis(size, order, np.where(neutral, 0.0,
-                                                    np.take_along_axis(size, order, axis=-1)),
-                              axis=-1)
-        largest: FloatArray = np.max(size, axis=-1)
-        return largest
+        return spectral_radii(stack, self.cyclic)
 
     def at_factors(self, factors: FloatArray) -> FloatArray:
         if self.torque:
@@ -382,23 +388,23 @@ class _Loop:
         return float(self.at_delays(np.array([delay]))[0])
 
 
-def _edge(radius: object, stable: float, unstable: float) -> float:
+def _edge(radius: Callable[[float], float], stable: float, unstable: float) -> float:
     """Where rho - 1 changes sign between ``stable`` and ``unstable`` (Brent's method)."""
     from scipy.optimize import brentq
 
-    def f(x: float) -> float:
-        return radius(x) - 1.0  # type: ignore[operator, no-any-return]
-
-    return float(brentq(f, stable, unstable, xtol=EDGE_TOLERANCE * abs(unstable),
-                        rtol=4 * np.finfo(float).eps, maxiter=200))
+    return float(brentq(lambda x: radius(x) - 1.0, stable, unstable,
+                        xtol=EDGE_TOLERANCE * abs(unstable), rtol=4 * np.finfo(float).eps,
+                        maxiter=200))
 
 
 def coupled_margins(pose: PoseDynamics, loops: dict[Axis, ContactLoop],
                     designs: dict[Axis, Impedance], per_axis_delay_margin: float | None
                     ) -> CoupledMargins:
     """The sampled coupled loop's stability, stiffness margin and delay margin at ``pose``
-    (see the module's note). ``per_axis_delay_margin``: the per-axis loops' smallest delay
-    margin there (s; None or nan: none found), which sets how far the delay scan reaches."""
+    (see the module's note). ``per_axis_delay_margin``: how far the per-axis loops saw the
+    delay there (s): their smallest delay margin, or where their scan stopped having found
+    none (None: unknown; the scan then reaches one period), which sets how far this scan
+    reaches."""
     loop = _Loop(pose, loops, designs)
     rho = loop.at_factor(1.0)
     size = (loop.t0 if loop.torque else loop._transition(1.0, loop.delay, loop.held)).shape[0]

@@ -228,27 +228,22 @@ def _chain_bodies(model: mujoco.MjModel, end_effector: str) -> set[int]:
     return out
 
 
-def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def _quat_matrix(q: FloatArray) -> FloatArray:
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def _fold_locked(spec: mujoco.MjSpec, model: mujoco.MjModel, names: tuple[str, ...],
                  values: dict[str, float]) -> None:
     """Hold each joint of ``values`` at its value by moving its body's frame there (as MuJoCo's
     kinematics would, a hinge about its anchor, a slide along its axis, in the body's joint
-    order) and deleting the joint, with what names it: equalities, tendons, the model's
-    keyframes (their qpos no longer fit)."""
+    order) and deleting the joint, with the equalities and tendons that name it."""
     import mujoco
+
+    def turned(q: FloatArray, by: FloatArray) -> FloatArray:
+        out = np.zeros(4)
+        mujoco.mju_mulQuat(out, q, by)
+        return out
+
+    def matrix(q: FloatArray) -> FloatArray:
+        out = np.zeros(9)
+        mujoco.mju_quat2Mat(out, q / np.linalg.norm(q))
+        return out.reshape(3, 3)
 
     hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
     locked_ids = {names.index(n) for n in values}
@@ -269,11 +264,11 @@ def _fold_locked(spec: mujoco.MjSpec, model: mujoco.MjModel, names: tuple[str, .
         for j in joints:
             turn = values[names[j]] - float(model.qpos0[model.jnt_qposadr[j]])
             axis, anchor = np.array(model.jnt_axis[j]), np.array(model.jnt_pos[j])
-            rotation = _quat_matrix(quat)
+            rotation = matrix(quat)
             if int(model.jnt_type[j]) == hinge:
                 local = np.concatenate([[math.cos(turn / 2)], math.sin(turn / 2) * axis])
-                pos = pos + rotation @ (anchor - _quat_matrix(local) @ anchor)
-                quat = _quat_mul(quat, local)
+                pos = pos + rotation @ (anchor - matrix(local) @ anchor)
+                quat = turned(quat, local)
             else:
                 pos = pos + rotation @ axis * turn
         body_spec.pos = pos
@@ -292,8 +287,6 @@ def _fold_locked(spec: mujoco.MjSpec, model: mujoco.MjModel, names: tuple[str, .
     for joint in list(spec.joints):
         if joint.name in gone:
             spec.delete(joint)
-    for key in list(spec.keys):
-        spec.delete(key)
 
 
 @dataclass
@@ -380,15 +373,12 @@ def load_model(path: Path, end_effector: str | None = None,
         else:
             continue
         locks.append(LockedJoint(name, values[name], prismatic[name], source, j not in off))
-    for actuator in list(spec.actuators):
-        spec.delete(actuator)
-    for sensor in list(spec.sensors):
-        spec.delete(sensor)
+    # Keyframes go too: their ctrl no longer fits without the actuators, nor their qpos
+    # without the locked joints.
+    for element in (*spec.actuators, *spec.sensors, *spec.keys):
+        spec.delete(element)
     if values:
         _fold_locked(spec, full, names, values)
-    elif spec.keys:
-        for key in list(spec.keys):
-            spec.delete(key)
     model = _compile(spec)
     # The press's contact is the spec's environment, applied as a force: the model's own
     # geometry is for drawing, and its collisions would be a second, unmodelled contact.
@@ -599,11 +589,10 @@ class Arm:
         self.friction = np.array([given_friction.get(n, float(model.dof_damping[j]))
                                   for j, n in enumerate(self.joint_names)])
         model_servos = {a.target: (a.stiffness, a.damping) for a in loaded.reading.actuators
-                        if a.kind == "position servo" and a.stiffness is not None}
+                        if a.stiffness is not None and a.damping is not None}
         from_model = tuple(n for n in self.joint_names if n not in servos and n in model_servos)
         for name in from_model:
-            kp, kv = model_servos[name]
-            servos[name] = (float(kp or 0.0), float(kv or 0.0))
+            servos[name] = model_servos[name]
         self.reading = replace(loaded.reading, servos_from_model=from_model)
         self.servo_stiffness = self.servo_damping = None
         if servos and all(n in servos for n in self.joint_names):
@@ -712,9 +701,9 @@ def solve_pose(arm: Arm, position: tuple[float, float, float], rotation: FloatAr
     tenfold). At most IK_ITERATIONS steps. Returns the joints and the remaining position (m)
     and angle (rad) errors.
 
-    Near a solution the steps are Gauss-Newton's (quadratic convergence: a few steps to 1e-12
-    m); SciPy's bounded trust-region solver took about 125 evaluations a point on a 7-joint
-    arm's region, this about ten."""
+    Near a solution the steps are Gauss-Newton's (quadratic convergence): on the published
+    Panda's 27-point region each solve from its neighbour took 5 evaluations (median, 8 at
+    most), where SciPy's bounded trust-region solver took about 125."""
     from scipy.spatial.transform import Rotation
 
     target = np.asarray(position, dtype=float)

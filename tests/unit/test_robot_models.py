@@ -276,3 +276,18 @@ def test_every_command_gives_one_verdict_on_the_published_form(cli, tmp_path, ar
     assert all(r["agrees"] for r in runs)
     if architecture == "torque-based":
         assert [r["stable"] for r in runs[2:]] == [True, False]
+
+
+def test_a_locked_hinge_is_the_free_arm_held_at_that_angle():
+    """joint7 locked at 0.3 rad (a chain joint, named): M, J and gravity over the other joints
+    equal those of the arm with joint7 free at 0.3 rad, to 1e-12 (the hinge's fold about its
+    anchor, as MuJoCo's kinematics turn it)."""
+    free = Arm(RobotSetup(str(GRIPPER), "hand"))
+    held = Arm(RobotSetup(str(GRIPPER), "hand", locked=(("joint7", 0.3, "angle"),)))
+    assert held.joint_names == free.joint_names[:6]
+    for q in (HOME[:6], (0.3, -0.4, 0.2, -2.0, 0.5, 1.9)):
+        a, b = held.pose(q), free.pose((*q, 0.3))
+        assert np.allclose(a.mass_matrix, b.mass_matrix[:6, :6], rtol=0, atol=1e-12)
+        assert np.allclose(a.jacobian, b.jacobian[:, :6], rtol=0, atol=1e-12)
+        assert np.allclose(a.gravity, b.gravity[:6], rtol=0, atol=1e-12)
+        assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
